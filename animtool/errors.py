@@ -1,0 +1,66 @@
+"""One exception tree for everything a user can get wrong.
+
+Every error a user can cause derives from :class:`AnimtoolError`. The CLI prints
+``animtool: error: <message>`` on one line and exits with :attr:`AnimtoolError.exit_code`
+(2 for bad input), never with a traceback. Messages name the file (and line where there
+is one) and list what is valid.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class AnimtoolError(Exception):
+    """Base of all user-facing errors. ``exit_code`` is what the CLI returns."""
+
+    exit_code = 2
+
+    def __init__(self, message: str, *, path: str | None = None, line: int | None = None):
+        self.message = message
+        self.path = path
+        self.line = line
+        super().__init__(self.__str__())
+
+    def __str__(self) -> str:  # one line, location first
+        where = ""
+        if self.path is not None:
+            where = f"{self.path}"
+            if self.line is not None:
+                where += f":{self.line}"
+            where += ": "
+        return (where + self.message).replace("\n", " ")
+
+
+class InputError(AnimtoolError):
+    """A file or value given by the user is missing, malformed or impossible."""
+
+
+class RigError(InputError):
+    """A rig file is malformed, or a joint/body name is not in the rig."""
+
+
+class PresetError(InputError):
+    """A push preset (or an override) is malformed or impossible."""
+
+
+class PoseError(InputError):
+    """A start pose cannot be resolved."""
+
+
+class BvhError(InputError):
+    """A BVH file is malformed."""
+
+
+class OutputError(AnimtoolError):
+    """An output cannot be written (exists without --force, folder not writable)."""
+
+
+class SolverError(AnimtoolError):
+    """A solver name is unknown or the solver is not available."""
+
+
+def choices(valid: Iterable[str]) -> str:
+    """Format a list of valid names for an error message."""
+    names = sorted(valid)
+    return ", ".join(names) if names else "(none)"
