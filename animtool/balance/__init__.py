@@ -1,0 +1,1 @@
+"""Mode 1 (planted feet) balance: per-frame quantities, QP pieces, the QP, params."""

@@ -1,0 +1,183 @@
+"""Per-frame numeric quantities from Pinocchio: everything the QP's parameters need.
+
+Computed once per simulation step at the given ``q, v`` (internal frame, metres):
+centroidal momentum matrix and its drift, CoM and its velocity, sole-frame Jacobians
+and acceleration drifts, the push force and its moment about the CoM, the support
+polygon. The QP never calls Pinocchio itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..conventions import GRAVITY_VECTOR
+
+
+@dataclass
+class FootRef:
+    """Where a planted foot must stay: the sole frame's world placement (pin.SE3)."""
+
+    name: str
+    frame_id: int
+    oMref: object
+
+
+@dataclass
+class FrameQuantities:
+    """Numeric quantities at one step (world frame, SI units).
+
+    Attributes:
+        t_s: time [s]. q, v: configuration and velocity.
+        mass_kg: total mass. com_m, vcom_mps: CoM position and velocity.
+        Ag: (6, nv) centroidal momentum matrix, rows (linear [kg m/s], angular [kg m^2/s]
+            about the CoM). hdot_drift: (6,) dAg v, so hdot = Ag qdd + hdot_drift.
+        foot_J: (6 k, nv) sole-frame Jacobians (LOCAL_WORLD_ALIGNED, linear then angular)
+            of the planted feet; foot_drift: (6 k,) their acceleration at qdd = 0;
+            foot_err: (6 k,) pose error against the references (position [m], rotation
+            vector [rad], world axes); foot_vel: (6 k,) their velocity.
+        push_force_N: (3,) push force; push_point_m: (3,) where it acts;
+            push_moment_com_Nm: (3,) its moment about the CoM.
+        edges: (n, 3) support polygon half-planes a x + b y + c >= 0 with (a, b) unit
+            inward normals [m]; support_xy: (m, 2) the polygon's vertices.
+    """
+
+    t_s: float
+    q: np.ndarray
+    v: np.ndarray
+    mass_kg: float
+    com_m: np.ndarray
+    vcom_mps: np.ndarray
+    Ag: np.ndarray
+    hdot_drift: np.ndarray
+    foot_J: np.ndarray
+    foot_drift: np.ndarray
+    foot_err: np.ndarray
+    foot_vel: np.ndarray
+    push_force_N: np.ndarray
+    push_point_m: np.ndarray
+    push_moment_com_Nm: np.ndarray
+    edges: np.ndarray
+    support_xy: np.ndarray
+
+    @property
+    def gravity(self) -> np.ndarray:
+        return GRAVITY_VECTOR
+
+
+def convex_hull_ccw(points_xy: np.ndarray) -> np.ndarray:
+    """Convex hull of 2-D points, counter-clockwise, no repeated vertex."""
+    P = sorted({(float(x), float(y)) for x, y in np.asarray(points_xy)[:, :2]})
+    if len(P) < 3:
+        return np.array(P)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in P:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-15:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(P):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-15:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def polygon_edges(hull_ccw: np.ndarray) -> np.ndarray:
+    """Half-planes (a, b, c), unit inward normal, of a counter-clockwise polygon."""
+    rows = []
+    n = len(hull_ccw)
+    for i in range(n):
+        p0, p1 = hull_ccw[i], hull_ccw[(i + 1) % n]
+        d = p1 - p0
+        L = float(np.hypot(*d))
+        if L < 1e-12:
+            continue
+        nx, ny = -d[1] / L, d[0] / L  # left normal = inward for ccw
+        rows.append((nx, ny, -(nx * p0[0] + ny * p0[1])))
+    return np.array(rows)
+
+
+def signed_distance_inside(edges: np.ndarray, p_xy: np.ndarray) -> float:
+    """Distance [m] of a point inside a convex polygon (negative outside; exact inside,
+    a lower bound on the distance outside)."""
+    return float(np.min(edges[:, 0] * p_xy[0] + edges[:, 1] * p_xy[1] + edges[:, 2]))
+
+
+class FrameComputer:
+    """Computes :class:`FrameQuantities` with one reusable Pinocchio data."""
+
+    def __init__(self, rig):
+        import pinocchio as pin
+
+        self.pin = pin
+        self.rig = rig
+        self.model = rig.model
+        self.data = rig.model.createData()
+        self.mass = rig.total_mass()
+        self._push_frame = {}
+
+    def compute(self, t_s: float, q: np.ndarray, v: np.ndarray, feet: list[FootRef], push, push_force_N) -> FrameQuantities:
+        pin = self.pin
+        model, data = self.model, self.data
+        pin.computeCentroidalMapTimeVariation(model, data, q, v)
+        Ag = np.array(data.Ag)
+        hdot_drift = np.array(data.dAg) @ v
+        com = np.array(data.com[0])
+        vcom = Ag[:3] @ v / self.mass
+        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        J_rows, drift, err, vel = [], [], [], []
+        for f in feet:
+            J = pin.getFrameJacobian(model, data, f.frame_id, LWA)
+            acc = pin.getFrameClassicalAcceleration(model, data, f.frame_id, LWA)
+            M = data.oMf[f.frame_id]
+            e_pos = M.translation - f.oMref.translation
+            e_rot = pin.log3(M.rotation @ f.oMref.rotation.T)
+            J_rows.append(J)
+            drift.append(np.concatenate([acc.linear, acc.angular]))
+            err.append(np.concatenate([e_pos, e_rot]))
+            vel.append(J @ v)
+        nv = model.nv
+        foot_J = np.vstack(J_rows) if J_rows else np.zeros((0, nv))
+        cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0)  # noqa: E731
+        # support polygon of the planted feet, from their current sole placements
+        pts = []
+        for f in feet:
+            seg = self.rig.segment(f.name)
+            M = data.oMf[f.frame_id]
+            for p in seg.sole_m:
+                pts.append(M.act(np.array([p[0], p[1], 0.0]))[:2])
+        hull = convex_hull_ccw(np.array(pts)) if pts else np.zeros((0, 2))
+        edges = polygon_edges(hull) if len(hull) >= 3 else np.zeros((0, 3))
+        # push
+        F = np.asarray(push_force_N, dtype=float)
+        if push is not None:
+            seg = self.rig.segment(push.body)
+            Mb = data.oMf[self.rig.frame_id(seg.name)]
+            r = Mb.act(np.asarray(push.point_m, dtype=float))
+        else:
+            r = com.copy()
+        mom = np.cross(r - com, F)
+        return FrameQuantities(t_s=t_s, q=q, v=v, mass_kg=self.mass, com_m=com, vcom_mps=vcom, Ag=Ag,
+                               hdot_drift=hdot_drift, foot_J=foot_J, foot_drift=cat(drift), foot_err=cat(err),
+                               foot_vel=cat(vel), push_force_N=F, push_point_m=r, push_moment_com_Nm=mom,
+                               edges=edges, support_xy=hull)
+
+    def foot_refs(self, q: np.ndarray, names: list[str] | None = None) -> list[FootRef]:
+        """References that hold the named feet (default: all contact segments) where they are at ``q``."""
+        pin = self.pin
+        pin.framesForwardKinematics(self.model, self.data, q)
+        out = []
+        for seg in self.rig.feet:
+            if names is not None and seg.name not in names:
+                continue
+            fid = self.rig.sole_frame(seg)
+            out.append(FootRef(seg.name, fid, self.data.oMf[fid].copy()))
+        return out

@@ -1,0 +1,99 @@
+"""Every parameter of the planted-feet balance QP, with its unit, default and reason.
+
+The paper's model (Kudoh & Ikeuchi, eqs. 1-9) has the CoM law ``k_s``, the effort
+weights ``A_theta`` (``w1``), the vertical-acceleration reward ``w2``, no flight, the ZMP
+in the support polygon and the knee/ankle symmetry. A literal implementation does not
+reproduce the paper's figures (see METHOD.md): the terms marked EXTENSION below are what
+we add, each named, documented and switchable; ``presets/paper.yaml`` turns them off.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+SHOULDERS = ("LeftArm", "RightArm")
+
+
+@dataclass(frozen=True)
+class BalanceParams:
+    # --- the paper ------------------------------------------------------------------------
+    k_s_per_s2: float = -11.6
+    """CoM law gain, eq. 1: horizontal CoM acceleration = k_s (s - s_ref) [1/s^2]
+    (subjects 2 and 4: -11.8 +- 1.42 and -11.2 +- 0.47)."""
+    w1_effort: float = 1.0
+    """w1 of eq. 2: weight of the joint-acceleration effort theta_dd^T A_theta theta_dd."""
+    effort_weights: dict = field(default_factory=lambda: {"LeftArm": 0.15, "RightArm": 0.15})
+    """A_theta's diagonal by joint (all axes of that joint); joints not named get 1.0.
+    The shoulders are the paper's studied entry (figs. 12-13: 1.5, 0.15, 0.015)."""
+    w2_vertical: float = 1.0
+    """w2 of eq. 2: reward for upward CoM acceleration [per m/s^2] (keeps the CoM high)."""
+    symmetry: bool = True
+    """Eq. 9 for knee flexion and ankle pitch: the left-right difference may not accelerate
+    away from symmetry. EXTENSION: the sign uses the difference predicted
+    ``symmetry_lookahead_s`` ahead (angle + rate * lookahead), so a rate difference is
+    braked too; 0 is the paper's literal rule."""
+    symmetry_lookahead_s: float = 0.1
+    min_vertical_force_bw: float = 0.05
+    """Eq. 3, no flight: the vertical ground force stays above this many body weights."""
+    zmp_margin_m: float = 0.01
+    """The support polygon is shrunk by this much [m] so that the ZMP recomputed from the
+    exported 30 fps clip (finite differences) stays inside the real soles."""
+
+    # --- EXTENSIONS (METHOD.md: what a literal implementation misses) -------------------
+    com_law: str = "soft"
+    """``exact``: eq. 1 as an equality (the paper); ``soft``: as a heavily weighted goal
+    (``w_com_law``), so planted balance fails only when the ZMP, joint ranges or CoM
+    height bound cannot be met (METHOD.md: 44.8/27.7 Ns soft vs 36.3/24.4 exact)."""
+    w_com_law: float = 1.0e4
+    """Weight of the CoM law residual [per (m/s^2)^2] when ``com_law: soft``."""
+    com_damping_per_s: float = 2.0 * math.sqrt(11.6)
+    """EXTENSION: CoM velocity feedback d in s_dd = k_s (s - s_ref) - d s_dot [1/s].
+    The paper's law is an undamped oscillator (period 1.84 s): a push from behind then
+    fails on the swing back to the heel at a third of the paper's impulse. Critical
+    damping (2 sqrt(-k_s) = 6.81/s) returns the CoM without overshoot, as the subjects'
+    CoM did (fig. 5: acceleration barely depends on velocity, i.e. the human return is
+    close to a single approach, not an oscillation)."""
+    com_height_kp_per_s2: float = 30.0
+    """EXTENSION: CoM height law z_dd = kp (z_ref - z) - kd z_dot [1/s^2]: w2 alone does
+    not keep the CoM up (METHOD.md: a 0.29 m drop)."""
+    com_height_kd_per_s: float = 11.0
+    """[1/s], about critical for ``com_height_kp_per_s2``."""
+    w_com_height: float = 100.0
+    """Weight of the CoM height law residual [per (m/s^2)^2]."""
+    max_com_drop_m: float = 0.05
+    """EXTENSION: hard bound, the CoM stays within this of its start height [m]."""
+    com_brake_mps2: float = 3.0
+    """Deceleration assumed available to stop the CoM before its height bound [m/s^2]."""
+    max_vertical_force_bw: float = 2.0
+    """EXTENSION: the vertical ground force stays below this many body weights: without
+    it the QP widens its ZMP margin with 3.6-6.2 body weights (METHOD.md)."""
+    friction: float = 0.8
+    """EXTENSION: horizontal ground force / vertical <= this (pyramid, both axes)."""
+    posture_kp_per_s2: float = 4.0
+    """EXTENSION: posture return, joint accelerations pulled towards
+    kp (q_start - q) - kd q_dot [1/s^2], so the body comes back to its start pose."""
+    posture_kd_per_s: float = 4.0
+    """[1/s], critical for ``posture_kp_per_s2``."""
+    w_posture: float = 0.5
+    """Weight of the posture-return residual (per joint DOF, times A_theta)."""
+    joint_brake_rad_s2: float = 60.0
+    """Joint deceleration assumed available to stop before a range limit [rad/s^2]: the
+    joint-limit bound lets a joint move only as fast as it can still stop in range."""
+    foot_kp_per_s2: float = 400.0
+    """Feet fixed: Baumgarte feedback on foot pose drift [1/s^2] (METHOD.md: without it the
+    feet drift 0.6-8.7 mm over 3 s)."""
+    foot_kd_per_s: float = 40.0
+    """[1/s], critical for ``foot_kp_per_s2``."""
+    root_regularization: float = 1e-4
+    """Tiny weight on the root's accelerations so the QP's Hessian is positive definite."""
+
+    def effort_weight(self, joint: str) -> float:
+        return float(self.effort_weights.get(joint, 1.0))
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        return [f.name for f in fields(cls)]
+
+
+COM_LAWS = ("soft", "exact")

@@ -1,0 +1,414 @@
+"""The planted-feet QP, one small piece per constraint or objective term.
+
+Problem (per step, decision ``x = qdd`` [nv], everything else a parameter):
+
+    min   sum of the pieces' costs
+    s.t.  lbg <= g(x) <= ubg  (the pieces' constraint rows),  lbx <= x <= ubx
+
+Shared symbols (built by :class:`Symbols` from the centroidal parameters):
+``cdd`` the CoM acceleration [m/s^2], ``F`` the ground force [N] and ``M`` the ground
+moment about the CoM [N m]:
+
+    m cdd = Ag[:3] x + hd[:3],   F = m cdd - m g - F_push,
+    M = Ag[3:] x + hd[3:] - M_push   (M_push: the push's moment about the CoM).
+
+A piece declares its parameters in :meth:`Piece.build` (returning a :class:`Cost` or a
+:class:`Rows`) and fills their values and the rows' bounds per step in
+:meth:`Piece.fill`. :class:`animtool.balance.qp.BalanceQP` sums them once, symbolically.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .frame import FrameQuantities
+from .params import BalanceParams
+
+MAX_EDGES = 16
+"""Support polygon rows in the QP (unused rows are padded with a harmless F_z >= 0)."""
+
+
+@dataclass
+class Cost:
+    """A cost expression (CasADi SX scalar)."""
+
+    expr: object
+
+
+@dataclass
+class Rows:
+    """Constraint rows ``lb <= expr <= ub`` (bounds filled per step); ``tol`` is the
+    residual accepted by the independent check, in the rows' own unit."""
+
+    expr: object
+    n: int
+    tol: float = 1e-6
+
+
+@dataclass
+class Fill:
+    """What a piece fills at one step: parameter values and, for Rows, bounds."""
+
+    params: dict[str, np.ndarray] = field(default_factory=dict)
+    lb: np.ndarray | None = None
+    ub: np.ndarray | None = None
+
+
+class Symbols:
+    """The decision vector, the parameter registry and the shared centroidal symbols."""
+
+    def __init__(self, rig, ca):
+        self.ca = ca
+        self.rig = rig
+        self.nv = rig.nv
+        self.mass = rig.total_mass()
+        self.x = ca.SX.sym("qdd", self.nv)
+        self.params: list[tuple[str, tuple[int, int], object]] = []
+        self._by_name: dict[str, object] = {}
+        Ag = self.param("Ag", (6, self.nv))
+        hd = self.param("hdot_drift", 6)
+        Fp = self.param("push_force", 3)
+        Mp = self.param("push_moment", 3)
+        self.com = self.param("com", 3)
+        g = np.array([0.0, 0.0, -9.81])
+        hdot = ca.mtimes(Ag, self.x) + hd
+        self.cdd = hdot[0:3] / self.mass
+        self.F = hdot[0:3] - self.mass * g - Fp
+        self.M = hdot[3:6] - Mp
+
+    def param(self, name: str, shape) -> object:
+        """Declare a parameter block (vector n or matrix (r, c)); returns its symbol."""
+        if name in self._by_name:
+            return self._by_name[name]
+        shape = (shape, 1) if isinstance(shape, int) else tuple(shape)
+        sym = self.ca.SX.sym(name, *shape)
+        self.params.append((name, shape, sym))
+        self._by_name[name] = sym
+        return sym
+
+    def joint_slice(self, name: str) -> slice:
+        s = self.rig.segment(name)
+        return slice(s.idx_v, s.idx_v + s.nq)
+
+
+def centroidal_fill(fq: FrameQuantities) -> dict[str, np.ndarray]:
+    """The shared parameters' values."""
+    return {"Ag": fq.Ag, "hdot_drift": fq.hdot_drift, "push_force": fq.push_force_N,
+            "push_moment": fq.push_moment_com_Nm, "com": fq.com_m}
+
+
+class Piece:
+    """Base: a named term of the QP."""
+
+    name = "piece"
+
+    def build(self, S: Symbols) -> Cost | Rows:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def fill(self, fq: FrameQuantities, ctx: "Context") -> Fill:
+        return Fill()
+
+
+@dataclass
+class Context:
+    """Per-clip references the pieces need (fixed over the clip)."""
+
+    q_ref: np.ndarray
+    """Posture-return target (the start pose)."""
+    com_ref_m: np.ndarray
+    """s_ref of eq. 1 (x, y) and the CoM height reference (z) [m]."""
+    dt_s: float
+    params: BalanceParams
+
+
+# ------------------------------------------------------------------------- constraints
+
+
+class FeetFixed(Piece):
+    """Planted feet: sole-frame acceleration = - drift - kp err - kd vel (Baumgarte),
+    6 rows per foot, equality."""
+
+    name = "feet_fixed"
+
+    def __init__(self, n_feet: int):
+        self.n = 6 * n_feet
+
+    def build(self, S):
+        J = S.param("foot_J", (self.n, S.nv))
+        return Rows(S.ca.mtimes(J, S.x), self.n, tol=1e-6)
+
+    def fill(self, fq, ctx):
+        p = ctx.params
+        rhs = -fq.foot_drift - p.foot_kp_per_s2 * fq.foot_err - p.foot_kd_per_s * fq.foot_vel
+        return Fill({"foot_J": fq.foot_J}, lb=rhs, ub=rhs)
+
+
+class ZmpInSupport(Piece):
+    """Eqs. 4-8 with the push: the ZMP p (on z = 0) inside the support polygon, each
+    edge multiplied through by the vertical ground force F_z > 0:
+
+        a (c_x F_z - M_y - c_z F_x) + b (c_y F_z + M_x - c_z F_y) + (c - margin) F_z >= 0
+    [N m]."""
+
+    name = "zmp_in_support"
+
+    def build(self, S):
+        E = S.param("edges", (MAX_EDGES, 3))
+        c, F, M = S.com, S.F, S.M
+        px_Fz = c[0] * F[2] - M[1] - c[2] * F[0]
+        py_Fz = c[1] * F[2] + M[0] - c[2] * F[1]
+        g = E[:, 0] * px_Fz + E[:, 1] * py_Fz + E[:, 2] * F[2]
+        return Rows(g, MAX_EDGES, tol=1e-4)
+
+    def fill(self, fq, ctx):
+        E = np.zeros((MAX_EDGES, 3))
+        E[:, 2] = 1.0  # padding rows: F_z >= 0
+        n = min(len(fq.edges), MAX_EDGES)
+        E[:n] = fq.edges[:n]
+        E[:n, 2] -= ctx.params.zmp_margin_m
+        return Fill({"edges": E}, lb=np.zeros(MAX_EDGES), ub=np.full(MAX_EDGES, np.inf))
+
+
+class VerticalForce(Piece):
+    """Eq. 3 (no flight) and the EXTENSION's upper bound: F_z in [min, max] body weights."""
+
+    name = "vertical_force"
+
+    def build(self, S):
+        return Rows(S.F[2], 1, tol=1e-4)
+
+    def fill(self, fq, ctx):
+        w = fq.mass_kg * 9.81
+        p = ctx.params
+        return Fill(lb=np.array([p.min_vertical_force_bw * w]), ub=np.array([p.max_vertical_force_bw * w]))
+
+
+class Friction(Piece):
+    """EXTENSION: |F_x|, |F_y| <= mu F_z (a friction pyramid), 4 rows [N]."""
+
+    name = "friction"
+
+    def __init__(self, mu: float):
+        self.mu = mu
+
+    def build(self, S):
+        F, mu = S.F, self.mu
+        g = S.ca.vertcat(F[0] - mu * F[2], -F[0] - mu * F[2], F[1] - mu * F[2], -F[1] - mu * F[2])
+        return Rows(g, 4, tol=1e-4)
+
+    def fill(self, fq, ctx):
+        return Fill(lb=np.full(4, -np.inf), ub=np.zeros(4))
+
+
+class ComLawExact(Piece):
+    """Eq. 1 as an equality: horizontal cdd = F_push/m + k_s (c - s_ref) - d c_dot."""
+
+    name = "com_law"
+
+    def build(self, S):
+        return Rows(S.cdd[0:2], 2, tol=1e-6)
+
+    def fill(self, fq, ctx):
+        t = com_law_target(fq, ctx)
+        return Fill(lb=t, ub=t)
+
+
+class ComHeightBound(Piece):
+    """EXTENSION: the CoM may drop at most ``max_com_drop_m``; it must move no faster
+    downwards than it can still stop with ``com_brake_mps2`` before the bound."""
+
+    name = "com_height_bound"
+
+    def build(self, S):
+        return Rows(S.cdd[2], 1, tol=1e-6)
+
+    def fill(self, fq, ctx):
+        p = ctx.params
+        z_min = ctx.com_ref_m[2] - p.max_com_drop_m
+        lo = brake_lower(fq.com_m[2], fq.vcom_mps[2], z_min, p.com_brake_mps2, ctx.dt_s)
+        return Fill(lb=np.array([lo]), ub=np.array([np.inf]))
+
+
+class Symmetry(Piece):
+    """Eq. 9 for knee flexion and ankle pitch: s (theta_dd_R - theta_dd_L) >= 0 with
+    s = sign(theta_L - theta_R) (EXTENSION: of the difference predicted
+    ``symmetry_lookahead_s`` ahead); s = 0 (no row) when the two agree within 0.01 deg."""
+
+    name = "symmetry"
+
+    def __init__(self, rig):
+        self.pairs = []
+        for left, right in (("LeftLeg", "RightLeg"), ("LeftFoot", "RightFoot")):
+            try:
+                L, R = rig.segment(left), rig.segment(right)
+            except Exception:  # noqa: BLE001 - rigs without these joints get no rows
+                continue
+            self.pairs.append((L.idx_v, R.idx_v, L.idx_q, R.idx_q))
+
+    def build(self, S):
+        s = S.param("symmetry_sign", max(1, len(self.pairs)))
+        rows = [s[i] * (S.x[r] - S.x[l]) for i, (l, r, _, _) in enumerate(self.pairs)] or [0 * S.x[0]]
+        return Rows(S.ca.vertcat(*rows), max(1, len(self.pairs)), tol=1e-6)
+
+    def fill(self, fq, ctx):
+        la = ctx.params.symmetry_lookahead_s
+        s = np.zeros(max(1, len(self.pairs)))
+        for i, (lv, rv, lq, rq) in enumerate(self.pairs):
+            diff = (fq.q[lq] - fq.q[rq]) + la * (fq.v[lv] - fq.v[rv])
+            if abs(diff) > math.radians(0.01):
+                s[i] = math.copysign(1.0, diff)
+        return Fill({"symmetry_sign": s}, lb=np.zeros_like(s), ub=np.full_like(s, np.inf))
+
+
+# ------------------------------------------------------------------------------- costs
+
+
+class Effort(Piece):
+    """Eq. 2's first term: w1 theta_dd^T A_theta theta_dd over the joint DOF, plus a tiny
+    regularisation of the root's accelerations."""
+
+    name = "effort"
+
+    def __init__(self, rig, params: BalanceParams):
+        w = np.full(rig.nv, params.root_regularization)
+        for s in rig.joints:
+            w[s.idx_v:s.idx_v + s.nq] = params.w1_effort * params.effort_weight(s.name)
+        self.w = w
+
+    def build(self, S):
+        return Cost(S.ca.dot(self.w * S.x, S.x))
+
+
+class VerticalReward(Piece):
+    """Eq. 2's second term, - w2 s_dd_y: favours upward CoM acceleration."""
+
+    name = "vertical_reward"
+
+    def __init__(self, w2: float):
+        self.w2 = w2
+
+    def build(self, S):
+        return Cost(-self.w2 * S.cdd[2])
+
+
+class ComLawSoft(Piece):
+    """Eq. 1 as a heavily weighted goal: w |cdd_h - target|^2, target as in
+    :func:`com_law_target`."""
+
+    name = "com_law"
+
+    def __init__(self, w: float):
+        self.w = w
+
+    def build(self, S):
+        t = S.param("com_law_target", 2)
+        r = S.cdd[0:2] - t
+        return Cost(self.w * S.ca.dot(r, r))
+
+    def fill(self, fq, ctx):
+        return Fill({"com_law_target": com_law_target(fq, ctx)})
+
+
+class ComHeight(Piece):
+    """EXTENSION: CoM height law z_dd = kp (z_ref - z) - kd z_dot as a weighted goal."""
+
+    name = "com_height"
+
+    def __init__(self, w: float):
+        self.w = w
+
+    def build(self, S):
+        t = S.param("com_height_target", 1)
+        r = S.cdd[2] - t[0]
+        return Cost(self.w * r * r)
+
+    def fill(self, fq, ctx):
+        p = ctx.params
+        t = p.com_height_kp_per_s2 * (ctx.com_ref_m[2] - fq.com_m[2]) - p.com_height_kd_per_s * fq.vcom_mps[2]
+        return Fill({"com_height_target": np.array([t])})
+
+
+class PostureReturn(Piece):
+    """EXTENSION: w sum_j A_j (qdd_j - (kp (q_ref_j - q_j) - kd v_j))^2 over the joint DOF
+    and the root's orientation (the root's angular acceleration towards its start
+    orientation, local axes)."""
+
+    name = "posture_return"
+
+    def __init__(self, rig, params: BalanceParams):
+        w = np.zeros(rig.nv)
+        w[3:6] = params.w_posture
+        for s in rig.joints:
+            w[s.idx_v:s.idx_v + s.nq] = params.w_posture * params.effort_weight(s.name)
+        self.w = w
+        self.rig = rig
+
+    def build(self, S):
+        t = S.param("posture_target", S.nv)
+        r = S.x - t
+        return Cost(S.ca.dot(self.w * r, r))
+
+    def fill(self, fq, ctx):
+        import pinocchio as pin
+
+        p = ctx.params
+        t = np.zeros(len(fq.v))
+        dq = pin.difference(self.rig.model, fq.q, ctx.q_ref)  # tangent from q to q_ref
+        t[3:] = p.posture_kp_per_s2 * dq[3:] - p.posture_kd_per_s * fq.v[3:]
+        t[0:3] = 0.0
+        return Fill({"posture_target": t})
+
+
+# ------------------------------------------------------------------------------ helpers
+
+
+def com_law_target(fq: FrameQuantities, ctx: Context) -> np.ndarray:
+    """Horizontal CoM acceleration the law asks for [m/s^2]: the push's own
+    acceleration plus k_s (c - s_ref) - d c_dot (the person's controlled part)."""
+    p = ctx.params
+    c, v = fq.com_m[:2], fq.vcom_mps[:2]
+    return fq.push_force_N[:2] / fq.mass_kg + p.k_s_per_s2 * (c - ctx.com_ref_m[:2]) - p.com_damping_per_s * v
+
+
+def brake_lower(x: float, xdot: float, x_min: float, brake: float, dt: float) -> float:
+    """Lowest acceleration of a coordinate that keeps it stoppable above ``x_min``:
+    after one step its velocity must not be below -sqrt(2 brake (x_next - x_min))."""
+    room = max(x - x_min, 0.0)
+    v_allowed = -math.sqrt(2.0 * brake * room)
+    lo_vel = (v_allowed - xdot) / dt
+    lo_pos = 2.0 * (x_min - x - xdot * dt) / dt**2
+    return max(lo_vel, lo_pos) if room > 0 else lo_pos
+
+
+def joint_accel_bounds(q: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, brake: float,
+                       dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Acceleration bounds [rad/s^2] keeping each joint inside [lo, hi] and able to stop
+    with ``brake`` before the limit (vectorised :func:`brake_lower` on both sides)."""
+    room_hi = np.maximum(hi - q, 0.0)
+    room_lo = np.maximum(q - lo, 0.0)
+    ub = np.minimum((np.sqrt(2 * brake * room_hi) - v) / dt, 2 * (hi - q - v * dt) / dt**2)
+    lb = np.maximum((-np.sqrt(2 * brake * room_lo) - v) / dt, 2 * (lo - q - v * dt) / dt**2)
+    # never ask for the impossible from rounding: keep lb <= ub
+    bad = lb > ub
+    mid = 0.5 * (lb + ub)
+    lb = np.where(bad, mid, lb)
+    ub = np.where(bad, mid, ub)
+    return lb, ub
+
+
+def default_pieces(rig, params: BalanceParams, n_feet: int) -> list[Piece]:
+    """The planted-feet QP: the paper's terms plus the documented extensions."""
+    pieces: list[Piece] = [FeetFixed(n_feet), ZmpInSupport(), VerticalForce(), Friction(params.friction),
+                           ComHeightBound()]
+    if params.symmetry:
+        pieces.append(Symmetry(rig))
+    pieces.append(ComLawExact() if params.com_law == "exact" else ComLawSoft(params.w_com_law))
+    pieces += [Effort(rig, params), VerticalReward(params.w2_vertical)]
+    if params.w_com_height > 0:
+        pieces.append(ComHeight(params.w_com_height))
+    if params.w_posture > 0:
+        pieces.append(PostureReturn(rig, params))
+    return pieces

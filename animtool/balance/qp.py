@@ -1,0 +1,238 @@
+"""The planted-feet balance QP: built once with CasADi, solved per step.
+
+``BalanceQP(rig, params, solver)`` sums the pieces of :mod:`animtool.balance.pieces`
+symbolically into one ``casadi`` solver whose parameters are the per-step matrices (the
+QP's structure is fixed; only numbers change). ``solve(fq, ctx)`` fills the parameters,
+solves, and decides feasibility from the solver status AND an independent residual
+check of every row against its bounds; it returns a :class:`BalanceResult`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SolverError, choices
+from ..quiet import silence_stdout
+from .frame import FrameQuantities, signed_distance_inside
+from .params import BalanceParams
+from .pieces import Context, Cost, Piece, Rows, Symbols, centroidal_fill, default_pieces, joint_accel_bounds
+
+SOLVERS = ("qpoases", "ipopt", "osqp")
+
+
+@dataclass
+class BalanceResult:
+    """One step's solution.
+
+    Attributes:
+        status: ``solved``, ``infeasible`` (no planted solution: a step is needed) or
+            ``failed`` (the solver broke down; treated as infeasible by the caller).
+        qdd: (nv,) accelerations (the last iterate when not solved).
+        zmp_m: (3,) ZMP on the floor from the solution's ground wrench [m].
+        zmp_margin_m: signed distance of the ZMP inside the real (unshrunk) support [m].
+        ground_force_N: (3,) ground reaction force.
+        com_acc_mps2: (3,) CoM acceleration.
+        residual_max: largest bound violation over all rows, in units of each row's tol.
+        violated: the piece with the largest violation (``None`` when feasible).
+        solver_status: the solver's own return status string.
+        solve_time_s: wall time of the solver call [s].
+    """
+
+    status: str
+    qdd: np.ndarray
+    zmp_m: np.ndarray
+    zmp_margin_m: float
+    ground_force_N: np.ndarray
+    com_acc_mps2: np.ndarray
+    residual_max: float
+    violated: str | None
+    solver_status: str
+    solve_time_s: float
+    objective: float = math.nan
+    residuals: dict = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.status == "solved"
+
+
+class BalanceQP:
+    """Mode 1 QP over qdd. Build once per clip (``reset`` rebuilds the solver's state)."""
+
+    def __init__(self, rig, params: BalanceParams, solver: str = "qpoases", n_feet: int | None = None,
+                 pieces: list[Piece] | None = None):
+        import casadi as ca
+
+        if solver not in SOLVERS:
+            raise SolverError(f"unknown solver {solver!r}; valid: {choices(SOLVERS)}")
+        self.ca = ca
+        self.rig = rig
+        self.params = params
+        self.solver_name = solver
+        n_feet = len(rig.feet) if n_feet is None else n_feet
+        self.pieces = pieces if pieces is not None else default_pieces(rig, params, n_feet)
+        S = Symbols(rig, ca)
+        self.S = S
+        f = 0
+        g_rows = []
+        self.row_slices: list[tuple[Piece, slice, float]] = []
+        n = 0
+        for piece in self.pieces:
+            out = piece.build(S)
+            if isinstance(out, Cost):
+                f = f + out.expr
+            elif isinstance(out, Rows):
+                g_rows.append(out.expr)
+                self.row_slices.append((piece, slice(n, n + out.n), out.tol))
+                n += out.n
+            else:  # pragma: no cover
+                raise TypeError(f"{piece.name}.build returned {type(out).__name__}")
+        self.n_rows = n
+        self.p_sym = ca.vertcat(*[ca.vec(sym) for _, _, sym in S.params])
+        self.g_sym = ca.vertcat(*g_rows)
+        self.f_sym = f
+        self._p_layout = [(name, shape) for name, shape, _ in S.params]
+        self.n_params = int(self.p_sym.numel())
+        # numeric evaluators for the independent check (same expressions, no solver)
+        self._g_fun = ca.Function("g", [S.x, self.p_sym], [self.g_sym])
+        self._f_fun = ca.Function("f", [S.x, self.p_sym], [self.f_sym])
+        self._aux = ca.Function("aux", [S.x, self.p_sym], [S.F, S.M, S.cdd])
+        self._build_solver()
+        self._x_prev = np.zeros(S.nv)
+        self.lbx = np.full(S.nv, -np.inf)
+        self.ubx = np.full(S.nv, np.inf)
+
+    # ------------------------------------------------------------------ building
+    def _build_solver(self) -> None:
+        self._fresh = True
+        ca = self.ca
+        prob = {"x": self.S.x, "p": self.p_sym, "f": self.f_sym, "g": self.g_sym}
+        with silence_stdout():  # qpOASES prints its licence banner on construction
+            self._make_solver(ca, prob)
+
+    def _make_solver(self, ca, prob) -> None:
+        if self.solver_name == "qpoases":
+            opts = {"printLevel": "none", "error_on_fail": False, "sparse": False, "enableRegularisation": True}
+            self.solver = ca.qpsol("balance_qp", "qpoases", prob, opts)
+        elif self.solver_name == "osqp":
+            opts = {"error_on_fail": False, "osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7,
+                                                     "max_iter": 20000, "polish": True}}
+            self.solver = ca.qpsol("balance_qp", "osqp", prob, opts)
+        else:
+            opts = {"error_on_fail": False, "print_time": False,
+                    "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 500}}
+            self.solver = ca.nlpsol("balance_qp", "ipopt", prob, opts)
+
+    def reset(self) -> None:
+        """Drop the solver's internal state (qpOASES hot-starts from its last working
+        set; after an infeasible solve that state misleads the next problem)."""
+        self._build_solver()
+        self._x_prev = np.zeros(self.S.nv)
+
+    def describe(self) -> dict:
+        """The built problem, inspectable without solving."""
+        return {"solver": self.solver_name, "variables": self.S.nv, "rows": self.n_rows,
+                "parameters": self.n_params,
+                "pieces": [p.name for p in self.pieces],
+                "rows_by_piece": {p.name: s.stop - s.start for p, s, _ in self.row_slices}}
+
+    # ------------------------------------------------------------------ solving
+    def pack(self, fq: FrameQuantities, ctx: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Parameter vector, row bounds and variable bounds for one step."""
+        values = centroidal_fill(fq)
+        lbg = np.empty(self.n_rows)
+        ubg = np.empty(self.n_rows)
+        for piece, sl, _ in self.row_slices:
+            fill = piece.fill(fq, ctx)
+            values.update(fill.params)
+            lbg[sl] = fill.lb
+            ubg[sl] = fill.ub
+        for piece in self.pieces:
+            if not any(piece is p for p, _, _ in self.row_slices):
+                values.update(piece.fill(fq, ctx).params)
+        parts = []
+        for name, shape in self._p_layout:
+            v = np.asarray(values[name], dtype=float)
+            if v.size != shape[0] * shape[1]:
+                raise ValueError(f"parameter {name}: expected {shape}, got {v.shape}")
+            parts.append(v.reshape(shape).ravel(order="F"))
+        p = np.concatenate(parts)
+        lbx, ubx = self.variable_bounds(fq, ctx)
+        return p, lbg, ubg, lbx, ubx
+
+    def variable_bounds(self, fq: FrameQuantities, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        """Joint accelerations that keep every joint within its range (braking bound)."""
+        rig = self.rig
+        lbx = np.full(rig.nv, -np.inf)
+        ubx = np.full(rig.nv, np.inf)
+        iq = np.concatenate([np.arange(s.idx_q, s.idx_q + s.nq) for s in rig.joints])
+        iv = np.concatenate([np.arange(s.idx_v, s.idx_v + s.nq) for s in rig.joints])
+        lb, ub = joint_accel_bounds(fq.q[iq], fq.v[iv], rig.lower_q[iq], rig.upper_q[iq],
+                                    ctx.params.joint_brake_rad_s2, ctx.dt_s)
+        lbx[iv], ubx[iv] = lb, ub
+        return lbx, ubx
+
+    def solve(self, fq: FrameQuantities, ctx: Context) -> BalanceResult:
+        p, lbg, ubg, lbx, ubx = self.pack(fq, ctx)
+        x0 = np.clip(self._x_prev, np.where(np.isfinite(lbx), lbx, -1e6), np.where(np.isfinite(ubx), ubx, 1e6))
+        t0 = time.perf_counter()
+        if self._fresh:  # the first call may create C solver state (and print)
+            with silence_stdout():
+                sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            self._fresh = False
+        else:
+            sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        dt = time.perf_counter() - t0
+        stats = self.solver.stats()
+        x = np.array(sol["x"]).ravel()
+        status_str = str(stats.get("return_status", ""))
+        ok_status = bool(stats.get("success", False))
+        res = self.check(x, p, lbg, ubg, lbx, ubx)
+        feasible = ok_status and res["max"] <= 1.0 and np.all(np.isfinite(x))
+        F, M, cdd = (np.array(v).ravel() for v in self._aux(x, p))
+        zmp = zmp_from_wrench(fq.com_m, F, M)
+        margin = signed_distance_inside(fq.edges, zmp[:2]) if len(fq.edges) else -math.inf
+        if feasible:
+            self._x_prev = x
+            status = "solved"
+        else:
+            status = "infeasible" if np.all(np.isfinite(x)) else "failed"
+        return BalanceResult(status=status, qdd=x, zmp_m=zmp, zmp_margin_m=margin, ground_force_N=F,
+                             com_acc_mps2=cdd, residual_max=float(res["max"]),
+                             violated=None if feasible else res["worst"], solver_status=status_str,
+                             solve_time_s=dt, objective=float(self._f_fun(x, p)), residuals=res["by_piece"])
+
+    def check(self, x, p, lbg, ubg, lbx, ubx) -> dict:
+        """Independent residual check: every row and bound, in units of its tolerance."""
+        g = np.array(self._g_fun(x, p)).ravel()
+        by_piece = {}
+        worst, worst_v = None, 0.0
+        for piece, sl, tol in self.row_slices:
+            lo, hi, gv = lbg[sl], ubg[sl], g[sl]
+            scale = tol * (1.0 + np.abs(np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0))))
+            viol = np.maximum(np.maximum(lo - gv, gv - hi), 0.0) / scale
+            v = float(np.max(viol)) if viol.size else 0.0
+            by_piece[piece.name] = v
+            if v > worst_v:
+                worst, worst_v = piece.name, v
+        tol_x = 1e-6 * (1.0 + np.abs(np.where(np.isfinite(lbx), lbx, 0.0)))
+        vx = np.maximum(np.maximum(lbx - x, x - ubx), 0.0) / tol_x
+        v = float(np.max(vx))
+        by_piece["joint_limits"] = v
+        if v > worst_v:
+            worst, worst_v = "joint_limits", v
+        return {"max": worst_v, "worst": worst, "by_piece": by_piece}
+
+
+def zmp_from_wrench(com: np.ndarray, F: np.ndarray, M_com: np.ndarray) -> np.ndarray:
+    """ZMP on the floor z = 0 from the ground force F [N] and its moment about the CoM [N m]
+    (eqs. 5-6 in this frame): the point where the horizontal ground moment vanishes."""
+    if F[2] <= 1e-9:
+        return np.array([math.nan, math.nan, 0.0])
+    px = com[0] - (M_com[1] + com[2] * F[0]) / F[2]
+    py = com[1] + (M_com[0] - com[2] * F[1]) / F[2]
+    return np.array([px, py, 0.0])

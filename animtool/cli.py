@@ -1,0 +1,283 @@
+"""The ``animtool`` command line.
+
+Data (``--json`` reports) goes to stdout, messages and progress to stderr. Exit codes:
+0 success, 1 a result with violations (``check``) or a failed batch job, 2 bad input
+(one line on stderr, never a traceback), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+import click
+
+from . import __version__
+from .errors import AnimtoolError, OutputError
+
+CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
+
+
+class _State:
+    verbose = 0
+    quiet = False
+
+
+STATE = _State()
+
+
+def _use_color() -> bool:
+    return "NO_COLOR" not in os.environ and sys.stderr.isatty()
+
+
+def info(msg: str) -> None:
+    """A message for people, on stderr (suppressed by -q)."""
+    if not STATE.quiet:
+        click.echo(msg, err=True, color=_use_color())
+
+
+def emit_json(obj) -> None:
+    click.echo(json.dumps(obj, indent=2, sort_keys=False, default=_json_default))
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    return str(o)
+
+
+class AnimtoolGroup(click.Group):
+    """Turns every user error into one line on stderr and its exit code."""
+
+    def main(self, *args, **kwargs):
+        kwargs["standalone_mode"] = False
+        try:
+            rv = super().main(*args, **kwargs)
+            sys.exit(rv if isinstance(rv, int) else 0)
+        except click.exceptions.Exit as e:
+            sys.exit(e.exit_code)
+        except click.exceptions.Abort:
+            click.echo("animtool: interrupted", err=True)
+            sys.exit(130)
+        except KeyboardInterrupt:
+            click.echo("animtool: interrupted (no partial outputs were left)", err=True)
+            sys.exit(130)
+        except click.UsageError as e:
+            hint = f" (see 'animtool {e.ctx.command_path.split(' ', 1)[1]} --help')" if e.ctx and " " in e.ctx.command_path else " (see 'animtool --help')"
+            click.echo(f"animtool: error: {e.format_message()}{hint}", err=True)
+            sys.exit(2)
+        except click.ClickException as e:
+            click.echo(f"animtool: error: {e.format_message()}", err=True)
+            sys.exit(e.exit_code)
+        except AnimtoolError as e:
+            click.echo(f"animtool: error: {e}", err=True)
+            sys.exit(e.exit_code)
+        except BrokenPipeError:
+            sys.exit(1)
+        except Exception as e:  # noqa: BLE001 - last resort, still one line
+            if STATE.verbose:
+                raise
+            click.echo(f"animtool: internal error: {type(e).__name__}: {e} (run with -v for details)", err=True)
+            sys.exit(3)
+
+
+@click.group(cls=AnimtoolGroup, context_settings=CONTEXT)
+@click.version_option(__version__, "--version", prog_name="animtool")
+@click.option("-v", "--verbose", count=True, help="More messages (twice: tracebacks on internal errors).")
+@click.option("-q", "--quiet", is_flag=True, help="Only errors on stderr.")
+def main(verbose: int, quiet: bool) -> None:
+    """Physically plausible push reactions for human characters, as BVH clips.
+
+    \b
+    Examples:
+      animtool generate                      # default rig, standing, 30 Ns from behind
+      animtool generate --push push-front-30Ns -o out/front
+      animtool generate --set force_N=350 --set clip.duration_s=2 --json
+      animtool presets list
+    """
+    STATE.verbose = verbose
+    STATE.quiet = quiet
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _progress(label: str):
+    """A progress callback drawing a bar on stderr when it is a terminal."""
+    if STATE.quiet or not sys.stderr.isatty():
+        return None, (lambda: None)
+    bar = click.progressbar(length=1000, label=label, file=sys.stderr)
+    bar.__enter__()
+    last = [0]
+
+    def update(frac: float) -> None:
+        n = int(frac * 1000)
+        if n > last[0]:
+            bar.update(n - last[0])
+            last[0] = n
+
+    def close() -> None:
+        bar.__exit__(None, None, None)
+
+    return update, close
+
+
+def _output_targets(out: str | None, default_stem: str) -> tuple[list[tuple[object, Path]], Path]:
+    """(exporter, path) pairs and the report path for ``-o``: a stem writes every
+    registered format, a file with a known extension only that one."""
+    from exporters import available_exporters, exporter_for_suffix
+
+    p = Path(out) if out else Path("out") / default_stem
+    suffix = p.suffix.lower()
+    if suffix and suffix != ".json":
+        exp = exporter_for_suffix(suffix)
+        return [(exp, p)], p.with_suffix(".json")
+    stem = p.with_suffix("") if suffix == ".json" else p
+    targets = []
+    for exp in available_exporters().values():
+        targets.append((exp, stem.with_name(stem.name + exp.extensions[0])))
+    return targets, stem.with_name(stem.name + ".json")
+
+
+def _prepare_dir(path: Path) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(f"cannot create folder {str(path.parent)!r}: {e.strerror}") from None
+    if not os.access(path.parent, os.W_OK):
+        raise OutputError(f"folder {str(path.parent)!r} is not writable")
+
+
+def resolve_pose(rig, pose: str):
+    """``--pose``: a pose name, a pose YAML, or ``FILE.bvh:FRAME``."""
+    from .poses import resolve_pose_arg
+
+    return resolve_pose_arg(rig, pose)
+
+
+# --------------------------------------------------------------------------- generate
+
+
+@main.command(context_settings=CONTEXT)
+@click.option("--rig", "rig_name", default="humanoid", show_default=True, help="Rig name in rigs/ or a YAML path.")
+@click.option("--height", type=float, default=None, help="Body height [m] (rescales the rig).")
+@click.option("--mass", type=float, default=None, help="Body mass [kg] (rescales the rig).")
+@click.option("--pose", default="standing", show_default=True,
+              help="Start pose: a name from the rig, a pose YAML, or FILE.bvh:FRAME.")
+@click.option("--push", "push_name", default="push-behind-30Ns", show_default=True,
+              help="Push preset name in presets/ or a YAML path.")
+@click.option("-o", "--out", default=None,
+              help="Output stem (all formats) or file (that format), plus a .json report. "
+                   "Default: out/<preset>.")
+@click.option("--fps", type=float, default=None, help="Clip frame rate [1/s] (default: the preset's).")
+@click.option("--duration", type=float, default=None, help="Clip length [s] (default: the preset's).")
+@click.option("--solver", type=click.Choice(["qpoases", "ipopt", "osqp"]), default=None,
+              help="QP solver (default: the preset's, qpoases).")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+              help="Override a preset value, e.g. push.force_N=250 (repeatable).")
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON on stdout.")
+@click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver, overrides, as_json, force):
+    """Generate a push reaction and export it (BVH, plus every registered format).
+
+    \b
+    Examples:
+      animtool generate
+      animtool generate --push push-behind-120Ns -o out/big.bvh
+      animtool generate --height 1.80 --mass 80 --set force_N=320
+    """
+    from .clip import atomic_write_text
+    from .generate import generate as run
+    from .presets import load_preset
+    from .rig import load_rig
+
+    for name, val, lo, hi in (("--fps", fps, 1, 1000), ("--duration", duration, 1e-3, 60)):
+        if val is not None and not (lo <= val <= hi):
+            raise click.BadParameter(f"must be in [{lo:g}, {hi:g}], got {val:g}", param_hint=name)
+    preset = load_preset(push_name, overrides)
+    rig = load_rig(rig_name, height_m=height, mass_kg=mass)
+    q0 = resolve_pose(rig, pose)
+    targets, report_path = _output_targets(out, preset.name)
+    all_paths = [p for _, p in targets] + [report_path]
+    if not force:
+        existing = [str(p) for p in all_paths if p.exists()]
+        if existing:
+            raise OutputError(f"{', '.join(existing)} exists; use --force to overwrite")
+    for p in all_paths:
+        _prepare_dir(p)
+    update, close = _progress("balancing")
+    try:
+        result = run(rig, preset, q0, solver=solver, duration_s=duration, fps=fps, progress=update,
+                     pose_name=pose)
+    finally:
+        close()
+    result.clip.name = report_path.stem
+    for exp, path in targets:
+        exp.write(result.clip, path)
+    report = result.report()
+    report["outputs"] = [str(p) for p in all_paths]
+    report["rig"] = rig.name
+    atomic_write_text(report_path, json.dumps(report, indent=2, default=_json_default) + "\n")
+    m = report["metrics"]
+    info(f"{report['outcome']}: {preset.name} ({report['impulse_Ns']:.1f} Ns) on {rig.name}, "
+         f"{report['frames']} frames at {report['fps']:g} fps"
+         + (f"; planted balance failed at {report['switch_time_s']:.3f} s ({report['switch_reason']})"
+            if report["switch_time_s"] is not None else "")
+         + f"; ZMP margin min {m['zmp_margin_min_m'] * 1000:.1f} mm, CoM drop {m['com_drop_max_m'] * 100:.1f} cm")
+    for p in all_paths:
+        info(f"wrote {p}")
+    if as_json:
+        emit_json(report)
+
+
+# --------------------------------------------------------------------------- listings
+
+
+@main.group(context_settings=CONTEXT)
+def presets():
+    """Shipped push presets."""
+
+
+@presets.command("list")
+@click.option("--json", "as_json", is_flag=True, help="JSON on stdout.")
+def presets_list(as_json):
+    """List the shipped presets with one-line descriptions."""
+    from .presets import list_presets
+
+    rows = list_presets()
+    if as_json:
+        emit_json([{"name": n, "description": d} for n, d in rows])
+    else:
+        w = max((len(n) for n, _ in rows), default=0)
+        for n, d in rows:
+            click.echo(f"{n:<{w}}  {d}")
+
+
+@main.group(context_settings=CONTEXT)
+def rigs():
+    """Shipped rigs."""
+
+
+@rigs.command("list")
+@click.option("--json", "as_json", is_flag=True, help="JSON on stdout.")
+def rigs_list(as_json):
+    """List the shipped rigs with one-line descriptions."""
+    from .rig import list_rigs
+
+    rows = list_rigs()
+    if as_json:
+        emit_json([{"name": n, "description": d} for n, d in rows])
+    else:
+        w = max((len(n) for n, _ in rows), default=0)
+        for n, d in rows:
+            click.echo(f"{n:<{w}}  {d}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,327 @@
+"""Typed presets: a push, clip settings, balance parameters and the solver.
+
+A preset file (``presets/*.yaml``) has the sections ``description``, ``push``, ``clip``,
+``balance`` and ``solver``; every key carries its unit in its name. Unknown keys are an
+error listing the valid ones. ``--set key=value`` overrides any value: ``push.force_N=250``,
+``clip.duration_s=2`` or, where the key name is unique, just ``force_N=250``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from . import paths
+from .balance.params import COM_LAWS, BalanceParams
+from .errors import PresetError, choices
+from .push import FROM_DIRECTIONS_DEG, PROFILES, PushSpec, direction_from_deg
+from .yamlio import Lines, as_number, as_vector, check_keys, load_yaml
+
+SOLVERS = ("qpoases", "ipopt", "osqp")
+DEFAULT_SOLVER = "qpoases"
+DEFAULT_PRESET = "push-behind-30Ns"
+
+PUSH_KEYS = {"force_N", "from", "direction_deg", "force_vector_N", "start_s", "duration_s", "body",
+             "point_m", "profile"}
+MAX_FORCE_N = 5000.0
+MAX_DURATION_S = 5.0
+
+
+@dataclass(frozen=True)
+class ClipSettings:
+    duration_s: float = 3.0
+    """Clip length [s]."""
+    fps: float = 30.0
+    """Frame rate of the exported clip [1/s]."""
+    sim_hz: float = 240.0
+    """Simulation rate [1/s]; the step is 1 / (fps * round(sim_hz / fps))."""
+
+    @property
+    def substeps(self) -> int:
+        return max(1, int(round(self.sim_hz / self.fps)))
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / (self.fps * self.substeps)
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A loaded preset: the raw push section (resolved against a rig later) and typed
+    settings. ``name`` is the file stem, ``source`` its path."""
+
+    name: str
+    source: str
+    description: str
+    push: dict
+    clip: ClipSettings
+    balance: BalanceParams
+    solver: str
+    lines: Lines = field(repr=False, compare=False, default=None)
+
+    def resolved_dict(self, push: PushSpec | None = None) -> dict:
+        """Everything that determines the output, for the report (and its hash)."""
+        out = {"name": self.name, "description": self.description, "push": dict(self.push),
+               "clip": asdict(self.clip), "balance": asdict(self.balance), "solver": self.solver}
+        if push is not None:
+            out["push_resolved"] = {"force_vector_N": list(push.force_vector_N), "start_s": push.start_s,
+                                    "duration_s": push.duration_s, "body": push.body,
+                                    "point_m": list(push.point_m), "profile": push.profile,
+                                    "impulse_Ns": push.impulse_Ns}
+        return out
+
+
+SECTIONS = {"description", "push", "clip", "balance", "solver"}
+
+
+def list_presets() -> list[tuple[str, str]]:
+    out = []
+    for p in sorted(paths.presets_dir().glob("*.yaml")):
+        try:
+            data, _ = load_yaml(p)
+            out.append((p.stem, str(data.get("description", "")) if isinstance(data, dict) else ""))
+        except Exception:  # noqa: BLE001
+            out.append((p.stem, "(unreadable)"))
+    return out
+
+
+def resolve_preset_path(preset: str | Path) -> Path:
+    p = Path(preset)
+    if p.suffix in (".yaml", ".yml") or "/" in str(preset):
+        return p
+    cand = paths.presets_dir() / f"{preset}.yaml"
+    if not cand.exists():
+        raise PresetError(f"unknown preset {preset!r}; shipped presets: {choices(n for n, _ in list_presets())} "
+                          "(or give a .yaml path)")
+    return cand
+
+
+def load_preset(preset: str | Path = DEFAULT_PRESET, overrides: list[str] | tuple[str, ...] = ()) -> Preset:
+    """Load a preset and apply ``key=value`` overrides."""
+    path = resolve_preset_path(preset)
+    data, lines = load_yaml(path)
+    if data is None:
+        raise PresetError("empty preset", path=str(path))
+    data = copy.deepcopy(data)
+    for ov in overrides:
+        _apply_override(data, ov)
+    return preset_from_data(data, lines, name=path.stem)
+
+
+def _apply_override(data: Any, text: str) -> None:
+    if not isinstance(data, dict):
+        raise PresetError("cannot apply --set to a preset that is not a mapping")
+    if "=" not in text:
+        raise PresetError(f"--set {text!r}: expected key=value")
+    key, _, raw = text.partition("=")
+    key = key.strip()
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError:
+        raise PresetError(f"--set {text!r}: cannot parse value {raw!r}") from None
+    parts = key.split(".")
+    if len(parts) == 1:
+        owners = [s for s, keys in _section_keys().items() if key in keys]
+        if key in SECTIONS:
+            data[key] = value
+            return
+        if len(owners) != 1:
+            raise PresetError(f"--set {key!r}: " + (f"ambiguous, in sections {', '.join(owners)}; use section.key"
+                                                   if owners else f"unknown key; valid: {choices(_all_keys())}"))
+        parts = [owners[0], key]
+    sec = parts[0]
+    if sec not in SECTIONS:
+        raise PresetError(f"--set {key!r}: unknown section {sec!r}; valid: {choices(SECTIONS)}")
+    node = data
+    for p in parts[:-1]:
+        if not isinstance(node.get(p), dict):
+            node[p] = {}
+        node = node[p]
+    node[parts[-1]] = value
+
+
+def _section_keys() -> dict[str, set[str]]:
+    return {"push": PUSH_KEYS, "clip": {f.name for f in fields(ClipSettings)},
+            "balance": set(BalanceParams.field_names())}
+
+
+def _all_keys() -> list[str]:
+    out = set(SECTIONS)
+    for s, keys in _section_keys().items():
+        out |= {f"{s}.{k}" for k in keys}
+    return sorted(out)
+
+
+def preset_from_data(data: Any, lines: Lines, name: str = "preset") -> Preset:
+    E = PresetError
+    check_keys(data, SECTIONS, lines, what="section", error=E)
+    push = data.get("push")
+    if push is None:
+        raise E("missing section 'push'", path=lines.path, line=lines.of())
+    check_keys(push, PUSH_KEYS, lines, "push", error=E)
+    _validate_push(push, lines)
+    clip = _dataclass_from(ClipSettings, data.get("clip") or {}, lines, "clip")
+    if not (0 < clip.duration_s <= 60):
+        raise E(f"clip.duration_s must be in (0, 60] s, got {clip.duration_s}", path=lines.path,
+                line=lines.of("clip", "duration_s"))
+    if not (1 <= clip.fps <= 1000):
+        raise E(f"clip.fps must be in [1, 1000], got {clip.fps}", path=lines.path, line=lines.of("clip", "fps"))
+    if not (clip.fps <= clip.sim_hz <= 5000):
+        raise E(f"clip.sim_hz must be in [fps, 5000], got {clip.sim_hz}", path=lines.path,
+                line=lines.of("clip", "sim_hz"))
+    balance = _dataclass_from(BalanceParams, data.get("balance") or {}, lines, "balance")
+    _validate_balance(balance, lines)
+    solver = data.get("solver", DEFAULT_SOLVER)
+    if solver not in SOLVERS:
+        raise E(f"unknown solver {solver!r}; valid: {choices(SOLVERS)}", path=lines.path, line=lines.of("solver"))
+    return Preset(name=name, source=lines.path, description=str(data.get("description", "")), push=dict(push),
+                  clip=clip, balance=balance, solver=solver, lines=lines)
+
+
+def _dataclass_from(cls, raw: Any, lines: Lines, section: str):
+    E = PresetError
+    valid = {f.name: f for f in fields(cls)}
+    check_keys(raw, set(valid), lines, section, error=E)
+    kwargs = {}
+    defaults = cls()
+    for k, v in raw.items():
+        d = getattr(defaults, k)
+        if isinstance(d, bool):
+            if not isinstance(v, bool):
+                raise E(f"{section}.{k} must be true or false, got {v!r}", path=lines.path, line=lines.of(section, k))
+            kwargs[k] = v
+        elif isinstance(d, (int, float)):
+            kwargs[k] = as_number(v, lines, section, k, error=E)
+        elif isinstance(d, str):
+            if not isinstance(v, str):
+                raise E(f"{section}.{k} must be a string, got {v!r}", path=lines.path, line=lines.of(section, k))
+            kwargs[k] = v
+        elif isinstance(d, dict):
+            if not isinstance(v, dict):
+                raise E(f"{section}.{k} must be a mapping, got {v!r}", path=lines.path, line=lines.of(section, k))
+            merged = dict(d)
+            for kk, vv in v.items():
+                merged[str(kk)] = as_number(vv, lines, section, k, kk, nonneg=True, error=E)
+            kwargs[k] = merged
+    return replace(defaults, **kwargs)
+
+
+def _validate_balance(b: BalanceParams, lines: Lines) -> None:
+    E = PresetError
+
+    def bad(key, msg):
+        raise E(f"balance.{key} {msg}", path=lines.path, line=lines.of("balance", key))
+
+    if b.com_law not in COM_LAWS:
+        bad("com_law", f"must be one of {choices(COM_LAWS)}, got {b.com_law!r}")
+    if b.k_s_per_s2 >= 0:
+        bad("k_s_per_s2", f"must be < 0 (a restoring law), got {b.k_s_per_s2}")
+    for key in ("w1_effort", "w_com_law", "w_com_height", "w_posture", "com_damping_per_s", "com_height_kp_per_s2",
+                "com_height_kd_per_s", "posture_kp_per_s2", "posture_kd_per_s", "foot_kp_per_s2", "foot_kd_per_s",
+                "zmp_margin_m", "root_regularization", "symmetry_lookahead_s", "w2_vertical"):
+        if getattr(b, key) < 0:
+            bad(key, f"must be >= 0, got {getattr(b, key)}")
+    for key in ("max_com_drop_m", "com_brake_mps2", "joint_brake_rad_s2", "friction", "max_vertical_force_bw"):
+        if getattr(b, key) <= 0:
+            bad(key, f"must be > 0, got {getattr(b, key)}")
+    if not 0 <= b.min_vertical_force_bw < b.max_vertical_force_bw:
+        bad("min_vertical_force_bw", "must be >= 0 and below max_vertical_force_bw")
+
+
+def _validate_push(push: dict, lines: Lines) -> None:
+    E = PresetError
+    has_vec = "force_vector_N" in push
+    if has_vec and any(k in push for k in ("force_N", "from", "direction_deg")):
+        raise E("give either force_vector_N or force_N with from/direction_deg, not both", path=lines.path,
+                line=lines.of("push"))
+    if has_vec:
+        v = as_vector(push["force_vector_N"], 3, lines, "push", "force_vector_N", error=E)
+        mag = float(np.linalg.norm(v))
+        if mag <= 0:
+            raise E("push.force_vector_N must not be zero", path=lines.path, line=lines.of("push", "force_vector_N"))
+    else:
+        if "force_N" not in push:
+            raise E("push needs force_N (with from or direction_deg) or force_vector_N", path=lines.path,
+                    line=lines.of("push"))
+        mag = as_number(push["force_N"], lines, "push", "force_N", positive=True, error=E)
+        if ("from" in push) == ("direction_deg" in push):
+            raise E("push needs exactly one of from or direction_deg", path=lines.path, line=lines.of("push"))
+        if "from" in push and push["from"] not in FROM_DIRECTIONS_DEG:
+            raise E(f"push.from must be one of {choices(FROM_DIRECTIONS_DEG)}, got {push['from']!r}",
+                    path=lines.path, line=lines.of("push", "from"))
+        if "direction_deg" in push:
+            as_number(push["direction_deg"], lines, "push", "direction_deg", error=E)
+    if mag > MAX_FORCE_N:
+        raise E(f"push force {mag:g} N is beyond any human push (at most {MAX_FORCE_N:g} N)", path=lines.path,
+                line=lines.of("push", "force_vector_N" if has_vec else "force_N"))
+    if "duration_s" not in push:
+        raise E("push needs duration_s", path=lines.path, line=lines.of("push"))
+    d = as_number(push["duration_s"], lines, "push", "duration_s", positive=True, error=E)
+    if d > MAX_DURATION_S:
+        raise E(f"push.duration_s {d:g} s is longer than {MAX_DURATION_S:g} s", path=lines.path,
+                line=lines.of("push", "duration_s"))
+    as_number(push.get("start_s", 0.0), lines, "push", "start_s", nonneg=True, error=E)
+    if "point_m" in push:
+        as_vector(push["point_m"], 3, lines, "push", "point_m", error=E)
+    if "body" in push and not isinstance(push["body"], str):
+        raise E(f"push.body must be a body name, got {push['body']!r}", path=lines.path, line=lines.of("push", "body"))
+    if push.get("profile", "constant") not in PROFILES:
+        raise E(f"push.profile must be one of {choices(PROFILES)}, got {push.get('profile')!r}", path=lines.path,
+                line=lines.of("push", "profile"))
+
+
+def resolve_push(preset: Preset, rig, q_start: np.ndarray, start_s: float | None = None) -> PushSpec:
+    """Turn the preset's push section into a :class:`PushSpec` on ``rig``.
+
+    The default point is the paper's: the lower back near CoM height, i.e. on the back
+    surface of the root segment (its rearmost shape point) at the start pose's CoM height.
+    """
+    import pinocchio as pin
+
+    from .errors import RigError
+
+    raw = preset.push
+    lines = preset.lines
+    body = raw.get("body", rig.root.name)
+    try:
+        seg = rig.segment(body)
+    except RigError as exc:
+        raise PresetError(f"push.body: {exc.message}", path=lines.path if lines else None,
+                          line=lines.of("push", "body") if lines else None) from None
+    if "force_vector_N" in raw:
+        F = np.array([float(x) for x in raw["force_vector_N"]])
+        source = "force_vector_N"
+    else:
+        deg = FROM_DIRECTIONS_DEG[raw["from"]] if "from" in raw else float(raw["direction_deg"])
+        F = float(raw["force_N"]) * direction_from_deg(deg)
+        source = f"from: {raw['from']}" if "from" in raw else f"direction_deg: {raw['direction_deg']}"
+    if "point_m" in raw:
+        point = tuple(float(x) for x in raw["point_m"])
+    else:
+        data = rig.model.createData()
+        c = pin.centerOfMass(rig.model, data, q_start)
+        pin.framesForwardKinematics(rig.model, data, q_start)
+        M = data.oMf[rig.frame_id(seg.name)]
+        c_local = M.actInv(c)
+        back = min(_shape_min_x(s) for s in seg.shapes)
+        point = (float(back), 0.0, float(c_local[2]))
+    start = float(raw.get("start_s", 0.0)) if start_s is None else float(start_s)
+    if not math.isfinite(start) or start < 0:
+        raise PresetError(f"push start {start} s must be >= 0")
+    return PushSpec(force_vector_N=tuple(float(x) for x in F), start_s=start, duration_s=float(raw["duration_s"]),
+                    body=seg.name, point_m=point, profile=raw.get("profile", "constant"), source=source)
+
+
+def _shape_min_x(shape) -> float:
+    p = shape.params
+    if shape.kind == "capsule":
+        return float(min(p["a"][0], p["b"][0]) - p["radius"])
+    if shape.kind == "ellipsoid":
+        return float(p["center"][0] - p["radii"][0])
+    return float(p["center"][0] - p["size"][0] / 2)

@@ -1,0 +1,9 @@
+description: "300 N for 0.4 s from behind (120 Ns, the paper's fig. 15): needs a step"
+push:
+  force_N: 300
+  from: behind
+  start_s: 0.2
+  duration_s: 0.4
+clip:
+  duration_s: 3.0
+  fps: 30

@@ -1,0 +1,9 @@
+description: "300 N for 0.1 s from the front at the lower back (30 Ns)"
+push:
+  force_N: 300
+  from: front
+  start_s: 0.2
+  duration_s: 0.1
+clip:
+  duration_s: 3.0
+  fps: 30
