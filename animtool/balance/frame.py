@@ -32,7 +32,7 @@ class FrameQuantities:
         t_s: time [s]. q, v: configuration and velocity.
         mass_kg: total mass. com_m, vcom_mps: CoM position and velocity.
         Ag: (6, nv) centroidal momentum matrix, rows (linear [kg m/s], angular [kg m^2/s]
-            about the CoM). hdot_drift: (6,) dAg v, so hdot = Ag qdd + hdot_drift.
+            about the CoM). hdot_drift: (6,) the momentum rate at qdd = 0, so hdot = Ag qdd + hdot_drift.
         foot_J: (6 k, nv) sole-frame Jacobians (LOCAL_WORLD_ALIGNED, linear then angular)
             of the planted feet; foot_drift: (6 k,) their acceleration at qdd = 0;
             foot_err: (6 k,) pose error against the references (position [m], rotation
@@ -124,10 +124,14 @@ class FrameComputer:
     def compute(self, t_s: float, q: np.ndarray, v: np.ndarray, feet: list[FootRef], push, push_force_N) -> FrameQuantities:
         pin = self.pin
         model, data = self.model, self.data
-        pin.computeCentroidalMapTimeVariation(model, data, q, v)
+        # Ag from computeCentroidalMap; the drift as the momentum rate at qdd = 0. (The
+        # dAg of computeCentroidalMapTimeVariation misses the bias of composite joints in
+        # pin 4.1: tests/test_balance.py checks the drift against pin.centerOfMass.)
+        pin.computeCentroidalMap(model, data, q)
         Ag = np.array(data.Ag)
-        hdot_drift = np.array(data.dAg) @ v
         com = np.array(data.com[0])
+        pin.computeCentroidalMomentumTimeVariation(model, data, q, v, np.zeros(model.nv))
+        hdot_drift = np.concatenate([data.dhg.linear, data.dhg.angular])
         vcom = Ag[:3] @ v / self.mass
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         pin.computeJointJacobians(model, data, q)

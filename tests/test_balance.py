@@ -1,0 +1,177 @@
+"""The planted QP's pieces, each checked against an independent computation."""
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from animtool.balance.frame import FrameComputer, convex_hull_ccw, polygon_edges, signed_distance_inside
+from animtool.balance.params import BalanceParams
+from animtool.balance.pieces import Context, joint_accel_bounds
+from animtool.balance.qp import BalanceQP, zmp_from_wrench
+from animtool.push import PushSpec
+
+
+def _state(rig, q0, rng, scale=0.3):
+    v = np.zeros(rig.nv)
+    v[6:] = rng.normal(0, scale, rig.nv - 6)
+    v[0:6] = rng.normal(0, 0.05, 6)
+    a = rng.normal(0, 2.0, rig.nv)
+    return q0.copy(), v, a
+
+
+def test_com_acceleration_matches_finite_differences(rig, standing, rng):
+    """cdd = (Ag a + dAg v)/m, as the QP uses, against second differences of the CoM."""
+    q, v, a = _state(rig, standing, rng)
+    fc = FrameComputer(rig)
+    fq = fc.compute(0.0, q, v, fc.foot_refs(q), None, np.zeros(3))
+    cdd_qp = (fq.Ag[:3] @ a + fq.hdot_drift[:3]) / fq.mass_kg
+    data = rig.model.createData()
+    h = 1e-4
+
+    def com_at(t):
+        dq = v * t + 0.5 * a * t * t
+        return pin.centerOfMass(rig.model, data, pin.integrate(rig.model, q, dq))
+
+    # q(t) = q (+) (v t + a t^2/2) is a curve with q' = v, q'' = a only along the tangent
+    # for vector-space joints; for the free-flyer compare with pin's own acceleration too
+    cdd_fd = (com_at(h) - 2 * com_at(0) + com_at(-h)) / h**2
+    pin.centerOfMass(rig.model, data, q, v, a)
+    assert np.allclose(cdd_qp, data.acom[0], atol=1e-9)
+    assert np.allclose(cdd_qp, cdd_fd, atol=5e-3 * (1 + np.abs(cdd_qp).max()))
+    assert np.allclose(fq.vcom_mps, (com_at(h) - com_at(-h)) / (2 * h), atol=1e-6)
+
+
+def test_zmp_from_qp_wrench_matches_inverse_dynamics(rig, standing, rng):
+    """The ground wrench the QP's symbols give, against Pinocchio's RNEA with the push."""
+    q, v, a = _state(rig, standing, rng)
+    fc = FrameComputer(rig)
+    push = PushSpec(force_vector_N=(300.0, -40.0, 10.0), start_s=0.0, duration_s=0.1, body="Spine",
+                    point_m=(-0.1, 0.02, 0.05))
+    F_push = np.array(push.force_vector_N)
+    fq = fc.compute(0.0, q, v, fc.foot_refs(q), push, F_push)
+    qp = BalanceQP(rig, BalanceParams())
+    ctx = Context(q_ref=q, com_ref_m=fq.com_m, dt_s=1 / 240, params=BalanceParams())
+    p, *_ = qp.pack(fq, ctx)
+    F, M, _ = (np.array(x).ravel() for x in qp._aux(a, p))
+    zmp_qp = zmp_from_wrench(fq.com_m, F, M)
+    # independent: RNEA with the push as an external force on its body's joint
+    model, data = rig.model, rig.model.createData()
+    pin.forwardKinematics(model, data, q)
+    seg = rig.segment("Spine")
+    oMi = data.oMi[seg.joint_id]
+    r_world = oMi.act(np.array(push.point_m))
+    fext = [pin.Force.Zero() for _ in range(model.njoints)]
+    f_world = pin.Force(F_push, np.cross(r_world, F_push))  # about the world origin
+    fext[seg.joint_id] = oMi.actInv(f_world)
+    tau = pin.rnea(model, data, q, v, a, fext)
+    # the root's generalized force is the wrench the floor must supply (root frame)
+    oMroot = data.oMi[1]
+    w_ground = oMroot.act(pin.Force(tau[0:3], tau[3:6]))  # world axes, about the origin
+    Fg, Mg0 = w_ground.linear, w_ground.angular
+    zmp_id = np.array([-Mg0[1] / Fg[2], Mg0[0] / Fg[2], 0.0])  # moment about p horizontal = 0 on z = 0
+    assert np.allclose(F, Fg, atol=1e-6)
+    assert np.allclose(zmp_qp, zmp_id, atol=1e-9)
+
+
+def test_polygon_edges_and_distance():
+    sq = convex_hull_ccw(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]]))
+    E = polygon_edges(sq)
+    assert len(E) == 4
+    assert signed_distance_inside(E, np.array([0.5, 0.5])) == pytest.approx(0.5)
+    assert signed_distance_inside(E, np.array([0.9, 0.5])) == pytest.approx(0.1)
+    assert signed_distance_inside(E, np.array([1.2, 0.5])) == pytest.approx(-0.2)
+
+
+def test_joint_bounds_keep_joints_in_range():
+    """Driving a joint at its largest allowed acceleration never leaves the range."""
+    dt = 1 / 240
+    lo, hi = np.array([-1.0]), np.array([1.0])
+    q, v = np.array([0.0]), np.array([3.0])
+    for _ in range(400):
+        lb, ub = joint_accel_bounds(q, v, lo, hi, 60.0, dt)
+        a = ub
+        q = q + v * dt + 0.5 * a * dt**2
+        v = v + a * dt
+        assert q[0] <= hi[0] + 1e-9
+    # and from rest inside the range, the fastest approach allowed stops at the limit
+    q, v = np.array([0.0]), np.array([0.0])
+    for _ in range(400):
+        lb, ub = joint_accel_bounds(q, v, lo, hi, 60.0, dt)
+        room = hi[0] - q[0]
+        q = q + v * dt + 0.5 * ub * dt**2
+        v = v + ub * dt
+        assert q[0] <= hi[0] + 1e-9
+        assert v[0] <= math.sqrt(2 * 60.0 * room) + 1e-9  # never faster than it can still stop
+    assert hi[0] - q[0] < 1e-3 and abs(v[0]) <= 60.0 * dt  # it arrives (chatter below one step of braking)
+
+
+def _one_solve(rig, q, v, F=np.zeros(3), solver="qpoases", params=None, t=0.0):
+    params = params or BalanceParams()
+    fc = FrameComputer(rig)
+    push = PushSpec(force_vector_N=tuple(F) if np.any(F) else (1.0, 0, 0), start_s=0, duration_s=1, body="Hips",
+                    point_m=(-0.11, 0, 0.07))
+    feet = fc.foot_refs(q)
+    fq = fc.compute(t, q, v, feet, push, F)
+    qp = BalanceQP(rig, params, solver=solver)
+    ctx = Context(q_ref=q, com_ref_m=fq.com_m, dt_s=1 / 240, params=params)
+    return qp, fq, ctx, qp.solve(fq, ctx)
+
+
+def test_no_push_no_motion(rig, standing):
+    """Standing still, unpushed, at the reference: the QP asks for no acceleration."""
+    _, _, _, res = _one_solve(rig, standing, np.zeros(rig.nv), params=BalanceParams(w2_vertical=0.0))
+    assert res.success
+    assert np.abs(res.qdd).max() < 1e-7
+    # the paper's w2 reward alone lifts the CoM only until the height law balances it
+    _, _, _, res = _one_solve(rig, standing, np.zeros(rig.nv))
+    assert res.success and abs(res.com_acc_mps2[2]) < 0.01
+    assert res.zmp_m[0] == pytest.approx(0.045, abs=1e-4)  # under the CoM
+
+
+def test_feet_rows_hold_in_the_solution(rig, standing, rng):
+    """After a pushed solve the soles' accelerations are what the feet piece demands."""
+    v = np.zeros(rig.nv)
+    qp, fq, ctx, res = _one_solve(rig, standing, v, F=np.array([300.0, 0, 0]))
+    assert res.success
+    data = rig.model.createData()
+    pin.forwardKinematics(rig.model, data, standing, v, res.qdd)
+    pin.updateFramePlacements(rig.model, data)
+    for foot in rig.feet:
+        acc = pin.getFrameClassicalAcceleration(rig.model, data, rig.sole_frame(foot),
+                                                pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        assert np.abs(acc.linear).max() < 1e-6 and np.abs(acc.angular).max() < 1e-6
+
+
+def test_zmp_constraint_binds_on_a_big_push(rig, standing):
+    """A large push drives the ZMP to the (shrunk) front of the support, not beyond."""
+    _, fq, ctx, res = _one_solve(rig, standing, np.zeros(rig.nv), F=np.array([300.0, 0, 0]))
+    assert res.success
+    assert res.zmp_margin_m >= ctx.params.zmp_margin_m - 1e-6
+
+
+def test_infeasible_is_detected_named_and_reset(rig, standing):
+    """120 Ns from behind (the paper's fig. 15) has no planted solution: the generator
+    records when and which constraint, and the reset solver solves again."""
+    from animtool.generate import generate
+    from animtool.presets import load_preset
+
+    res = generate(rig, load_preset("push-behind-120Ns"), standing, duration_s=1.5)
+    assert res.outcome == "needs_step"
+    assert 0.2 < res.switch_time_s < 1.5
+    assert res.switch_reason in {"zmp_in_support", "com_height_bound", "joint_limits", "friction",
+                                 "vertical_force", "symmetry", "feet_fixed"}
+    assert res.clip.frames == res.switch_frame + 1
+    # the solver used for that clip was reset; a fresh problem from rest solves
+    qp, fq, ctx, ok = _one_solve(rig, standing, np.zeros(rig.nv))
+    assert ok.success
+
+
+@pytest.mark.parametrize("solver", ["qpoases", "osqp", "ipopt"])
+def test_each_solver_solves_the_same_step(rig, standing, solver):
+    _, _, _, ref = _one_solve(rig, standing, np.zeros(rig.nv), F=np.array([200.0, 0, 0]))
+    _, _, _, res = _one_solve(rig, standing, np.zeros(rig.nv), F=np.array([200.0, 0, 0]), solver=solver)
+    assert res.success, res.solver_status
+    tol = {"qpoases": 1e-8, "ipopt": 1e-4, "osqp": 1e-2}[solver]
+    assert np.abs(res.qdd - ref.qdd).max() < tol * (1 + np.abs(ref.qdd).max())
