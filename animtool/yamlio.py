@@ -116,6 +116,12 @@ def as_number(value: Any, lines: Lines, *where, positive: bool = False, nonneg: 
               error=InputError) -> float:
     """A finite real number (bool rejected), optionally > 0 or >= 0."""
     name = ".".join(map(str, where))
+    if isinstance(value, str):
+        # YAML 1.1 (PyYAML) reads 1e6 and 1.0e6 as strings: accept what float() reads
+        try:
+            value = float(value.strip())
+        except ValueError:
+            pass
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise error(f"{name} must be a number, got {value!r}", path=lines.path, line=lines.of(*where))
     x = float(value)

@@ -1,0 +1,114 @@
+"""Push presets: typed loading, overrides and every error path."""
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from animtool.errors import PresetError
+from animtool.presets import list_presets, load_preset, resolve_push
+
+
+def write(tmp_path, text, name="p.yaml"):
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def test_shipped_presets_load(rig, standing):
+    names = {n for n, _ in list_presets()}
+    assert {"push-behind-30Ns", "push-front-30Ns", "push-behind-120Ns"} <= names
+    for n in names:
+        p = load_preset(n)
+        push = resolve_push(p, rig, standing)
+        assert push.impulse_Ns > 0
+
+
+def test_directions_and_impulse(rig, standing):
+    cases = {"behind": (1, 0), "front": (-1, 0), "left": (0, -1), "right": (0, 1)}
+    for frm, (x, y) in cases.items():
+        push = resolve_push(load_preset("push-behind-30Ns", [f"from={frm}"]), rig, standing)
+        assert np.allclose(np.array(push.force_vector_N)[:2] / 300.0, (x, y), atol=1e-12)
+        assert push.impulse_Ns == pytest.approx(30.0)
+    push = resolve_push(load_preset("push-behind-120Ns"), rig, standing)
+    assert push.impulse_Ns == pytest.approx(120.0)
+
+
+def test_default_point_is_lower_back_at_com_height(rig, standing):
+    import pinocchio as pin
+
+    push = resolve_push(load_preset("push-behind-30Ns"), rig, standing)
+    assert push.body == "Hips"
+    data = rig.model.createData()
+    c = pin.centerOfMass(rig.model, data, standing)
+    P = rig.world_placements(standing)["Hips"]
+    r = P.act(np.array(push.point_m))
+    assert r[2] == pytest.approx(c[2], abs=1e-9)
+    assert r[0] < c[0] - 0.08  # on the back surface
+
+
+def test_set_overrides():
+    p = load_preset("push-behind-30Ns", ["force_N=250", "clip.fps=60", "balance.k_s_per_s2=-11.2", "solver=osqp"])
+    assert p.push["force_N"] == 250 and p.clip.fps == 60 and p.balance.k_s_per_s2 == -11.2
+    assert p.solver == "osqp"
+
+
+def test_direction_deg_and_vector(tmp_path, rig, standing):
+    p = write(tmp_path, """\
+        push: {force_N: 100, direction_deg: 90, duration_s: 0.2}
+        """)
+    push = resolve_push(load_preset(p), rig, standing)
+    assert np.allclose(push.force_vector_N, (0, 100, 0), atol=1e-9)
+    p = write(tmp_path, """\
+        push: {force_vector_N: [30, 40, 0], duration_s: 0.2, body: Spine, point_m: [-0.1, 0, 0.1]}
+        """, "v.yaml")
+    push = resolve_push(load_preset(p), rig, standing)
+    assert push.force_N == pytest.approx(50) and push.body == "Spine"
+
+
+BAD = [
+    ("push: {force_N: 300, from: behind, duration_s: 0.1, colour: red}\n", "unknown key 'colour'", 1),
+    ("push:\n  force_N: 300\n  from: above\n  duration_s: 0.1\n", "push.from must be one of", 3),
+    ("push:\n  force_N: .nan\n  from: behind\n  duration_s: 0.1\n", "must be finite", 2),
+    ("push:\n  force_N: 1.0e6\n  from: behind\n  duration_s: 0.1\n", "beyond any human push", 2),
+    ("push:\n  force_N: 300\n  from: behind\n  duration_s: 0\n", "duration_s must be > 0", 4),
+    ("push:\n  force_N: 300\n  from: behind\n  duration_s: -1\n", "duration_s must be > 0", 4),
+    ("push:\n  force_N: three hundred\n  from: behind\n  duration_s: 0.1\n", "must be a number", 2),
+    ("push:\n  force_N: 300\n  duration_s: 0.1\n", "exactly one of from or direction_deg", 1),
+    ("push: {force_N: 300, from: behind, duration_s: 0.1}\nclip: {fps: -3}\n", "clip.fps", 2),
+    ("push: {force_N: 300, from: behind, duration_s: 0.1}\nbalance: {k_s: 1}\n", "unknown key 'k_s'", 2),
+    ("push: {force_N: 300, from: behind, duration_s: 0.1}\nsolver: gurobi\n", "unknown solver", 2),
+    ("push: {force_N: 300, from: behind, duration_s: 0.1\n", "malformed YAML", 2),
+    ("pusch: {}\n", "unknown section 'pusch'", 1),
+]
+
+
+@pytest.mark.parametrize("text,needle,line", BAD)
+def test_bad_presets(tmp_path, text, needle, line):
+    p = write(tmp_path, text)
+    with pytest.raises(PresetError if "malformed" not in needle else Exception) as ei:
+        load_preset(p)
+    msg = str(ei.value)
+    assert needle in msg, msg
+    assert msg.startswith(f"{p}:{line}:"), msg
+    assert "\n" not in msg
+
+
+def test_unknown_body_lists_bodies(tmp_path, rig, standing):
+    p = write(tmp_path, "push: {force_N: 300, from: behind, duration_s: 0.1, body: Tail}\n")
+    with pytest.raises(PresetError, match="no body 'Tail'; bodies: Hips, Spine"):
+        resolve_push(load_preset(p), rig, standing)
+
+
+def test_bad_overrides():
+    with pytest.raises(PresetError, match="unknown key; valid:"):
+        load_preset("push-behind-30Ns", ["forse_N=3"])
+    with pytest.raises(PresetError, match="expected key=value"):
+        load_preset("push-behind-30Ns", ["force_N"])
+    with pytest.raises(PresetError, match="must be a number"):
+        load_preset("push-behind-30Ns", ["force_N=abc"])
+
+
+def test_unknown_preset_lists_shipped():
+    with pytest.raises(PresetError, match="shipped presets: .*push-behind-30Ns"):
+        load_preset("push-sideways")
