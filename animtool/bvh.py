@@ -64,6 +64,7 @@ _FRAMES_RE = re.compile(r"\s*frames\s*:?\s*(\S*)\s*(.*)", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(r"\s*frame\s*time\s*:?\s*(\S*)\s*(.*)", re.IGNORECASE)
 _HIER_KEYWORDS = "OFFSET, CHANNELS, JOINT, End Site, { or }"
 
+_TWO_PI = 2.0 * math.pi
 _SINGULAR_EPS = 1e-12
 """Below this the middle Euler angle is treated as gimbal-locked (first angle kept)."""
 
@@ -687,8 +688,8 @@ def angles_for_axes(axes: Sequence[str], R: np.ndarray, prev: np.ndarray | None 
     ``prev`` (the previous frame's angles [rad]) the branch and the 2 pi shifts nearest
     ``prev`` are chosen; without it, with ``lower``/``upper`` [rad] the branch that best
     fits the range; with neither, the principal branch with angles in (-pi, pi]. At
-    gimbal lock the first angle is kept at ``prev[0]`` (or 0) and the rest takes up the
-    rotation.
+    gimbal lock the first angle is kept at ``prev[0]`` (else the middle of its range,
+    else 0) and the others take up the rotation.
     """
     idx, signs = _parse_axes(axes)
     R = np.asarray(R, dtype=float)
@@ -716,20 +717,32 @@ def angle_tracks_for_axes(axes: Sequence[str], R: np.ndarray, lower: np.ndarray 
     if R.ndim != 3 or R.shape[1:] != (3, 3):
         raise ValueError(f"R must be (F, 3, 3), got shape {R.shape}")
     F = R.shape[0]
-    out = np.zeros((F, len(idx)))
     if F == 0:
-        return out
+        return np.zeros((0, len(idx)))
     lo, hi = _signed_limits(signs, lower, upper)
     prev = None if start is None else np.asarray(start, dtype=float).reshape(-1) * signs
     a0 = prev[0] if prev is not None else (0.5 * (lo[0] + hi[0]) if lo is not None else 0.0)
     cands, sing = _candidates(idx, R, a0)
+    if prev is None:
+        prev = _pick(cands[0], None, lo, hi)
+    # the frame-to-frame choice in plain floats: this loop is the hot path of an export
+    p = [float(x) for x in prev]
+    cl = cands.tolist()
+    sing_l = sing.tolist()
+    rows = []
     for f in range(F):
-        c = cands[f]
-        if sing[f] and prev is not None:
-            c, _ = _candidates(idx, R[f], prev[0])
-        prev = _pick(c, prev, lo, hi)
-        out[f] = prev
-    return out * signs
+        c = cl[f]
+        if sing_l[f]:
+            c = _candidates(idx, R[f], p[0])[0].tolist()
+        best, best_cost = c[0], math.inf
+        for cand in c:
+            shifted = [x + _TWO_PI * round((y - x) / _TWO_PI) for x, y in zip(cand, p)]
+            cost = sum((x - y) ** 2 for x, y in zip(shifted, p))
+            if cost < best_cost:
+                best, best_cost = shifted, cost
+        p = best
+        rows.append(best)
+    return np.array(rows, dtype=float).reshape(F, len(idx)) * signs
 
 
 def matrix_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
@@ -740,7 +753,7 @@ def matrix_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
     # Shepperd: build from the largest of 4 w^2, x^2, y^2, z^2 candidates
     c = np.stack([1 + tr, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], axis=-1)
     best = np.argmax(c, axis=-1)
-    q = np.empty(R.shape[:-2] + (4,))
+    q = np.zeros(R.shape[:-2] + (4,))
     d = {  # 4 * (w, x, y, z) * component for each choice
         0: (c[..., 0], R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]),
         1: (R[..., 2, 1] - R[..., 1, 2], c[..., 1], R[..., 0, 1] + R[..., 1, 0], R[..., 0, 2] + R[..., 2, 0]),

@@ -57,6 +57,7 @@ class AnimtoolGroup(click.Group):
 
     def main(self, *args, **kwargs):
         kwargs["standalone_mode"] = False
+        kwargs.setdefault("prog_name", "animtool")
         try:
             rv = super().main(*args, **kwargs)
             sys.exit(rv if isinstance(rv, int) else 0)
@@ -106,6 +107,25 @@ def main(verbose: int, quiet: bool) -> None:
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def verbosity(f):
+    """-q/-v on a subcommand too (``animtool generate -q`` as well as ``animtool -q generate``)."""
+
+    def set_quiet(ctx, param, value):
+        if value:
+            STATE.quiet = True
+        return value
+
+    def set_verbose(ctx, param, value):
+        STATE.verbose += value or 0
+        return value
+
+    f = click.option("-q", "--quiet", "quiet_", is_flag=True, expose_value=False, callback=set_quiet,
+                     help="Only errors on stderr.")(f)
+    f = click.option("-v", "--verbose", "verbose_", count=True, expose_value=False, callback=set_verbose,
+                     help="More messages.")(f)
+    return f
 
 
 def _progress(label: str):
@@ -183,6 +203,7 @@ def resolve_pose(rig, pose: str):
               help="Override a preset value, e.g. push.force_N=250 (repeatable).")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON on stdout.")
 @click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@verbosity
 def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver, overrides, as_json, force):
     """Generate a push reaction and export it (BVH, plus every registered format).
 

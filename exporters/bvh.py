@@ -29,7 +29,7 @@ import numpy as np
 
 from animtool.bvh import angle_tracks_for_axes
 from animtool.clip import atomic_write_text
-from animtool.conventions import rot_to_bvh, vec_to_bvh_cm
+from animtool.conventions import axis_rotation, rot_to_bvh, vec_to_bvh_cm
 from animtool.errors import OutputError
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
@@ -164,14 +164,35 @@ class BvhExporter:
     @staticmethod
     def _root_columns(rig: Any, q: np.ndarray) -> np.ndarray:
         """(F, 6): root position [cm] and ZXY angles [deg], BVH axes."""
-        root = rig.root
         pos = vec_to_bvh_cm(q[:, 0:3])
-        R = np.array([rot_to_bvh(rig.local_rotation(qf, root)) for qf in q])
+        R = rot_to_bvh(local_rotations(rig, q, rig.root))
         ang = np.degrees(angle_tracks_for_axes(EULER_ORDER, R))
         return np.concatenate([pos, ang], axis=1)
 
     @staticmethod
     def _joint_columns(rig: Any, q: np.ndarray, seg: Any) -> np.ndarray:
         """(F, 3): the joint's ZXY angles [deg] in BVH axes."""
-        R = np.array([rot_to_bvh(rig.local_rotation(qf, seg)) for qf in q])
+        R = rot_to_bvh(local_rotations(rig, q, seg))
         return np.degrees(angle_tracks_for_axes(EULER_ORDER, R))
+
+
+def local_rotations(rig: Any, q: np.ndarray, seg: Any) -> np.ndarray:
+    """(F, 3, 3) joint rotations parent -> segment, internal frame, for configurations
+    ``q`` (F, nq): :meth:`animtool.rig.Rig.local_rotation` over all frames at once (the
+    same composition, ``R = R_ax0 @ R_ax1 @ R_ax2`` with ``'-x'`` turning by ``-angle``;
+    the root from its xyzw quaternion, normalised). A test pins the two together."""
+    q = np.asarray(q, dtype=float)
+    if seg.is_root:
+        x, y, z, w = (q[:, 3 + i] for i in range(4))
+        n = np.sqrt(x * x + y * y + z * z + w * w)
+        x, y, z, w = x / n, y / n, z / n, w / n
+        return np.stack([
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ], -2)
+    R = np.broadcast_to(np.eye(3), (q.shape[0], 3, 3))
+    for i, ax in enumerate(seg.axes):
+        a = q[:, seg.idx_q + i]
+        R = R @ (axis_rotation(ax[1], -a) if ax.startswith("-") else axis_rotation(ax, a))
+    return R

@@ -1,0 +1,137 @@
+"""The CLI end to end, as a subprocess: outputs, reports, and every error path."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def animtool(*args, cwd=None, env=None):
+    e = dict(os.environ, NO_COLOR="1", PYTHONPATH=str(ROOT))
+    e.update(env or {})
+    return subprocess.run([sys.executable, "-m", "animtool", *args], capture_output=True, text=True, cwd=cwd,
+                          env=e, timeout=300)
+
+
+def assert_one_line_error(r, *needles, code=2):
+    assert r.returncode == code, (r.returncode, r.stdout, r.stderr)
+    err = r.stderr.strip()
+    assert "Traceback" not in r.stderr
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("animtool: error: "), err
+    for n in needles:
+        assert n in err, err
+
+
+def test_version_and_help():
+    r = animtool("--version")
+    assert r.returncode == 0 and "animtool" in r.stdout
+    r = animtool("generate", "--help")
+    assert r.returncode == 0 and "Examples" in r.stdout and "--set" in r.stdout
+
+
+def test_generate_writes_bvh_and_report(tmp_path):
+    r = animtool("generate", "-o", str(tmp_path / "clip"), "--duration", "1.0", "--json")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)  # stdout is only the JSON
+    assert rep["outcome"] == "planted"
+    assert rep["impulse_Ns"] == pytest.approx(30.0)
+    assert rep["frames"] == 31 and rep["fps"] == 30
+    for key in ("zmp_margin_min_m", "com_drop_max_m", "foot_slide_max_m", "final_com_speed_mps"):
+        assert key in rep["metrics"]
+    assert rep["solver"]["name"] == "qpoases" and rep["solver"]["median_solve_ms"] > 0
+    assert (tmp_path / "clip.bvh").exists() and (tmp_path / "clip.json").exists()
+    assert json.loads((tmp_path / "clip.json").read_text())["settings_hash"] == rep["settings_hash"]
+    assert "wrote" in r.stderr
+    # no silent overwrite
+    r2 = animtool("generate", "-o", str(tmp_path / "clip"), "--duration", "1.0")
+    assert_one_line_error(r2, "exists; use --force")
+    r3 = animtool("generate", "-o", str(tmp_path / "clip.bvh"), "--duration", "0.5", "--force", "-q")
+    assert r3.returncode == 0 and r3.stderr == ""
+
+
+def test_needs_step_is_reported(tmp_path):
+    r = animtool("generate", "--push", "push-behind-120Ns", "-o", str(tmp_path / "big.bvh"), "--json")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["outcome"] == "needs_step"
+    assert rep["switch_time_s"] > 0.2 and rep["switch_reason"]
+    assert rep["frames"] < 91
+    assert "planted balance failed at" in r.stderr
+
+
+@pytest.mark.parametrize("args,needles", [
+    (["generate", "--push", "nope"], ["unknown preset 'nope'", "push-behind-30Ns"]),
+    (["generate", "--rig", "robot"], ["unknown rig 'robot'", "humanoid"]),
+    (["generate", "--pose", "sitting"], ["no pose 'sitting'", "standing"]),
+    (["generate", "--set", "force_N=1e6"], ["beyond any human push"]),
+    (["generate", "--set", "force_N=-3"], ["force_N must be > 0"]),
+    (["generate", "--set", "push.duration_s=0"], ["duration_s must be > 0"]),
+    (["generate", "--set", "duration_s=0"], ["ambiguous", "push, clip"]),
+    (["generate", "--set", "body=Tail"], ["no body 'Tail'", "Hips"]),
+    (["generate", "--set", "colour=red"], ["unknown key"]),
+    (["generate", "--set", "force_N=nan"], ["must be finite"]),
+    (["generate", "--fps", "0"], ["--fps"]),
+    (["generate", "--solver", "gurobi"], ["gurobi"]),
+    (["generate", "--height", "9"], ["--height must be between"]),
+    (["generate", "-o", "out/clip.fbx"], [".fbx", ".bvh"]),
+    (["generate", "--push", "/nonexistent/p.yaml"], ["/nonexistent/p.yaml", "file not found"]),
+    (["frobnicate"], ["No such command"]),
+])
+def test_bad_input_one_line_exit_2(tmp_path, args, needles):
+    r = animtool(*args, cwd=tmp_path)
+    assert_one_line_error(r, *needles)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_malformed_preset_names_file_and_line(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("push:\n  force_N: 300\n  from: behind\n  duration_s: [0.1\n")
+    r = animtool("generate", "--push", str(p), cwd=tmp_path)
+    assert_one_line_error(r, f"{p}:", "malformed YAML")
+
+
+def test_unwritable_output_folder(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        if os.access(ro, os.W_OK):
+            pytest.skip("running as a user who can write anywhere (root)")
+        r = animtool("generate", "-o", str(ro / "clip"))
+        assert_one_line_error(r, "not writable")
+    finally:
+        ro.chmod(0o700)
+
+
+def test_output_path_is_a_file(tmp_path):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    r = animtool("generate", "-o", str(f / "clip"))
+    assert_one_line_error(r, "cannot create folder")
+
+
+def test_pose_yaml(tmp_path):
+    p = tmp_path / "pose.yaml"
+    p.write_text("angles_deg:\n  LeftArm: [-30, -80, 0]\n  RightArm: [-30, -80, 0]\n")
+    r = animtool("generate", "--pose", str(p), "-o", str(tmp_path / "c.bvh"), "--duration", "0.3", "--json")
+    assert r.returncode == 0, r.stderr
+    bad = tmp_path / "bad_pose.yaml"
+    bad.write_text("angles_deg:\n  LeftArm: [-30, -80]\n")
+    r = animtool("generate", "--pose", str(bad), cwd=tmp_path)
+    assert_one_line_error(r, "LeftArm needs 3", f"{bad}:2")
+    bad.write_text("angles_deg:\n  LeftLeg: [170]\n")
+    r = animtool("generate", "--pose", str(bad), cwd=tmp_path)
+    assert_one_line_error(r, "outside its range")
+
+
+def test_listings():
+    r = animtool("presets", "list")
+    assert r.returncode == 0 and "push-behind-30Ns" in r.stdout
+    r = animtool("rigs", "list", "--json")
+    assert json.loads(r.stdout)[0]["name"] == "humanoid"
