@@ -36,7 +36,7 @@ class BalanceParams:
     symmetry_lookahead_s: float = 0.1
     min_vertical_force_bw: float = 0.05
     """Eq. 3, no flight: the vertical ground force stays above this many body weights."""
-    zmp_margin_m: float = 0.01
+    zmp_margin_m: float = 0.005
     """The support polygon is shrunk by this much [m] so that the ZMP recomputed from the
     exported 30 fps clip (finite differences) stays inside the real soles."""
 

@@ -1,0 +1,357 @@
+"""``animtool check``: an independent physics audit of any clip on a rig.
+
+It reads the BVH back, maps it onto the rig, differentiates the configurations (central
+finite differences on the configuration manifold, optionally after a zero-phase
+low-pass), runs Pinocchio's inverse dynamics (RNEA) with the push as an external force,
+and takes the ground wrench from the root's generalised force. From it: the ZMP (CoP),
+compared with the support polygon of the feet in contact (contacts detected from the
+clip itself: sole low and slow), the friction the floor must supply, the vertical force.
+From the kinematics: foot slide during contact, ground penetration, joint-range
+violations, CoM drop and final CoM speed.
+
+It shares nothing with the QP that made a clip (:mod:`animtool.balance`) beyond the rig
+model: its own differentiation, its own polygon geometry, its own contact detection.
+
+The push applied in frame ``i`` is the force averaged with the same triangular kernel a
+second difference applies to the motion (weights over [t_i - dt, t_i + dt]), so a
+rectangular push is not smeared differently from the accelerations it caused.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .conventions import GRAVITY_MPS2
+
+
+@dataclass(frozen=True)
+class AuditLimits:
+    """Thresholds of a clean clip (the issue's figures)."""
+
+    zmp_tolerance_m: float = 0.005
+    """ZMP may be this far outside the support before it counts [m]."""
+    foot_slide_m: float = 0.001
+    """Largest horizontal sole drift during one contact [m]."""
+    penetration_m: float = 0.002
+    """Deepest a sole point may go below the floor [m]."""
+    joint_limit_tolerance_deg: float = 0.5
+    """Joint angles may exceed the rig's range by this much [deg] (BVH rounding)."""
+    friction_ratio: float = 0.8
+    """Largest horizontal / vertical ground force ratio."""
+    contact_height_m: float = 0.01
+    """A sole whose lowest point is below this is in contact [m] ..."""
+    contact_speed_mps: float = 0.15
+    """... and slower than this [m/s]."""
+
+
+@dataclass
+class AuditResult:
+    """Per-clip figures, per-frame tracks and the list of violations."""
+
+    frames: int
+    fps: float
+    clean: bool
+    violations: list[str]
+    summary: dict
+    per_frame: dict = field(default_factory=dict)
+
+    def as_dict(self, per_frame: bool = True) -> dict:
+        d = {"clean": self.clean, "frames": self.frames, "fps": self.fps, "violations": self.violations,
+             "summary": self.summary}
+        if per_frame:
+            d["per_frame"] = {k: np.asarray(v).tolist() for k, v in self.per_frame.items()}
+        return d
+
+
+# ---------------------------------------------------------------------------- geometry
+def _hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull of 2-D points (gift wrapping; a few dozen points)."""
+    pts = np.unique(np.round(np.asarray(points, dtype=float), 12), axis=0)
+    if len(pts) < 3:
+        return pts
+    start = int(np.lexsort((pts[:, 1], pts[:, 0]))[0])
+    hull = [start]
+    while True:
+        cur = hull[-1]
+        cand = (cur + 1) % len(pts)
+        for j in range(len(pts)):
+            if j == cur:
+                continue
+            a, b = pts[cand] - pts[cur], pts[j] - pts[cur]
+            cr = a[0] * b[1] - a[1] * b[0]
+            if cr < -1e-15 or (abs(cr) <= 1e-15 and b @ b > a @ a):
+                cand = j
+        if cand == start:
+            break
+        hull.append(cand)
+        if len(hull) > len(pts):
+            break
+    return pts[hull]
+
+
+def distance_outside(poly_ccw: np.ndarray, p: np.ndarray) -> float:
+    """How far the point is outside the convex polygon [m] (negative: inside, by the
+    distance to the nearest edge line)."""
+    n = len(poly_ccw)
+    if n < 3:
+        return math.inf
+    inside_d = math.inf
+    outside = 0.0
+    for i in range(n):
+        a, b = poly_ccw[i], poly_ccw[(i + 1) % n]
+        e = b - a
+        L = float(np.hypot(*e))
+        if L < 1e-12:
+            continue
+        s = (e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])) / L  # > 0: left of edge = inside
+        inside_d = min(inside_d, s)
+    if inside_d >= 0:
+        return -inside_d
+    # outside: distance to the polygon boundary
+    best = math.inf
+    for i in range(n):
+        a, b = poly_ccw[i], poly_ccw[(i + 1) % n]
+        e = b - a
+        t = float(np.clip(np.dot(p - a, e) / max(np.dot(e, e), 1e-24), 0.0, 1.0))
+        best = min(best, float(np.linalg.norm(p - (a + t * e))))
+    outside = best
+    return outside
+
+
+# ------------------------------------------------------------------------ differentiation
+def lowpass_zero_phase(x: np.ndarray, fps: float, cutoff_hz: float) -> np.ndarray:
+    """Second-order Butterworth, run forward and backward (zero phase), along axis 0,
+    with reflected padding at both ends."""
+    if cutoff_hz <= 0 or cutoff_hz >= fps / 2:
+        return x.copy()
+    K = math.tan(math.pi * cutoff_hz / fps)
+    norm = 1.0 / (1.0 + math.sqrt(2.0) * K + K * K)
+    b0 = K * K * norm
+    b = np.array([b0, 2 * b0, b0])
+    a1 = 2.0 * (K * K - 1.0) * norm
+    a2 = (1.0 - math.sqrt(2.0) * K + K * K) * norm
+
+    def run(y):
+        out = np.empty_like(y)
+        x1 = x2 = y[0]
+        y1 = y2 = y[0]
+        for i in range(len(y)):
+            xi = y[i]
+            yi = b[0] * xi + b[1] * x1 + b[2] * x2 - a1 * y1 - a2 * y2
+            x2, x1 = x1, xi
+            y2, y1 = y1, yi
+            out[i] = yi
+        return out
+
+    pad = min(len(x) - 1, int(3 * fps / cutoff_hz))
+    xp = np.concatenate([2 * x[0] - x[pad:0:-1], x, 2 * x[-1] - x[-2:-pad - 2:-1]]) if pad > 0 else x
+    y = run(xp)
+    y = run(y[::-1])[::-1]
+    return y[pad:pad + len(x)] if pad > 0 else y
+
+
+def differentiate(rig, Q: np.ndarray, fps: float, cutoff_hz: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q, v, a) per frame by central differences on the configuration manifold.
+
+    With ``cutoff_hz`` > 0 the tangent-space trajectory (relative to frame 0) is
+    low-passed first. End frames get one-sided values (and are excluded by the audit).
+    """
+    import pinocchio as pin
+
+    model = rig.model
+    F = len(Q)
+    dt = 1.0 / fps
+    if cutoff_hz > 0:
+        T = np.array([pin.difference(model, Q[0], q) for q in Q])
+        T = lowpass_zero_phase(T, fps, cutoff_hz)
+        Q = np.array([pin.integrate(model, Q[0], t) for t in T])
+    V = np.zeros((F, model.nv))
+    A = np.zeros((F, model.nv))
+    d = np.array([pin.difference(model, Q[i], Q[i + 1]) for i in range(F - 1)]) / dt  # velocity on [i, i+1]
+    for i in range(1, F - 1):
+        V[i] = 0.5 * (d[i - 1] + d[i])
+        A[i] = (d[i] - d[i - 1]) / dt
+    if F > 1:
+        V[0], V[-1] = d[0], d[-1]
+    return Q, V, A
+
+
+# -------------------------------------------------------------------------------- audit
+def push_force_per_frame(push, F: int, fps: float, samples: int = 64) -> np.ndarray:
+    """The push [N] felt by each frame's second difference: the force weighted by the
+    triangle kernel over [t - dt, t + dt]."""
+    out = np.zeros((F, 3))
+    if push is None:
+        return out
+    dt = 1.0 / fps
+    u = (np.arange(samples) + 0.5) / samples * 2.0 - 1.0  # in (-1, 1)
+    w = 1.0 - np.abs(u)
+    w /= w.sum()
+    for i in range(F):
+        ts = i * dt + u * dt
+        out[i] = np.sum([wi * push.force_at(t) for wi, t in zip(w, ts)], axis=0)
+    return out
+
+
+def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | None = None,
+               cutoff_hz: float | None = None, frame_range: tuple[int, int] | None = None) -> AuditResult:
+    """Audit configurations ``Q`` (F, nq) at ``fps`` on ``rig`` with an optional push.
+
+    ``cutoff_hz``: low-pass before differentiating (None: 8 Hz for clips above 60 fps,
+    none otherwise). ``frame_range``: [first, last) frames to judge (default: all but the
+    two end frames, which have no central difference).
+    """
+    import pinocchio as pin
+
+    limits = limits or AuditLimits()
+    if cutoff_hz is None:
+        cutoff_hz = 8.0 if fps > 60 else 0.0
+    model = rig.model
+    data = model.createData()
+    F = len(Q)
+    Qf, V, A = differentiate(rig, Q, fps, cutoff_hz)
+    Fpush = push_force_per_frame(push, F, fps)
+    lo, hi = frame_range or (1, F - 1)
+    lo, hi = max(lo, 1), min(hi, F - 1)
+
+    feet = rig.feet
+    sole_local = {f.name: np.array([[p[0], p[1], 0.0] for p in f.sole_m]) for f in feet}
+    sole_fid = {f.name: rig.sole_frame(f) for f in feet}
+    push_fid = rig.frame_id(push.body) if push is not None else None
+
+    # kinematics of the soles over the whole clip (raw configurations)
+    sole_pts = {f.name: np.zeros((F, len(sole_local[f.name]), 3)) for f in feet}
+    sole_org = {f.name: np.zeros((F, 3)) for f in feet}
+    com = np.zeros((F, 3))
+    for i in range(F):
+        pin.framesForwardKinematics(model, data, Q[i])
+        com[i] = pin.centerOfMass(model, data, Q[i])
+        for f in feet:
+            M = data.oMf[sole_fid[f.name]]
+            sole_org[f.name][i] = M.translation
+            sole_pts[f.name][i] = (M.rotation @ sole_local[f.name].T).T + M.translation
+    contact = {}
+    for f in feet:
+        low = sole_pts[f.name][:, :, 2].min(axis=1)
+        spd = np.zeros(F)
+        spd[1:-1] = np.linalg.norm(sole_org[f.name][2:] - sole_org[f.name][:-2], axis=1) * fps / 2
+        spd[0], spd[-1] = spd[1] if F > 2 else 0, spd[-2] if F > 2 else 0
+        contact[f.name] = (low < limits.contact_height_m) & (spd < limits.contact_speed_mps)
+
+    zmp = np.full((F, 2), np.nan)
+    zmp_out = np.full(F, np.nan)
+    fz = np.full(F, np.nan)
+    fric = np.full(F, np.nan)
+    for i in range(lo, hi):
+        fext = [pin.Force.Zero() for _ in range(model.njoints)]
+        pin.framesForwardKinematics(model, data, Qf[i])  # oMi at this frame (rnea does not set it)
+        oMroot = data.oMi[1].copy()
+        if push is not None and np.any(Fpush[i]):
+            Mb = data.oMf[push_fid]
+            r = Mb.act(np.asarray(push.point_m, dtype=float))
+            jid = model.frames[push_fid].parentJoint
+            fw = pin.Force(Fpush[i], np.cross(r, Fpush[i]))
+            fext[jid] = data.oMi[jid].actInv(fw)
+        tau = pin.rnea(model, data, Qf[i], V[i], A[i], fext)
+        w = oMroot.act(pin.Force(tau[0:3], tau[3:6]))  # ground wrench, world, about the origin
+        Fg, Mo = w.linear, w.angular
+        fz[i] = Fg[2]
+        in_contact = [f.name for f in feet if contact[f.name][i]]
+        if Fg[2] <= 1e-6 or not in_contact:
+            continue
+        fric[i] = float(np.hypot(Fg[0], Fg[1]) / Fg[2])
+        p = np.array([-Mo[1] / Fg[2], Mo[0] / Fg[2]])
+        zmp[i] = p
+        poly = _hull(np.vstack([sole_pts[n][i][:, :2] for n in in_contact]))
+        zmp_out[i] = distance_outside(poly, p)
+
+    # foot slide per contact interval, penetration, joint limits
+    slide_max = 0.0
+    for f in feet:
+        c = contact[f.name]
+        i = 0
+        while i < F:
+            if c[i]:
+                j = i
+                while j < F and c[j]:
+                    j += 1
+                o = sole_org[f.name][i:j, :2]
+                slide_max = max(slide_max, float(np.max(np.linalg.norm(o - o[0], axis=1))))
+                i = j
+            else:
+                i += 1
+    pen = max(0.0, float(-min(sole_pts[f.name][:, :, 2].min() for f in feet)))
+    over = np.maximum(Q[:, 7:] - rig.upper_q[7:], rig.lower_q[7:] - Q[:, 7:])
+    jl_worst = float(np.degrees(max(0.0, over.max()))) if over.size else 0.0
+    worst_joint = None
+    if jl_worst > 0:
+        k = int(np.unravel_index(np.argmax(over), over.shape)[1]) + 7
+        worst_joint = next(s.name for s in rig.joints if s.idx_q <= k < s.idx_q + s.nq)
+
+    judged = np.arange(lo, hi)
+    zo = zmp_out[judged]
+    valid = np.isfinite(zo)
+    zmp_bad = int(np.sum(zo[valid] > limits.zmp_tolerance_m))
+    zmp_worst = float(np.max(zo[valid])) if valid.any() else math.nan
+    fr = fric[judged]
+    fric_max = float(np.nanmax(fr)) if np.isfinite(fr).any() else math.nan
+    com_speed = np.linalg.norm(np.gradient(com, 1.0 / fps, axis=0), axis=1) if F > 1 else np.zeros(F)
+    n_end = max(1, int(round(0.1 * fps)))
+    final_speed = float(np.mean(com_speed[-n_end:]))
+    final_poly = _hull(np.vstack([sole_pts[f.name][-1][:, :2] for f in feet if contact[f.name][-1]])) \
+        if any(contact[f.name][-1] for f in feet) else np.zeros((0, 2))
+    final_com_out = distance_outside(final_poly, com[-1, :2]) if len(final_poly) >= 3 else math.inf
+
+    violations = []
+    if zmp_bad:
+        violations.append(f"ZMP outside the support by more than {limits.zmp_tolerance_m * 1000:.0f} mm on "
+                          f"{zmp_bad} frame(s), worst {zmp_worst * 1000:.1f} mm")
+    if slide_max > limits.foot_slide_m:
+        violations.append(f"foot slides {slide_max * 1000:.2f} mm during contact (limit {limits.foot_slide_m * 1000:.1f} mm)")
+    if pen > limits.penetration_m:
+        violations.append(f"sole {pen * 1000:.1f} mm below the floor (limit {limits.penetration_m * 1000:.0f} mm)")
+    if jl_worst > limits.joint_limit_tolerance_deg:
+        violations.append(f"{worst_joint} {jl_worst:.1f} deg beyond its range")
+    if np.isfinite(fric_max) and fric_max > limits.friction_ratio:
+        violations.append(f"friction ratio {fric_max:.2f} needed (limit {limits.friction_ratio})")
+    fz_j = fz[judged]
+    if np.any(fz_j[np.isfinite(fz_j)] < -1e-3 * rig.total_mass() * GRAVITY_MPS2):
+        violations.append("the floor would have to pull (negative vertical force)")
+
+    summary = {
+        "zmp_outside_frames": zmp_bad,
+        "zmp_outside_worst_m": zmp_worst,
+        "zmp_margin_min_m": float(-np.nanmax(zo)) if valid.any() else math.nan,
+        "foot_slide_max_m": slide_max,
+        "penetration_max_m": pen,
+        "joint_limit_excess_max_deg": jl_worst,
+        "joint_limit_worst": worst_joint,
+        "friction_ratio_max": fric_max,
+        "vertical_force_max_bw": float(np.nanmax(fz_j) / (rig.total_mass() * GRAVITY_MPS2)) if np.isfinite(fz_j).any() else math.nan,
+        "com_drop_max_m": float(max(0.0, com[0, 2] - com[:, 2].min())),
+        "final_com_speed_mps": final_speed,
+        "final_com_inside_support_m": float(-final_com_out) if math.isfinite(final_com_out) else None,
+        "filter_cutoff_hz": cutoff_hz,
+        "frames_judged": [int(lo), int(hi)],
+        "limits": asdict(limits),
+    }
+    per_frame = {"t_s": np.arange(F) / fps, "zmp_xy_m": zmp, "zmp_outside_m": zmp_out, "vertical_force_N": fz,
+                 "friction_ratio": fric, "com_m": com,
+                 "contacts": np.array([[bool(contact[f.name][i]) for f in feet] for i in range(F)])}
+    return AuditResult(frames=F, fps=fps, clean=not violations, violations=violations, summary=summary,
+                       per_frame=per_frame)
+
+
+def push_from_report(report: dict):
+    """The resolved push of a ``generate`` report (None when it has none)."""
+    from .push import PushSpec
+
+    pr = (report.get("settings", {}).get("preset", {}) or {}).get("push_resolved")
+    if not pr:
+        return None
+    return PushSpec(force_vector_N=tuple(pr["force_vector_N"]), start_s=float(pr["start_s"]),
+                    duration_s=float(pr["duration_s"]), body=pr["body"], point_m=tuple(pr["point_m"]),
+                    profile=pr.get("profile", "constant"))
