@@ -257,6 +257,128 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
         emit_json(report)
 
 
+# --------------------------------------------------------------------------- check
+
+
+@main.command(context_settings=CONTEXT)
+@click.argument("clip", type=click.Path(dir_okay=False))
+@click.option("--rig", "rig_name", default=None, help="Rig (default: from the report beside the clip, else humanoid).")
+@click.option("--push", "push_name", default=None,
+              help="Push preset the clip was made with (default: from the report beside the clip, else none).")
+@click.option("--cutoff-hz", type=float, default=None,
+              help="Low-pass before differentiating [Hz] (default: 8 Hz above 60 fps, none otherwise).")
+@click.option("--json", "as_json", is_flag=True, help="Print the audit as JSON (with per-frame tracks) on stdout.")
+@verbosity
+def check(clip, rig_name, push_name, cutoff_hz, as_json):
+    """Audit the physics of a BVH clip (ours or hand-keyed), independently of the solver.
+
+    Inverse dynamics on finite differences of the clip give the ground wrench; the ZMP
+    must lie in the support of the feet in contact, feet must not slide or sink, joints
+    stay in range, friction stays plausible. Exit 0 clean, 1 violations, 2 bad input.
+
+    \b
+    Examples:
+      animtool check out/push-behind-30Ns.bvh
+      animtool check hand_keyed.bvh --push push-behind-30Ns --json
+    """
+    from .audit import audit_clip, push_from_report
+    from .bvh import read_bvh, rig_q_from_bvh
+    from .errors import InputError
+    from .presets import load_preset, resolve_push
+    from .rig import load_rig
+
+    path = Path(clip)
+    if not path.exists():
+        raise InputError("file not found", path=str(path))
+    report = None
+    rep_path = path.with_suffix(".json")
+    if rep_path.exists():
+        try:
+            report = json.loads(rep_path.read_text())
+        except (OSError, ValueError) as e:
+            raise InputError(f"cannot read the report beside the clip: {e}", path=str(rep_path)) from None
+    rig_info = (report or {}).get("settings", {}).get("rig", {}) if report else {}
+    rig = load_rig(rig_name or rig_info.get("name", "humanoid"),
+                   height_m=None if rig_name else rig_info.get("height_m"),
+                   mass_kg=None if rig_name else rig_info.get("mass_kg"))
+    motion = read_bvh(path)
+    Q = rig_q_from_bvh(rig, motion)
+    if push_name:
+        push = resolve_push(load_preset(push_name), rig, Q[0])
+    else:
+        push = push_from_report(report) if report else None
+    if cutoff_hz is not None and cutoff_hz < 0:
+        raise click.BadParameter("must be >= 0", param_hint="--cutoff-hz")
+    res = audit_clip(rig, Q, motion.fps, push, cutoff_hz=cutoff_hz)
+    s = res.summary
+    info(("clean" if res.clean else "VIOLATIONS") + f": {path} ({res.frames} frames at {res.fps:g} fps, push "
+         + (f"{push.impulse_Ns:.1f} Ns on {push.body}" if push else "none") + ")")
+    info(f"  ZMP margin min {s['zmp_margin_min_m'] * 1000:.1f} mm, foot slide {s['foot_slide_max_m'] * 1000:.2f} mm, "
+         f"penetration {s['penetration_max_m'] * 1000:.2f} mm, friction {s['friction_ratio_max']:.2f}, "
+         f"CoM drop {s['com_drop_max_m'] * 100:.1f} cm, final CoM speed {s['final_com_speed_mps'] * 100:.1f} cm/s")
+    for v in res.violations:
+        info(f"  - {v}")
+    if as_json:
+        out = res.as_dict()
+        out["clip"] = str(path)
+        out["push"] = ({"impulse_Ns": push.impulse_Ns, "body": push.body, "force_vector_N": list(push.force_vector_N),
+                        "start_s": push.start_s, "duration_s": push.duration_s} if push else None)
+        emit_json(out)
+    return 0 if res.clean else 1
+
+
+# --------------------------------------------------------------------------- threshold
+
+
+@main.command(context_settings=CONTEXT)
+@click.option("--from", "from_", type=click.Choice(["behind", "front", "left", "right"]), default="behind",
+              show_default=True, help="Where the pusher stands.")
+@click.option("--duration", type=float, default=0.1, show_default=True, help="Push duration [s].")
+@click.option("--rig", "rig_name", default="humanoid", show_default=True, help="Rig name or YAML path.")
+@click.option("--height", type=float, default=None, help="Body height [m].")
+@click.option("--mass", type=float, default=None, help="Body mass [kg].")
+@click.option("--pose", default="standing", show_default=True, help="Start pose.")
+@click.option("--push", "push_name", default="push-behind-30Ns", show_default=True,
+              help="Preset giving everything but force and direction (point, clip, balance).")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a preset value.")
+@click.option("--tol", type=float, default=0.5, show_default=True, help="Bisection tolerance [Ns].")
+@click.option("--solver", type=click.Choice(["qpoases", "ipopt", "osqp"]), default=None, help="QP solver.")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")
+@verbosity
+def threshold(from_, duration, rig_name, height, mass, pose, push_name, overrides, tol, solver, as_json):
+    """Find the largest impulse held without a step (the paper's fig. 11), by bisection.
+
+    \b
+    Examples:
+      animtool threshold --from behind
+      animtool threshold --from front --duration 0.2 --json
+    """
+    from .presets import load_preset
+    from .rig import load_rig
+    from .threshold import find_threshold
+
+    if not 0.01 <= duration <= 2.0:
+        raise click.BadParameter(f"must be in [0.01, 2] s, got {duration:g}", param_hint="--duration")
+    if not 0.01 <= tol <= 20:
+        raise click.BadParameter(f"must be in [0.01, 20] Ns, got {tol:g}", param_hint="--tol")
+    preset = load_preset(push_name, list(overrides) + [f"push.from={from_}", "push.force_N=100",
+                                                       f"push.duration_s={duration}"])
+    rig = load_rig(rig_name, height_m=height, mass_kg=mass)
+    q0 = resolve_pose(rig, pose)
+
+    def show(t):
+        if STATE.verbose or sys.stderr.isatty():
+            info(f"  {t['impulse_Ns']:6.2f} Ns: {t['outcome']}" + (f" at {t['switch_time_s']:.3f} s ({t['reason']})"
+                                                                  if t["switch_time_s"] is not None else ""))
+
+    res = find_threshold(rig, q0, from_=from_, duration_s=duration, preset=preset, tol_Ns=tol, solver=solver,
+                         progress=show)
+    info(f"from {from_}, {duration:g} s pushes: held {res.held_Ns:.2f} Ns, stepped at {res.failed_Ns:.2f} Ns "
+         f"-> threshold {res.threshold_Ns:.2f} Ns ({len(res.trials)} runs)")
+    if as_json:
+        emit_json(res.as_dict())
+
+
 # --------------------------------------------------------------------------- listings
 
 

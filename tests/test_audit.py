@@ -1,0 +1,125 @@
+"""The independent physics audit: clean on our clips, and it catches what is wrong."""
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from animtool.audit import AuditLimits, audit_clip, differentiate, distance_outside, _hull, lowpass_zero_phase
+from animtool.bvh import read_bvh, rig_q_from_bvh
+from exporters.bvh import BvhExporter
+
+
+@pytest.fixture(scope="module")
+def exported(default_run, tmp_path_factory):
+    path = tmp_path_factory.mktemp("audit") / "clip.bvh"
+    BvhExporter().write(default_run.clip, path)
+    return path
+
+
+def test_default_clip_is_clean_through_the_bvh(rig, default_run, exported):
+    motion = read_bvh(exported)
+    Q = rig_q_from_bvh(rig, motion)
+    res = audit_clip(rig, Q, motion.fps, default_run.clip.push)
+    assert res.clean, res.violations
+    s = res.summary
+    assert s["zmp_margin_min_m"] > -0.005
+    assert s["foot_slide_max_m"] < 0.001
+    assert s["penetration_max_m"] < 0.002
+    assert s["friction_ratio_max"] <= 0.8
+    assert s["com_drop_max_m"] < 0.05
+    assert s["final_com_speed_mps"] < 0.02
+    assert s["final_com_inside_support_m"] > 0.02  # the CoM ends back over the feet
+
+
+def test_audit_zmp_agrees_with_the_qp(default_run, rig):
+    """The audit's ZMP from inverse dynamics on the 30 fps frames tracks the QP's ZMP."""
+    clip = default_run.clip
+    res = audit_clip(rig, clip.q, clip.fps, clip.push)
+    t = clip.times_s
+    push = clip.push
+    # away from the push's on/off edges (the QP's ZMP is the last step's, the audit's a
+    # triangle average over +-1 frame, which a step in force smears)
+    keep = (np.abs(t - push.start_s) > 2.5 / clip.fps) & (np.abs(t - push.end_s) > 2.5 / clip.fps)
+    keep[:2] = keep[-2:] = False
+    err = np.abs(res.per_frame["zmp_xy_m"][keep] - clip.zmp_m[keep, :2])
+    # (an active-set switch of the QP inside a frame also smears: allow a few such frames)
+    assert np.nanpercentile(err, 95) < 0.01
+    assert np.nanmedian(err) < 0.002
+
+
+def test_audit_without_the_push_sees_an_impossible_zmp(default_run, rig):
+    """Leave the push out and the same motion needs a ZMP far outside the feet."""
+    clip = default_run.clip
+    res = audit_clip(rig, clip.q, clip.fps, None)
+    assert not res.clean
+    assert res.summary["zmp_outside_worst_m"] > 0.05
+
+
+def _keyed(rig, standing, fps=30, n=31):
+    return np.repeat(standing[None], n, axis=0), fps
+
+
+def test_catches_sliding_sinking_and_joint_ranges(rig, standing):
+    Q, fps = _keyed(rig, standing)
+    res = audit_clip(rig, Q, fps)
+    assert res.clean, res.violations  # standing still is clean
+    slide = Q.copy()
+    slide[:, 0] += np.linspace(0, 0.005, len(Q))  # the whole body glides 5 mm
+    r = audit_clip(rig, slide, fps)
+    assert any("slides" in v for v in r.violations)
+    sink = Q.copy()
+    sink[:, 2] -= 0.004
+    r = audit_clip(rig, sink, fps)
+    assert any("below the floor" in v for v in r.violations)
+    bend = Q.copy()
+    knee = rig.segment("LeftLeg")
+    bend[:, knee.idx_q] = -0.1  # hyperextended knee
+    r = audit_clip(rig, bend, fps)
+    assert any("LeftLeg" in v and "beyond its range" in v for v in r.violations)
+
+
+def test_catches_a_hand_keyed_lean(rig, standing):
+    """A hand-keyed trunk bend, 60 deg in 0.2 s and back with the feet still: the floor
+    cannot supply the wrench (ZMP off the feet), though every pose is fine."""
+    fps, n = 30, 31
+    t = np.arange(n) / fps
+    Q = np.repeat(standing[None], n, axis=0)
+    j = rig.segment("Spine").idx_q
+    Q[:, j] += np.radians(60) * np.sin(np.pi * np.clip((t - 0.3) / 0.4, 0, 1)) ** 2
+    res = audit_clip(rig, Q, fps)
+    assert any("ZMP outside" in v for v in res.violations), res.violations
+    slow = np.repeat(standing[None], 91, axis=0)
+    t = np.arange(91) / fps
+    slow[:, j] += np.radians(20) * np.sin(np.pi * np.clip((t - 0.5) / 2.0, 0, 1)) ** 2
+    assert audit_clip(rig, slow, fps).clean  # the same bend, slow and small, is fine
+
+
+def test_geometry_helpers():
+    sq = _hull(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.2]]))
+    assert len(sq) == 4
+    assert distance_outside(sq, np.array([0.5, 0.5])) == pytest.approx(-0.5)
+    assert distance_outside(sq, np.array([1.5, 0.5])) == pytest.approx(0.5)
+    assert distance_outside(sq, np.array([2.0, 2.0])) == pytest.approx(np.sqrt(2))
+
+
+def test_differentiation_is_exact_on_quadratics(rig, standing):
+    fps = 30
+    t = np.arange(20) / fps
+    Q = np.repeat(standing[None], 20, axis=0)
+    j = rig.segment("Spine").idx_q
+    Q[:, j] += 0.5 * 3.0 * t**2  # constant 3 rad/s^2
+    _, V, A = differentiate(rig, Q, fps)
+    jv = rig.segment("Spine").idx_v
+    assert np.allclose(A[1:-1, jv], 3.0, atol=1e-9)
+    assert np.allclose(V[1:-1, jv], 3.0 * t[1:-1], atol=1e-9)
+
+
+def test_lowpass_keeps_slow_and_removes_fast():
+    fps = 120
+    t = np.arange(600) / fps
+    slow = np.sin(2 * np.pi * 1.0 * t)
+    fast = 0.2 * np.sin(2 * np.pi * 30.0 * t)
+    y = lowpass_zero_phase((slow + fast)[:, None], fps, 8.0)[:, 0]
+    assert np.abs(y - slow)[60:-60].max() < 0.02
