@@ -435,11 +435,14 @@ def test_failed_write_leaves_the_old_file_and_no_temp(clip, tmp_path):
     assert not Usd.Stage.Open(str(p)).GetPrimAtPath(ANALYSIS)
 
 
-def test_exporter_protocol_and_entry_point():
+def test_exporter_protocol():
     from exporters import Exporter
 
     ex = UsdExporter()
     assert isinstance(ex, Exporter) and ex.name == "usd" and ex.extensions == (".usda", ".usdc")
+
+
+def test_pyproject_registers_the_entry_point():
     eps = tomllib.loads((PROJECT / "pyproject.toml").read_text())["project"]["entry-points"]["animtool.exporters"]
     assert eps.get("usd") == "exporters.usd:UsdExporter", "pyproject.toml does not register the USD exporter"
 
