@@ -23,7 +23,8 @@ Contract (what a pipeline can rely on; facts behind it in ``shared/FORMATS.md``)
   ``Hips``, ``Hips/Spine``, ``Hips/Spine/Head`` ...; each name is the rig's segment name,
   or its entry in ``names``, made a valid identifier with ``Tf.MakeValidIdentifier``
   (``mixamorig:Hips`` -> ``mixamorig_Hips``; a clash after that gets ``_2``, ``_3``...).
-  ``jointNames`` holds the names as given.
+  ``jointNames`` holds the names as given (Blender 4.5 names its bones after the last
+  token element, not after ``jointNames``).
 * ``restTransforms``: joint-local T-pose (the rig's rest pose, identity joint rotations,
   root at ``rig.tpose_q``); ``bindTransforms``: the same pose in skeleton space.
 * Animation: ``translations`` float3[] joint-local [cm] (the rest offsets; the root's is
@@ -37,6 +38,7 @@ Contract (what a pipeline can rely on; facts behind it in ``shared/FORMATS.md``)
   (``primvars:skel:jointIndices``/``jointWeights``, ``elementSize`` 1, vertex
   interpolation), ``geomBindTransform`` identity, points in the bind pose in skeleton
   space [cm].
+* ``extent`` on the ``SkelRoot``: the skinned body's bounds [cm] at every frame.
 * Analysis (``layers=True``): ``/Character/Analysis`` holds ``animtool:mode`` (string,
   one time sample per frame), the push arrow (``Push``: a ``BasisCurves`` ending at the
   point of application, :data:`ARROW_CM_PER_N` long per newton, invisible while no force
