@@ -26,8 +26,11 @@ class BalanceParams:
     effort_weights: dict = field(default_factory=lambda: {"LeftArm": 0.15, "RightArm": 0.15})
     """A_theta's diagonal by joint (all axes of that joint); joints not named get 1.0.
     The shoulders are the paper's studied entry (figs. 12-13: 1.5, 0.15, 0.015)."""
-    w2_vertical: float = 1.0
-    """w2 of eq. 2: reward for upward CoM acceleration [per m/s^2] (keeps the CoM high)."""
+    w2_vertical: float = 0.0
+    """w2 of eq. 2: reward for upward CoM acceleration [per m/s^2] (the paper: keeps the CoM
+    high). Default 0: the CoM height law below does that job; the linear reward only pumps
+    the vertical force up, and the CoM then falls back harder (measured: 38 Ns from behind
+    holds with w2 = 0 and fails with w2 = 1). ``presets/paper.yaml`` sets 1."""
     symmetry: bool = True
     """Eq. 9 for knee flexion and ankle pitch: the left-right difference may not accelerate
     away from symmetry. EXTENSION: the sign uses the difference predicted
@@ -54,12 +57,14 @@ class BalanceParams:
     damping (2 sqrt(-k_s) = 6.81/s) returns the CoM without overshoot, as the subjects'
     CoM did (fig. 5: acceleration barely depends on velocity, i.e. the human return is
     close to a single approach, not an oscillation)."""
-    com_height_kp_per_s2: float = 30.0
+    com_height_kp_per_s2: float = 100.0
     """EXTENSION: CoM height law z_dd = kp (z_ref - z) - kd z_dot [1/s^2]: w2 alone does
-    not keep the CoM up (METHOD.md: a 0.29 m drop)."""
-    com_height_kd_per_s: float = 11.0
-    """[1/s], about critical for ``com_height_kp_per_s2``."""
-    w_com_height: float = 100.0
+    not keep the CoM up (METHOD.md: a 0.29 m drop). Stiff (10 rad/s natural frequency):
+    people pushed near the CoM barely change its height; the knees straighten as the back
+    bends (fig. 14) instead of the body sinking."""
+    com_height_kd_per_s: float = 20.0
+    """[1/s], critical for ``com_height_kp_per_s2``."""
+    w_com_height: float = 1000.0
     """Weight of the CoM height law residual [per (m/s^2)^2]."""
     max_com_drop_m: float = 0.05
     """EXTENSION: hard bound, the CoM stays within this of its start height [m]."""
@@ -85,6 +90,12 @@ class BalanceParams:
     feet drift 0.6-8.7 mm over 3 s)."""
     foot_kd_per_s: float = 40.0
     """[1/s], critical for ``foot_kp_per_s2``."""
+    require_com_over_support: bool = True
+    """EXTENSION: planted balance is declared lost (a step is needed) when the CoM's ground
+    projection leaves the support polygon, even if a QP solution still exists: with the
+    CoM law soft, the QP can otherwise keep the ZMP inside for a while with the body
+    already falling (seen: CoM 0.4 m behind the heels before the QP gave up). People
+    step well before that (Pai & Patton 1997: no CoM velocity is stoppable at the edge)."""
     root_regularization: float = 1e-4
     """Tiny weight on the root's accelerations so the QP's Hessian is positive definite."""
 

@@ -196,6 +196,10 @@ class BalanceQP:
         F, M, cdd = (np.array(v).ravel() for v in self._aux(x, p))
         zmp = zmp_from_wrench(fq.com_m, F, M)
         margin = signed_distance_inside(fq.edges, zmp[:2]) if len(fq.edges) else -math.inf
+        violated = None if feasible else res["worst"]
+        if feasible and ctx.params.require_com_over_support and len(fq.edges):
+            if signed_distance_inside(fq.edges, fq.com_m[:2]) < 0.0:
+                feasible, violated = False, "com_over_support"
         if feasible:
             self._x_prev = x
             status = "solved"
@@ -203,7 +207,7 @@ class BalanceQP:
             status = "infeasible" if np.all(np.isfinite(x)) else "failed"
         return BalanceResult(status=status, qdd=x, zmp_m=zmp, zmp_margin_m=margin, ground_force_N=F,
                              com_acc_mps2=cdd, residual_max=float(res["max"]),
-                             violated=None if feasible else res["worst"], solver_status=status_str,
+                             violated=violated, solver_status=status_str,
                              solve_time_s=dt, objective=float(self._f_fun(x, p)), residuals=res["by_piece"])
 
     def check(self, x, p, lbg, ubg, lbx, ubx) -> dict:
