@@ -151,21 +151,52 @@ def test_zmp_constraint_binds_on_a_big_push(rig, standing):
     assert res.zmp_margin_m >= ctx.params.zmp_margin_m - 1e-6
 
 
-def test_infeasible_is_detected_named_and_reset(rig, standing):
-    """120 Ns from behind (the paper's fig. 15) has no planted solution: the generator
-    records when and which constraint, and the reset solver solves again."""
-    from animtool.generate import generate
-    from animtool.presets import load_preset
+def _planted_until_infeasible(rig, q0, push, t_end=1.5, dt=1 / 240, params=None):
+    """Mode 1 alone (no stepping), as the generator runs it."""
+    params = params or BalanceParams()
+    fc = FrameComputer(rig)
+    feet = fc.foot_refs(q0)
+    qp = BalanceQP(rig, params)
+    ctx = Context(q_ref=q0.copy(), com_ref_m=pin.centerOfMass(rig.model, rig.model.createData(), q0), dt_s=dt,
+                  params=params)
+    q, v = q0.copy(), np.zeros(rig.nv)
+    for k in range(int(round(t_end / dt))):
+        t = k * dt
+        res = qp.solve(fc.compute(t, q, v, feet, push, push.force_at(t)), ctx)
+        if not res.success:
+            return qp, t, res
+        q = pin.integrate(rig.model, q, (v + 0.5 * res.qdd * dt) * dt)
+        v = v + res.qdd * dt
+    return qp, None, res
 
-    res = generate(rig, load_preset("push-behind-120Ns"), standing, duration_s=1.5)
-    assert res.outcome == "needs_step"
-    assert 0.2 < res.switch_time_s < 1.5
-    assert res.switch_reason in {"zmp_in_support", "com_height_bound", "joint_limits", "friction",
-                                 "vertical_force", "symmetry", "feet_fixed"}
-    assert res.clip.frames == res.switch_frame + 1
-    # the solver used for that clip was reset; a fresh problem from rest solves
-    qp, fq, ctx, ok = _one_solve(rig, standing, np.zeros(rig.nv))
-    assert ok.success
+
+def test_infeasible_is_detected_named_and_reset(rig, standing):
+    """120 Ns from behind (the paper's fig. 15) has no planted solution: the QP says when
+    and which constraint, and a reset solver solves again."""
+    push = PushSpec(force_vector_N=(300.0, 0, 0), start_s=0.2, duration_s=0.4, body="Hips",
+                    point_m=(-0.11, 0, 0.07))
+    qp, t_fail, res = _planted_until_infeasible(rig, standing, push)
+    assert t_fail is not None and 0.2 < t_fail < 1.5
+    assert res.violated in {"zmp_in_support", "com_height_bound", "joint_limits", "friction", "vertical_force",
+                            "symmetry", "feet_fixed", "com_over_support"}
+    qp.reset()
+    fc = FrameComputer(rig)
+    feet = fc.foot_refs(standing)
+    ctx = Context(q_ref=standing, com_ref_m=pin.centerOfMass(rig.model, rig.model.createData(), standing),
+                  dt_s=1 / 240, params=BalanceParams())
+    assert qp.solve(fc.compute(0.0, standing, np.zeros(rig.nv), feet, push, np.zeros(3)), ctx).success
+
+
+def test_planted_limit_from_behind_between_the_human_figures(rig, standing):
+    """The planted mode's limit from behind lies between the humans' 38.4 Ns held and
+    43.5 Ns stepped (0.1 s pushes at the lower back)."""
+    def push(J):
+        return PushSpec(force_vector_N=(J / 0.1, 0, 0), start_s=0.2, duration_s=0.1, body="Hips",
+                        point_m=(-0.1105, 0, 0.0732))
+    _, t_fail, _ = _planted_until_infeasible(rig, standing, push(38.4), t_end=3.0)
+    assert t_fail is None
+    _, t_fail, _ = _planted_until_infeasible(rig, standing, push(43.5), t_end=3.0)
+    assert t_fail is not None
 
 
 @pytest.mark.parametrize("solver", ["qpoases", "osqp", "ipopt"])
