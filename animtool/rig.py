@@ -43,7 +43,8 @@ _JOINT_KEYS = {"axes", "range_deg"}
 _SHAPE_KEYS = {"capsule": {"type", "a_h", "b_h", "radius_h"},
                "ellipsoid": {"type", "center_h", "radii_h"},
                "box": {"type", "center_h", "size_h"}}
-_TOP_KEYS = {"name", "description", "height_m", "mass_kg", "segments", "poses"}
+_TOP_KEYS = {"name", "description", "height_m", "mass_kg", "segments", "poses", "shoes", "extends"}
+_SHOE_KEYS = {"heel_m", "toe_m", "description"}
 _POSE_KEYS = {"description", "angles_deg", "stand"}
 _STAND_KEYS = {"com_ahead_of_ankle_m"}
 
@@ -429,7 +430,37 @@ def load_rig(rig: str | Path = "humanoid", *, height_m: float | None = None,
     """Load and build a rig, optionally rescaled to ``height_m``/``mass_kg``."""
     path = resolve_rig_path(rig)
     data, lines = load_yaml(path)
+    data = _resolve_extends(data, lines, path, depth=0)
     return build_rig(data, lines, height_m=height_m, mass_kg=mass_kg)
+
+
+def _resolve_extends(data: Any, lines: Lines, path: Path, depth: int) -> Any:
+    """``extends: <rig>``: start from that rig's data; top-level keys given here replace
+    the base's (``segments`` and ``poses`` merge by name)."""
+    if not isinstance(data, dict) or "extends" not in data:
+        return data
+    if depth > 4:
+        raise RigError("extends chain is too deep (more than 4)", path=lines.path, line=lines.of("extends"))
+    base_name = data["extends"]
+    if not isinstance(base_name, str):
+        raise RigError("extends must be a rig name or path", path=lines.path, line=lines.of("extends"))
+    base_path = resolve_rig_path(base_name if "/" in base_name or base_name.endswith(".yaml")
+                                 else base_name)
+    if base_path.resolve() == Path(path).resolve():
+        raise RigError("a rig cannot extend itself", path=lines.path, line=lines.of("extends"))
+    base, base_lines = load_yaml(base_path)
+    base = _resolve_extends(base, base_lines, base_path, depth + 1)
+    if not isinstance(base, dict):
+        raise RigError("the extended rig is not a mapping", path=str(base_path))
+    merged = dict(base)
+    for k, v in data.items():
+        if k == "extends":
+            continue
+        if k in ("segments", "poses") and isinstance(v, dict) and isinstance(base.get(k), dict):
+            merged[k] = {**base[k], **v}
+        else:
+            merged[k] = v
+    return merged
 
 
 def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg: float | None = None) -> Rig:
@@ -573,6 +604,16 @@ def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg
     if sum(1 for s in segments if s.contact) < 1:
         raise E("a rig needs at least one contact segment (a foot with contact: true)", path=lines.path)
 
+    shoes = data.get("shoes")
+    if shoes is not None:
+        check_keys(shoes, _SHOE_KEYS, lines, "shoes", error=E)
+        heel = as_number(shoes.get("heel_m", 0.0), lines, "shoes", "heel_m", nonneg=True, error=E)
+        toe = as_number(shoes.get("toe_m", 0.0), lines, "shoes", "toe_m", nonneg=True, error=E)
+        if heel > 0.05 or toe > 0.05:
+            raise E("shoe allowances above 5 cm are not a shoe", path=lines.path, line=lines.of("shoes"))
+        from dataclasses import replace as _replace
+
+        segments = [_replace(s, sole_m=_shod(s.sole_m, heel, toe)) if s.contact else s for s in segments]
     poses = _poses(data.get("poses") or {}, lines, {s.name: s for s in segments})
     model, segments = _build_model(segments)
     return Rig(name=str(data["name"]), description=str(data.get("description", "")), height_m=H,
@@ -643,6 +684,16 @@ def _shape_inertia(shapes: tuple[Shape, ...], mass_kg: float) -> np.ndarray:
         d = m.center_mass - c
         I += Im + m.volume * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
     return I * (mass_kg / vol)
+
+
+def _shod(sole: np.ndarray, heel_m: float, toe_m: float) -> np.ndarray:
+    """The outsole of a shoe on this foot: the rearmost outline points moved back by
+    ``heel_m``, the foremost forward by ``toe_m`` [m]."""
+    out = sole.copy()
+    xmin, xmax = sole[:, 0].min(), sole[:, 0].max()
+    out[np.isclose(sole[:, 0], xmin, atol=1e-9), 0] -= heel_m
+    out[np.isclose(sole[:, 0], xmax, atol=1e-9), 0] += toe_m
+    return out
 
 
 def _convex_ccw(pts: np.ndarray) -> np.ndarray:

@@ -130,6 +130,7 @@ def _plot(result, style, path):
         y = 1 - row
         T = result["thresholds_Ns"][f]
         ax.barh(y, T["default"], height=0.35, color="C0", alpha=0.6, label="animtool held" if row == 0 else None)
+        ax.text(T["default"] + 0.5, y + 0.22, f"{T['default']:.1f}", color="C0", fontsize=9)
         ax.plot([T["paper_literal"]] * 2, [y - 0.25, y + 0.25], "k--", label="paper's equations, literal" if row == 0 else None)
         for J, stepped in HUMANS[f]:
             ax.plot(J, y, "rx" if stepped else "go", ms=9, mew=2)
@@ -138,8 +139,9 @@ def _plot(result, style, path):
     ax.set_yticks([1, 0], ["from behind", "from front"])
     ax.set_xlabel("impulse [Ns] (0.1 s pushes)")
     ax.set_title("Fig. 11: largest impulse without a step")
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2)
     ax.set_xlim(0, 60)
+    ax.set_ylim(-0.6, 1.6)
     for s in style:
         t = np.array(s["t_s"])
         c = np.array(s["com_m"])
@@ -149,7 +151,7 @@ def _plot(result, style, path):
     axs[1].set_xlabel("t [s]")
     axs[1].set_ylabel("CoM x [cm]")
     axs[1].legend(fontsize=8)
-    axs[2].set_title("Fig. 12: shoulder rotation (+: arm back / windmill forward)")
+    axs[2].set_title("Fig. 12: shoulder rotation (+: windmill forward)")
     axs[2].set_xlabel("t [s]")
     axs[2].set_ylabel("shoulder [deg] from start")
     axs[2].legend(fontsize=8)

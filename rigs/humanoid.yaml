@@ -151,6 +151,16 @@ segments:
   RightLeg: {mirror_of: LeftLeg, parent: RightUpLeg}
   RightFoot: {mirror_of: LeftFoot, parent: RightLeg}
 
+# Shoes: the outsole extends the support beyond the bare foot (METHOD.md lists shoe heels
+# as a legitimate support). A typical athletic outsole reaches about 10 mm behind the
+# heel (counter and sole flare) and 15 mm beyond the toes; the shoe's thickness and
+# compliance are not modelled (the sole stays at the floor). `humanoid-barefoot`
+# removes it.
+shoes:
+  description: "athletic shoe outsole: +10 mm behind the heel, +15 mm beyond the toes"
+  heel_m: 0.010
+  toe_m: 0.015
+
 poses:
   # The start pose most pushes begin from. Angles in degrees per joint axis; the
   # legs and the root are then solved so that the soles are flat on the floor, the

@@ -57,12 +57,23 @@ def test_standing_pose(rig, standing):
     assert P["LeftHand"].translation[2] < P["LeftArm"].translation[2] - 0.4
 
 
-def test_feet_heel_behind_ankle(rig):
-    for foot in rig.feet:
+def test_feet_heel_behind_ankle():
+    bare = load_rig("humanoid-barefoot")
+    for foot in bare.feet:
         xs = foot.sole_m[:, 0]
         assert xs.min() == pytest.approx(-0.2 * 0.152 * 1.7)  # heel behind the ankle
         assert xs.max() == pytest.approx(0.8 * 0.152 * 1.7)  # toes in front
-        assert xs.max() - xs.min() == pytest.approx(0.152 * 1.7)
+        assert xs.max() - xs.min() == pytest.approx(0.152 * 1.7)  # Winter: foot 0.152 H
+
+
+def test_shoes_extend_the_sole_only(rig):
+    bare = load_rig("humanoid-barefoot")
+    for shod, barefoot in zip(rig.feet, bare.feet):
+        assert shod.sole_m[:, 0].min() == pytest.approx(barefoot.sole_m[:, 0].min() - 0.010)
+        assert shod.sole_m[:, 0].max() == pytest.approx(barefoot.sole_m[:, 0].max() + 0.015)
+        assert np.allclose(shod.sole_m[:, 1], barefoot.sole_m[:, 1])
+    assert np.allclose(rig.pose_q("standing"), bare.pose_q("standing"))  # same body, same stance
+    assert rig.total_mass() == bare.total_mass()
 
 
 def test_mirror_symmetry(rig):
@@ -154,5 +165,5 @@ def test_unknown_pose_lists_poses(rig):
 
 
 def test_unknown_rig_lists_rigs():
-    with pytest.raises(RigError, match="shipped rigs: humanoid"):
+    with pytest.raises(RigError, match="shipped rigs: humanoid, humanoid-barefoot"):
         load_rig("robot")
