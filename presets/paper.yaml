@@ -20,6 +20,7 @@ balance:
   max_vertical_force_bw: 100.0
   friction: 100.0
   w_posture: 0.0
+  posture_boost: 0.0
   symmetry_lookahead_s: 0.0
   zmp_margin_m: 0.0
   require_com_over_support: false

@@ -65,14 +65,20 @@ def test_solvers_agree_on_the_default_clip(rig, standing, default_run):
 
 
 @pytest.mark.slow
-def test_front_limit_is_below_behind(rig, standing):
-    """From the front the planted limit is lower than from behind (humans: 34.0 vs 38.4
-    held); today the default holds 24 Ns (METHOD.md's credible per-frame range 24-28)."""
+def test_front_limit_at_least_28Ns_and_below_behind(rig, standing):
+    """From the front the planted limit (``animtool threshold --from front``) is at least
+    28 Ns and lower than from behind (humans: 34.0 held from the front, 38.4 behind).
+    Near the boundary outcomes are not monotonic in the impulse (28.0 can step where 28.1
+    holds): the bisection's figure is what is asserted, plus a clear hold below it."""
+    from animtool.threshold import find_threshold
+
     def outcome(J, frm):
         p = load_preset("push-behind-30Ns", [f"from={frm}", f"force_N={J * 10}"])
         return generate(rig, p, standing).outcome
 
-    assert outcome(24.0, "front") == "planted"
+    front = find_threshold(rig, standing, from_="front", start_Ns=25.0, step_Ns=5.0)
+    assert front.threshold_Ns >= 28.0, front.trials
+    assert outcome(27.0, "front") == "planted"
     assert outcome(38.4, "front") != "planted"
     assert outcome(38.4, "behind") == "planted"
 

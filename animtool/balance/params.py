@@ -82,6 +82,13 @@ class BalanceParams:
     """[1/s], critical for ``posture_kp_per_s2``."""
     w_posture: float = 0.5
     """Weight of the posture-return residual (per joint DOF, times A_theta)."""
+    posture_boost: float = 4.0
+    """EXTENSION: balance first, posture second. The posture pull is (1 + boost) times
+    stronger when the capture point is back near its reference (the body is safe) and
+    only 1x while it is away (the body is fighting for balance), so the reaction uses the
+    whole body and the return afterwards is brisk. 0 disables it."""
+    posture_boost_scale_m: float = 0.03
+    """Capture-point distance [m] over which the boost fades out."""
     joint_brake_rad_s2: float = 60.0
     """Joint deceleration assumed available to stop before a range limit [rad/s^2]: the
     joint-limit bound lets a joint move only as fast as it can still stop in range."""

@@ -348,8 +348,9 @@ class PostureReturn(Piece):
 
     def build(self, S):
         t = S.param("posture_target", S.nv)
+        gain = S.param("posture_gain", 1)
         r = S.x - t
-        return Cost(S.ca.dot(self.w * r, r))
+        return Cost(gain[0] * S.ca.dot(self.w * r, r))
 
     def fill(self, fq, ctx):
         import pinocchio as pin
@@ -359,7 +360,21 @@ class PostureReturn(Piece):
         dq = pin.difference(self.rig.model, fq.q, ctx.q_ref)  # tangent from q to q_ref
         t[3:] = p.posture_kp_per_s2 * dq[3:] - p.posture_kd_per_s * fq.v[3:]
         t[0:3] = 0.0
-        return Fill({"posture_target": t})
+        return Fill({"posture_target": t, "posture_gain": np.array([posture_gain(fq, ctx)])})
+
+
+def posture_gain(fq: FrameQuantities, ctx: Context) -> float:
+    """Balance first, posture second: the posture pull is ``1 + posture_boost`` times
+    stronger once the capture point (CoM + velocity / omega, omega = sqrt(g / z)) is back
+    within ``posture_boost_scale_m`` of its reference, and falls to 1x as it leaves."""
+    p = ctx.params
+    if p.posture_boost <= 0:
+        return 1.0
+    omega = math.sqrt(9.81 / max(fq.com_m[2], 0.1))
+    xi = fq.com_m[:2] + fq.vcom_mps[:2] / omega
+    err = float(np.linalg.norm(xi - ctx.com_ref_m[:2]))
+    s = max(0.0, 1.0 - err / p.posture_boost_scale_m)
+    return 1.0 + p.posture_boost * s
 
 
 # ------------------------------------------------------------------------------ helpers
