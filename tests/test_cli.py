@@ -135,3 +135,29 @@ def test_listings():
     assert r.returncode == 0 and "push-behind-30Ns" in r.stdout
     r = animtool("rigs", "list", "--json")
     assert json.loads(r.stdout)[0]["name"] == "humanoid"
+
+
+def test_threshold_json():
+    r = animtool("threshold", "--from", "behind", "--tol", "4", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    for key in ("from", "threshold_Ns", "held_Ns", "failed_Ns"):
+        assert key in out
+    assert out["from"] == "behind"
+    assert out["held_Ns"] < out["failed_Ns"] <= out["held_Ns"] + 4
+    assert 38.4 <= out["threshold_Ns"] <= 45.0
+
+
+def test_check_reads_the_report_beside_the_clip(tmp_path):
+    r = animtool("generate", "-o", str(tmp_path / "c.bvh"), "--duration", "1.5")
+    assert r.returncode == 0, r.stderr
+    r = animtool("check", str(tmp_path / "c.bvh"), "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["clean"] and out["push"]["impulse_Ns"] == pytest.approx(30.0)
+    r = animtool("check", str(tmp_path / "missing.bvh"))
+    assert_one_line_error(r, "file not found")
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
+    r = animtool("check", str(bad))
+    assert_one_line_error(r, f"{bad}:4")
