@@ -404,7 +404,7 @@ def _axis_rot(name: str, angle: float) -> np.ndarray:
 def list_rigs() -> list[tuple[str, str]]:
     """(name, description) of every rig shipped in ``rigs/``."""
     out = []
-    for p in sorted(paths.rigs_dir().glob("*.yaml")):
+    for p in sorted(paths.rigs_dir().glob("*.yaml"), key=lambda p: p.stem):
         try:
             data, _ = load_yaml(p)
             out.append((p.stem, str(data.get("description", "")) if isinstance(data, dict) else ""))

@@ -85,3 +85,28 @@ def exporter_for_suffix(suffix: str) -> Exporter:
     known = sorted({e.lower() for ex in exporters.values() for e in ex.extensions})
     what = f"unknown output format {s!r}" if s else "the output has no file extension"
     raise OutputError(f"{what}; known extensions: {', '.join(known)}")
+
+
+def checked_clip_q(clip: Any):
+    """The clip's configurations as a (frames, rig.nq) float array, after the checks every
+    exporter needs (shape, at least one frame, finite values, fps > 0); ``OutputError``
+    otherwise."""
+    import math
+
+    import numpy as np
+
+    rig = clip.rig
+    q = np.asarray(clip.q, dtype=float)
+    where = f"clip {getattr(clip, 'name', '?')!r}"
+    if q.ndim != 2 or q.shape[1] != rig.nq:
+        raise OutputError(f"{where}: q must be (frames, {rig.nq}), got shape {q.shape}")
+    if q.shape[0] < 1:
+        raise OutputError(f"{where} has no frames")
+    bad = np.flatnonzero(~np.isfinite(q).all(axis=1))
+    if bad.size:
+        raise OutputError(f"{where}: frame {int(bad[0])} has non-finite values")
+    fps = float(clip.fps)
+    if not (math.isfinite(fps) and fps > 0):
+        raise OutputError(f"{where}: fps must be > 0, got {clip.fps!r}")
+    return q
+

@@ -20,7 +20,6 @@ What is written (facts in ``shared/FORMATS.md``):
 
 from __future__ import annotations
 
-import math
 import re
 from pathlib import Path
 from typing import Any
@@ -74,19 +73,11 @@ class BvhExporter:
     # ----- building the text ---------------------------------------------------------------
     def to_text(self, clip: Any, names: dict[str, str] | None = None) -> str:
         """The whole BVH file as a string (see :meth:`write`)."""
+        from . import checked_clip_q
+
         rig = clip.rig
-        q = np.asarray(clip.q, dtype=float)
-        where = f"clip {getattr(clip, 'name', '?')!r}"
-        if q.ndim != 2 or q.shape[1] != rig.nq:
-            raise OutputError(f"{where}: q must be (frames, {rig.nq}), got shape {q.shape}")
-        if q.shape[0] < 1:
-            raise OutputError(f"{where} has no frames")
-        bad = np.flatnonzero(~np.isfinite(q).all(axis=1))
-        if bad.size:
-            raise OutputError(f"{where}: frame {int(bad[0])} has non-finite values")
+        q = checked_clip_q(clip)
         fps = float(clip.fps)
-        if not (math.isfinite(fps) and fps > 0):
-            raise OutputError(f"{where}: fps must be > 0, got {clip.fps!r}")
         out_names = self._names(rig, names)
 
         children: dict[str | None, list[Any]] = {}

@@ -55,7 +55,6 @@ Contract (what a pipeline can rely on; facts behind it in ``shared/FORMATS.md``)
 
 from __future__ import annotations
 
-import math
 import os
 import tempfile
 from pathlib import Path
@@ -415,20 +414,9 @@ class UsdExporter:
 
 
 def _checked_q(clip: Any) -> np.ndarray:
-    rig = clip.rig
-    q = np.asarray(clip.q, dtype=float)
-    where = f"clip {getattr(clip, 'name', '?')!r}"
-    if q.ndim != 2 or q.shape[1] != rig.nq:
-        raise OutputError(f"{where}: q must be (frames, {rig.nq}), got shape {q.shape}")
-    if q.shape[0] < 1:
-        raise OutputError(f"{where} has no frames")
-    bad = np.flatnonzero(~np.isfinite(q).all(axis=1))
-    if bad.size:
-        raise OutputError(f"{where}: frame {int(bad[0])} has non-finite values")
-    fps = float(clip.fps)
-    if not (math.isfinite(fps) and fps > 0):
-        raise OutputError(f"{where}: fps must be > 0, got {clip.fps!r}")
-    return q
+    from . import checked_clip_q
+
+    return checked_clip_q(clip)
 
 
 def _body_extents_cm(rig: Any, placements: list[dict[str, Any]]) -> np.ndarray:
