@@ -161,3 +161,16 @@ def test_check_reads_the_report_beside_the_clip(tmp_path):
     bad.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
     r = animtool("check", str(bad))
     assert_one_line_error(r, f"{bad}:4")
+
+
+def test_pose_from_a_bvh_frame(tmp_path):
+    r = animtool("generate", "-o", str(tmp_path / "first.bvh"), "--duration", "1.0")
+    assert r.returncode == 0, r.stderr
+    r = animtool("generate", "--pose", f"{tmp_path / 'first.bvh'}:0", "-o", str(tmp_path / "again.bvh"),
+                 "--duration", "0.5", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["outcome"] == "planted"
+    r = animtool("generate", "--pose", f"{tmp_path / 'first.bvh'}:999", cwd=tmp_path)
+    assert_one_line_error(r, "frame 999 is out of range", "31 frames")
+    r = animtool("generate", "--pose", f"{tmp_path / 'first.bvh'}", cwd=tmp_path)
+    assert_one_line_error(r, "give a frame")
