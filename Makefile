@@ -28,6 +28,7 @@ test-blender: $(STAMP) blender-venv
 	$(BIN)/python -m pytest -q -m blender
 
 bench: $(STAMP)
+	$(BIN)/python -m pip install -q -e '.[bench]'
 	$(BIN)/python bench/run.py
 
 clean:

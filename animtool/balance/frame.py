@@ -120,6 +120,7 @@ class FrameComputer:
         self.data = rig.model.createData()
         self.mass = rig.total_mass()
         self._push_frame = {}
+        self._support_cache: dict = {}
 
     def compute(self, t_s: float, q: np.ndarray, v: np.ndarray, feet: list[FootRef], push, push_force_N) -> FrameQuantities:
         pin = self.pin
@@ -151,15 +152,9 @@ class FrameComputer:
         nv = model.nv
         foot_J = np.vstack(J_rows) if J_rows else np.zeros((0, nv))
         cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0)  # noqa: E731
-        # support polygon of the planted feet, from their current sole placements
-        pts = []
-        for f in feet:
-            seg = self.rig.segment(f.name)
-            M = data.oMf[f.frame_id]
-            for p in seg.sole_m:
-                pts.append(M.act(np.array([p[0], p[1], 0.0]))[:2])
-        hull = convex_hull_ccw(np.array(pts)) if pts else np.zeros((0, 2))
-        edges = polygon_edges(hull) if len(hull) >= 3 else np.zeros((0, 3))
+        # support polygon of the planted feet: where they are held (their references;
+        # the Baumgarte rows keep them there to well below 0.1 mm), computed once per set
+        hull, edges = self._support(feet)
         # push
         F = np.asarray(push_force_N, dtype=float)
         if push is not None:
@@ -168,11 +163,28 @@ class FrameComputer:
             r = Mb.act(np.asarray(push.point_m, dtype=float))
         else:
             r = com.copy()
-        mom = np.cross(r - com, F)
+        d = r - com
+        mom = np.array([d[1] * F[2] - d[2] * F[1], d[2] * F[0] - d[0] * F[2], d[0] * F[1] - d[1] * F[0]])
         return FrameQuantities(t_s=t_s, q=q, v=v, mass_kg=self.mass, com_m=com, vcom_mps=vcom, Ag=Ag,
                                hdot_drift=hdot_drift, foot_J=foot_J, foot_drift=cat(drift), foot_err=cat(err),
                                foot_vel=cat(vel), push_force_N=F, push_point_m=r, push_moment_com_Nm=mom,
                                edges=edges, support_xy=hull)
+
+    def _support(self, feet: list[FootRef]) -> tuple[np.ndarray, np.ndarray]:
+        key = tuple((f.name, tuple(np.round(f.oMref.translation, 9)), tuple(np.round(f.oMref.rotation.ravel(), 9)))
+                    for f in feet)
+        cached = self._support_cache.get(key)
+        if cached is None:
+            pts = []
+            for f in feet:
+                seg = self.rig.segment(f.name)
+                for p in seg.sole_m:
+                    pts.append(f.oMref.act(np.array([p[0], p[1], 0.0]))[:2])
+            hull = convex_hull_ccw(np.array(pts)) if pts else np.zeros((0, 2))
+            edges = polygon_edges(hull) if len(hull) >= 3 else np.zeros((0, 3))
+            cached = (hull, edges)
+            self._support_cache = {key: cached}
+        return cached
 
     def foot_refs(self, q: np.ndarray, names: list[str] | None = None) -> list[FootRef]:
         """References that hold the named feet (default: all contact segments) where they are at ``q``."""

@@ -99,8 +99,10 @@ class BalanceQP:
         self.n_params = int(self.p_sym.numel())
         # numeric evaluators for the independent check (same expressions, no solver)
         self._g_fun = ca.Function("g", [S.x, self.p_sym], [self.g_sym])
-        self._f_fun = ca.Function("f", [S.x, self.p_sym], [self.f_sym])
         self._aux = ca.Function("aux", [S.x, self.p_sym], [S.F, S.M, S.cdd])
+        # one call after each solve: rows, objective, ground wrench and CoM acceleration
+        self._post = ca.Function("post", [S.x, self.p_sym],
+                                 [ca.vertcat(self.g_sym, self.f_sym, S.F, S.M, S.cdd)])
         self._build_solver()
         self._x_prev = np.zeros(S.nv)
         self.lbx = np.full(S.nv, -np.inf)
@@ -191,9 +193,11 @@ class BalanceQP:
         x = np.array(sol["x"]).ravel()
         status_str = str(stats.get("return_status", ""))
         ok_status = bool(stats.get("success", False))
-        res = self.check(x, p, lbg, ubg, lbx, ubx)
+        post = np.asarray(self._post(x, p)).ravel()
+        n = self.n_rows
+        g, f_val, F, M, cdd = post[:n], float(post[n]), post[n + 1:n + 4], post[n + 4:n + 7], post[n + 7:n + 10]
+        res = self.check(x, p, lbg, ubg, lbx, ubx, g=g)
         feasible = ok_status and res["max"] <= 1.0 and np.all(np.isfinite(x))
-        F, M, cdd = (np.array(v).ravel() for v in self._aux(x, p))
         zmp = zmp_from_wrench(fq.com_m, F, M)
         margin = signed_distance_inside(fq.edges, zmp[:2]) if len(fq.edges) else -math.inf
         violated = None if feasible else res["worst"]
@@ -208,11 +212,13 @@ class BalanceQP:
         return BalanceResult(status=status, qdd=x, zmp_m=zmp, zmp_margin_m=margin, ground_force_N=F,
                              com_acc_mps2=cdd, residual_max=float(res["max"]),
                              violated=violated, solver_status=status_str,
-                             solve_time_s=dt, objective=float(self._f_fun(x, p)), residuals=res["by_piece"])
+                             solve_time_s=dt, objective=f_val, residuals=res["by_piece"])
 
-    def check(self, x, p, lbg, ubg, lbx, ubx) -> dict:
-        """Independent residual check: every row and bound, in units of its tolerance."""
-        g = np.array(self._g_fun(x, p)).ravel()
+    def check(self, x, p, lbg, ubg, lbx, ubx, g=None) -> dict:
+        """Independent residual check: every row and bound, in units of its tolerance
+        (``g``: the rows at ``x`` if already evaluated)."""
+        if g is None:
+            g = np.array(self._g_fun(x, p)).ravel()
         by_piece = {}
         worst, worst_v = None, 0.0
         for piece, sl, tol in self.row_slices:
