@@ -65,6 +65,14 @@ class Clip:
         return (self.frames - 1) / self.fps
 
 
+def new_file_mode() -> int:
+    """The mode a plainly created file gets here (0o666 less the umask): temporary files
+    from ``mkstemp`` are 0o600, which would make every output private."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename,
     so a reader (or an interrupted run) never sees a half-written file."""
@@ -75,6 +83,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, new_file_mode())
         os.replace(tmp, path)
     except BaseException:
         try:

@@ -475,6 +475,9 @@ def _atomic_export(stage: Any, path: Path, ext: str) -> None:
             raise OutputError("USD export failed", path=str(path))
         with open(tmp, "rb") as f:
             os.fsync(f.fileno())
+        from animtool.clip import new_file_mode
+
+        os.chmod(tmp, new_file_mode())
         os.replace(tmp, path)
     except OSError as e:
         _unlink_quietly(tmp)
