@@ -3,7 +3,8 @@
 An exporter is an object with ``name`` (e.g. ``"bvh"``), ``extensions`` (e.g.
 ``(".bvh",)``) and ``write(clip, path, names=None)``. Installed packages register
 exporter classes under the entry point group :data:`ENTRY_POINT_GROUP` (this project's
-``pyproject.toml`` registers :class:`exporters.bvh.BvhExporter`); the built-in exporters
+``pyproject.toml`` registers :class:`exporters.bvh.BvhExporter` and
+:class:`exporters.usd.UsdExporter`); the built-in exporters
 are always available too, so a plain checkout that is not pip-installed works.
 """
 
@@ -32,9 +33,11 @@ class Exporter(Protocol):
 
 
 def _builtin_exporters() -> list[Any]:
+    """The formats this package ships (also registered as entry points when installed)."""
     from .bvh import BvhExporter
+    from .usd import UsdExporter
 
-    return [BvhExporter()]
+    return [BvhExporter(), UsdExporter()]
 
 
 def available_exporters() -> dict[str, Exporter]:

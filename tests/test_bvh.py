@@ -277,7 +277,7 @@ def test_exporter_registry(monkeypatch):
     monkeypatch.setattr(exporters, "entry_points", lambda group: [_BrokenEP()])
     with pytest.warns(RuntimeWarning, match="broken"):
         ex = exporters.available_exporters()
-    assert list(ex) == ["bvh"]  # the built-in still there (plain checkout, not installed)
+    assert list(ex) == ["bvh", "usd"]  # the built-ins still there (plain checkout, not installed)
 
 
 # ---------------------------------------------------------------------------------------
