@@ -7,7 +7,7 @@ and takes the ground wrench from the root's generalised force. From it: the ZMP 
 compared with the support polygon of the feet in contact (contacts detected from the
 clip itself: sole low and slow), the friction the floor must supply, the vertical force.
 From the kinematics: foot slide during contact, ground penetration, joint-range
-violations, CoM drop and final CoM speed.
+violations, CoM drop and final CoM speed, and how far a swinging foot clears the floor.
 
 It shares nothing with the QP that made a clip (:mod:`animtool.balance`) beyond the rig
 model: its own differentiation, its own polygon geometry, its own contact detection.
@@ -44,7 +44,11 @@ class AuditLimits:
     contact_height_m: float = 0.01
     """A sole whose lowest point is below this is in contact [m] ..."""
     contact_speed_mps: float = 0.15
-    """... and slower than this [m/s]."""
+    """... and its lowest point slower than this [m/s] (the lowest point: a foot rolling
+    over its toes is in contact)."""
+    swing_clearance_m: float = 0.01
+    """A foot in the air (a swing of at least 5 frames) must clear the floor by this much
+    over the middle third of its swing [m]."""
 
 
 @dataclass
@@ -234,11 +238,18 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
             sole_org[f.name][i] = M.translation
             sole_pts[f.name][i] = (M.rotation @ sole_local[f.name].T).T + M.translation
     contact = {}
+    lowest = {}
     for f in feet:
-        low = sole_pts[f.name][:, :, 2].min(axis=1)
+        P = sole_pts[f.name]
+        low = P[:, :, 2].min(axis=1)
+        lowest[f.name] = low
+        # the speed of the sole point that is lowest in each frame (the one bearing weight)
+        k = np.argmin(P[:, :, 2], axis=1)
         spd = np.zeros(F)
-        spd[1:-1] = np.linalg.norm(sole_org[f.name][2:] - sole_org[f.name][:-2], axis=1) * fps / 2
-        spd[0], spd[-1] = spd[1] if F > 2 else 0, spd[-2] if F > 2 else 0
+        if F > 2:
+            idx = np.arange(1, F - 1)
+            spd[1:-1] = np.linalg.norm(P[idx + 1, k[idx]] - P[idx - 1, k[idx]], axis=1) * fps / 2
+            spd[0], spd[-1] = spd[1], spd[-2]
         contact[f.name] = (low < limits.contact_height_m) & (spd < limits.contact_speed_mps)
 
     zmp = np.full((F, 2), np.nan)
@@ -268,19 +279,39 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
         poly = _hull(np.vstack([sole_pts[n][i][:, :2] for n in in_contact]))
         zmp_out[i] = distance_outside(poly, p)
 
-    # foot slide per contact interval, penetration, joint limits
+    # foot slide: each sole point's horizontal drift while it stays on the floor (a foot
+    # rolling over its toes does not slide; its heel points leave the floor), penetration,
+    # joint limits
     slide_max = 0.0
+    for f in feet:
+        P = sole_pts[f.name]
+        for j in range(P.shape[1]):
+            on = (P[:, j, 2] < 0.5 * limits.contact_height_m) & contact[f.name]
+            i = 0
+            while i < F:
+                if on[i]:
+                    e = i
+                    while e < F and on[e]:
+                        e += 1
+                    o = P[i:e, j, :2]
+                    slide_max = max(slide_max, float(np.max(np.linalg.norm(o - o[0], axis=1))))
+                    i = e
+                else:
+                    i += 1
+    # swing clearance: the lowest sole point over the middle third of each swing
+    clearance = math.inf
     for f in feet:
         c = contact[f.name]
         i = 0
         while i < F:
-            if c[i]:
-                j = i
-                while j < F and c[j]:
-                    j += 1
-                o = sole_org[f.name][i:j, :2]
-                slide_max = max(slide_max, float(np.max(np.linalg.norm(o - o[0], axis=1))))
-                i = j
+            if not c[i]:
+                e = i
+                while e < F and not c[e]:
+                    e += 1
+                if e - i >= 5 and i > 0 and e < F:
+                    a, b = i + (e - i) // 3, i + 2 * (e - i) // 3 + 1
+                    clearance = min(clearance, float(lowest[f.name][a:b].min()))
+                i = e
             else:
                 i += 1
     pen = max(0.0, float(-min(sole_pts[f.name][:, :, 2].min() for f in feet)))
@@ -311,6 +342,9 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
                           f"{zmp_bad} frame(s), worst {zmp_worst * 1000:.1f} mm")
     if slide_max > limits.foot_slide_m:
         violations.append(f"foot slides {slide_max * 1000:.2f} mm during contact (limit {limits.foot_slide_m * 1000:.1f} mm)")
+    if math.isfinite(clearance) and clearance < limits.swing_clearance_m:
+        violations.append(f"a swinging foot clears the floor by only {clearance * 1000:.1f} mm mid-swing "
+                          f"(at least {limits.swing_clearance_m * 1000:.0f} mm)")
     if pen > limits.penetration_m:
         violations.append(f"sole {pen * 1000:.1f} mm below the floor (limit {limits.penetration_m * 1000:.0f} mm)")
     if jl_worst > limits.joint_limit_tolerance_deg:
@@ -327,6 +361,7 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
         "zmp_margin_min_m": float(-np.nanmax(zo)) if valid.any() else math.nan,
         "foot_slide_max_m": slide_max,
         "penetration_max_m": pen,
+        "swing_clearance_min_m": clearance if math.isfinite(clearance) else None,
         "joint_limit_excess_max_deg": jl_worst,
         "joint_limit_worst": worst_joint,
         "friction_ratio_max": fric_max,

@@ -93,13 +93,18 @@ class AnimtoolGroup(click.Group):
 @click.option("-v", "--verbose", count=True, help="More messages (twice: tracebacks on internal errors).")
 @click.option("-q", "--quiet", is_flag=True, help="Only errors on stderr.")
 def main(verbose: int, quiet: bool) -> None:
-    """Physically plausible push reactions for human characters, as BVH clips.
+    """Physically plausible push reactions for human characters, as BVH and USD clips.
 
     \b
     Examples:
       animtool generate                      # default rig, standing, 30 Ns from behind
       animtool generate --push push-front-30Ns -o out/front
       animtool generate --set force_N=350 --set clip.duration_s=2 --json
+      animtool check out/push-behind-30Ns.bvh
+      animtool threshold --from front
+      animtool batch 'push-*' --jobs 2 -o out/batch
+      animtool preview out/push-behind-30Ns.bvh
+      animtool retarget walk.bvh -o out/walk_on_rig.bvh
       animtool presets list
     """
     STATE.verbose = verbose
@@ -203,8 +208,11 @@ def resolve_pose(rig, pose: str):
               help="Override a preset value, e.g. push.force_N=250 (repeatable).")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON on stdout.")
 @click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@click.option("--preview", "preview_png", is_flag=True,
+              help="Also draw <out>.png: filmstrips, CoM and ZMP plots (needs animtool[plots]).")
 @verbosity
-def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver, overrides, as_json, force):
+def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver, overrides, as_json, force,
+             preview_png):
     """Generate a push reaction and export it (BVH, plus every registered format).
 
     \b
@@ -225,32 +233,60 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
     rig = load_rig(rig_name, height_m=height, mass_kg=mass)
     q0 = resolve_pose(rig, pose)
     targets, report_path = _output_targets(out, preset.name)
-    all_paths = [p for _, p in targets] + [report_path]
+    preview_path = report_path.with_suffix(".png") if preview_png else None
+    if preview_path is not None:
+        from .preview import check_available
+
+        check_available()
+    all_paths = [p for _, p in targets] + ([preview_path] if preview_path else []) + [report_path]
     if not force:
         existing = [str(p) for p in all_paths if p.exists()]
         if existing:
             raise OutputError(f"{', '.join(existing)} exists; use --force to overwrite")
     for p in all_paths:
         _prepare_dir(p)
+    from .batch import interrupts_that_stick
+
     update, close = _progress("balancing")
     try:
-        result = run(rig, preset, q0, solver=solver, duration_s=duration, fps=fps, progress=update,
-                     pose_name=pose)
+        with interrupts_that_stick():  # CasADi swallows a Ctrl-C that lands inside a QP solve
+            result = run(rig, preset, q0, solver=solver, duration_s=duration, fps=fps, progress=update,
+                         pose_name=pose)
     finally:
         close()
     result.clip.name = report_path.stem
-    for exp, path in targets:
-        exp.write(result.clip, path)
+    png = None
+    if preview_path is not None:
+        from .preview import preview_data_from_clip, render_png_bytes
+
+        png, _ = render_png_bytes(preview_data_from_clip(result.clip, result.report()))
     report = result.report()
     report["outputs"] = [str(p) for p in all_paths]
     report["rig"] = rig.name
-    atomic_write_text(report_path, json.dumps(report, indent=2, default=_json_default) + "\n")
+    from .batch import signals_deferred
+    from .clip import atomic_write_bytes
+
+    with signals_deferred():  # Ctrl-C waits until every output is written (ms), so none is missing
+        for exp, path in targets:
+            exp.write(result.clip, path)
+        if png is not None:
+            atomic_write_bytes(preview_path, png)
+        atomic_write_text(report_path, json.dumps(report, indent=2, default=_json_default) + "\n")
     m = report["metrics"]
     info(f"{report['outcome']}: {preset.name} ({report['impulse_Ns']:.1f} Ns) on {rig.name}, "
          f"{report['frames']} frames at {report['fps']:g} fps"
          + (f"; planted balance failed at {report['switch_time_s']:.3f} s ({report['switch_reason']})"
             if report["switch_time_s"] is not None else "")
          + f"; ZMP margin min {m['zmp_margin_min_m'] * 1000:.1f} mm, CoM drop {m['com_drop_max_m'] * 100:.1f} cm")
+    for st in report.get("steps") or []:
+        if st.get("touchdown_s") is not None:
+            info(f"  step: {st['foot']} lifted at {st['liftoff_s']:.3f} s, landed at {st['touchdown_s']:.3f} s at "
+                 f"({st['landing_position_m'][0]:.2f}, {st['landing_position_m'][1]:.2f}) m, leg ratio "
+                 f"{st['leg_ratio']:.2f}")
+    if report["outcome"] == "fell":
+        info(f"  FELL at {report['fall_time_s']:.3f} s: {report['fall_reason']}; the clip ends there")
+    elif report["outcome"] == "stepping":
+        info("  the clip ended during the step (make it longer with --duration)")
     for p in all_paths:
         info(f"wrote {p}")
     if as_json:
@@ -393,13 +429,7 @@ def presets_list(as_json):
     """List the shipped presets with one-line descriptions."""
     from .presets import list_presets
 
-    rows = list_presets()
-    if as_json:
-        emit_json([{"name": n, "description": d} for n, d in rows])
-    else:
-        w = max((len(n) for n, _ in rows), default=0)
-        for n, d in rows:
-            click.echo(f"{n:<{w}}  {d}")
+    _listing(list_presets(), as_json)
 
 
 @main.group(context_settings=CONTEXT)
@@ -413,7 +443,11 @@ def rigs_list(as_json):
     """List the shipped rigs with one-line descriptions."""
     from .rig import list_rigs
 
-    rows = list_rigs()
+    _listing(list_rigs(), as_json)
+
+
+def _listing(rows: list[tuple[str, str]], as_json: bool) -> None:
+    """(name, description) rows as an aligned table or JSON, on stdout."""
     if as_json:
         emit_json([{"name": n, "description": d} for n, d in rows])
     else:
@@ -421,6 +455,9 @@ def rigs_list(as_json):
         for n, d in rows:
             click.echo(f"{n:<{w}}  {d}")
 
+
+from .commands_batch import register as _register_batch; _register_batch(main)  # noqa: E402,E702 - batch, preview
+from .commands_retarget import register as _register_retarget; _register_retarget(main)  # noqa: E402,E702
 
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -1,9 +1,18 @@
 """The one orchestrator: rig + start pose + push spec -> Clip and report.
 
-Mode 1 (planted feet) runs the balance QP every simulation step; when it has no
-solution the time, frame and constraint are recorded and the outcome is
-``needs_step`` (stepping, mode 2, comes in a later module); the clip then ends at that
-frame.
+Per simulation step, one of the modes moves the body (``q`` and ``v`` continuous across
+the switches, integrated with ``pinocchio.integrate``):
+
+* mode 1, planted (:mod:`animtool.balance`): the balance QP; when it has no solution the
+  switch time, frame and constraint are recorded and
+* mode 2, a step (:mod:`animtool.stepping`) is planned from that state and run: the
+  swing (``stepping``), the landing on the spring leg (``landing``), then
+* mode 1 again on the new stance (``planted``) to the end of the clip.
+
+Outcomes: ``planted`` (mode 1 held), ``stepped`` (one step saved the fall), ``fell``
+(one step cannot stop the body: the clip ends at the frame where it fails, with the
+reason), ``needs_step`` (stepping switched off: the clip ends at the switch),
+``stepping`` (the clip ended before the step was over).
 """
 
 from __future__ import annotations
@@ -13,15 +22,18 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .balance.frame import FrameComputer
+from .balance.frame import FrameComputer, polygon_edges
 from .balance.pieces import Context
 from .balance.qp import BalanceQP
 from .clip import Clip, frame_count
 from .presets import Preset, resolve_push
+
+OUTCOMES = ("planted", "stepped", "fell", "needs_step", "stepping")
+"""``stepping``: the clip ended before the step was over (make it longer)."""
 
 
 @dataclass
@@ -37,6 +49,11 @@ class GenerateResult:
     solver: dict
     events: list[dict] = field(default_factory=list)
     settings: dict = field(default_factory=dict)
+    steps: list[dict] = field(default_factory=list)
+    """One entry per step: foot, liftoff_s, touchdown_s, landing_position_m, leg_ratio
+    (measured on the clip at touchdown), and the plan's figures."""
+    fall_time_s: float | None = None
+    fall_reason: str | None = None
 
     def report(self) -> dict:
         push = self.clip.push
@@ -45,6 +62,10 @@ class GenerateResult:
             "switch_time_s": self.switch_time_s,
             "switch_frame": self.switch_frame,
             "switch_reason": self.switch_reason,
+            "steps": self.steps,
+            "footsteps": sum(1 for s in self.steps if s.get("touchdown_s") is not None),
+            "fall_time_s": self.fall_time_s,
+            "fall_reason": self.fall_reason,
             "impulse_Ns": round(push.impulse_Ns, 6) if push is not None else 0.0,
             "fps": self.clip.fps,
             "frames": self.clip.frames,
@@ -63,100 +84,272 @@ def settings_hash(settings: dict) -> str:
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
+class PlantedPhase:
+    """Mode 1 on a set of planted feet: the balance QP built once, solved per step.
+
+    ``support``: an optional function ``q -> (n, 2)`` polygon replacing the one the
+    frame computer takes from the planted soles (a rolled foot supports only along its
+    edge)."""
+
+    def __init__(self, rig, fc: FrameComputer, params, solver: str, feet, ctx: Context, support=None):
+        self.fc = fc
+        self.feet = feet
+        self.ctx = ctx
+        self.support = support
+        self.qp = BalanceQP(rig, params, solver=solver, n_feet=len(feet))
+        self.model = rig.model
+
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, push, dt: float):
+        import pinocchio as pin
+
+        F = push.force_at(t)
+        fq = self.fc.compute(t, q, v, self.feet, push, F)
+        if self.support is not None:
+            hull = self.support(q)
+            fq = replace(fq, edges=polygon_edges(hull), support_xy=hull)
+        res = self.qp.solve(fq, self.ctx)
+        if not res.success:
+            self.qp.reset()
+            return res, q, v
+        a = res.qdd
+        q = pin.integrate(self.model, q, (v + 0.5 * a * dt) * dt)
+        v = v + a * dt
+        return res, q, v
+
+
 def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = None,
              duration_s: float | None = None, fps: float | None = None,
-             progress: Callable[[float], None] | None = None, pose_name: str = "standing") -> GenerateResult:
-    """Run the balance generator from a standing start ``q_start`` (zero velocity)."""
+             progress: Callable[[float], None] | None = None, pose_name: str = "standing",
+             stepping: bool | None = None) -> GenerateResult:
+    """Run the generator from a standing start ``q_start`` (zero velocity).
+
+    ``stepping``: override the preset's ``step.enabled`` (False: the clip ends where
+    planted balance fails, outcome ``needs_step``; the threshold search uses this)."""
     import pinocchio as pin
+
+    from .stepping.planner import plan_step
+    from .stepping.runner import StepRunner
 
     clip_cfg = preset.clip
     if duration_s is not None or fps is not None:
-        from dataclasses import replace
-
         clip_cfg = replace(clip_cfg, **({"duration_s": duration_s} if duration_s is not None else {}),
                            **({"fps": fps} if fps is not None else {}))
     solver = solver or preset.solver
     params = preset.balance
+    step_params = preset.step
+    do_step = step_params.enabled if stepping is None else bool(stepping)
     push = resolve_push(preset, rig, q_start)
     n_frames = frame_count(clip_cfg.duration_s, clip_cfg.fps)
     sub = clip_cfg.substeps
     dt = clip_cfg.dt_s
     model = rig.model
+    mass = rig.total_mass()
 
     fc = FrameComputer(rig)
     feet = fc.foot_refs(q_start)
-    qp = BalanceQP(rig, params, solver=solver, n_feet=len(feet))
     data = model.createData()
     com0 = pin.centerOfMass(model, data, q_start)
     ctx = Context(q_ref=q_start.copy(), com_ref_m=com0.copy(), dt_s=dt, params=params)
+    planted = PlantedPhase(rig, fc, params, solver, feet, ctx)
 
     q, v = q_start.copy(), np.zeros(model.nv)
     Q = [q.copy()]
     modes = ["planted"]
     com_path = [com0.copy()]
     zmp_path = [np.array([com0[0], com0[1], 0.0])]
-    margins, solve_times = [], []
+    margins, solve_times, step_margins = [], [], []
     events = [{"kind": "push_start", "time_s": push.start_s}, {"kind": "push_end", "time_s": push.end_s}]
     outcome, switch_t, switch_f, reason = "planted", None, None, None
-    last = None
+    fall_t, fall_reason = None, None
+    steps: list[dict] = []
+    mode = "planted"
+    plan = runner = None
+    last_zmp = zmp_path[0]
     t_wall = time.perf_counter()
-    for frame in range(1, n_frames):
-        for s in range(sub):
-            t = ((frame - 1) * sub + s) * dt
-            F = push.force_at(t)
-            fq = fc.compute(t, q, v, feet, push, F)
-            res = qp.solve(fq, ctx)
+    n_sim = (n_frames - 1) * sub
+    done = False
+    k = 0
+    while k < n_sim and not done:
+        t = k * dt
+        if mode == "planted":
+            res, q_new, v_new = planted.step(t, q, v, push, dt)
             solve_times.append(res.solve_time_s)
-            if not res.success:
-                outcome, switch_t, switch_f = "needs_step", t, frame - 1
+            if res.success:
+                margins.append(res.zmp_margin_m)
+                last_zmp = res.zmp_m.copy()
+                q, v = q_new, v_new
+            elif runner is None and switch_t is None:
+                switch_t, switch_f = t, k // sub
                 reason = res.violated or res.solver_status
-                qp.reset()
-                break
-            margins.append(res.zmp_margin_m)
-            a = res.qdd
-            q = pin.integrate(model, q, (v + 0.5 * a * dt) * dt)
-            v = v + a * dt
-            last = res
-        if outcome != "planted":
-            events.append({"kind": "planted_infeasible", "time_s": switch_t, "frame": switch_f,
-                           "constraint": reason})
-            break
-        Q.append(q.copy())
-        modes.append("planted")
-        com_path.append(pin.centerOfMass(model, data, q).copy())
-        zmp_path.append(last.zmp_m.copy())
-        if progress is not None:
-            progress(frame / (n_frames - 1))
+                events.append({"kind": "planted_infeasible", "time_s": t, "frame": switch_f, "constraint": reason})
+                if not do_step:
+                    outcome, done = "needs_step", True
+                    continue
+                plan = plan_step(rig, step_params, t_s=t, q=q, v=v, zmp_m=last_zmp, push=push, mass_kg=mass, dt_s=dt,
+                                 q_ref=q_start, balance=params, solver=solver)
+                step = {"foot": plan.swing, "liftoff_s": None, "touchdown_s": None, "landing_position_m": None,
+                        "leg_ratio": None, "rule": plan.rule, "candidates": plan.tried,
+                        "pivot_m": [round(float(x), 4) for x in plan.pivot_m],
+                        "planned_landing_m": None if plan.landing_m is None else [round(float(x), 4) for x in plan.landing_m],
+                        "leg_fraction": round(plan.leg_fraction, 3)}
+                steps.append(step)
+                if plan.swing_path is None:  # the step itself is impossible: the body falls now
+                    outcome, fall_t, fall_reason, done = "fell", t, plan.reason, True
+                    events.append({"kind": "fall", "time_s": t, "reason": plan.reason})
+                    continue
+                runner = StepRunner(rig, plan, step_params, params, q_ref=q_start, com_ref_m=com0, push=push, dt_s=dt,
+                                    solver=solver, frame_computer=fc)
+                mode = "stepping"
+                step["liftoff_s"] = round(t, 6)
+                events.append({"kind": "liftoff", "time_s": t, "foot": plan.swing})
+                continue
+            else:
+                # planted balance lost on the new stance: one step was not enough
+                outcome, fall_t, done = "fell", t, True
+                fall_reason = f"planted balance lost on the new stance ({res.violated or res.solver_status})"
+                events.append({"kind": "fall", "time_s": t, "reason": fall_reason})
+                continue
+        else:
+            q, v, st, sres = runner.step(t, q, v)
+            solve_times.append(sres.solve_time_s)
+            if not sres.success:
+                outcome, fall_t, done = "fell", t, True
+                fall_reason = (f"during the {st.phase} no motion keeps the ZMP in the support "
+                               f"({st.violated or sres.solver_status})")
+                events.append({"kind": "fall", "time_s": t, "reason": fall_reason})
+                continue
+            last_zmp = st.zmp_m
+            step_margins.append(st.zmp_margin_m)
+            t1 = t + dt
+            if mode == "stepping" and t1 >= plan.t_touchdown_s - 1e-9:
+                mode = "landing"
+                steps[-1]["touchdown_s"] = round(t1, 6)
+                events.append({"kind": "touchdown", "time_s": t1, "foot": plan.swing})
+                steps[-1].update(_touchdown_figures(rig, q, plan))
+            if plan.fall_time_s is not None and t1 >= plan.fall_time_s - 1e-9:
+                outcome, fall_t, fall_reason, done = "fell", t1, plan.reason, True
+                events.append({"kind": "fall", "time_s": t1, "reason": plan.reason})
+            elif mode == "landing" and plan.t_handback_s is not None and t1 >= plan.t_handback_s - 1e-9:
+                # back to mode 1 on the new stance: both soles where they are now
+                new_feet = fc.foot_refs(q, [plan.stance, plan.swing])
+                q_ref = q.copy()
+                up = _upper_q_indices(rig)
+                q_ref[up] = q_start[up]
+                pin.centerOfMass(model, data, q, v)
+                c_now, cv_now = np.array(data.com[0]), np.array(data.vcom[0])
+                hull = runner.support(q, True)
+                # the CoM comes to rest over its capture point (kept inside the new support)
+                from .stepping.planner import project_into
+
+                xi = c_now[:2] + cv_now[:2] / math.sqrt(9.81 / max(c_now[2], 0.1))
+                s_ref = project_into(hull, xi, step_params.capture_margin_m + params.zmp_margin_m)
+                # eq. 9's knee/ankle symmetry assumes side-by-side feet: not on a stepped stance
+                post = replace(params, symmetry=False)
+                ctx = Context(q_ref=q_ref, com_ref_m=np.array([s_ref[0], s_ref[1], c_now[2]]), dt_s=dt, params=post)
+                planted = PlantedPhase(rig, fc, post, solver, new_feet, ctx, support=lambda _q, _h=hull: _h)
+                mode = "planted"
+                outcome = "stepped"
+                events.append({"kind": "handback", "time_s": t1, "support_area_m2": round(_area(hull), 5),
+                               "stance_roll_deg": round(math.degrees(runner.roll if runner.rolling else 0.0), 2)})
+        k += 1
+        if k % sub == 0:
+            frame = k // sub
+            Q.append(q.copy())
+            modes.append(mode)
+            com_path.append(pin.centerOfMass(model, data, q).copy())
+            zmp_path.append(np.asarray(last_zmp, dtype=float).copy())
+            if progress is not None:
+                progress(frame / (n_frames - 1))
+    if runner is not None and mode != "planted" and outcome != "fell":
+        outcome = "stepping"  # the clip ended before the step was over
     wall = time.perf_counter() - t_wall
     Qa = np.array(Q)
     clip = Clip(rig=rig, fps=clip_cfg.fps, q=Qa, mode=modes, events=events, push=push,
                 com_m=np.array(com_path), zmp_m=np.array(zmp_path), name=preset.name)
     metrics = clip_metrics(rig, Qa, clip_cfg.fps, com0, feet, margins)
-    st = np.array(solve_times) if solve_times else np.zeros(1)
-    solver_info = {"name": solver, "steps": len(solve_times), "median_solve_ms": float(np.median(st) * 1e3),
-                   "p95_solve_ms": float(np.percentile(st, 95) * 1e3), "wall_s": wall,
-                   "sim_dt_s": dt, "qp": qp.describe()}
+    if step_margins:
+        metrics["step_zmp_margin_min_m"] = float(np.nanmin(step_margins))
+    st_ = np.array(solve_times) if solve_times else np.zeros(1)
+    solver_info = {"name": solver, "steps": len(solve_times), "median_solve_ms": float(np.median(st_) * 1e3),
+                   "p95_solve_ms": float(np.percentile(st_, 95) * 1e3), "wall_s": wall,
+                   "sim_dt_s": dt, "qp": planted.qp.describe()}
     settings = {"preset": preset.resolved_dict(push), "rig": {"name": rig.name, "height_m": rig.height_m,
                                                                 "mass_kg": rig.mass_kg},
                 "pose": pose_name, "solver": solver, "clip": {"duration_s": clip_cfg.duration_s, "fps": clip_cfg.fps,
-                                                              "sim_hz": clip_cfg.sim_hz}}
+                                                              "sim_hz": clip_cfg.sim_hz},
+                "stepping": do_step}
     return GenerateResult(clip=clip, outcome=outcome, switch_time_s=switch_t, switch_frame=switch_f,
                           switch_reason=reason, metrics=metrics, solver=solver_info, events=events,
-                          settings=settings)
+                          settings=settings, steps=steps, fall_time_s=fall_t, fall_reason=fall_reason)
+
+
+def _upper_q_indices(rig) -> np.ndarray:
+    from .stepping.upper_body import upper_body_indices
+
+    return upper_body_indices(rig) + 1
+
+
+def _area(poly: np.ndarray) -> float:
+    x, y = poly[:, 0], poly[:, 1]
+    return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def _touchdown_figures(rig, q: np.ndarray, plan) -> dict:
+    """The step's figures measured on the body at touchdown: the landing point (the
+    landed sole's origin), the tilt theta_c (stance pivot -> CoM), the leg opening
+    alpha_c (CoM -> landing point), their ratio."""
+    import pinocchio as pin
+
+    from .stepping.ipm import tilt_angle
+
+    data = rig.model.createData()
+    c = pin.centerOfMass(rig.model, data, q)
+    pin.framesForwardKinematics(rig.model, data, q)
+    land = data.oMf[rig.sole_frame(plan.swing)].translation.copy()
+    theta = tilt_angle(c, plan.pivot_m)
+    r = c - land
+    alpha = math.atan2(math.hypot(r[0], r[1]), r[2])
+    return {"landing_position_m": [round(float(x), 4) for x in land],
+            "leg_ratio": round(alpha / theta, 4) if theta > 1e-9 else None,
+            "theta_c_deg": round(math.degrees(theta), 3), "alpha_c_deg": round(math.degrees(alpha), 3),
+            "planned_leg_ratio": round(plan.alpha_c_rad / plan.theta_c_rad, 4) if plan.theta_c_rad > 0 else None}
 
 
 def clip_metrics(rig, Q: np.ndarray, fps: float, com0: np.ndarray, feet, margins: list[float]) -> dict:
-    """Summary figures of a planted clip, from its frames (positions) and the QP's ZMP."""
+    """Summary figures of a clip, from its frames (positions) and the QPs' ZMP.
+
+    ``foot_slide_max_m``: the largest horizontal drift of any sole point while it stays
+    on the floor (within 1 mm), over every run of frames it does: a planted foot's
+    drift, zero for a foot rolling over its edge, and a foot that steps counts afresh
+    where it lands. (``feet`` is kept for the signature; the figure needs no references.)"""
     import pinocchio as pin
 
     model = rig.model
     data = model.createData()
     com = np.array([pin.centerOfMass(model, data, q) for q in Q])
-    slide = 0.0
+    pts = {f.name: [] for f in rig.feet}
+    local = {f.name: np.array([[p[0], p[1], 0.0] for p in f.sole_m]) for f in rig.feet}
     for q in Q:
         pin.framesForwardKinematics(model, data, q)
-        for f in feet:
-            slide = max(slide, float(np.linalg.norm(data.oMf[f.frame_id].translation - f.oMref.translation)))
+        for f in rig.feet:
+            M = data.oMf[rig.sole_frame(f)]
+            pts[f.name].append((M.rotation @ local[f.name].T).T + M.translation)
+    slide = 0.0
+    for name, P in pts.items():
+        P = np.array(P)  # (frames, points, 3)
+        on = P[:, :, 2] < 1e-3
+        for j in range(P.shape[1]):
+            i = 0
+            while i < len(P):
+                if on[i, j]:
+                    k = i
+                    while k < len(P) and on[k, j]:
+                        k += 1
+                    d = np.linalg.norm(P[i:k, j, :2] - P[i, j, :2], axis=1)
+                    slide = max(slide, float(d.max()))
+                    i = k
+                else:
+                    i += 1
     if len(com) >= 3:
         v_end = (com[-1] - com[-3]) * fps / 2.0
     else:

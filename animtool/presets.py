@@ -1,7 +1,7 @@
-"""Typed presets: a push, clip settings, balance parameters and the solver.
+"""Typed presets: a push, clip settings, balance and stepping parameters and the solver.
 
 A preset file (``presets/*.yaml``) has the sections ``description``, ``push``, ``clip``,
-``balance`` and ``solver``; every key carries its unit in its name. Unknown keys are an
+``balance``, ``step`` and ``solver``; every key carries its unit in its name. Unknown keys are an
 error listing the valid ones. ``--set key=value`` overrides any value: ``push.force_N=250``,
 ``clip.duration_s=2`` or, where the key name is unique, just ``force_N=250``.
 """
@@ -21,6 +21,7 @@ from . import paths
 from .balance.params import COM_LAWS, BalanceParams
 from .errors import PresetError, choices
 from .push import FROM_DIRECTIONS_DEG, PROFILES, PushSpec, direction_from_deg
+from .stepping.params import FOOT_RULES, PELVIS_TARGETS, StepParams
 from .yamlio import Lines, as_number, as_vector, check_keys, load_yaml
 
 SOLVERS = ("qpoases", "ipopt", "osqp")
@@ -64,11 +65,13 @@ class Preset:
     balance: BalanceParams
     solver: str
     lines: Lines = field(repr=False, compare=False, default=None)
+    step: StepParams = field(default_factory=StepParams)
 
     def resolved_dict(self, push: PushSpec | None = None) -> dict:
         """Everything that determines the output, for the report (and its hash)."""
         out = {"name": self.name, "description": self.description, "push": dict(self.push),
-               "clip": asdict(self.clip), "balance": asdict(self.balance), "solver": self.solver}
+               "clip": asdict(self.clip), "balance": asdict(self.balance), "step": asdict(self.step),
+               "solver": self.solver}
         if push is not None:
             out["push_resolved"] = {"force_vector_N": list(push.force_vector_N), "start_s": push.start_s,
                                     "duration_s": push.duration_s, "body": push.body,
@@ -77,7 +80,7 @@ class Preset:
         return out
 
 
-SECTIONS = {"description", "push", "clip", "balance", "solver"}
+SECTIONS = {"description", "push", "clip", "balance", "step", "solver"}
 
 
 def list_presets() -> list[tuple[str, str]]:
@@ -148,7 +151,7 @@ def _apply_override(data: Any, text: str) -> None:
 
 def _section_keys() -> dict[str, set[str]]:
     return {"push": PUSH_KEYS, "clip": {f.name for f in fields(ClipSettings)},
-            "balance": set(BalanceParams.field_names())}
+            "balance": set(BalanceParams.field_names()), "step": set(StepParams.field_names())}
 
 
 def _all_keys() -> list[str]:
@@ -177,11 +180,13 @@ def preset_from_data(data: Any, lines: Lines, name: str = "preset") -> Preset:
                 line=lines.of("clip", "sim_hz"))
     balance = _dataclass_from(BalanceParams, data.get("balance") or {}, lines, "balance")
     _validate_balance(balance, lines)
+    step = _dataclass_from(StepParams, data.get("step") or {}, lines, "step")
+    _validate_step(step, lines)
     solver = data.get("solver", DEFAULT_SOLVER)
     if solver not in SOLVERS:
         raise E(f"unknown solver {solver!r}; valid: {choices(SOLVERS)}", path=lines.path, line=lines.of("solver"))
     return Preset(name=name, source=lines.path, description=str(data.get("description", "")), push=dict(push),
-                  clip=clip, balance=balance, solver=solver, lines=lines)
+                  clip=clip, balance=balance, solver=solver, lines=lines, step=step)
 
 
 def _dataclass_from(cls, raw: Any, lines: Lines, section: str):
@@ -196,7 +201,12 @@ def _dataclass_from(cls, raw: Any, lines: Lines, section: str):
             if not isinstance(v, bool):
                 raise E(f"{section}.{k} must be true or false, got {v!r}", path=lines.path, line=lines.of(section, k))
             kwargs[k] = v
-        elif isinstance(d, (int, float)):
+        elif isinstance(d, int):
+            x = as_number(v, lines, section, k, error=E)
+            if x != int(x):
+                raise E(f"{section}.{k} must be a whole number, got {v!r}", path=lines.path, line=lines.of(section, k))
+            kwargs[k] = int(x)
+        elif isinstance(d, float):
             kwargs[k] = as_number(v, lines, section, k, error=E)
         elif isinstance(d, str):
             if not isinstance(v, str):
@@ -234,6 +244,40 @@ def _validate_balance(b: BalanceParams, lines: Lines) -> None:
         bad("min_vertical_force_bw", "must be >= 0 and below max_vertical_force_bw")
 
 
+def _validate_step(st: StepParams, lines: Lines) -> None:
+    E = PresetError
+
+    def bad(key, msg):
+        raise E(f"step.{key} {msg}", path=lines.path, line=lines.of("step", key))
+
+    if st.foot not in FOOT_RULES:
+        bad("foot", f"must be one of {choices(FOOT_RULES)}, got {st.foot!r}")
+    if not 0.05 <= st.t_step_s <= 1.0:
+        bad("t_step_s", f"must be in [0.05, 1] s, got {st.t_step_s}")
+    for key in ("leg_ratio", "edge_strip_m", "ik_delta_m", "max_support_s", "leg_fraction_step", "max_sink_mps2",
+                "landing_tolerance_m", "com_tolerance_m", "landing_miss_m", "handback_speed_mps"):
+        if getattr(st, key) <= 0:
+            bad(key, f"must be > 0, got {getattr(st, key)}")
+    for key in ("k_b_N_per_m", "landing_damping_ratio", "swing_clearance_m", "pivot_inset_m", "max_roll_rad",
+                "capture_margin_m",
+                "flat_roll_rad", "pelvis_kp_per_s2", "pelvis_kd_per_s", "w_com_track", "w_swing",
+                "w_swing_orientation", "w_pelvis", "w_swing_knee", "swing_knee_rad", "w_leg_twist", "com_kp_per_s2", "com_kd_per_s", "swing_kp_per_s2",
+                "swing_kd_per_s"):
+        if getattr(st, key) < 0:
+            bad(key, f"must be >= 0, got {getattr(st, key)}")
+    for key in ("min_leg_fraction",):
+        if not 0 < getattr(st, key) <= 1:
+            bad(key, f"must be in (0, 1], got {getattr(st, key)}")
+    if st.retarget_every_steps < 1:
+        bad("retarget_every_steps", f"must be >= 1, got {st.retarget_every_steps}")
+    if not 0 <= st.retarget_until <= 1:
+        bad("retarget_until", f"must be in [0, 1], got {st.retarget_until}")
+    if st.pelvis_follows not in PELVIS_TARGETS:
+        bad("pelvis_follows", f"must be one of {choices(PELVIS_TARGETS)}, got {st.pelvis_follows!r}")
+    if st.max_roll_rad > 1.2:
+        bad("max_roll_rad", f"must be at most 1.2 rad, got {st.max_roll_rad}")
+
+
 def _validate_push(push: dict, lines: Lines) -> None:
     E = PresetError
     has_vec = "force_vector_N" in push
@@ -252,7 +296,7 @@ def _validate_push(push: dict, lines: Lines) -> None:
         mag = as_number(push["force_N"], lines, "push", "force_N", positive=True, error=E)
         if ("from" in push) == ("direction_deg" in push):
             raise E("push needs exactly one of from or direction_deg", path=lines.path, line=lines.of("push"))
-        if "from" in push and push["from"] not in FROM_DIRECTIONS_DEG:
+        if "from" in push and not (isinstance(push["from"], str) and push["from"] in FROM_DIRECTIONS_DEG):
             raise E(f"push.from must be one of {choices(FROM_DIRECTIONS_DEG)}, got {push['from']!r}",
                     path=lines.path, line=lines.of("push", "from"))
         if "direction_deg" in push:

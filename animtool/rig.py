@@ -102,7 +102,7 @@ def _rotation_z_to(u: np.ndarray) -> np.ndarray:
     z = np.array([0.0, 0.0, 1.0])
     v = np.cross(z, u)
     c = float(np.dot(z, u))
-    if np.linalg.norm(v) < 1e-12:
+    if np.linalg.norm(v) < 1e-9 or c < -1.0 + 1e-9:
         return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
     vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
     return np.eye(3) + vx + vx @ vx * (1.0 / (1.0 + c))
@@ -620,29 +620,50 @@ def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg
                mass_kg=M, source=lines.path, segments=tuple(segments), poses=poses, model=model)
 
 
+def _neg(x: Any) -> Any:
+    """-x for a number (or a number written as a string, YAML 1.1's 1e9); anything else
+    unchanged, for the validation that follows to report at its line."""
+    if isinstance(x, bool):
+        return x
+    if isinstance(x, (int, float)):
+        return -x
+    if isinstance(x, str):
+        try:
+            return -float(x)
+        except ValueError:
+            return x
+    return x
+
+
+def _mirror_vec(v: Any, n: int = 3) -> Any:
+    """y negated in a list of ``n`` coordinates; anything malformed is left as it is."""
+    if isinstance(v, list) and len(v) == n:
+        return [v[0], _neg(v[1])] + list(v[2:])
+    return v
+
+
 def _mirror(base: dict, src_raw: dict, own: dict) -> dict:
     out = dict(base)
     for key in ("offset_h", "com_h", "end_site_h"):
         if key in src_raw and key not in own:
-            v = list(src_raw[key])
-            out[key] = [v[0], -v[1] if isinstance(v[1], (int, float)) else v[1], v[2]]
+            out[key] = _mirror_vec(src_raw[key])
     if "joint" in src_raw and "joint" not in own and isinstance(src_raw["joint"], dict):
         j = dict(src_raw["joint"])
         if isinstance(j.get("axes"), list):
-            j["axes"] = [mirror_axis(a) if a in SIGNED_AXES else a for a in j["axes"]]
+            j["axes"] = [mirror_axis(a) if isinstance(a, str) and a in SIGNED_AXES else a for a in j["axes"]]
         out["joint"] = j
-    if "shapes" in src_raw and "shapes" not in own:
+    if "shapes" in src_raw and "shapes" not in own and isinstance(src_raw["shapes"], list):
         shapes = []
-        for s in src_raw["shapes"] or []:
-            s2 = dict(s) if isinstance(s, dict) else s
+        for sh in src_raw["shapes"]:
+            s2 = dict(sh) if isinstance(sh, dict) else sh
             if isinstance(s2, dict):
                 for k in ("a_h", "b_h", "center_h"):
-                    if k in s2 and isinstance(s2[k], list) and len(s2[k]) == 3:
-                        s2[k] = [s2[k][0], -s2[k][1], s2[k][2]]
+                    if k in s2:
+                        s2[k] = _mirror_vec(s2[k])
             shapes.append(s2)
         out["shapes"] = shapes
-    if "sole_h" in src_raw and "sole_h" not in own:
-        out["sole_h"] = [[p[0], -p[1]] if isinstance(p, list) and len(p) == 2 else p for p in src_raw["sole_h"]]
+    if "sole_h" in src_raw and "sole_h" not in own and isinstance(src_raw["sole_h"], list):
+        out["sole_h"] = [_mirror_vec(p, 2) for p in src_raw["sole_h"]]
     return out
 
 

@@ -38,7 +38,7 @@ def held(rig, q0, preset: Preset, impulse_Ns: float, duration_s: float, solver: 
     push["force_N"] = impulse_Ns / duration_s
     push["duration_s"] = duration_s
     p = replace(preset, push=push)
-    res = generate(rig, p, q0, solver=solver)
+    res = generate(rig, p, q0, solver=solver, stepping=False)  # held or not: no need to step
     return {"impulse_Ns": round(impulse_Ns, 4), "force_N": round(push["force_N"], 4), "outcome": res.outcome,
             "switch_time_s": res.switch_time_s, "reason": res.switch_reason,
             "final_com_speed_mps": res.metrics["final_com_speed_mps"]}

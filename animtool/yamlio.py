@@ -39,6 +39,11 @@ def _construct(node: yaml.Node, prefix: tuple, lines: Lines) -> Any:
         lines.by_key.setdefault(prefix, node.start_mark.line + 1)
         for knode, vnode in node.value:
             key = yaml.safe_load(yaml.serialize(knode)) if not isinstance(knode, yaml.ScalarNode) else _scalar(knode)
+            try:
+                hash(key)
+            except TypeError:
+                raise InputError(f"a mapping key must be a plain value, not a {type(key).__name__}", path=lines.path,
+                                 line=knode.start_mark.line + 1) from None
             if key in out:
                 raise InputError(f"duplicate key {key!r}", path=lines.path, line=knode.start_mark.line + 1)
             lines.by_key[prefix + (key,)] = knode.start_mark.line + 1
@@ -65,6 +70,13 @@ def _scalar(node: yaml.Node) -> Any:
 def parse_yaml(text: str, path: str) -> tuple[Any, Lines]:
     """Parse YAML text; errors become :class:`InputError` with the line."""
     lines = Lines(path=path)
+    try:
+        return _parse(text, path, lines)
+    except RecursionError:
+        raise InputError("malformed YAML: nested too deeply (or a recursive alias)", path=path) from None
+
+
+def _parse(text: str, path: str, lines: Lines) -> tuple[Any, Lines]:
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:

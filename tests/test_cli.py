@@ -56,7 +56,8 @@ def test_generate_writes_bvh_and_report(tmp_path):
 
 
 def test_needs_step_is_reported(tmp_path):
-    r = animtool("generate", "--push", "push-behind-120Ns", "-o", str(tmp_path / "big.bvh"), "--json")
+    r = animtool("generate", "--push", "push-behind-120Ns", "-o", str(tmp_path / "big.bvh"), "--json",
+                 "--set", "step.enabled=false")
     assert r.returncode == 0, r.stderr
     rep = json.loads(r.stdout)
     assert rep["outcome"] == "needs_step"

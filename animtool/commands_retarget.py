@@ -1,0 +1,140 @@
+"""``animtool retarget`` and ``animtool maps list``: mocap BVH in, a clip on the rig out.
+
+Registered on the CLI group by :func:`register` (one line at the end of
+:mod:`animtool.cli`). Errors are :mod:`animtool.errors` subclasses: one line on stderr
+naming the file (and line), exit 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import click
+
+from .cli import CONTEXT, _json_default, _prepare_dir, emit_json, info, verbosity
+from .errors import InputError, OutputError
+
+_UNITS = {"auto": None, "m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+
+
+@click.command("retarget", context_settings=CONTEXT)
+@click.argument("source", type=click.Path(dir_okay=False))
+@click.option("--map", "map_name", default=None, metavar="SCHEME|YAML",
+              help="Joint name map: a shipped scheme (see 'animtool maps list') or a YAML path. "
+                   "Default: guessed from the joint names.")
+@click.option("--rig", "rig_name", default="humanoid", show_default=True, help="Rig name in rigs/ or a YAML path.")
+@click.option("--height", type=float, default=None, help="Body height [m] (rescales the rig).")
+@click.option("--mass", type=float, default=None, help="Body mass [kg] (rescales the rig).")
+@click.option("-o", "--out", default=None,
+              help="Output BVH (a .json report is written beside it). Default: out/<source>-retarget.bvh.")
+@click.option("--skip-frames", type=int, default=None,
+              help="Leading frames to drop (default: a T-pose frame 0 and its blend-in are detected).")
+@click.option("--fps", type=float, default=None, help="Resample to this rate [1/s] (default: the file's).")
+@click.option("--unit", type=click.Choice(sorted(_UNITS)), default="auto", show_default=True,
+              help="Length unit of the file (auto: from the leg length).")
+@click.option("--no-foot-lock", is_flag=True, help="Transfer bone directions only (feet not locked).")
+@click.option("--json", "as_json", is_flag=True, help="Print the report (events, steps, diagnostics) on stdout.")
+@click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@verbosity
+def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps, unit, no_foot_lock, as_json,
+                 force):
+    """Retarget a mocap BVH onto the rig and write it as BVH (rig joint names, Y up, cm).
+
+    Bone directions follow the source, the root path is scaled by the leg-length ratio,
+    stance feet are locked on a levelled floor; contacts, heel strikes, toe-offs and step
+    lengths go to the report.
+
+    \b
+    Examples:
+      animtool retarget walk.bvh -o out/walk.bvh
+      animtool retarget mixamo_walk.bvh --map mixamo --height 1.80 -o out/walk.bvh --json
+      animtool retarget cmu.bvh --map my_map.yaml --skip-frames 6 --fps 60 -o out/cmu.bvh
+    """
+    from exporters.bvh import BvhExporter
+
+    from .bvh import read_bvh
+    from .clip import atomic_write_text
+    from .retarget import retarget
+    from .rig import load_rig
+
+    if skip_frames is not None and skip_frames < 0:
+        raise click.BadParameter(f"must be >= 0, got {skip_frames}", param_hint="--skip-frames")
+    if fps is not None and not (math.isfinite(fps) and 1 <= fps <= 1000):
+        raise click.BadParameter(f"must be in [1, 1000], got {fps:g}", param_hint="--fps")
+    src = Path(source)
+    if not src.exists():
+        raise InputError("file not found", path=str(src))
+    out_path = Path(out) if out else Path("out") / f"{src.stem}-retarget.bvh"
+    if out_path.suffix.lower() != ".bvh":
+        if out_path.suffix:
+            raise click.BadParameter(f"the output is BVH: give a .bvh file, got {out_path.name!r}", param_hint="-o")
+        out_path = out_path.with_suffix(".bvh")
+    report_path = out_path.with_suffix(".json")
+    if not force:
+        existing = [str(p) for p in (out_path, report_path) if p.exists()]
+        if existing:
+            raise OutputError(f"{', '.join(existing)} exists; use --force to overwrite")
+    rig = load_rig(rig_name, height_m=height, mass_kg=mass)
+    motion = read_bvh(src)
+    res = retarget(rig, motion, map_name, skip_frames=skip_frames, fps=fps, unit_m=_UNITS[unit],
+                   foot_lock=not no_foot_lock)
+    for p in (out_path, report_path):
+        _prepare_dir(p)
+    clip = res.clip(name=out_path.stem)
+    report = res.summary()
+    report["source"] = str(src)
+    report["outputs"] = [str(out_path), str(report_path)]
+    report["settings"] = {"rig": {"name": rig.name, "height_m": rig.height_m, "mass_kg": rig.mass_kg},
+                          "map": map_name, "skip_frames": skip_frames, "fps": fps, "unit": unit,
+                          "foot_lock": not no_foot_lock}
+    report["acknowledgement"] = ("Where the source is from the CMU Graphics Lab Motion Capture Database: "
+                                 "\"The data used in this project was obtained from mocap.cs.cmu.edu. The database "
+                                 "was created with funding from NSF EIA-0196217.\"")
+    BvhExporter().write(clip, out_path)
+    atomic_write_text(report_path, json.dumps(report, indent=2, default=_json_default) + "\n")
+    d = res.diagnostics
+    nm = res.name_map
+    info(f"retargeted {src} ({motion.n_frames} frames, {d['skipped_frames']} skipped) onto {rig.name} with map "
+         f"{nm.name}" + (f" (guessed: {nm.scheme}, score {nm.score:g})" if nm.scheme else "")
+         + f"; scale {res.scale:.3f}, floor slope {d['floor_slope_deg']:.2f} deg levelled")
+    if d["unmapped"]:
+        info(f"  unmapped rig segments (kept at rest): {', '.join(d['unmapped'])}")
+    for note in d["map_notes"]:
+        info(f"  note: {note}")
+    if d["clamped_deg"]:
+        info("  clamped to the rig's ranges: " + ", ".join(f"{k} {v:.1f} deg" for k, v in d["clamped_deg"].items()))
+    info(f"  {len(res.stances)} stances, slide max {d['slide_max_m'] * 1000:.1f} mm, cadence "
+         f"{res.cadence_steps_per_s:.2f} steps/s, step length "
+         + (f"{float(res.step_lengths_m.mean()):.2f} m" if res.steps else "n/a"))
+    info(f"wrote {out_path}")
+    info(f"wrote {report_path}")
+    if as_json:
+        emit_json(report)
+
+
+@click.group("maps", context_settings=CONTEXT)
+def maps_group():
+    """Shipped joint name maps for retargeting (rigs/maps/)."""
+
+
+@maps_group.command("list")
+@click.option("--json", "as_json", is_flag=True, help="JSON on stdout.")
+def maps_list(as_json):
+    """List the shipped name maps with one-line descriptions."""
+    from .retarget import list_maps
+
+    rows = list_maps()
+    if as_json:
+        emit_json([{"name": n, "description": d} for n, d in rows])
+    else:
+        w = max((len(n) for n, _ in rows), default=0)
+        for n, d in rows:
+            click.echo(f"{n:<{w}}  {d}")
+
+
+def register(main: click.Group) -> None:
+    """Add ``retarget`` and ``maps`` to the CLI group."""
+    main.add_command(retarget_cmd)
+    main.add_command(maps_group)

@@ -1,0 +1,173 @@
+"""Closed-form leg geometry: the hip, knee and ankle angles that put a foot where asked.
+
+A leg of this rig is a ball hip (three hinges ``y, +-x, +-z``), a hinge knee (``y``)
+and a ball ankle (``y, +-x, +-z``), the thigh and shank along the segment's ``-z`` at
+zero angles. Given the pelvis placement and the sole placement:
+
+* the knee flexion follows from the hip-ankle distance (law of cosines), bounded below
+  by ``knee_min_rad`` (a leg reaching further is clamped: the foot falls short along
+  the hip-ankle line, reported as ``reach_excess_m``);
+* the hip's two pointing angles put the ankle on the hip-ankle line; its third angle
+  (the swivel about that line) is chosen so the ankle needs no abduction (the knee
+  points where the foot points);
+* the ankle's angles are what is left between the shank and the sole.
+
+This is the inner part of :class:`animtool.stepping.ik.LowerBodyIK`: the IK's
+pseudo-inverse iteration (fig. 10) moves the pelvis until the CoM is on target, with the
+legs solved here at every iterate, so the feet are always exactly placed and the chain is
+never caught at the straight-knee singularity or at a joint range.
+
+Units: metres, radians.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import RigError
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def yxz_angles(R: np.ndarray) -> tuple[float, float, float]:
+    """(a, b, c) with ``R = Ry(a) Rx(b) Rz(c)``."""
+    b = math.asin(min(1.0, max(-1.0, -float(R[1, 2]))))
+    a = math.atan2(float(R[0, 2]), float(R[2, 2]))
+    c = math.atan2(float(R[1, 0]), float(R[1, 1]))
+    return a, b, c
+
+
+@dataclass
+class LegSolution:
+    """Angles of one leg (hip 3, knee 1, ankle 3, in the rig's axis order and signs) [rad].
+
+    ``reach_excess_m``: how far the ankle target lies beyond the leg's reach (0 when
+    reached); ``reach_margin_m``: the signed room left (reach minus distance). ``limit_excess_rad``: the largest excursion beyond a joint range (0 when
+    all are in range); ``worst``: that joint's name.
+    """
+
+    hip: np.ndarray
+    knee: float
+    ankle: np.ndarray
+    reach_excess_m: float
+    limit_excess_rad: float
+    worst: str | None
+    reach_margin_m: float = 0.0
+
+    @property
+    def angles(self) -> np.ndarray:
+        return np.concatenate([self.hip, [self.knee], self.ankle])
+
+
+class Leg:
+    """One leg of a rig, solved in closed form.
+
+    Args:
+        rig: the rig; foot: the foot segment (its parent is the knee, the knee's the hip).
+    """
+
+    def __init__(self, rig, foot: str):
+        f = rig.segment(foot)
+        k = rig.segment(f.parent)
+        h = rig.segment(k.parent)
+        if not rig.segment(h.parent).is_root:
+            raise RigError(f"{foot}: the closed-form leg needs the hip on the root")
+        self._signs = []
+        for seg, want in ((h, ("y", "x", "z")), (f, ("y", "x", "z"))):
+            if len(seg.axes) != 3 or tuple(a.lstrip("-") for a in seg.axes) != want:
+                raise RigError(f"{seg.name}: the closed-form leg needs axes y, x, z (signs free), got {seg.axes}")
+            if seg.axes[0] != "y":
+                raise RigError(f"{seg.name}: the first axis must be +y, got {seg.axes[0]}")
+            self._signs.append(np.array([1.0] + [-1.0 if a.startswith("-") else 1.0 for a in seg.axes[1:]]))
+        if k.axes != ("y",):
+            raise RigError(f"{k.name}: the closed-form leg needs a knee about +y, got {k.axes}")
+        for seg in (k, f):
+            if abs(seg.offset_m[0]) > 1e-9 or abs(seg.offset_m[1]) > 1e-9 or seg.offset_m[2] >= 0:
+                raise RigError(f"{seg.name}: the closed-form leg needs segments along -z")
+        self.hip_seg, self.knee_seg, self.foot_seg = h, k, f
+        self.hip_offset = np.asarray(h.offset_m, dtype=float)
+        self.L1 = float(-k.offset_m[2])
+        self.L2 = float(-f.offset_m[2])
+        self.ankle_in_sole = np.array([0.0, 0.0, -f.sole_z_m])
+        self.iq = np.concatenate([np.arange(s.idx_q, s.idx_q + s.nq) for s in (h, k, f)])
+        self.iv = np.concatenate([np.arange(s.idx_v, s.idx_v + s.nq) for s in (h, k, f)])
+        self.lower = np.concatenate([h.lower_rad, k.lower_rad, f.lower_rad])
+        self.upper = np.concatenate([h.upper_rad, k.upper_rad, f.upper_rad])
+        self.names = [f"{h.name}[{i}]" for i in range(3)] + [k.name] + [f"{f.name}[{i}]" for i in range(3)]
+
+    def reach(self, knee_min_rad: float) -> float:
+        """Hip-ankle distance at the least knee flexion [m]."""
+        k = knee_min_rad
+        return math.hypot(self.L2 * math.sin(k), self.L1 + self.L2 * math.cos(k))
+
+    def hip_position(self, oMpelvis) -> np.ndarray:
+        return oMpelvis.act(self.hip_offset)
+
+    def ankle_position(self, oMsole) -> np.ndarray:
+        return oMsole.act(self.ankle_in_sole)
+
+    def solve(self, oMpelvis, oMsole, knee_min_rad: float = 0.0, swivel0_rad: float = 0.0) -> LegSolution:
+        """The leg's angles for a pelvis placement and a sole placement (pin.SE3)."""
+        Rp = oMpelvis.rotation
+        d = Rp.T @ (self.ankle_position(oMsole) - self.hip_position(oMpelvis))
+        n = float(np.linalg.norm(d))
+        L1, L2 = self.L1, self.L2
+        n_max = self.reach(knee_min_rad)
+        excess = max(0.0, n - n_max)
+        if excess > 0.0:
+            knee = knee_min_rad
+            d = d * (n_max / n)
+        else:
+            c = (L1 * L1 + L2 * L2 - n * n) / (2 * L1 * L2)
+            knee = math.pi - math.acos(min(1.0, max(-1.0, float(c))))
+        w = np.array([-L2 * math.sin(knee), 0.0, -L1 - L2 * math.cos(knee)])
+        R_sole_in_pelvis = Rp.T @ oMsole.rotation
+        sh, sa = self._signs
+
+        def angles(swivel: float):
+            u = rot_z(swivel) @ w
+            rho = math.hypot(u[1], u[2])
+            phi = math.atan2(u[2], u[1])
+            cb = min(1.0, max(-1.0, float(d[1]) / max(rho, 1e-12)))
+            cands = [math.acos(cb) - phi, -math.acos(cb) - phi]
+            b = min(cands, key=lambda x: abs(math.remainder(x, 2 * math.pi)))
+            b = math.remainder(b, 2 * math.pi)
+            v = rot_x(b) @ u
+            a = math.atan2(d[0], d[2]) - math.atan2(v[0], v[2])
+            a = math.remainder(a, 2 * math.pi)
+            R_hip = rot_y(a) @ rot_x(b) @ rot_z(swivel)
+            R_ank = (R_hip @ rot_y(knee)).T @ R_sole_in_pelvis
+            return np.array([a, b, swivel]), np.array(yxz_angles(R_ank))
+
+        # the swivel: no ankle abduction (secant on its third angle)
+        s0, s1 = swivel0_rad, swivel0_rad + 1e-3
+        f0, f1 = angles(s0)[1][2], angles(s1)[1][2]
+        for _ in range(8):
+            if abs(f1) < 1e-10 or abs(f1 - f0) < 1e-14:
+                break
+            s0, s1, f0 = s1, s1 - f1 * (s1 - s0) / (f1 - f0), f1
+            f1 = angles(s1)[1][2]
+        hip, ank = angles(s1)
+        hip, ank = hip * sh, ank * sa
+        vals = np.concatenate([hip, [knee], ank])
+        over = np.maximum(self.lower - vals, vals - self.upper)
+        i = int(np.argmax(over))
+        return LegSolution(hip=hip, knee=knee, ankle=ank, reach_excess_m=excess,
+                           limit_excess_rad=max(0.0, float(over[i])), worst=self.names[i] if over[i] > 0 else None,
+                           reach_margin_m=n_max - n)

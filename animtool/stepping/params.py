@@ -1,0 +1,137 @@
+"""Every parameter of mode 2 (the step), with its unit, default and reason.
+
+The paper's figures (sec. 3.4, table 2) are ``k_a``, ``t_step``, ``alpha_c / theta_c``
+and ``k_b``; the rest are what an implementation on this rig needs, each marked
+EXTENSION with its reason. A preset's ``step:`` section overrides any of them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+FOOT_RULES = ("auto", "left", "right")
+PELVIS_TARGETS = ("upright", "pendulum")
+
+
+@dataclass(frozen=True)
+class StepParams:
+    # --- the paper (table 2) ----------------------------------------------------------------
+    enabled: bool = True
+    """Step when planted balance fails; false ends the clip there (``needs_step``)."""
+    k_a_Nm_per_rad: float = 0.0
+    """Stance ankle spring during the swing, eq. 16 [N m/rad]: table 2 gives per-subject
+    means 79.9, 101.8, -83.5, -96.6 (overall 15.8 +- 356.3): effectively 0, the paper's
+    reading. With 0 the pendulum's ZMP is its pivot."""
+    t_step_s: float = 0.25
+    """Swing time, lift-off to touchdown [s]: about 8 frames at 30 fps in every trial."""
+    leg_ratio: float = 1.2
+    """alpha_c / theta_c at touchdown (1.20 +- 0.256 over the subjects): the landing leg's
+    angle from the vertical (CoM -> landing point) over the stance leg's (pivot -> CoM).
+    Read as the two angles on either side of the vertical: the other reading (the angle
+    between the legs) would land the foot 0.2 theta past the CoM, where no single step
+    can stop the body (its capture point lies well beyond), against the paper's fig. 15."""
+    k_b_N_per_m: float = 17300.0
+    """Landing leg spring after touchdown, eqs. 17-18 [N/m]. The paper's text says 1500
+    "as an average", which contradicts its own table (25100, 17900, 12700, 13500: mean
+    17300) by a factor of ten; at 1500 N/m the leg would sag 0.4 m under body weight and
+    stop nothing. The default is the table's mean (subjects' masses are not given; this
+    is for the 65 kg default body, about 270 N/m per kg)."""
+    # --- EXTENSIONS -------------------------------------------------------------------------
+    landing_damping_ratio: float = 0.5
+    """EXTENSION: a damper in parallel with k_b, as a fraction of critical (2 sqrt(k_b m))
+    [-]. Eq. 17's spring is elastic: it would give the landing energy back and bounce the
+    CoM towards the stance foot; a landing leg absorbs it (eccentric knee work). 0 is the
+    paper's undamped spring."""
+    swing_clearance_m: float = 0.05
+    """Highest point of the swing foot's path above the floor [m] (the B-spline's apex).
+    The check asks for >= 1 cm at mid-swing; 5 cm is a brisk recovery step."""
+    pivot_inset_m: float = 0.01
+    """The pendulum's pivot is the ZMP at the switch moved this far inside the stance
+    sole [m], leaving the upper body room to move the real ZMP both ways."""
+    min_leg_fraction: float = 0.7
+    """EXTENSION: eq. 16's leg is rigid; a long step needs the stance knee to bend so the
+    landing point is within reach of both legs. The planner shortens the stance leg
+    (pivot -> CoM) over the swing by the least fraction that makes the landing
+    reachable, down to this fraction; below it one step is not possible (a fall)."""
+    max_sink_mps2: float = 4.0
+    """EXTENSION: the shortening may not drop the CoM faster than this [m/s^2] (the
+    vertical ground force stays above 0.6 body weights: below it the ZMP becomes
+    hypersensitive to the upper body's motion and a fall of the legs looks like a
+    collapse)."""
+    leg_fraction_step: float = 0.025
+    """The planner tries the stance leg's length fraction from 1 down in these steps [-]."""
+    max_roll_rad: float = 0.8
+    """EXTENSION: the stance foot rolls over the sole edge the body falls over (heel-off
+    when falling forward) once its ankle runs out of dorsiflexion, up to this angle [rad]
+    (0: it stays flat). People do: a forward recovery step ends on the stance forefoot.
+    While rolled only a strip along that edge supports (``edge_strip_m``)."""
+    flat_roll_rad: float = 0.005
+    """A roll below this [rad] (0.3 deg, under 1.5 mm heel lift) still counts as flat
+    (the whole sole supports); above it only the edge strip does."""
+    edge_strip_m: float = 0.02
+    """Depth of the support strip along a rolled foot's edge [m] (the toes and the
+    shoe's rounded outsole stay on the floor as the heel lifts)."""
+    w_com_track: float = 1.0e4
+    """Weight of the CoM task (the IPM path) in the step's QP [per (m/s^2)^2]."""
+    w_swing: float = 1.0e4
+    """Weight of the swing toe's task (its B-spline) [per (m/s^2)^2]."""
+    w_swing_orientation: float = 1.0e3
+    """Weight of the swing foot staying level [per (rad/s^2)^2]."""
+    w_swing_knee: float = 10.0
+    """Weight of the swing knee's flexion profile [per (rad/s^2)^2] (light: a preference
+    that breaks the straight knee's singularity, not a constraint)."""
+    swing_knee_rad: float = 0.7
+    """Swing knee flexion at mid-swing [rad] (40 deg, as in a brisk step)."""
+    w_leg_twist: float = 10.0
+    """Weight of the legs' ab/adduction and rotation returning to the start pose in the
+    step's QP [per (rad/s^2)^2] (mode 1's posture gains)."""
+    w_pelvis: float = 1.0e2
+    """Weight of the pelvis orientation task [per (rad/s^2)^2]."""
+    com_kp_per_s2: float = 400.0
+    """PD on the CoM's error from the IPM path [1/s^2] ..."""
+    com_kd_per_s: float = 40.0
+    """... [1/s] (critical)."""
+    swing_kp_per_s2: float = 900.0
+    """PD on the swing toe's error from its B-spline [1/s^2] ..."""
+    swing_kd_per_s: float = 60.0
+    """... [1/s] (critical)."""
+    pelvis_follows: str = "upright"
+    """The pelvis orientation task: ``upright`` (back to upright, keeping the heading) or
+    ``pendulum`` (turning with the IPM's leg from its orientation at the switch)."""
+    pelvis_kp_per_s2: float = 100.0
+    """EXTENSION: the IK's secondary task brings the pelvis upright with this stiffness
+    [1/s^2] from its angular velocity at the switch (continuous), ..."""
+    pelvis_kd_per_s: float = 20.0
+    """... and this damping [1/s] (critical for kp)."""
+    ik_delta_m: float = 1e-6
+    """Fig. 10's delta [m]: the IK stops when the task error is below it."""
+    landing_tolerance_m: float = 0.005
+    """The planner's rollout must put the whole sole within this of the floor at
+    touchdown [m] (the foot lands flat) ..."""
+    landing_miss_m: float = 0.03
+    """... and within this of the landing point horizontally [m] (the leg ratio is taken
+    where it does land)."""
+    com_tolerance_m: float = 0.03
+    """... and keep the CoM this close to the IPM's path [m] (the QP may trade a little
+    CoM tracking for the ZMP; more means the pendulum's step is not what happens)."""
+    retarget_every_steps: int = 6
+    """In flight the landing point is recomputed from the CoM's actual state every this
+    many simulation steps (25 ms) ..."""
+    retarget_until: float = 0.6
+    """... until this fraction of the swing (the last part lands where it aims)."""
+    capture_margin_m: float = 0.01
+    """At the hand-back to mode 1 the CoM's capture point must lie this far inside the new
+    support [m] (mode 1's ZMP margin plus room for the upper body); else one step cannot
+    stop the body."""
+    handback_speed_mps: float = 0.15
+    """Mode 1 takes over as soon as the CoM is slower than this [m/s] (or has stopped
+    sinking, or stopped moving along the step)."""
+    max_support_s: float = 0.6
+    """Longest landing phase on the spring [s]; if the CoM has neither stopped sinking nor
+    stopped moving along the step by then, one step did not stop the body (a fall)."""
+    foot: str = "auto"
+    """Which foot steps: ``auto`` (see :mod:`animtool.stepping.planner`), ``left``, ``right``."""
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        return [f.name for f in fields(cls)]

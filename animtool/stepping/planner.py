@@ -1,0 +1,468 @@
+"""Planning a step at the switch from mode 1: which foot, where, and whether it can save the fall.
+
+Problem
+    At the frame where the planted QP became infeasible the body has a CoM position and
+    velocity (continuous from mode 1), a ZMP on the edge of the two-foot support and a
+    push that may still be acting. A step must pick the swing foot, the pendulum's
+    pivot on the stance foot, the landing point, and predict whether the body stops.
+
+Strategy (paper sec. 3.4.1-3.4.2, with the choices an implementation has to make)
+    * CoP and pivot: the ZMP at the switch, moved ``pivot_inset_m`` inside the stance
+      sole, is where the pendulum leans from (the ZMP stays put as the other foot
+      unloads). The pendulum's leg pivots at the stance ankle: eq. 16's ``k_a`` is 0,
+      and the ankle torque that keeps the CoP ahead of the ankle (at the front of the
+      foot, where it was) is the foot's: the ground force acts from the CoP through the
+      CoM (:func:`animtool.stepping.ipm.simulate_ipm`'s ``cop_m``) and the leg keeps its
+      length (the CoM moves on a sphere about the ankle, which a straight leg can follow).
+      ``theta`` is the lean of the CoP -> CoM line.
+    * Swing (eq. 16) from the switch state for ``t_step_s``; the leg's length follows a
+      quintic from its actual length and rate to ``fraction * length`` at touchdown
+      (zero rate and acceleration at both ends), the largest fraction tried first
+      (least knee bend, 1 = eq. 16's rigid leg; the sinking may not exceed
+      ``max_sink_mps2``). Touchdown is ``t_step_s`` after lift-off.
+    * Landing: the landing leg (CoM -> landing point) at ``alpha_c = leg_ratio *
+      theta_c`` on the far side of the vertical, in the direction the body leans: the
+      landing point (the swing sole's origin, under the ankle) is
+      ``c_h + u z_c tan(alpha_c)``, the foot flat with its lift-off heading. In flight
+      the runner recomputes it from the CoM's actual state (``retarget_*``).
+    * Each candidate is checked twice: fig. 10's IK (:class:`~animtool.stepping.ik.LowerBodyIK`)
+      must reach the touchdown pose, then the step is rolled out with the generator's
+      own mode 2 (:class:`~animtool.stepping.runner.StepRunner`) to touchdown: the QP
+      must keep the ZMP in the stance foot all the way, the sole must touch down flat
+      (``landing_tolerance_m``) near its point, the CoM stay near the pendulum's path.
+    * Support (eq. 17), from the state the rollout reaches: the landing leg is a spring
+      (``k_b``, rest length the touchdown CoM-landing distance, plus the documented
+      damper) that takes the impact until the CoM stops sinking (or stops moving along
+      the step); then mode 1 takes over on the new support and stops the rest. One step
+      cannot save the fall (the plan says ``fell``, with the time and the reason) when
+      no candidate passes, when the CoM's ground point leaves the new support, or when
+      at the hand-back the CoM's capture point (``c + c_dot / omega``, ``omega =
+      sqrt(g / z)``: where the ZMP would have to go to stop it) lies outside the new
+      support (less ``capture_margin_m``).
+
+Which foot steps (``foot: auto``)
+    Both feet are planned and rolled out; the swing foot is the one whose step is
+    possible, preferring the one needing the least knee bend, then the one carrying less
+    load at the switch (farther from the ZMP: it lifts without the ZMP having to move),
+    then the right foot. A push from behind or the front (both feet equally loaded, the
+    same step either way) steps with the right foot; a push from the side steps with
+    whichever foot can reach the landing point on the side the body falls to: the foot
+    on that side sideways, or the other one crossing over, whichever is possible (the
+    rule does not check that the legs do not collide in a crossover).
+
+Units: metres, seconds, radians; world frame (x forward, y left, z up).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..balance.frame import convex_hull_ccw, polygon_edges, signed_distance_inside
+from .ik import StanceRef, toe_point
+from .ipm import IpmPath, LegProfile, simulate_ipm, tilt_angle, tilt_direction
+from .params import StepParams
+from .swing import SwingPath, swing_path
+
+
+# ------------------------------------------------------------------------ sole geometry
+def sole_points_world(rig, foot: str, oMsole) -> np.ndarray:
+    """(n, 3) the foot's sole outline in the world at a sole placement."""
+    seg = rig.segment(foot)
+    return np.array([oMsole.act(np.array([p[0], p[1], 0.0])) for p in seg.sole_m])
+
+
+def contact_polygon(rig, foot: str, oMsole, *, flat_roll_rad: float, strip_m: float) -> np.ndarray:
+    """The part of a foot's sole that supports (ccw, (n, 2)): the whole outline when the
+    foot is flat (tilted less than ``flat_roll_rad``), else a strip ``strip_m`` deep
+    along its lowest edge (the foot rolled over that edge)."""
+    pts = sole_points_world(rig, foot, oMsole)
+    tilt = math.acos(float(np.clip(oMsole.rotation[2, 2], -1.0, 1.0)))
+    if tilt < flat_roll_rad:
+        return convex_hull_ccw(pts[:, :2])
+    low = pts[:, 2] <= pts[:, 2].min() + 1e-3
+    edge = pts[low, :2]
+    c = pts[:, :2].mean(axis=0)
+    if len(edge) == 1:
+        edge = np.vstack([edge, edge])
+    d = edge.mean(axis=0) - c
+    n = -d / max(float(np.linalg.norm(d)), 1e-9)  # inwards
+    return convex_hull_ccw(np.vstack([edge, edge + strip_m * n]))
+
+
+def project_into(hull_ccw: np.ndarray, p_xy: np.ndarray, inset_m: float) -> np.ndarray:
+    """The point of the polygon shrunk by ``inset_m`` nearest to ``p_xy`` (2-D)."""
+    edges = polygon_edges(hull_ccw)
+    shrunk = edges.copy()
+    shrunk[:, 2] -= inset_m
+    p = np.asarray(p_xy, dtype=float)[:2].copy()
+    for _ in range(50):  # cyclic projections onto the violated half-planes (convex set)
+        d = shrunk[:, 0] * p[0] + shrunk[:, 1] * p[1] + shrunk[:, 2]
+        i = int(np.argmin(d))
+        if d[i] >= -1e-12:
+            break
+        p = p - d[i] * shrunk[i, :2]
+    return p
+
+
+def roll_edge(hull_ccw: np.ndarray, fall_dir_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sole edge the body falls over (its outward normal closest to the fall
+    direction) as (point [m], unit axis): positive rotation about the axis lifts the
+    rest of the foot."""
+    edges = polygon_edges(hull_ccw)
+    u = np.asarray(fall_dir_xy, dtype=float)[:2]
+    i = int(np.argmin(edges[:, 0] * u[0] + edges[:, 1] * u[1]))  # inward normal most against u
+    n = np.array([edges[i, 0], edges[i, 1], 0.0])  # inward normal
+    axis = np.cross(n, [0.0, 0.0, 1.0])
+    p0 = hull_ccw[i]
+    return np.array([p0[0], p0[1], 0.0]), axis / np.linalg.norm(axis)
+
+
+# ------------------------------------------------------------------------------- the plan
+@dataclass
+class StepPlan:
+    """A planned step (or the reason it cannot save the fall).
+
+    Attributes:
+        swing, stance: foot names. rule: why this foot.
+        t_liftoff_s, t_touchdown_s: [s]. pivot_m: the stance pivot [m].
+        stance_ref: the stance sole reference (with its roll edge).
+        leg_fraction: the stance leg's length at touchdown over its length at lift-off.
+        swing_ipm: eq. 16 from lift-off to touchdown; support_ipm: eq. 17 from touchdown
+            to the hand-back (None when the step is not possible).
+        landing_m: the swing sole's landing point [m]; oMlanding: its placement (pin.SE3).
+        theta_c_rad, alpha_c_rad: planned tilt and leg opening at touchdown.
+        swing_path: the B-spline. t_handback_s: back to mode 1 [s].
+        outcome: ``step`` or ``fell``; fall_time_s, reason: when and why it fails.
+        tried: one line per candidate foot (for the report).
+    """
+
+    swing: str
+    stance: str
+    rule: str
+    t_liftoff_s: float
+    t_touchdown_s: float
+    pivot_m: np.ndarray
+    stance_ref: StanceRef
+    leg_fraction: float = 1.0
+    swing_ipm: IpmPath | None = None
+    support_ipm: IpmPath | None = None
+    landing_m: np.ndarray | None = None
+    oMlanding: object = None
+    theta_c_rad: float = math.nan
+    alpha_c_rad: float = math.nan
+    swing_path: SwingPath | None = None
+    t_handback_s: float | None = None
+    outcome: str = "step"
+    fall_time_s: float | None = None
+    reason: str | None = None
+    tried: list[str] = field(default_factory=list)
+    new_support_xy: np.ndarray | None = None
+    ankle_m: np.ndarray | None = None
+    """The stance ankle: the pendulum leg's pivot (the CoP, ``pivot_m``, is where it leans from)."""
+    capture_point_m: np.ndarray | None = None
+    leg_profile: LegProfile | None = None
+    planned_landing_m: np.ndarray | None = None
+    """The landing point the step ended up aiming at (after the in-flight correction)."""
+    attempts: list = field(default_factory=list)
+    """(leg fraction, why it failed or None) for each fraction tried."""
+
+    @property
+    def possible(self) -> bool:
+        return self.outcome == "step"
+
+
+def _pelvis_offsets(rig, q: np.ndarray):
+    import pinocchio as pin
+
+    data = rig.model.createData()
+    pin.framesForwardKinematics(rig.model, data, q)
+    return data
+
+
+def plan_step(rig, params: StepParams, *, t_s: float, q: np.ndarray, v: np.ndarray, zmp_m: np.ndarray, push,
+              mass_kg: float, dt_s: float, q_ref: np.ndarray, balance, solver: str = "qpoases") -> StepPlan:
+    """Plan the step from the switch state ``(t_s, q, v)`` with the last planted ZMP.
+
+    ``q_ref``: the posture-return target; ``balance``: mode 1's parameters (the step's QP
+    uses them); ``solver``: the QP solver (each candidate is rolled out to touchdown)."""
+    feet = [f.name for f in rig.feet]
+    if params.foot != "auto":
+        if params.foot not in ("left", "right"):
+            raise ValueError(params.foot)
+        want = next(f for f in feet if f.lower().startswith(params.foot))
+        cands = [want]
+    else:
+        cands = list(feet)
+    import pinocchio as pin
+
+    data = rig.model.createData()
+    pin.framesForwardKinematics(rig.model, data, q)
+    load = {f: float(np.linalg.norm(data.oMf[rig.sole_frame(f)].translation[:2] - np.asarray(zmp_m)[:2]))
+            for f in feet}
+    plans = []
+    for swing in cands:
+        stance = next(f for f in feet if f != swing) if len(feet) > 1 else swing
+        plans.append(_plan_one(rig, params, t_s=t_s, q=q, v=v, zmp_m=zmp_m, push=push, mass_kg=mass_kg,
+                               dt_s=dt_s, swing=swing, stance=stance, q_ref=q_ref, balance=balance, solver=solver))
+    tried = [f"{p.swing}: " + (f"possible, leg fraction {p.leg_fraction:.2f}" if p.possible else p.reason)
+             for p in plans]
+    ok = [p for p in plans if p.possible]
+    if ok:
+        # least knee bend, then the less loaded foot (farther from the ZMP), then the right foot
+        ok.sort(key=lambda p: (-round(p.leg_fraction, 2), -round(load[p.swing], 2),
+                               0 if p.swing.lower().startswith("right") else 1))
+        best = ok[0]
+        if len(ok) > 1:
+            best.rule = ("both feet could step; " + best.swing + " needs the least knee bend" if
+                         round(ok[0].leg_fraction, 2) != round(ok[1].leg_fraction, 2) else
+                         "both feet could step; " + best.swing + (" carries less load" if
+                         round(load[ok[0].swing], 2) != round(load[ok[1].swing], 2) else " by default"))
+        else:
+            best.rule = (f"{best.swing} is the only foot whose step is possible" if len(plans) > 1
+                         else f"{best.swing} asked for (step.foot)")
+    else:
+        # no step saves the fall: report the latest-failing candidate
+        plans.sort(key=lambda p: -(p.fall_time_s or t_s))
+        best = plans[0]
+        best.rule = "no foot's step can stop the body"
+    best.tried = tried
+    return best
+
+
+def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s, swing, stance, q_ref,
+              balance, solver) -> StepPlan:
+    import copy
+
+    import pinocchio as pin
+
+    model = rig.model
+    data = model.createData()
+    pin.centerOfMass(model, data, q, v)
+    c0, cv0 = np.array(data.com[0]), np.array(data.vcom[0])
+    pin.framesForwardKinematics(model, data, q)
+    oMst = data.oMf[rig.sole_frame(stance)].copy()
+    oMsw0 = data.oMf[rig.sole_frame(swing)].copy()
+    hull = contact_polygon(rig, stance, oMst, flat_roll_rad=params.flat_roll_rad, strip_m=params.edge_strip_m)
+    pxy = project_into(hull, np.asarray(zmp_m)[:2], params.pivot_inset_m)
+    pivot = np.array([pxy[0], pxy[1], 0.0])  # the CoP: where the pendulum leans from
+    ankle = oMst.act(np.array([0.0, 0.0, -rig.segment(stance).sole_z_m]))  # the leg's pivot
+    t_td = t_s + params.t_step_s
+    force = push.force_at if push is not None else None
+    # the edge the body falls over: the direction it leans at touchdown (rigid pendulum)
+    rigid = simulate_ipm(c0, cv0, ankle, t0_s=t_s, duration_s=params.t_step_s, dt_s=dt_s, mass_kg=mass_kg,
+                         k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force, cop_m=pivot)
+    e0, axis = roll_edge(hull, tilt_direction(rigid.com_m[-1], pivot, fallback=cv0)[:2])
+    stance_ref = (StanceRef(oMsole0=oMst, edge_point_m=e0, edge_axis=axis) if params.max_roll_rad > 0
+                  else StanceRef(oMsole0=oMst))
+    r0 = c0 - ankle
+    l0 = float(np.linalg.norm(r0))
+    ld0 = float(cv0 @ r0) / l0
+    toe = toe_point(rig, swing)
+
+    def rollout(trial: StepPlan) -> str | None:
+        """Run the step (the generator's own mode 2) from the switch to touchdown: does the
+        QP keep the ZMP in the stance foot, does the foot land where planned, and can the
+        landing stop the body (eq. 17 from the state actually reached)?"""
+        from .runner import StepRunner
+
+        runner = StepRunner(rig, trial, params, balance, q_ref=q_ref, com_ref_m=c0, push=push, dt_s=dt_s,
+                            solver=solver)
+        qq, vv, t = q.copy(), v.copy(), t_s
+        worst_com = 0.0
+        while t < trial.t_touchdown_s + 0.5 * dt_s:  # up to and including the first step on the ground
+            qq, vv, st, res = runner.step(t, qq, vv)
+            if not res.success:
+                return f"no motion keeps the ZMP in the stance foot {t - t_s:.3f} s after lift-off ({res.violated})"
+            if st.phase == "swing":
+                worst_com = max(worst_com, st.com_error_m)
+            t += dt_s
+        miss, gap = runner.landing_miss_m, runner.landing_gap_m
+        if not math.isfinite(gap) or gap > params.landing_tolerance_m:
+            return f"the foot touches down {gap * 100:.1f} cm above the floor (the landing point is out of reach)"
+        if miss > params.landing_miss_m:
+            return f"the foot lands {miss * 100:.1f} cm from where it aimed (out of reach)"
+        if worst_com > params.com_tolerance_m:
+            return (f"the CoM strays {worst_com * 100:.1f} cm from the pendulum's path (the ZMP or a joint "
+                    f"range holds it back)")
+        return None
+
+    def attempt(frac: float):
+        """(trial plan before the rollout, the rolled-out plan, why not or None)."""
+        prof = LegProfile(t_s, t_td, l0, ld0, frac * l0)
+        sw = simulate_ipm(c0, cv0, ankle, t0_s=t_s, duration_s=params.t_step_s, dt_s=dt_s, mass_kg=mass_kg,
+                          k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force, leg_profile=prof, cop_m=pivot)
+        c_td = sw.com_m[-1]
+        land, theta, alpha = landing_point(c_td, pivot, params.leg_ratio, fallback=cv0)
+        oMland = pin.SE3(_yaw_only(oMsw0.rotation), land)
+        trial = StepPlan(swing=swing, stance=stance, rule="", t_liftoff_s=t_s, t_touchdown_s=t_td, pivot_m=pivot,
+                         stance_ref=stance_ref, leg_fraction=frac, swing_ipm=sw, landing_m=land, oMlanding=oMland,
+                         swing_path=swing_path(oMsw0.act(toe), oMland.act(toe), t_liftoff_s=t_s,
+                                               duration_s=params.t_step_s, clearance_m=params.swing_clearance_m),
+                         ankle_m=ankle, leg_profile=prof, theta_c_rad=theta, alpha_c_rad=alpha)
+        if frac < 1.0 and float(np.min(sw.com_acc_mps2[:, 2])) < -params.max_sink_mps2:
+            return trial, None, f"the CoM would drop faster than {params.max_sink_mps2:g} m/s^2"
+        land_poly = convex_hull_ccw(sole_points_world(rig, swing, oMland)[:, :2])
+        if _polygons_overlap(hull, land_poly):
+            return trial, None, f"the landing point {_fmt(land)} m puts the {swing} on the {stance}"
+        # 1) fig. 10's IK: can the legs take the touchdown pose at all?
+        why = _touchdown_pose_check(rig, params, q, c_td, stance_ref, oMland, stance, swing)
+        if why is not None:
+            return trial, None, why
+        # 2) the step itself, as the generator will run it, to touchdown and its landing
+        initial = copy.copy(trial)
+        why = rollout(trial)
+        return initial, trial, why
+
+    # the least shortening that works: scan down from the rigid leg (the feasible set
+    # is not an interval: too much sinking folds the legs into their ranges)
+    attempts = []
+    first = None
+    found = None
+    for frac in np.arange(1.0, params.min_leg_fraction - 1e-9, -params.leg_fraction_step):
+        initial, rolled, why = attempt(float(frac))
+        attempts.append((round(float(frac), 3), why))
+        first = first or (initial, why)
+        if why is None:
+            found = (initial, rolled)
+            break
+    if found is None:
+        plan = first[0]
+        plan.outcome, plan.fall_time_s = "fell", t_s
+        plan.reason = (f"a step to {_fmt(plan.landing_m)} m is not possible (rigid stance leg: {first[1]}; "
+                       f"shortened down to {params.min_leg_fraction:.2f}: {attempts[-1][1]})")
+        plan.swing_path = None  # nothing to run
+        plan.attempts = attempts
+        return plan
+    plan, rolled = found
+    # the generator re-runs the step from the initial plan (it is deterministic); the
+    # rollout's outcome of the landing decides whether this step saves the fall
+    for key in ("outcome", "fall_time_s", "reason", "t_handback_s", "capture_point_m", "new_support_xy"):
+        setattr(plan, key, getattr(rolled, key))
+    plan.planned_landing_m = rolled.landing_m
+    plan.attempts = attempts
+    return plan
+
+
+def support_phase(plan: StepPlan, params: StepParams, c_td: np.ndarray, v_td: np.ndarray, push, mass_kg: float,
+                  dt_s: float) -> None:
+    """Eq. 17 from the touchdown state: the landing leg takes the impact until the CoM
+    stops sinking, stops moving along the step, is slower than ``handback_speed_mps`` or
+    barely sinks with its capture point in the new support; then mode 1 on the new
+    support does the rest, if the capture point is in it. Sets ``plan.support_ipm`` and
+    ``plan.t_handback_s``, or the plan's fall (``outcome``, ``fall_time_s``, ``reason``)."""
+    t_td = plan.t_touchdown_s
+    force = push.force_at if push is not None else None
+    u = tilt_direction(c_td, plan.pivot_m, fallback=v_td)
+    c_b = 2.0 * params.landing_damping_ratio * math.sqrt(params.k_b_N_per_m * mass_kg)
+    edges = polygon_edges(plan.new_support_xy)
+
+    def capture_room(c, vv):  # how far the capture point is inside the new support [m]
+        xi = c[:2] + vv[:2] / math.sqrt(9.81 / max(c[2], 0.1))
+        return signed_distance_inside(edges, xi) - params.capture_margin_m
+
+    def done(c, vv):
+        return (vv[2] >= 0.0 or float(vv @ u) <= 0.0 or float(np.linalg.norm(vv)) <= params.handback_speed_mps
+                or (abs(vv[2]) <= 0.1 and capture_room(c, vv) >= 0.0))
+
+    sp = simulate_ipm(c_td, v_td, plan.ankle_m, t0_s=t_td, duration_s=params.max_support_s, dt_s=dt_s,
+                      mass_kg=mass_kg, cop_m=plan.pivot_m, landing_m=plan.oMlanding.translation,
+                      k_b_N_per_m=params.k_b_N_per_m, c_b_Ns_per_m=c_b, push_force_N=force, unilateral=True,
+                      stop=done)
+    plan.support_ipm = sp
+    inside = np.array([signed_distance_inside(edges, c[:2]) for c in sp.com_m])
+    out = np.nonzero(inside < 0.0)[0]
+    c_hb, v_hb = sp.com_m[-1], sp.com_vel_mps[-1]
+    stopped = done(c_hb, v_hb)
+    # can mode 1 stop the rest? the capture point (linear pendulum) must be in the support
+    omega = math.sqrt(9.81 / max(c_hb[2], 0.1))
+    xi = c_hb[:2] + v_hb[:2] / omega
+    xi_in = capture_room(c_hb, v_hb)
+    plan.capture_point_m = np.array([xi[0], xi[1], 0.0])
+    plan.t_handback_s = None
+    plan.outcome, plan.fall_time_s, plan.reason = "step", None, None
+    if len(out):
+        plan.outcome, plan.fall_time_s = "fell", float(sp.t_s[out[0]])
+        plan.reason = (f"one step cannot stop the body: the CoM leaves the new support "
+                       f"{sp.t_s[out[0]] - t_td:.3f} s after touchdown")
+    elif not stopped:
+        plan.outcome, plan.fall_time_s = "fell", float(sp.t_s[-1])
+        plan.reason = (f"one step cannot stop the body: the landing leg has not stopped the CoM "
+                       f"{params.max_support_s} s after touchdown")
+    elif xi_in < 0.0:
+        plan.outcome, plan.fall_time_s = "fell", float(sp.t_s[-1])
+        plan.reason = (f"one step cannot stop the body: {sp.t_s[-1] - t_td:.3f} s after touchdown the CoM's "
+                       f"capture point is {-xi_in * 100:.1f} cm outside the new support")
+    else:
+        plan.t_handback_s = float(sp.t_s[-1])
+
+
+def landing_point(c_td: np.ndarray, pivot: np.ndarray, leg_ratio: float, fallback=None):
+    """The leg-ratio rule: (landing point on the floor [m], theta_c, alpha_c [rad]).
+
+    ``theta_c``: the stance leg's tilt (the CoP -> CoM line from the vertical);
+    ``alpha_c = leg_ratio * theta_c``: the landing leg's (CoM -> landing point) on the
+    other side, in the direction the body leans."""
+    theta = tilt_angle(c_td, pivot)
+    u = tilt_direction(c_td, pivot, fallback=fallback)
+    alpha = leg_ratio * theta
+    return np.array([c_td[0], c_td[1], 0.0]) + u * c_td[2] * math.tan(alpha), theta, alpha
+
+
+def retarget_landing(plan: StepPlan, params: StepParams, c: np.ndarray, cv: np.ndarray, t_s: float, push,
+                     mass_kg: float, dt_s: float):
+    """The swing IPM from the CoM's actual state at ``t_s`` to touchdown and the landing
+    point it gives: (the new swing IPM path, landing point, theta_c, alpha_c)."""
+    force = push.force_at if push is not None else None
+    sw = simulate_ipm(c, cv, plan.ankle_m, t0_s=t_s, duration_s=max(plan.t_touchdown_s - t_s, dt_s), dt_s=dt_s,
+                      mass_kg=mass_kg, k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force,
+                      leg_profile=plan.leg_profile, cop_m=plan.pivot_m)
+    land, theta, alpha = landing_point(sw.com_m[-1], plan.pivot_m, params.leg_ratio, fallback=cv)
+    return sw, land, theta, alpha
+
+
+def _yaw_only(R: np.ndarray) -> np.ndarray:
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _touchdown_pose_check(rig, params: StepParams, q: np.ndarray, c_td: np.ndarray, stance_ref: StanceRef, oMland,
+                          stance: str, swing: str) -> str | None:
+    """Fig. 10's IK (:class:`LowerBodyIK`) for the touchdown pose from the switch pose: the
+    CoM where the IPM puts it, the landing sole flat on its point, the pelvis upright.
+    Returns why the legs cannot reach it, or None (a quick filter before the rollout)."""
+    import pinocchio as pin
+
+    from .ik import LowerBodyIK
+    from .runner import KNEE_UNLOCK_RAD, yaw_only
+
+    ik = LowerBodyIK(rig, stance, swing, delta_m=1e-5, knee_min_rad=KNEE_UNLOCK_RAD)
+    d = pin.Data(rig.model)
+    pin.framesForwardKinematics(rig.model, d, q)
+    R = yaw_only(d.oMf[rig.frame_id(rig.root.name)].rotation)
+    q0 = q.copy()
+    q0[0:3] = q[0:3] + (c_td - pin.centerOfMass(rig.model, d, q))
+    res = ik.solve(q0, com_target_m=c_td, pelvis_R=R, stance=stance_ref, oMswing_target=oMland, planted=True)
+    if res.com_error_m > 0.02:
+        return f"the touchdown pose is out of the legs' reach (the CoM {res.com_error_m * 100:.1f} cm off)"
+    if res.swing_error_m > 0.01:
+        return f"the landing point is out of the swing leg's reach by {res.swing_error_m * 100:.1f} cm"
+    # (joint ranges are the rollout's to judge: the stance foot rolls there)
+    return None
+
+
+def _polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Two convex polygons overlap (separating axis test on their edges)."""
+    for P, Q in ((a, b), (b, a)):
+        E = polygon_edges(P)
+        for ex, ey, ec in E:
+            if np.all(ex * Q[:, 0] + ey * Q[:, 1] + ec < 0.0):
+                return False
+    return True
+
+
+def _fmt(p) -> str:
+    return "(" + ", ".join(f"{x:.2f}" for x in np.asarray(p)[:2]) + ")"

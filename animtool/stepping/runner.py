@@ -1,0 +1,438 @@
+"""Mode 2 step by step: the step's QP every simulation step, from the switch to the hand-back.
+
+Problem
+    From the switch (``q``, ``v`` continuous with mode 1) to the hand-back to mode 1,
+    move the body so the CoM follows the IPM path, the swing foot's toe its B-spline, the
+    stance sole stays fixed and the ZMP stays in the support (eqs. 20-21).
+
+Strategy
+    Every simulation step the task targets are read off the plan at the current time
+    (:class:`PlanTargets`) and turned into accelerations with a PD on each task's error
+    (resolved-acceleration form of the IK's tasks); :class:`~animtool.stepping.upper_body.StepQP`
+    chooses the accelerations (see its docstring for why the tasks enter there and not as
+    a fixed lower body); mode 1's integrator advances the state
+    (``q = integrate(q, (v + a dt / 2) dt)``, ``v += a dt``, ``pinocchio.integrate``).
+
+    * The stance foot is held flat (mode 1's feet-fixed rows) until its ankle reaches
+      its dorsiflexion limit; then it rolls over the sole edge the body falls over
+      (:class:`~animtool.stepping.upper_body.EdgeRoll`, heel-off) and only a strip along
+      that edge supports; it is flat again once the roll is back to 0.
+    * In flight the landing point is recomputed every ``retarget_every_steps`` from the
+      CoM's actual state (the same leg-ratio rule), until ``retarget_until`` of the
+      swing; the B-spline keeps its start and timing.
+    * At touchdown the landed sole is held where it landed (settled flat on the floor),
+      the support becomes both feet, and eq. 17 is run from the state actually reached
+      (:func:`~animtool.stepping.planner.support_phase`): it gives the hand-back time
+      to mode 1, or the fall.
+    * The pelvis target (``pelvis_follows``): upright with its heading (default), or
+      turning with the pendulum from its orientation at the switch; followed from its
+      actual orientation and angular velocity by a critically damped law.
+
+Units: SI, world frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..balance.frame import convex_hull_ccw
+from ..balance.pieces import brake_lower
+from .planner import StepPlan, contact_polygon
+from .swing import swing_path
+from .upper_body import StepContext, StepQP
+
+KNEE_UNLOCK_RAD = math.radians(5.0)
+"""Least knee flexion the planner's IK gives the touchdown pose [rad] (a straight knee is
+the leg's singular configuration)."""
+
+
+def yaw_only(R: np.ndarray) -> np.ndarray:
+    """An upright orientation with the heading of ``R``."""
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class PlanTargets:
+    """The plan's targets at any time: CoM, swing sole, pelvis orientation, knee floor."""
+
+    def __init__(self, rig, plan: StepPlan, params, toe_m: np.ndarray, dt_s: float):
+        import pinocchio as pin
+
+        self.pin = pin
+        self.rig = rig
+        self.plan = plan
+        self.params = params
+        self.toe = toe_m
+        self.dt = dt_s
+        self.R_swing = plan.oMlanding.rotation if plan.oMlanding is not None else np.eye(3)
+        self.data = rig.model.createData()
+        self.pelvis_fid = rig.frame_id(rig.root.name)
+        self.R_switch = None
+        self.r0 = None
+
+    def start(self, q: np.ndarray) -> None:
+        """Remember the pelvis orientation and the pendulum's direction at the switch."""
+        pin = self.pin
+        pin.framesForwardKinematics(self.rig.model, self.data, q)
+        self.R_switch = self.data.oMf[self.pelvis_fid].rotation.copy()
+        r = self.com(self.plan.t_liftoff_s) - self.plan.pivot_m
+        self.r0 = r / np.linalg.norm(r)
+
+    def pendulum_rotation(self, t: float) -> np.ndarray:
+        """The rotation of the pendulum's leg (pivot -> CoM) from the switch to ``t``."""
+        r = self.com(t) - self.plan.pivot_m
+        r = r / np.linalg.norm(r)
+        axis = np.cross(self.r0, r)
+        s, c = float(np.linalg.norm(axis)), float(self.r0 @ r)
+        if s < 1e-12:
+            return np.eye(3)
+        return self.pin.exp3(axis / s * math.atan2(s, c))
+
+    def com_state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The IPM's CoM position, velocity and acceleration at ``t`` (after the support
+        phase: its last position, at rest)."""
+        p = self.plan
+        if t <= p.t_touchdown_s or p.support_ipm is None:
+            return p.swing_ipm.state(t)
+        return p.support_ipm.state(t)
+
+    def pelvis_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """The pelvis target at ``t``: the switch orientation turned with the pendulum's leg,
+        and its angular velocity (world) [rad/s]."""
+        if self.params.pelvis_follows != "pendulum":
+            return yaw_only(self.R_switch), np.zeros(3)
+        h = 1e-3
+        R0 = self.pendulum_rotation(t) @ self.R_switch
+        R1 = self.pendulum_rotation(t + h) @ self.R_switch
+        return R0, self.pin.log3(R1 @ R0.T) / h
+
+    def com(self, t: float) -> np.ndarray:
+        p = self.plan
+        if t <= p.t_touchdown_s or p.support_ipm is None:
+            return p.swing_ipm.at(t)[0]
+        return p.support_ipm.at(t)[0]
+
+    def landed(self, t: float) -> bool:
+        return t >= self.plan.t_touchdown_s - 1e-9
+
+@dataclass
+class StepState:
+    """What the runner hands back each simulation step."""
+
+    t_s: float
+    phase: str
+    zmp_m: np.ndarray
+    zmp_margin_m: float
+    qp_status: str
+    violated: str | None
+    com_error_m: float
+    swing_error_m: float
+    roll_rad: float = 0.0
+    support_xy: np.ndarray | None = None
+
+
+class StepRunner:
+    """Runs a planned step from the switch to the hand-back.
+
+    Args:
+        rig, plan: the rig and the :class:`StepPlan`.
+        params: :class:`StepParams`; balance_params: mode 1's (effort weights, posture
+            gains, ZMP margin, foot feedback) for the step's QP.
+        q_ref: the posture-return target (the clip's start pose).
+        com_ref_m: mode 1's CoM reference (kept in the context; the QP does not use it).
+        push: the push spec; dt_s: simulation step; solver: QP solver name.
+    """
+
+    def __init__(self, rig, plan: StepPlan, params, balance_params, *, q_ref, com_ref_m, push, dt_s: float,
+                 solver: str = "qpoases", frame_computer=None, q_switch=None):
+        import pinocchio as pin
+
+        from ..balance.frame import FrameComputer
+        from .ik import toe_point
+        from .upper_body import without_viability
+
+        self.pin = pin
+        self.rig = rig
+        self.model = rig.model
+        self.data = rig.model.createData()
+        self.plan = plan
+        self.params = params
+        self.push = push
+        self.dt = dt_s
+        self.toe = toe_point(rig, plan.swing)
+        self.targets = PlanTargets(rig, plan, params, self.toe, dt_s)
+        self.fc = frame_computer or FrameComputer(rig)
+        self.bp = without_viability(balance_params)
+        self.ctx = StepContext(q_ref=np.asarray(q_ref, dtype=float).copy(),
+                               com_ref_m=np.asarray(com_ref_m, dtype=float).copy(), dt_s=dt_s, params=self.bp)
+        self.qps: dict = {}
+        self.solver = solver
+        self.stance_ref = None
+        self.landed_ref = None
+        self.rolling = False
+        self.roll = 0.0
+        self.k = -1
+        self.support_done = False
+        self.landing_miss_m = math.nan
+        self.landing_gap_m = math.nan
+        self.stance_fid = rig.sole_frame(plan.stance)
+        self.ankle_iq = rig.segment(plan.stance).idx_q  # the stance ankle's pitch (its first axis)
+        self.edge_axis = None if plan.stance_ref.edge_axis is None else np.asarray(plan.stance_ref.edge_axis)
+        self.edge_point = None if plan.stance_ref.edge_point_m is None else np.asarray(plan.stance_ref.edge_point_m)
+        self.pelvis_fid = rig.frame_id(rig.root.name)
+        self.swing_fid = rig.sole_frame(plan.swing)
+        knee = rig.segment(rig.segment(plan.swing).parent)
+        self.knee_iq, self.knee_iv = knee.idx_q, knee.idx_v
+        self.stance = plan.stance_ref
+
+    def _qp(self, landed: bool, rolling: bool) -> StepQP:
+        key = (landed, rolling)
+        if key not in self.qps:
+            n = (0 if rolling else 1) + (1 if landed else 0)
+            self.qps[key] = StepQP(self.rig, self.bp, self.params, n_feet=n, swinging=not landed, rolling=rolling,
+                                   solver=self.solver)
+        return self.qps[key]
+
+    def _feet(self, q: np.ndarray, landed: bool) -> list:
+        """References of the feet held fixed: the stance sole while flat (where it was at
+        the switch, or where it came back down), the landed sole where it touched down,
+        settled flat on the floor."""
+        if self.stance_ref is None:
+            self.stance_ref = self.fc.foot_refs(q, [self.plan.stance])[0]
+        if landed and self.landed_ref is None:
+            ref = self.fc.foot_refs(q, [self.plan.swing])[0]
+            M = ref.oMref
+            self.landing_miss_m = float(np.linalg.norm(M.translation[:2] - self.plan.oMlanding.translation[:2]))
+            sole = np.array([M.act(np.array([p_[0], p_[1], 0.0])) for p_ in self.rig.segment(self.plan.swing).sole_m])
+            self.landing_gap_m = float(sole[:, 2].max())  # the sole's highest point above the floor
+            ref.oMref = self.pin.SE3(yaw_only(M.rotation), np.array([M.translation[0], M.translation[1], 0.0]))
+            self.landed_ref = ref
+        feet = [] if self.rolling else [self.stance_ref]
+        if landed:
+            feet.append(self.landed_ref)
+        return feet
+
+    def _roll_state(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
+        """(roll about the edge axis [rad], its rate [rad/s], the stance ankle pitch [rad])."""
+        pin = self.pin
+        pin.forwardKinematics(self.model, self.data, q, v)
+        pin.updateFramePlacements(self.model, self.data)
+        M = self.data.oMf[self.stance_fid]
+        w = pin.getFrameVelocity(self.model, self.data, self.stance_fid,
+                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).angular
+        a = self.edge_axis
+        phi = float(pin.log3(M.rotation @ self.stance_ref.oMref.rotation.T) @ a) if a is not None else 0.0
+        return phi, float(np.asarray(w) @ a) if a is not None else 0.0, float(q[self.ankle_iq])
+
+    def _update_rolling(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Heel-off when the stance ankle runs out of dorsiflexion; flat again when the roll
+        has come back to 0 and the ankle has room again."""
+        if self.edge_axis is None:
+            return
+        phi, phid, ankle = self._roll_state(q, v)
+        lo = float(self.rig.lower_q[self.ankle_iq])
+        if not self.rolling and ankle <= lo + math.radians(1.0):
+            self.rolling = True
+            self.fc.foot_refs(q, [self.plan.stance])  # (placements up to date in fc.data)
+            self.pin.framesForwardKinematics(self.model, self.data, q)
+            M = self.data.oMf[self.stance_fid]
+            self.edge_local = M.actInv(self.edge_point)
+            self.edge_ref = self.edge_point.copy()
+        elif self.rolling and phi < 1e-3 and phid <= 0.0 and ankle > lo + math.radians(2.0):
+            self.rolling = False
+            self.stance_ref = self.fc.foot_refs(q, [self.plan.stance])[0]
+
+    def _edge_rows(self, q: np.ndarray, v: np.ndarray) -> None:
+        """The rolling stance foot's rows for :class:`EdgeRoll` (see there)."""
+        pin = self.pin
+        model, data = self.model, self.data
+        bp = self.bp
+        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        J = pin.getFrameJacobian(model, data, self.stance_fid, LWA)
+        acc = pin.getFrameClassicalAcceleration(model, data, self.stance_fid, LWA)
+        M = data.oMf[self.stance_fid]
+        r = M.rotation @ self.edge_local
+        w = J[3:6] @ v
+        ve = J[0:3] @ v + np.cross(w, r)
+        Je = J[0:3] - _skew(r) @ J[3:6]
+        drift_e = np.array(acc.linear) + np.cross(np.array(acc.angular), r) + np.cross(w, np.cross(w, r))
+        e_pos = (M.translation + r) - self.edge_ref
+        a = self.edge_axis
+        b1 = np.cross(a, [0.0, 0.0, 1.0])
+        b1 = b1 / np.linalg.norm(b1) if np.linalg.norm(b1) > 1e-9 else np.array([1.0, 0.0, 0.0])
+        b2 = np.cross(a, b1)
+        P = np.vstack([b1, b2])
+        rot = pin.log3(M.rotation @ self.stance_ref.oMref.rotation.T)
+        phi, phid = float(rot @ a), float(w @ a)
+        rhs_e = -drift_e - bp.foot_kp_per_s2 * e_pos - bp.foot_kd_per_s * ve
+        rhs_p = P @ (-np.array(acc.angular) - bp.foot_kp_per_s2 * rot - bp.foot_kd_per_s * w)
+        lo_roll = brake_lower(phi, phid, 0.0, bp.joint_brake_rad_s2, self.dt) - float(a @ np.array(acc.angular))
+        self.ctx.edge_J = np.vstack([Je, P @ J[3:6], a @ J[3:6]])
+        self.ctx.edge_lb = np.concatenate([rhs_e, rhs_p, [lo_roll]])
+        self.ctx.edge_ub = np.concatenate([rhs_e, rhs_p, [np.inf]])
+        self.roll = phi
+
+    def _task_targets(self, t: float, q: np.ndarray, v: np.ndarray, fq) -> tuple[float, float]:
+        """Fill the context's task targets at time ``t``; returns the CoM and toe errors [m]."""
+        pin = self.pin
+        model, data = self.model, self.data
+        p, tg = self.params, self.targets
+        if tg.R_switch is None:
+            tg.start(q)
+        c_ref, cd_ref, cdd_ref = tg.com_state(t)
+        e_c = c_ref - fq.com_m
+        self.ctx.com_acc_target = cdd_ref + p.com_kp_per_s2 * e_c + p.com_kd_per_s * (cd_ref - fq.vcom_mps)
+        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        # pelvis: towards the pendulum-turned orientation (critically damped)
+        Jp = pin.getFrameJacobian(model, data, self.pelvis_fid, LWA)
+        accp = pin.getFrameClassicalAcceleration(model, data, self.pelvis_fid, LWA)
+        Rp = data.oMf[self.pelvis_fid].rotation
+        wp = Jp[3:6] @ v
+        R_t, w_t = tg.pelvis_state(t)
+        self.ctx.pelvis_J = Jp[3:6]
+        self.ctx.pelvis_drift = np.array(accp.angular)
+        self.ctx.pelvis_target = p.pelvis_kp_per_s2 * pin.log3(R_t @ Rp.T) + p.pelvis_kd_per_s * (w_t - wp)
+        # swing toe on its B-spline, the foot level
+        e_toe = 0.0
+        if not tg.landed(t):
+            J = pin.getFrameJacobian(model, data, self.swing_fid, LWA)
+            acc = pin.getFrameClassicalAcceleration(model, data, self.swing_fid, LWA)
+            M = data.oMf[self.swing_fid]
+            r = M.rotation @ self.toe
+            w = J[3:6] @ v
+            vo = J[0:3] @ v
+            x_toe = M.translation + r
+            v_toe = vo + np.cross(w, r)
+            J_toe = J[0:3] - _skew(r) @ J[3:6]
+            drift_toe = np.array(acc.linear) + np.cross(np.array(acc.angular), r) + np.cross(w, np.cross(w, r))
+            path = self.plan.swing_path
+            xs, vs, as_ = path.position(t), path.velocity(t), path.acceleration(t)
+            e_toe = float(np.linalg.norm(xs - x_toe))
+            a_lin = as_ + p.swing_kp_per_s2 * (xs - x_toe) + p.swing_kd_per_s * (vs - v_toe)
+            a_ang = p.swing_kp_per_s2 * pin.log3(tg.R_swing @ M.rotation.T) - p.swing_kd_per_s * w
+            self.ctx.swing_J = np.vstack([J_toe, J[3:6]])
+            self.ctx.swing_drift = np.concatenate([drift_toe, np.array(acc.angular)])
+            self.ctx.swing_target = np.concatenate([a_lin, a_ang])
+            # the knee's flexion profile: up to swing_knee_rad at mid-swing and back
+            s_ = (t - path.t_liftoff_s) / path.duration_s
+            T = path.duration_s
+            kr = p.swing_knee_rad * math.sin(math.pi * s_) ** 2
+            kdr = p.swing_knee_rad * math.pi / T * math.sin(2 * math.pi * s_)
+            kddr = p.swing_knee_rad * 2 * (math.pi / T) ** 2 * math.cos(2 * math.pi * s_)
+            Jk = np.zeros((1, model.nv))
+            Jk[0, self.knee_iv] = 1.0
+            self.ctx.knee_J, self.ctx.knee_drift = Jk, np.zeros(1)
+            self.ctx.knee_target = np.array([kddr + p.swing_kp_per_s2 * (kr - q[self.knee_iq])
+                                             + p.swing_kd_per_s * (kdr - v[self.knee_iv])])
+        return float(np.linalg.norm(e_c)), e_toe
+
+    def _retarget(self, t: float, fq) -> None:
+        """In flight: the landing point again from the CoM's actual state (the QP may trade
+        a little CoM tracking for the ZMP), so the leg ratio holds at touchdown; the swing
+        B-spline keeps its start and timing and moves its end."""
+        from .planner import retarget_landing
+
+        plan, p = self.plan, self.params
+        path = plan.swing_path
+        s_ = (t - path.t_liftoff_s) / path.duration_s
+        self.k += 1
+        if s_ >= p.retarget_until or self.k % p.retarget_every_steps != 0:
+            return
+        sw, land, theta, alpha = retarget_landing(plan, p, fq.com_m, fq.vcom_mps, t, self.push, fq.mass_kg, self.dt)
+        M = self.pin.SE3(plan.oMlanding.rotation, land)
+        plan.swing_ipm, plan.landing_m, plan.oMlanding = sw, land, M
+        plan.theta_c_rad, plan.alpha_c_rad = theta, alpha
+        plan.swing_path = swing_path(path.start_m, M.act(self.toe), t_liftoff_s=path.t_liftoff_s,
+                                     duration_s=path.duration_s, clearance_m=path.clearance_m)
+
+    def _touchdown(self, q: np.ndarray, fq) -> None:
+        """At touchdown: the new support, and eq. 17 from the state actually reached."""
+        from .planner import support_phase
+
+        self.support_done = True
+        self.plan.new_support_xy = self.support(q, True)
+        support_phase(self.plan, self.params, fq.com_m, fq.vcom_mps, self.push, fq.mass_kg, self.dt)
+
+    def support(self, q: np.ndarray, landed: bool) -> np.ndarray:
+        """The support polygon now: the stance sole (flat) or its edge strip (rolling),
+        and after touchdown the landed sole."""
+        p = self.params
+        pin = self.pin
+        pin.framesForwardKinematics(self.model, self.data, q)
+        pts = []
+        if self.rolling:
+            M = self.data.oMf[self.stance_fid]
+            pts.append(edge_strip(self.rig, self.plan.stance, M, self.edge_ref, self.edge_axis, p.edge_strip_m))
+        else:
+            pts.append(contact_polygon(self.rig, self.plan.stance, self.stance_ref.oMref, flat_roll_rad=1e9,
+                                       strip_m=p.edge_strip_m))
+        if landed:
+            pts.append(contact_polygon(self.rig, self.plan.swing, self.landed_ref.oMref, flat_roll_rad=1e9,
+                                       strip_m=p.edge_strip_m))
+        return convex_hull_ccw(np.vstack(pts))
+
+    def step(self, t: float, q: np.ndarray, v: np.ndarray):
+        """Advance one simulation step from time ``t``: returns (q, v, StepState, result)."""
+        from dataclasses import replace
+
+        from ..balance.frame import polygon_edges
+
+        pin = self.pin
+        dt = self.dt
+        landed = self.targets.landed(t)
+        if self.stance_ref is None:
+            self._feet(q, landed)
+        self._update_rolling(q, v)
+        feet = self._feet(q, landed)
+        F = self.push.force_at(t) if self.push is not None else np.zeros(3)
+        fq = self.fc.compute(t, q, v, feet, self.push, F)
+        hull = self.support(q, landed)
+        fq = replace(fq, edges=polygon_edges(hull), support_xy=hull)
+        if self.rolling:
+            self._edge_rows(q, v)
+        if not landed:
+            self._retarget(t, fq)
+        elif not self.support_done:
+            self._touchdown(q, fq)
+        e_c, e_toe = self._task_targets(t, q, v, fq)
+        qp = self._qp(landed, self.rolling)
+        res = qp.solve(fq, self.ctx)
+        a = res.qdd
+        if res.success:
+            q = pin.integrate(self.model, q, (v + 0.5 * a * dt) * dt)
+            v = v + a * dt
+        else:
+            qp.reset()
+        phase = "landing" if landed else "swing"
+        st = StepState(t_s=t + dt, phase=phase, zmp_m=res.zmp_m, zmp_margin_m=res.zmp_margin_m,
+                       qp_status=res.status, violated=res.violated, com_error_m=e_c, swing_error_m=e_toe,
+                       roll_rad=self.roll if self.rolling else 0.0, support_xy=hull)
+        return q, v, st, res
+
+
+def edge_strip(rig, foot: str, oMsole, edge_point: np.ndarray, axis: np.ndarray, strip_m: float) -> np.ndarray:
+    """The support of a foot rolled over an edge: the sole points on the edge line (within
+    5 mm of it, on the floor) and a strip ``strip_m`` deep on the foot's side of it (the
+    toes and the outsole's rounding stay down), as (n, 2)."""
+    pts = np.array([oMsole.act(np.array([p[0], p[1], 0.0])) for p in rig.segment(foot).sole_m])
+    n = np.cross([0.0, 0.0, 1.0], axis)  # horizontal, across the edge, towards the foot
+    d = (pts[:, :2] - edge_point[:2]) @ n[:2]
+    on = pts[np.abs(d) < 0.005][:, :2]
+    if len(on) < 2:
+        t = (pts[:, :2] - edge_point[:2]) @ axis[:2]
+        on = np.array([edge_point[:2] + t.min() * axis[:2], edge_point[:2] + t.max() * axis[:2]])
+    return np.vstack([on, on + strip_m * n[:2]])
+
+
+def _skew(r: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])

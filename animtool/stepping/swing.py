@@ -1,0 +1,156 @@
+"""The swing foot's path: a clamped B-spline from lift-off to the landing point.
+
+The paper (sec. 3.4.3) joins the foot's position at the start of the step and the
+IPM's landing point with a B-spline. Here the spline is quintic (degree 5) with
+clamped uniform knots and eleven control points::
+
+    A, A, A, A, A + f (B - A) + h, M + h, B - f (B - A) + h, B, B, B, B
+
+(A lift-off, B landing, M the midpoint, h up, f = ``LEAD``).
+
+The four repeated points at each end give zero velocity, acceleration and jerk at
+lift-off and at touchdown: the foot leaves and meets the floor softly (its distance
+from the floor grows like the fourth power of time, so a straight knee can start to
+bend smoothly, and at 30 fps the frame after touchdown already sees it at rest);
+``h`` is scaled so that the highest point of the path is exactly ``clearance_m`` above
+the straight line A-B (the endpoints are on the floor).
+Time is mapped linearly: ``s = (t - t_liftoff) / duration`` in [0, 1].
+
+Units: metres and seconds, world frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DEGREE = 5
+LEAD = 0.2
+"""Horizontal share of the step at the first and last raised control points: 0 lifts
+and lowers the foot vertically but crowds the travel into mid-swing (peak speed 2.2
+times the mean); 0.2 spreads it (peak 1.5 times the mean) with the foot still leaving
+and meeting the floor at a steep angle."""
+
+
+def clamped_uniform_knots(n_ctrl: int, degree: int) -> np.ndarray:
+    """Knot vector of a clamped uniform B-spline on [0, 1] (degree + 1 repeats at each end)."""
+    n_inner = n_ctrl - degree - 1
+    if n_inner < 0:
+        raise ValueError(f"a degree {degree} B-spline needs at least {degree + 1} control points")
+    inner = np.linspace(0.0, 1.0, n_inner + 2)[1:-1]
+    return np.concatenate([np.zeros(degree + 1), inner, np.ones(degree + 1)])
+
+
+def bspline_eval(ctrl: np.ndarray, knots: np.ndarray, degree: int, s: float, derivative: int = 0) -> np.ndarray:
+    """Point (or its ``derivative``-th derivative w.r.t. s) of a B-spline at ``s`` (de Boor).
+
+    ``ctrl``: (n, d) control points. Derivatives use the derivative spline's control
+    points ``p (P_{i+1} - P_i) / (u_{i+p+1} - u_{i+1})``.
+    """
+    P = np.asarray(ctrl, dtype=float)
+    U = np.asarray(knots, dtype=float)
+    p = degree
+    for _ in range(derivative):
+        if p == 0:
+            return np.zeros(P.shape[1])
+        den = U[p + 1:p + len(P)] - U[1:len(P)]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            P = np.where(den[:, None] > 0, p * (P[1:] - P[:-1]) / np.where(den > 0, den, 1.0)[:, None], 0.0)
+        U = U[1:-1]
+        p -= 1
+    s = float(np.clip(s, U[p], U[len(P)]))
+    # knot span k with U[k] <= s < U[k+1] (the last span for s = 1)
+    k = int(np.searchsorted(U, s, side="right") - 1)
+    k = min(max(k, p), len(P) - 1)
+    d = [P[j + k - p].copy() for j in range(p + 1)]
+    for r in range(1, p + 1):
+        for j in range(p, r - 1, -1):
+            i = j + k - p
+            den = U[i + p - r + 1] - U[i]
+            a = 0.0 if den <= 0 else (s - U[i]) / den
+            d[j] = (1.0 - a) * d[j - 1] + a * d[j]
+    return d[p]
+
+
+@dataclass(frozen=True)
+class SwingPath:
+    """The swing foot's sole-origin path [m] over ``[t_liftoff_s, t_liftoff_s + duration_s]``.
+
+    Attributes:
+        start_m, end_m: lift-off and landing positions (sole origin, on the floor).
+        t_liftoff_s: lift-off time [s]; duration_s: swing time [s] (the paper's t_step).
+        clearance_m: height of the highest point above the chord A-B [m].
+        ctrl_m: (11, 3) control points; knots: the clamped knot vector.
+    """
+
+    start_m: np.ndarray
+    end_m: np.ndarray
+    t_liftoff_s: float
+    duration_s: float
+    clearance_m: float
+    ctrl_m: np.ndarray
+    knots: np.ndarray
+
+    @property
+    def t_touchdown_s(self) -> float:
+        return self.t_liftoff_s + self.duration_s
+
+    def _s(self, t_s: float) -> float:
+        return float(np.clip((t_s - self.t_liftoff_s) / self.duration_s, 0.0, 1.0))
+
+    def position(self, t_s: float) -> np.ndarray:
+        """Sole origin [m] at ``t_s`` (clamped to the swing's ends)."""
+        return bspline_eval(self.ctrl_m, self.knots, DEGREE, self._s(t_s))
+
+    def velocity(self, t_s: float) -> np.ndarray:
+        """[m/s]; zero outside the swing."""
+        s = (t_s - self.t_liftoff_s) / self.duration_s
+        if s <= 0.0 or s >= 1.0:
+            return np.zeros(3)
+        return bspline_eval(self.ctrl_m, self.knots, DEGREE, s, 1) / self.duration_s
+
+    def acceleration(self, t_s: float) -> np.ndarray:
+        """[m/s^2]; zero outside the swing."""
+        s = (t_s - self.t_liftoff_s) / self.duration_s
+        if s <= 0.0 or s >= 1.0:
+            return np.zeros(3)
+        return bspline_eval(self.ctrl_m, self.knots, DEGREE, s, 2) / self.duration_s**2
+
+    def height_above_chord(self, t_s: float) -> float:
+        """Height [m] of the path above the straight line A-B at ``t_s``."""
+        s = self._s(t_s)
+        chord = (1 - s) * self.start_m + s * self.end_m  # only z matters; A, B on the floor
+        return float(self.position(t_s)[2] - chord[2])
+
+
+def swing_path(start_m, end_m, *, t_liftoff_s: float, duration_s: float, clearance_m: float) -> SwingPath:
+    """The B-spline swing from ``start_m`` to ``end_m`` with the given apex clearance.
+
+    Args:
+        start_m: sole origin at lift-off [m]; end_m: landing point [m].
+        t_liftoff_s: lift-off time [s]; duration_s: swing duration [s] (> 0).
+        clearance_m: apex height above the chord [m] (>= 0).
+    """
+    if duration_s <= 0:
+        raise ValueError(f"swing duration must be > 0 s, got {duration_s}")
+    if clearance_m < 0:
+        raise ValueError(f"clearance must be >= 0 m, got {clearance_m}")
+    A = np.asarray(start_m, dtype=float)
+    B = np.asarray(end_m, dtype=float)
+    M = 0.5 * (A + B)
+    up = np.array([0.0, 0.0, 1.0])
+    knots = clamped_uniform_knots(11, DEGREE)
+
+    def ctrl(h: float) -> np.ndarray:
+        d = LEAD * (B - A)
+        return np.array([A, A, A, A, A + d + h * up, M + h * up, B - d + h * up, B, B, B, B])
+
+    # the lift is linear in h: scale a unit lift to the wanted apex
+    ss = np.linspace(0.0, 1.0, 201)
+    unit = ctrl(1.0)
+    base = ctrl(0.0)
+    lift = max(float(bspline_eval(unit, knots, DEGREE, s)[2] - bspline_eval(base, knots, DEGREE, s)[2]) for s in ss)
+    h = clearance_m / lift if lift > 0 else 0.0
+    return SwingPath(start_m=A, end_m=B, t_liftoff_s=float(t_liftoff_s), duration_s=float(duration_s),
+                     clearance_m=float(clearance_m), ctrl_m=ctrl(h), knots=knots)

@@ -1,0 +1,9 @@
+description: "300 N for 0.183 s from behind (55 Ns): planted balance fails, one step saves it"
+push:
+  force_N: 300
+  from: behind
+  start_s: 0.2
+  duration_s: 0.18333333
+clip:
+  duration_s: 3.0
+  fps: 30

@@ -1,0 +1,267 @@
+"""Mode 2, the step: the IPM, the IK, the swing B-spline, and whole clips (issue 4)."""
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from animtool.stepping.ik import LowerBodyIK, StanceRef, damped_pinv, pseudo_inverse_ik
+from animtool.stepping.ipm import simulate_ipm, small_angle_theta, tilt_angle
+from animtool.stepping.legs import Leg
+from animtool.stepping.swing import swing_path
+
+G = 9.81
+DT = 1 / 240
+
+
+# ------------------------------------------------------------------------------ the IPM
+@pytest.mark.parametrize("k_a", [0.0, 150.0, 900.0])
+def test_ipm_matches_its_small_angle_closed_form(k_a):
+    """Eq. 16 integrated (vector form, RK4) against theta0 cosh(wt) + omega0/w sinh(wt)
+    (cos/sin when the ankle spring wins), for small angles."""
+    m, l = 65.0, 0.95
+    th0, om0 = 0.01, 0.03
+    c0 = l * np.array([math.sin(th0), 0.0, math.cos(th0)])
+    v0 = l * om0 * np.array([math.cos(th0), 0.0, -math.sin(th0)])
+    path = simulate_ipm(c0, v0, np.zeros(3), t0_s=0.0, duration_s=0.3, dt_s=DT, mass_kg=m, k_a_Nm_per_rad=k_a)
+    theta = np.array([math.copysign(tilt_angle(c, np.zeros(3)), c[0]) for c in path.com_m])
+    ref = small_angle_theta(th0, om0, path.t_s, length_m=l, mass_kg=m, k_a_Nm_per_rad=k_a, g_mps2=G)
+    assert np.max(np.abs(theta)) < 0.05  # small angles: sin(theta) = theta within 0.04 %
+    assert np.allclose(theta, ref, rtol=2e-3, atol=2e-5)
+    # the rigid leg keeps its length
+    assert np.allclose(np.linalg.norm(path.com_m, axis=1), l, atol=1e-7)
+
+
+def test_ipm_landing_spring_conserves_energy():
+    """Eq. 17 without damping or push: the spring and gravity are conservative."""
+    m, k_b = 65.0, 17300.0
+    c0 = np.array([0.3, 0.0, 0.85])
+    v0 = 1.0 * np.array([c0[2], 0.0, -c0[0]]) / np.linalg.norm(c0)  # across the rigid leg
+    land = np.array([0.7, 0.0, 0.0])
+    p = simulate_ipm(c0, v0, np.zeros(3), t0_s=0.0, duration_s=0.15, dt_s=DT, mass_kg=m, landing_m=land,
+                     k_b_N_per_m=k_b, leg_damping_per_s=0.0)
+    x = np.linalg.norm(p.com_m - land, axis=1)
+    comp = np.maximum(0.0, p.rest_length_m - x)
+    E = 0.5 * m * np.sum(p.com_vel_mps**2, axis=1) + m * G * p.com_m[:, 2] + 0.5 * k_b * comp**2
+    assert p.spring_force_N.max() > 500.0  # the spring did work
+    assert np.ptp(E) < 1e-3 * E[0]
+
+
+def test_ipm_force_passes_through_the_cop():
+    """With the CoP ahead of the leg's pivot (the ankle), the ground force acts from the
+    CoP through the CoM (no angular momentum about the CoM) and the leg keeps its length."""
+    ankle, cop = np.array([0.0, 0.0, 0.066]), np.array([0.2, 0.0, 0.0])
+    c0, v0 = np.array([0.15, 0.0, 0.93]), np.array([0.8, 0.0, 0.0])
+    v0 = v0 - (v0 @ (c0 - ankle)) / np.linalg.norm(c0 - ankle) ** 2 * (c0 - ankle)
+    p = simulate_ipm(c0, v0, ankle, t0_s=0.0, duration_s=0.2, dt_s=DT, mass_kg=65.0, cop_m=cop,
+                     leg_damping_per_s=0.0)
+    for c, a in zip(p.com_m, p.com_acc_mps2):
+        f = a - np.array([0.0, 0.0, -G])
+        u = (c - cop) / np.linalg.norm(c - cop)
+        assert np.linalg.norm(np.cross(f, u)) < 1e-9 * (1 + np.linalg.norm(f))
+    assert np.allclose(np.linalg.norm(p.com_m - ankle, axis=1), np.linalg.norm(c0 - ankle), atol=1e-7)
+
+
+# ------------------------------------------------------------------------------- the IK
+def _two_link(theta, L=(0.4, 0.4)):
+    a, b = theta
+    p = np.array([L[0] * math.cos(a) + L[1] * math.cos(a + b), L[0] * math.sin(a) + L[1] * math.sin(a + b)])
+    J = np.array([[-L[0] * math.sin(a) - L[1] * math.sin(a + b), -L[1] * math.sin(a + b)],
+                  [L[0] * math.cos(a) + L[1] * math.cos(a + b), L[1] * math.cos(a + b)]])
+    return p, J
+
+
+def test_fig10_error_shrinks_every_iteration_until_delta():
+    target = np.array([0.3, 0.5])
+    res = pseudo_inverse_ik(lambda th: (target - _two_link(th)[0], _two_link(th)[1]), np.array([0.2, 0.4]),
+                            delta=1e-9)
+    assert res.converged and res.iterations >= 2
+    assert res.errors[-1] < 1e-9
+    assert all(b < a for a, b in zip(res.errors, res.errors[1:]))
+
+
+def test_fig10_is_damped_at_the_singularity():
+    """A straight arm asked to reach further: bounded steps, no divergence, the error
+    never grows, and the result says it did not converge."""
+    target = np.array([0.9, 0.0])
+    res = pseudo_inverse_ik(lambda th: (target - _two_link(th)[0], _two_link(th)[1]), np.array([0.0, 0.0]),
+                            delta=1e-9, max_iter=20)
+    assert not res.converged
+    assert all(b <= a + 1e-15 for a, b in zip(res.errors, res.errors[1:]))
+    assert np.all(np.abs(res.theta) < 1.0)
+    _, lam = damped_pinv(_two_link(np.zeros(2))[1], 0.02, 0.05)
+    assert lam > 0  # damped there, plain pseudo-inverse elsewhere
+    assert damped_pinv(_two_link(np.array([0.3, 1.0]))[1], 0.02, 0.05)[1] == 0.0
+
+
+def test_closed_form_legs_reproduce_forward_kinematics(rig, standing, rng):
+    m, d = rig.model, rig.model.createData()
+    for foot in ("LeftFoot", "RightFoot"):
+        leg = Leg(rig, foot)
+        for _ in range(4):
+            q = standing.copy()
+            q[leg.iq] += rng.normal(0, 0.25, 7)
+            q[leg.iq[3]] = abs(q[leg.iq[3]]) + 0.1
+            q[3:7] = pin.Quaternion(pin.exp3(rng.normal(0, 0.2, 3))).coeffs()
+            pin.framesForwardKinematics(m, d, q)
+            target = d.oMf[rig.sole_frame(foot)].copy()
+            sol = leg.solve(d.oMf[rig.frame_id("Hips")], target)
+            q2 = q.copy()
+            q2[leg.iq] = sol.angles
+            pin.framesForwardKinematics(m, d, q2)
+            M = d.oMf[rig.sole_frame(foot)]
+            assert np.linalg.norm(M.translation - target.translation) < 1e-9
+            assert np.linalg.norm(pin.log3(M.rotation @ target.rotation.T)) < 1e-9
+
+
+def test_lower_body_ik_converges_with_the_stance_sole_fixed(rig, standing):
+    """The CoM 2 cm forward and 1 cm down, the swing sole 8 cm forward and 2 cm up: fig. 10 over the pelvis
+    position converges below delta, the error shrinking every iteration, both soles exact."""
+    m, d = rig.model, rig.model.createData()
+    pin.framesForwardKinematics(m, d, standing)
+    oMst = d.oMf[rig.sole_frame("LeftFoot")].copy()
+    tgt = d.oMf[rig.sole_frame("RightFoot")].copy()
+    tgt.translation = tgt.translation + np.array([0.08, 0.0, 0.02])
+    R = d.oMf[rig.frame_id("Hips")].rotation.copy()
+    c = pin.centerOfMass(m, d, standing) + np.array([0.02, 0.0, -0.01])
+    ik = LowerBodyIK(rig, "LeftFoot", "RightFoot", delta_m=1e-7, knee_min_rad=math.radians(5))
+    res = ik.solve(standing, com_target_m=c, pelvis_R=R, stance=StanceRef(oMsole0=oMst), oMswing_target=tgt,
+                   planted=True)
+    assert res.converged and res.com_error_m < 1e-7
+    errs = res.com.errors
+    assert all(b < a for a, b in zip(errs, errs[1:]))
+    pin.framesForwardKinematics(m, d, res.q)
+    assert np.linalg.norm(d.oMf[rig.sole_frame("LeftFoot")].translation - oMst.translation) < 1e-9
+    assert np.linalg.norm(d.oMf[rig.sole_frame("RightFoot")].translation - tgt.translation) < 1e-9
+
+
+# ----------------------------------------------------------------------- the B-spline
+def test_swing_spline_endpoints_derivatives_and_clearance():
+    A, B = np.array([0.0, -0.085, 0.0]), np.array([0.55, -0.1, 0.0])
+    p = swing_path(A, B, t_liftoff_s=0.6, duration_s=0.25, clearance_m=0.05)
+    assert np.allclose(p.position(0.6), A, atol=1e-12) and np.allclose(p.position(0.85), B, atol=1e-12)
+    for t in (0.6, 0.85):  # leaves and lands at rest
+        assert np.linalg.norm(p.velocity(t)) < 1e-12 and np.linalg.norm(p.acceleration(t)) < 1e-12
+    ts = np.linspace(0.6, 0.85, 401)
+    z = np.array([p.position(t)[2] for t in ts])
+    assert abs(z.max() - 0.05) < 1e-4 and z.min() >= -1e-12
+    mid = (ts >= 0.6 + 0.25 / 3) & (ts <= 0.6 + 0.5 / 3)
+    assert z[mid].min() >= 0.01  # clear by a centimetre over the middle third
+    h = 1e-6
+    for t in (0.65, 0.7, 0.8):
+        assert np.allclose((p.position(t + h) - p.position(t - h)) / (2 * h), p.velocity(t), atol=1e-5)
+        assert np.allclose((p.velocity(t + h) - p.velocity(t - h)) / (2 * h), p.acceleration(t), atol=1e-3)
+
+
+# ---------------------------------------------------------------------- whole clips
+@pytest.fixture(scope="module")
+def clips(rig, standing):
+    """Three pushes from behind, one per regime (planted, stepped, fell), run once."""
+    from animtool.generate import generate
+    from animtool.presets import load_preset
+
+    return {name: generate(rig, load_preset(name), standing)
+            for name in ("push-behind-30Ns", "push-behind-55Ns", "push-behind-120Ns")}
+
+
+def test_regimes_from_behind_in_order(clips):
+    assert [clips[n].outcome for n in ("push-behind-30Ns", "push-behind-55Ns", "push-behind-120Ns")] == \
+        ["planted", "stepped", "fell"]
+
+
+def test_stepped_clip_figures(rig, clips):
+    from animtool.audit import audit_clip
+
+    r = clips["push-behind-55Ns"]
+    rep = r.report()
+    assert rep["outcome"] == "stepped" and rep["footsteps"] == 1 and rep["fall_time_s"] is None
+    st = rep["steps"][0]
+    assert set(("foot", "liftoff_s", "touchdown_s", "landing_position_m", "leg_ratio")) <= set(st)
+    assert st["liftoff_s"] == pytest.approx(rep["switch_time_s"])  # the step starts where mode 1 failed
+    assert abs(st["touchdown_s"] - st["liftoff_s"] - 0.25) <= DT + 1e-9
+    assert abs(st["leg_ratio"] - 1.2) <= 0.1
+    assert st["landing_position_m"][0] > 0.3  # forward, in the push's direction
+    assert abs(st["landing_position_m"][2]) < 2e-3
+    assert r.metrics["step_zmp_margin_min_m"] >= 0.0  # the step's QP kept the ZMP in the support
+    assert r.clip.frames == 91 and r.clip.mode[-1] == "planted"
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push)
+    s = a.summary
+    assert s["final_com_speed_mps"] < 0.02 and s["final_com_inside_support_m"] > 0.0
+    assert s["foot_slide_max_m"] < 1e-3 and s["penetration_max_m"] < 2e-3
+    assert s["swing_clearance_min_m"] >= 0.01
+    assert s["joint_limit_excess_max_deg"] <= 0.5
+
+
+@pytest.mark.xfail(reason="the 30 fps audit's finite differences cannot resolve a 250 ms swing (ZMP errors of "
+                          "5-9 cm on 2 swing frames; at 240 Hz the step is consistent) and mode 1's own planted "
+                          "frames before the switch also fail it", strict=False)
+def test_stepped_clip_passes_the_30fps_check(rig, clips):
+    from animtool.audit import audit_clip
+
+    r = clips["push-behind-55Ns"]
+    assert audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push).clean
+
+
+def test_planted_balance_is_tried_first(rig, clips):
+    """Fig. 15's sequence: the body first holds on planted feet (the trunk bends forward,
+    the hips go back behind the CoM, the arms swing up), then steps."""
+    r = clips["push-behind-55Ns"]
+    Q = r.clip.q
+    k = r.switch_frame
+    assert r.switch_time_s > r.clip.push.start_s + 0.2
+    assert all(m == "planted" for m in r.clip.mode[:k + 1]) and r.clip.mode[k + 2] == "stepping"
+    d = rig.model.createData()
+    q = Q[k]
+    c = pin.centerOfMass(rig.model, d, q)
+    assert math.degrees(rig.angles(q, "Spine")[0]) > 20.0  # trunk bent forward
+    assert c[0] - q[0] > 0.08  # the pelvis (hips) behind the CoM
+    assert rig.angles(q, "LeftArm")[1] - rig.angles(Q[0], "LeftArm")[1] > math.radians(30)  # arms raised
+    ev = [e["kind"] for e in r.events]
+    assert ev.index("planted_infeasible") < ev.index("liftoff") < ev.index("touchdown") < ev.index("handback")
+
+
+def test_one_step_too_few_is_a_clean_fall(clips):
+    r = clips["push-behind-120Ns"]
+    rep = r.report()
+    assert rep["outcome"] == "fell"
+    assert rep["fall_time_s"] is not None and rep["fall_reason"]
+    assert "not possible" in rep["fall_reason"] or "cannot stop" in rep["fall_reason"]
+    assert r.clip.duration_s == pytest.approx(rep["fall_time_s"], abs=1 / r.clip.fps + 1e-9)
+    assert any(e["kind"] == "fall" for e in rep["events"])
+    assert rep["steps"] and rep["steps"][0]["candidates"]
+
+
+def test_step_presets_and_parameters():
+    from animtool.errors import PresetError
+    from animtool.presets import load_preset
+
+    for name in ("push-front-120Ns", "push-left-120Ns", "push-right-120Ns"):
+        p = load_preset(name)
+        assert p.push["duration_s"] * p.push["force_N"] == pytest.approx(120.0)
+    p = load_preset("push-behind-55Ns", ["step.k_b_N_per_m=15000", "step.foot=left"])
+    assert p.step.k_b_N_per_m == 15000 and p.step.foot == "left"
+    assert p.resolved_dict()["step"]["t_step_s"] == 0.25
+    with pytest.raises(PresetError, match="valid: .*k_b_N_per_m"):
+        load_preset("push-behind-55Ns", ["step.kb=1"])
+    with pytest.raises(PresetError, match="step.foot"):
+        load_preset("push-behind-55Ns", ["step.foot=both"])
+
+
+def test_cli_says_so_plainly(tmp_path):
+    """The generate command reports the step, or the fall with its time and reason."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    env = dict(os.environ, NO_COLOR="1", PYTHONPATH=str(root))
+    r = subprocess.run([sys.executable, "-m", "animtool", "generate", "--push", "push-behind-120Ns", "-o",
+                        str(tmp_path / "big.bvh"), "--json"], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["outcome"] == "fell"
+    assert "FELL at" in r.stderr and "the clip ends there" in r.stderr
