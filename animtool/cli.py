@@ -179,6 +179,21 @@ def _prepare_dir(path: Path) -> None:
         raise OutputError(f"folder {str(path.parent)!r} is not writable")
 
 
+def _names_for(exporter, names: dict[str, str] | None) -> dict[str, str] | None:
+    """BVH joint names must be identifiers (Blender and bvhio break on others): ``:`` and
+    other characters become ``_`` there (``mixamorig:Hips`` -> ``mixamorig_Hips``, as
+    Blender names them); USD keeps the originals in ``jointNames``."""
+    import re
+
+    if names is None or getattr(exporter, "name", "") != "bvh":
+        return names
+    out = {}
+    for k, v in names.items():
+        t = re.sub(r"[^A-Za-z0-9_]", "_", v)
+        out[k] = t if re.match(r"[A-Za-z_]", t) else "_" + t
+    return out
+
+
 def resolve_pose(rig, pose: str):
     """``--pose``: a pose name, a pose YAML, or ``FILE.bvh:FRAME``."""
     from .poses import resolve_pose_arg
@@ -208,11 +223,14 @@ def resolve_pose(rig, pose: str):
               help="Override a preset value, e.g. push.force_N=250 (repeatable).")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON on stdout.")
 @click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@click.option("--names", "names_scheme", default=None, metavar="SCHEME|MAP.yaml",
+              help="Joint names of the outputs: humanik, mixamo, unreal, smpl, daz, cmu_asf or a map YAML "
+                   "(default: the rig's own, HumanIK style).")
 @click.option("--preview", "preview_png", is_flag=True,
               help="Also draw <out>.png: filmstrips, CoM and ZMP plots (needs animtool[plots]).")
 @verbosity
 def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver, overrides, as_json, force,
-             preview_png):
+             names_scheme, preview_png):
     """Generate a push reaction and export it (BVH, plus every registered format).
 
     \b
@@ -232,6 +250,11 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
     preset = load_preset(push_name, overrides)
     rig = load_rig(rig_name, height_m=height, mass_kg=mass)
     q0 = resolve_pose(rig, pose)
+    names = None
+    if names_scheme:
+        from .retarget import load_map, output_names
+
+        names = output_names(load_map(names_scheme, rig), rig)
     targets, report_path = _output_targets(out, preset.name)
     preview_path = report_path.with_suffix(".png") if preview_png else None
     if preview_path is not None:
@@ -263,12 +286,13 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
     report = result.report()
     report["outputs"] = [str(p) for p in all_paths]
     report["rig"] = rig.name
+    report["output_names"] = names
     from .batch import signals_deferred
     from .clip import atomic_write_bytes
 
     with signals_deferred():  # Ctrl-C waits until every output is written (ms), so none is missing
         for exp, path in targets:
-            exp.write(result.clip, path)
+            exp.write(result.clip, path, names=_names_for(exp, names))
         if png is not None:
             atomic_write_bytes(preview_path, png)
         atomic_write_text(report_path, json.dumps(report, indent=2, default=_json_default) + "\n")
@@ -338,7 +362,8 @@ def check(clip, rig_name, push_name, cutoff_hz, as_json):
                    height_m=None if rig_name else rig_info.get("height_m"),
                    mass_kg=None if rig_name else rig_info.get("mass_kg"))
     motion = read_bvh(path)
-    Q = rig_q_from_bvh(rig, motion)
+    names = (report or {}).get("output_names") or None
+    Q = rig_q_from_bvh(rig, motion, names=_names_for(type("bvh", (), {"name": "bvh"})(), names))
     if push_name:
         push = resolve_push(load_preset(push_name), rig, Q[0])
     else:

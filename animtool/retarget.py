@@ -384,6 +384,25 @@ def list_maps() -> list[tuple[str, str]]:
     return out
 
 
+def output_names(name_map: NameMap, rig: Any) -> dict[str, str]:
+    """Rig segment -> the scheme's joint name (its first alternative), for exporting a
+    clip under a studio's naming (``--names``). Every rig segment must be mapped and the
+    names distinct; a namespace such as ``mixamorig:`` is kept (the USD exporter
+    sanitises path tokens and keeps the originals in ``jointNames``)."""
+    out: dict[str, str] = {}
+    missing = [s.name for s in rig.segments if s.name not in name_map.entries or not name_map.entries[s.name].joints]
+    if missing:
+        raise NameMapError(f"map {name_map.name!r} names no joint for rig segment(s) {', '.join(missing)}",
+                           path=name_map.path)
+    for seg in rig.segments:
+        out[seg.name] = name_map.entries[seg.name].joints[0]
+    dup = sorted({n for n in out.values() if list(out.values()).count(n) > 1})
+    if dup:
+        raise NameMapError(f"map {name_map.name!r} gives two rig segments the same name: {', '.join(dup)}",
+                           path=name_map.path)
+    return out
+
+
 def load_map(name_or_path: str | Path, rig: Any | None = None) -> NameMap:
     """A shipped map by scheme name (``daz``, ``humanik``, ...) or a YAML path."""
     p = Path(name_or_path)
