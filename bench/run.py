@@ -21,7 +21,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -290,7 +289,20 @@ def main(argv=None) -> int:
     from animtool.presets import load_preset
     from animtool.rig import load_rig
 
+    from animtool.quiet import silence_stdout
+
     t_start = time.perf_counter()
+    with silence_stdout():  # qpOASES prints a licence banner when a solver is created
+        res = _measure(a, load_rig, load_preset)
+    res["wall_s"] = time.perf_counter() - t_start
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(a.out).write_text(json.dumps(res, indent=2))
+    _print(res)
+    print(f"wrote {a.out} ({res['wall_s']:.0f} s)", file=sys.stderr)
+    return 0
+
+
+def _measure(a, load_rig, load_preset) -> dict:
     rig = load_rig()
     preset = load_preset("push-behind-30Ns")
     print("recording the planted clip's states ...", file=sys.stderr)
@@ -318,7 +330,6 @@ def main(argv=None) -> int:
     res["cli"] = cli_times(repeats=3 if a.quick else 5)
     print("batch throughput ...", file=sys.stderr)
     res["batch"] = batch_throughput(4 if a.quick else 6)
-    res["wall_s"] = time.perf_counter() - t_start
 
     q = res["planted"]["qpoases"]
     floor = res["floor"]["quadprog_ms"][0]
@@ -336,11 +347,7 @@ def main(argv=None) -> int:
     res["targets"] = {k: {"value": v, "target": f"{op} {TARGETS[k]}",
                           "met": bool(v <= TARGETS[k] if op == "<=" else v >= TARGETS[k]) if v == v else None}
                       for k, (v, op) in checks.items()}
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(json.dumps(res, indent=2))
-    _print(res)
-    print(f"wrote {a.out} ({res['wall_s']:.0f} s)", file=sys.stderr)
-    return 0
+    return res
 
 
 def _print(res):
