@@ -1,12 +1,10 @@
 """The independent physics audit: clean on our clips, and it catches what is wrong."""
 
-import json
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
-from animtool.audit import AuditLimits, audit_clip, differentiate, distance_outside, _hull, lowpass_zero_phase
+from animtool.audit import audit_clip, differentiate, distance_outside, _hull, lowpass_zero_phase
 from animtool.bvh import read_bvh, rig_q_from_bvh
 from exporters.bvh import BvhExporter
 

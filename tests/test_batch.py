@@ -33,15 +33,14 @@ from animtool.batch import (
 )
 from animtool.errors import InputError, PresetError
 
+from cli_helpers import animtool as _animtool, assert_one_line_error  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 DUR = "0.3"
 
 
-def animtool(*args, cwd=None, env=None, timeout=300):
-    e = dict(os.environ, NO_COLOR="1", PYTHONPATH=str(ROOT))
-    e.update(env or {})
-    r = subprocess.run([sys.executable, "-m", "animtool", *args], capture_output=True, text=True, cwd=cwd,
-                       env=e, timeout=timeout)
+def animtool(*args, **kwargs):
+    r = _animtool(*args, **kwargs)
     skip_if_source_changed(r.stderr)
     return r
 
@@ -53,14 +52,6 @@ def skip_if_source_changed(stderr: str) -> None:
         pytest.skip("the animtool source changed while the test ran")
 
 
-def assert_one_line_error(r, *needles, code=2):
-    assert r.returncode == code, (r.returncode, r.stdout, r.stderr)
-    err = r.stderr.strip()
-    assert "Traceback" not in r.stderr
-    assert len(err.splitlines()) == 1, err
-    assert err.startswith("animtool: error: "), err
-    for n in needles:
-        assert n in err, err
 
 
 def job_files(d: Path) -> dict[str, bytes]:

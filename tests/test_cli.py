@@ -2,30 +2,17 @@
 
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from cli_helpers import animtool, assert_one_line_error  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def animtool(*args, cwd=None, env=None):
-    e = dict(os.environ, NO_COLOR="1", PYTHONPATH=str(ROOT))
-    e.update(env or {})
-    return subprocess.run([sys.executable, "-m", "animtool", *args], capture_output=True, text=True, cwd=cwd,
-                          env=e, timeout=300)
 
 
-def assert_one_line_error(r, *needles, code=2):
-    assert r.returncode == code, (r.returncode, r.stdout, r.stderr)
-    err = r.stderr.strip()
-    assert "Traceback" not in r.stderr
-    assert len(err.splitlines()) == 1, err
-    assert err.startswith("animtool: error: "), err
-    for n in needles:
-        assert n in err, err
 
 
 def test_version_and_help():
