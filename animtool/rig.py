@@ -557,6 +557,9 @@ def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg
                 raise E(f"{n}: joint.axes must be 1 to 3 of {choices(SIGNED_AXES)}, got {ax!r}",
                         path=lines.path, line=lines.of(*where, "joint", "axes"))
             axes = tuple(ax)
+            if any(a.lstrip("-") == b.lstrip("-") for a, b in zip(axes, axes[1:])):
+                raise E(f"{n}: joint.axes {ax!r} repeats an axis in a row (a degenerate joint)",
+                        path=lines.path, line=lines.of(*where, "joint", "axes"))
             rng = j.get("range_deg")
             if not isinstance(rng, list) or len(rng) != len(axes):
                 raise E(f"{n}: joint.range_deg needs one [min, max] per axis ({len(axes)})",

@@ -143,6 +143,8 @@ def test_tiny_rig_builds():
     (_rig_text().replace("mass_fraction: 0.5\n    ", "mass_fraction: -0.5\n    ", 1), "mass_fraction must be > 0", 8),
     (_rig_text().replace("[[-10, 10]]", "[[10, -10]]"), "min < max", 15),
     (_rig_text().replace("axes: [y]", "axes: [w]"), "joint.axes", 15),
+    (_rig_text().replace("axes: [y], range_deg: [[-10, 10]]", "axes: [y, -y], range_deg: [[-10, 10], [-5, 5]]"),
+     "repeats an axis", 15),
     (_rig_text().replace("height_m: 1.0", "height_m: .nan"), "must be finite", 2),
 ])
 def test_rig_errors_name_the_line(text, needle, line):
