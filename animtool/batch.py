@@ -54,7 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__, paths
-from .errors import AnimtoolError, InputError, OutputError, PresetError, choices
+from .errors import AnimtoolError, InputError, OutputError, PresetError, caused_by_interrupt, choices
 
 SUMMARY_NAME = "batch.json"
 STAGING_PREFIX = ".animtool-staging-"
@@ -671,6 +671,8 @@ def run_job(spec: JobSpec) -> JobResult:
     except AnimtoolError as e:
         res.reason = str(e)
     except Exception as e:  # noqa: BLE001 - one job must not stop the others
+        if caused_by_interrupt(e):  # Ctrl-C inside CasADi arrives as a SystemError
+            raise KeyboardInterrupt from e
         res.reason = f"internal error: {type(e).__name__}: {e}"
     finally:
         _CURRENT_TMP.clear()

@@ -15,7 +15,7 @@ from pathlib import Path
 import click
 
 from . import __version__
-from .errors import AnimtoolError, OutputError
+from .errors import AnimtoolError, OutputError, caused_by_interrupt
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
@@ -82,6 +82,9 @@ class AnimtoolGroup(click.Group):
         except BrokenPipeError:
             sys.exit(1)
         except Exception as e:  # noqa: BLE001 - last resort, still one line
+            if caused_by_interrupt(e):  # Ctrl-C inside a C extension surfaces as SystemError
+                click.echo("animtool: interrupted (no partial outputs were left)", err=True)
+                sys.exit(130)
             if STATE.verbose:
                 raise
             click.echo(f"animtool: internal error: {type(e).__name__}: {e} (run with -v for details)", err=True)

@@ -64,3 +64,16 @@ def choices(valid: Iterable[str]) -> str:
     """Format a list of valid names for an error message."""
     names = sorted(valid)
     return ", ".join(names) if names else "(none)"
+
+
+def caused_by_interrupt(e: BaseException | None) -> bool:
+    """True when a KeyboardInterrupt is in the exception's cause/context chain: CasADi's
+    C++ layer turns a SIGINT landing inside a call into ``SystemError: ... returned a
+    result with an exception set``, which must still end the run as an interrupt."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
