@@ -30,3 +30,20 @@ def default_run(rig, standing):
 @pytest.fixture()
 def rng():
     return np.random.default_rng(1234)
+
+
+def in_range_sinusoids(rig, frames: int, fps: float, *, margin: float, amp_frac: float, amp_max: float,
+                       freq_hz: float, phase_per_dof: float) -> np.ndarray:
+    """(frames, nq): the standing pose with a smooth sinusoid on every joint angle, kept
+    ``margin`` [rad] inside its range; the root is left at the standing placement."""
+    q0 = rig.pose_q("standing")
+    t = np.arange(frames) / fps
+    q = np.tile(q0, (frames, 1))
+    for s in rig.joints:
+        for i in range(s.nq):
+            k = s.idx_q + i
+            lo, hi = s.lower_rad[i], s.upper_rad[i]
+            c = float(np.clip(q0[k], lo + margin, hi - margin))
+            amp = amp_frac * min(amp_max, c - lo, hi - c)
+            q[:, k] = c + amp * np.sin(2 * np.pi * freq_hz * t + phase_per_dof * k)
+    return q

@@ -33,6 +33,8 @@ from animtool.conventions import axis_rotation, euler_to_matrix, matrix_to_euler
 from animtool.errors import BvhError, OutputError
 from animtool.rig import load_rig
 
+from conftest import in_range_sinusoids  # noqa: E402
+
 FPS = 30.0
 FRAMES = 24
 
@@ -62,16 +64,9 @@ def _signed_matrix(axes, angles) -> np.ndarray:
 def _wobble_q(rig, frames: int = FRAMES, fps: float = FPS) -> np.ndarray:
     """Standing pose + smooth sinusoids on every joint angle (inside its range), a root
     that walks, bobs and turns through more than a full circle of yaw."""
-    q0 = rig.pose_q("standing")
     t = np.arange(frames) / fps
-    q = np.tile(q0, (frames, 1))
-    for s in rig.joints:
-        for i in range(s.nq):
-            k = s.idx_q + i
-            lo, hi = s.lower_rad[i], s.upper_rad[i]
-            c = float(np.clip(q0[k], lo + 0.05, hi - 0.05))
-            amp = 0.9 * min(0.7, c - lo, hi - c)
-            q[:, k] = c + amp * np.sin(2 * np.pi * 1.1 * t + 0.7 * k)
+    q = in_range_sinusoids(rig, frames, fps, margin=0.05, amp_frac=0.9, amp_max=0.7, freq_hz=1.1,
+                           phase_per_dof=0.7)
     yaw = np.linspace(0.0, 7.0, frames)  # > 2 pi: exercises unwrapping
     pitch = 0.15 * np.sin(2 * np.pi * 0.8 * t)
     roll = 0.1 * np.cos(2 * np.pi * 0.6 * t)

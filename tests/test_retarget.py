@@ -42,6 +42,8 @@ from animtool.retarget import (
 from animtool.rig import load_rig
 from animtool.yamlio import parse_yaml
 
+from conftest import in_range_sinusoids  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ("cmu_asf", "daz", "humanik", "mixamo", "smpl", "unreal")
 DIR_TOL_DEG = 2.0
@@ -62,16 +64,9 @@ def rig():
 def _walk_q(rig, frames: int = 45, fps: float = 30.0) -> np.ndarray:
     """Standing + smooth in-range sinusoids on every joint, the root walking at 1 m/s
     while turning a little: a clip on the rig whose bones are the ground truth."""
-    q0 = rig.pose_q("standing")
     t = np.arange(frames) / fps
-    q = np.tile(q0, (frames, 1))
-    for s in rig.joints:
-        for i in range(s.nq):
-            k = s.idx_q + i
-            lo, hi = s.lower_rad[i], s.upper_rad[i]
-            c = float(np.clip(q0[k], lo + 0.1, hi - 0.1))
-            amp = 0.8 * min(0.5, c - lo, hi - c)
-            q[:, k] = c + amp * np.sin(2 * np.pi * 0.9 * t + 0.9 * k)
+    q = in_range_sinusoids(rig, frames, fps, margin=0.1, amp_frac=0.8, amp_max=0.5, freq_hz=0.9,
+                           phase_per_dof=0.9)
     yaw = 0.4 * t
     R = euler_to_matrix("zyx", np.stack([yaw, 0.05 * np.sin(5 * t), 0.04 * np.cos(4 * t)], axis=-1))
     q[:, 3:7] = matrix_to_quat_xyzw(R)
