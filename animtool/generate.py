@@ -225,7 +225,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 mode = "landing"
                 steps[-1]["touchdown_s"] = round(t1, 6)
                 events.append({"kind": "touchdown", "time_s": t1, "foot": plan.swing})
-                steps[-1].update(_touchdown_figures(rig, q, plan))
+                steps[-1].update(_touchdown_figures(rig, q, v, plan))
             if plan.fall_time_s is not None and t1 >= plan.fall_time_s - 1e-9:
                 outcome, fall_t, fall_reason, done = "fell", t1, plan.reason, True
                 events.append({"kind": "fall", "time_s": t1, "reason": plan.reason})
@@ -238,13 +238,16 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 pin.centerOfMass(model, data, q, v)
                 c_now, cv_now = np.array(data.com[0]), np.array(data.vcom[0])
                 hull = runner.support(q, True)
-                # the CoM comes to rest over its capture point (kept inside the new support)
+                # the CoM comes to rest over its capture point, kept well inside the new support
                 from .stepping.planner import project_into
 
                 xi = c_now[:2] + cv_now[:2] / math.sqrt(9.81 / max(c_now[2], 0.1))
-                s_ref = project_into(hull, xi, step_params.capture_margin_m + params.zmp_margin_m)
+                s_ref = project_into(hull, xi, step_params.rest_inset_m)
                 # eq. 9's knee/ankle symmetry assumes side-by-side feet: not on a stepped stance
-                post = replace(params, symmetry=False)
+                # the capture point may still be out (the step's slack): the QP, not the
+                # pendulum's bound, decides from here (a fall if it finds no solution)
+                post = replace(params, symmetry=False, require_capture_point_in_support=False,
+                               max_com_drop_m=max(params.max_com_drop_m, step_params.lunge_max_com_drop_m))
                 ctx = Context(q_ref=q_ref, com_ref_m=np.array([s_ref[0], s_ref[1], c_now[2]]), dt_s=dt, params=post)
                 planted = PlantedPhase(rig, fc, post, solver, new_feet, ctx, support=lambda _q, _h=hull: _h)
                 mode = "planted"
@@ -294,21 +297,25 @@ def _area(poly: np.ndarray) -> float:
     return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
-def _touchdown_figures(rig, q: np.ndarray, plan) -> dict:
+def _touchdown_figures(rig, q: np.ndarray, v: np.ndarray, plan) -> dict:
     """The step's figures measured on the body at touchdown: the landing point (the
-    landed sole's origin), the tilt theta_c (stance pivot -> CoM), the leg opening
-    alpha_c (CoM -> landing point), their ratio."""
+    landed sole's origin), the tilt theta_c (stance leg -> CoM) and the leg opening
+    alpha_c (CoM -> landing point), both in the vertical plane the body falls in (as the
+    planner's rule: :func:`~animtool.stepping.planner.landing_point`), their ratio."""
     import pinocchio as pin
 
-    from .stepping.ipm import tilt_angle
+    from .stepping.ipm import tilt_direction
+    from .stepping.planner import fall_plane_tilt
 
     data = rig.model.createData()
-    c = pin.centerOfMass(rig.model, data, q)
+    c = pin.centerOfMass(rig.model, data, q, v)
+    vc = np.array(data.vcom[0])
     pin.framesForwardKinematics(rig.model, data, q)
     land = data.oMf[rig.sole_frame(plan.swing)].translation.copy()
-    theta = tilt_angle(c, plan.pivot_m)
-    r = c - land
-    alpha = math.atan2(math.hypot(r[0], r[1]), r[2])
+    vh = np.array([vc[0], vc[1], 0.0])
+    u = vh / np.linalg.norm(vh) if np.linalg.norm(vh) > 0.05 else tilt_direction(c, plan.pivot_m)
+    theta = fall_plane_tilt(c, plan.tilt_pivot_m, u)
+    alpha = -fall_plane_tilt(c, land, u)
     return {"landing_position_m": [round(float(x), 4) for x in land],
             "leg_ratio": round(alpha / theta, 4) if theta > 1e-9 else None,
             "theta_c_deg": round(math.degrees(theta), 3), "alpha_c_deg": round(math.degrees(alpha), 3),

@@ -21,7 +21,7 @@ from . import paths
 from .balance.params import COM_LAWS, BalanceParams
 from .errors import PresetError, choices
 from .push import FROM_DIRECTIONS_DEG, PROFILES, PushSpec, direction_from_deg
-from .stepping.params import FOOT_RULES, PELVIS_TARGETS, StepParams
+from .stepping.params import FOOT_RULES, PELVIS_TARGETS, TILT_PIVOTS, StepParams
 from .yamlio import Lines, as_number, as_vector, check_keys, load_yaml
 
 SOLVERS = ("qpoases", "ipopt", "osqp")
@@ -272,6 +272,8 @@ def _validate_step(st: StepParams, lines: Lines) -> None:
         bad("retarget_every_steps", f"must be >= 1, got {st.retarget_every_steps}")
     if not 0 <= st.retarget_until <= 1:
         bad("retarget_until", f"must be in [0, 1], got {st.retarget_until}")
+    if st.tilt_from not in TILT_PIVOTS:
+        bad("tilt_from", f"must be one of {choices(TILT_PIVOTS)}, got {st.tilt_from!r}")
     if st.pelvis_follows not in PELVIS_TARGETS:
         bad("pelvis_follows", f"must be one of {choices(PELVIS_TARGETS)}, got {st.pelvis_follows!r}")
     if st.max_roll_rad > 1.2:

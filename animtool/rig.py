@@ -38,7 +38,7 @@ AXIS_VECTORS = {
 SIGNED_AXES = {s + a for a in "xyz" for s in ("", "-")}
 
 _SEGMENT_KEYS = {"parent", "offset_h", "mass_fraction", "com_h", "joint", "shapes", "end_site_h",
-                 "sole_h", "sole_z_h", "contact", "mirror_of"}
+                 "sole_h", "sole_z_h", "ball_x_h", "contact", "mirror_of"}
 _JOINT_KEYS = {"axes", "range_deg"}
 _SHAPE_KEYS = {"capsule": {"type", "a_h", "b_h", "radius_h"},
                "ellipsoid": {"type", "center_h", "radii_h"},
@@ -134,6 +134,9 @@ class Segment:
     sole_m: np.ndarray | None
     sole_z_m: float
     contact: bool
+    ball_x_m: float | None = None
+    """Contact segments: x of the ball of the foot (the metatarsal heads) in the segment
+    frame [m]: the line a foot rolls about at heel-off (the toes bend, they are no lever)."""
     joint_id: int = -1
     idx_q: int = -1
     idx_v: int = -1
@@ -585,6 +588,7 @@ def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg
         contact = bool(raw.get("contact", False))
         sole = None
         sole_z = 0.0
+        ball_x = None
         if contact:
             pts = raw.get("sole_h")
             if not isinstance(pts, list) or len(pts) < 3:
@@ -593,9 +597,16 @@ def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg
             sole = np.array([as_vector(p, 2, lines, *where, "sole_h", i, error=E) for i, p in enumerate(pts)]) * H
             sole = _convex_ccw(sole)
             sole_z = as_number(raw.get("sole_z_h", 0.0), lines, *where, "sole_z_h", error=E) * H
+            if "ball_x_h" in raw:
+                ball_x = as_number(raw["ball_x_h"], lines, *where, "ball_x_h", error=E) * H
+                if not float(sole[:, 0].min()) < ball_x < float(sole[:, 0].max()):
+                    raise E(f"{n}: ball_x_h must lie inside the sole's length", path=lines.path,
+                            line=lines.of(*where, "ball_x_h"))
+            else:  # no figure given: three quarters of the way from the heel to the toe tip
+                ball_x = float(sole[:, 0].min() + 0.75 * (sole[:, 0].max() - sole[:, 0].min()))
         protos.append(dict(name=n, parent=parent, offset_m=offset, axes=axes, lower_rad=lo, upper_rad=hi,
                            mass_fraction=mf, com_m=com, shapes=shapes, end_site_m=end_m, sole_m=sole,
-                           sole_z_m=sole_z, contact=contact))
+                           sole_z_m=sole_z, contact=contact, ball_x_m=ball_x))
     if abs(mass_sum - 1.0) > 0.02:
         raise E(f"mass fractions sum to {mass_sum:.4f}, expected 1 (+-0.02)", path=lines.path,
                 line=lines.of("segments"))

@@ -24,3 +24,4 @@ balance:
   symmetry_lookahead_s: 0.0
   zmp_margin_m: 0.0
   require_com_over_support: false
+  require_capture_point_in_support: false

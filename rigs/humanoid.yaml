@@ -143,6 +143,7 @@ segments:
       - [0.0700, 0.0310]
       - [-0.0304, 0.0200]
     sole_z_h: -0.039
+    ball_x_h: 0.0912                     # metatarsal head II: twice the foot CoM's 0.0456 [W]
     contact: true
     end_site_h: [0.1216, 0.0, -0.039]    # toe tip
     shapes:

@@ -178,7 +178,8 @@ def test_infeasible_is_detected_named_and_reset(rig, standing):
     qp, t_fail, res = _planted_until_infeasible(rig, standing, push)
     assert t_fail is not None and 0.2 < t_fail < 1.5
     assert res.violated in {"zmp_in_support", "com_height_bound", "joint_limits", "friction", "vertical_force",
-                            "symmetry", "feet_fixed", "com_over_support"}
+                            "symmetry", "feet_fixed", "com_over_support",
+                            "capture_point_in_support"}
     qp.reset()
     fc = FrameComputer(rig)
     feet = fc.foot_refs(standing)

@@ -103,6 +103,21 @@ class BalanceParams:
     CoM law soft, the QP can otherwise keep the ZMP inside for a while with the body
     already falling (seen: CoM 0.4 m behind the heels before the QP gave up). People
     step well before that (Pai & Patton 1997: no CoM velocity is stoppable at the edge)."""
+    require_capture_point_in_support: bool = True
+    """EXTENSION: planted balance is declared lost (the step is taken now) when the CoM's
+    capture point ``xi = c + c_dot / omega`` (``omega = sqrt(g / c_z)``, the linear
+    pendulum's) leaves the support polygon. Pai & Patton 1997's region of CoM velocities
+    stoppable without a step (about 0.45 body heights/s with the CoM over the heel,
+    falling to 0 at the toe) is close to this line: for the default rig the capture point
+    at the toe from the heel is 0.83 m/s against their 0.77 m/s. Without it a long push
+    keeps the QP feasible while the body gathers speed (120 Ns: the switch came at 0.56 s
+    with the CoM at 1.24 m/s, needing a 1.15 m step); with it the step starts at 0.37 s,
+    while the push still acts, as people do (Hof 2010: a step needs >= 300 ms, so it must
+    start early). Every planted hold measured (30-41 Ns from behind, 28.5 Ns from the
+    front) keeps its capture point inside (least margin 2.1 cm / 0.1 cm), so the planted
+    limits do not move."""
+    capture_point_margin_m: float = 0.0
+    """How far inside the support the capture point must stay [m] (0: the real soles)."""
     root_regularization: float = 1e-4
     """Tiny weight on the root's accelerations so the QP's Hessian is positive definite."""
 

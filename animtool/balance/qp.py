@@ -204,6 +204,10 @@ class BalanceQP:
         if feasible and ctx.params.require_com_over_support and len(fq.edges):
             if signed_distance_inside(fq.edges, fq.com_m[:2]) < 0.0:
                 feasible, violated = False, "com_over_support"
+        if feasible and ctx.params.require_capture_point_in_support and len(fq.edges):
+            xi = capture_point(fq.com_m, fq.vcom_mps)
+            if signed_distance_inside(fq.edges, xi) < ctx.params.capture_point_margin_m:
+                feasible, violated = False, "capture_point_in_support"
         if feasible:
             self._x_prev = x
             status = "solved"
@@ -236,6 +240,13 @@ class BalanceQP:
         if v > worst_v:
             worst, worst_v = "joint_limits", v
         return {"max": worst_v, "worst": worst, "by_piece": by_piece}
+
+
+def capture_point(com_m: np.ndarray, vcom_mps: np.ndarray, g_mps2: float = 9.81) -> np.ndarray:
+    """The linear pendulum's capture point on the floor [m] (x, y): ``c + c_dot / omega``,
+    ``omega = sqrt(g / c_z)``: where the ZMP would have to jump to bring the CoM to rest."""
+    omega = math.sqrt(g_mps2 / max(float(com_m[2]), 0.1))
+    return np.asarray(com_m[:2], dtype=float) + np.asarray(vcom_mps[:2], dtype=float) / omega
 
 
 def zmp_from_wrench(com: np.ndarray, F: np.ndarray, M_com: np.ndarray) -> np.ndarray:

@@ -183,7 +183,8 @@ def small_angle_theta(theta0_rad: float, omega0_rad_s: float, t_s, *, length_m: 
 def _accel(c: np.ndarray, v: np.ndarray, t: float, *, pivot: np.ndarray, mass: float, k_a: float,
            landing: np.ndarray | None, k_b: float, c_b: float, rest: float | None, leg_damping: float,
            push: Callable[[float], np.ndarray] | None, leg: LegProfile | None,
-           unilateral: bool, cop: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
+           unilateral: bool, cop: np.ndarray | None = None,
+           landing_cop: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
     """CoM acceleration and the two leg forces (stance, spring) at one state."""
     a_ext = GRAVITY_VECTOR.copy()
     if push is not None:
@@ -209,7 +210,11 @@ def _accel(c: np.ndarray, v: np.ndarray, t: float, *, pivot: np.ndarray, mass: f
         f_spring = k_b * max(0.0, rest - x) - c_b * xdot if rest > x else 0.0  # eq. 18 (+ damper)
         f_spring = max(0.0, f_spring)  # compression only: a foot cannot pull
         if f_spring > 0.0:
-            a_ext = a_ext + f_spring * d / (x * mass)
+            e = d / x
+            if landing_cop is not None:
+                w = c - landing_cop
+                e = w / float(np.linalg.norm(w))
+            a_ext = a_ext + f_spring * e / mass
     # stance leg: rigid (eq. 16) with the initial length rate damped out, or following
     # a prescribed length profile (Baumgarte-stabilised)
     ldot = float(v @ rh)
@@ -235,7 +240,7 @@ def simulate_ipm(com0_m, vel0_mps, pivot_m, *, t0_s: float, duration_s: float, d
                  rest_length_m: float | None = None, leg_damping_per_s: float = 20.0,
                  push_force_N: Callable[[float], np.ndarray] | None = None,
                  leg_profile: LegProfile | None = None, unilateral: bool = False, cop_m=None,
-                 stop: Callable[[np.ndarray, np.ndarray], bool] | None = None) -> IpmPath:
+                 landing_cop_m=None, stop: Callable[[np.ndarray, np.ndarray], bool] | None = None) -> IpmPath:
     """Integrate eq. 16 (no ``landing_m``) or eq. 17 (with it) from ``(com0, vel0)``.
 
     Args:
@@ -254,6 +259,9 @@ def simulate_ipm(com0_m, vel0_mps, pivot_m, *, t0_s: float, duration_s: float, d
             the leg pivots at ``pivot_m`` (the ankle) and an ankle torque moves the CoP to
             ``cop_m`` (the edge of the foot); the force then acts from the CoP through the
             CoM (no angular momentum about the CoM), its size keeping the leg's length.
+        landing_cop_m: where the landing leg's force meets the floor when it is not the
+            landing point (the landed foot's ankle torque moves its CoP towards its toe):
+            the spring's size from its compression, its line from this CoP through the CoM.
         push_force_N: force on the CoM [N] as a function of time [s] (the push).
         stop: optional ``stop(com, vel) -> bool`` checked after every step (ends early).
     """
@@ -267,7 +275,8 @@ def simulate_ipm(com0_m, vel0_mps, pivot_m, *, t0_s: float, duration_s: float, d
     kw = dict(pivot=pivot, mass=mass_kg, k_a=k_a_Nm_per_rad, landing=landing, k_b=k_b_N_per_m, c_b=c_b_Ns_per_m,
               rest=rest,
               leg_damping=leg_damping_per_s, push=push_force_N, leg=leg_profile, unilateral=unilateral,
-              cop=None if cop_m is None else np.asarray(cop_m, dtype=float))
+              cop=None if cop_m is None else np.asarray(cop_m, dtype=float),
+              landing_cop=None if landing_cop_m is None else np.asarray(landing_cop_m, dtype=float))
     n = max(1, int(round(duration_s / dt_s)))
     T, C, V, A, FS, FB = [], [], [], [], [], []
     t = t0_s

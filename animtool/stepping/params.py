@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 FOOT_RULES = ("auto", "left", "right")
+TILT_PIVOTS = ("ball", "cop", "ankle")
 PELVIS_TARGETS = ("upright", "pendulum")
 
 
@@ -30,6 +31,23 @@ class StepParams:
     Read as the two angles on either side of the vertical: the other reading (the angle
     between the legs) would land the foot 0.2 theta past the CoM, where no single step
     can stop the body (its capture point lies well beyond), against the paper's fig. 15."""
+    tilt_from: str = "ball"
+    """Where the body tilt theta_c is measured from, the stance leg's fulcrum: ``ball``
+    (default: the stance foot's CoP at the switch, but no further forward than the ball
+    of the foot, the metatarsal heads the foot rolls about at heel-off: the toes bend,
+    they are no lever; backwards and sideways that is the CoP at the heel or edge),
+    ``cop`` (the CoP at the switch, the toe tip of our rigid foot plate) or ``ankle``
+    (eq. 16's pendulum pivot). Measured on 120 Ns from behind, the rule lands the foot
+    at 0.53 m from the toe tip (the capture point stays 13.6 cm beyond the landed toe:
+    one step cannot stop the body), 0.77 m from the ankle (out of the legs' reach by
+    6 cm) and 0.60 m from the ball."""
+    step_side_fraction: float = 0.5
+    """EXTENSION: the landed foot's centre sits this many sole widths to the swing side
+    of the CoM's line of fall [-] (0.5: the sole's inner edge on that line; Hof 2010:
+    people place the foot just outside the extrapolated CoM). The paper's IPM is planar
+    and says nothing across the fall: on the line, the CoM would pass through the gap
+    between the feet; at the stance width (0.2 m), the support between the rolled
+    stance toe and the landed foot is a thin diagonal the CoM leaves sideways."""
     k_b_N_per_m: float = 17300.0
     """Landing leg spring after touchdown, eqs. 17-18 [N/m]. The paper's text says 1500
     "as an average", which contradicts its own table (25100, 17900, 12700, 13500: mean
@@ -123,6 +141,21 @@ class StepParams:
     """At the hand-back to mode 1 the CoM's capture point must lie this far inside the new
     support [m] (mode 1's ZMP margin plus room for the upper body); else one step cannot
     stop the body."""
+    handback_capture_slack_m: float = 0.10
+    """EXTENSION: at the hand-back the capture point may still lie up to this far outside
+    the new support [m]: mode 1 on both feet (the ZMP anywhere under them, the trunk and
+    arms' angular momentum) then brakes the rest, and its QP, the full body's dynamics,
+    says whether it can; the pendulum's capture point is a point-foot, no-upper-body
+    bound. Further out than this, one step cannot stop the body (a fall)."""
+    lunge_max_com_drop_m: float = 0.15
+    """EXTENSION: after the step, mode 1's CoM height bound (``max_com_drop_m``, 5 cm when
+    standing) allows this drop below the hand-back height [m]: a long recovery step ends
+    in a lunge, the landing knee absorbing the body's speed (its height law still pulls
+    the CoM back up)."""
+    rest_inset_m: float = 0.04
+    """EXTENSION: after the step mode 1 brings the CoM to rest at its capture point moved
+    at least this far inside the new support [m] (a capture point on the landed toe
+    would leave the body balanced on its forefoot, where the smallest sway tips it)."""
     handback_speed_mps: float = 0.15
     """Mode 1 takes over as soon as the CoM is slower than this [m/s] (or has stopped
     sinking, or stopped moving along the step)."""

@@ -169,6 +169,14 @@ class StepPlan:
     attempts: list = field(default_factory=list)
     """(leg fraction, why it failed or None) for each fraction tried."""
 
+    tilt_pivot_m: np.ndarray | None = None
+    side_m: np.ndarray | None = None
+    landed_sole_xy: np.ndarray | None = None
+    """The landed sole's outline on the floor at touchdown [m] (the runner sets it)."""
+    """The swing sole's horizontal offset from the CoM at the switch (the step keeps its
+    part across the fall direction)."""
+    """The stance leg's fulcrum the body tilt theta_c is measured from (``StepParams.tilt_from``)."""
+
     @property
     def possible(self) -> bool:
         return self.outcome == "step"
@@ -257,6 +265,12 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     e0, axis = roll_edge(hull, tilt_direction(rigid.com_m[-1], pivot, fallback=cv0)[:2])
     stance_ref = (StanceRef(oMsole0=oMst, edge_point_m=e0, edge_axis=axis) if params.max_roll_rad > 0
                   else StanceRef(oMsole0=oMst))
+    tilt_pivot = tilt_fulcrum(rig, params.tilt_from, stance, oMst, pivot, ankle)
+    # the step lands with the sole's inner edge on the CoM's line (Hof 2010: the foot is
+    # placed just outside the extrapolated CoM, on the swing foot's side)
+    side = np.array([oMsw0.translation[0] - c0[0], oMsw0.translation[1] - c0[1], 0.0])
+    sole_w = float(np.ptp(rig.segment(swing).sole_m[:, 1]))
+    side = side / max(float(np.linalg.norm(side)), 1e-9) * params.step_side_fraction * sole_w
     r0 = c0 - ankle
     l0 = float(np.linalg.norm(r0))
     ld0 = float(cv0 @ r0) / l0
@@ -295,13 +309,15 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
         sw = simulate_ipm(c0, cv0, ankle, t0_s=t_s, duration_s=params.t_step_s, dt_s=dt_s, mass_kg=mass_kg,
                           k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force, leg_profile=prof, cop_m=pivot)
         c_td = sw.com_m[-1]
-        land, theta, alpha = landing_point(c_td, pivot, params.leg_ratio, fallback=cv0)
+        land, theta, alpha = landing_point(c_td, pivot, params.leg_ratio, fallback=cv0, tilt_pivot=tilt_pivot,
+                                           vel_mps=sw.com_vel_mps[-1], side_m=side)
         oMland = pin.SE3(_yaw_only(oMsw0.rotation), land)
         trial = StepPlan(swing=swing, stance=stance, rule="", t_liftoff_s=t_s, t_touchdown_s=t_td, pivot_m=pivot,
                          stance_ref=stance_ref, leg_fraction=frac, swing_ipm=sw, landing_m=land, oMlanding=oMland,
                          swing_path=swing_path(oMsw0.act(toe), oMland.act(toe), t_liftoff_s=t_s,
                                                duration_s=params.t_step_s, clearance_m=params.swing_clearance_m),
-                         ankle_m=ankle, leg_profile=prof, theta_c_rad=theta, alpha_c_rad=alpha)
+                         ankle_m=ankle, leg_profile=prof, theta_c_rad=theta, alpha_c_rad=alpha,
+                         tilt_pivot_m=tilt_pivot, side_m=side)
         if frac < 1.0 and float(np.min(sw.com_acc_mps2[:, 2])) < -params.max_sink_mps2:
             return trial, None, f"the CoM would drop faster than {params.max_sink_mps2:g} m/s^2"
         land_poly = convex_hull_ccw(sole_points_world(rig, swing, oMland)[:, :2])
@@ -363,17 +379,29 @@ def support_phase(plan: StepPlan, params: StepParams, c_td: np.ndarray, v_td: np
         xi = c[:2] + vv[:2] / math.sqrt(9.81 / max(c[2], 0.1))
         return signed_distance_inside(edges, xi) - params.capture_margin_m
 
-    def done(c, vv):
+    def done(c, vv):  # the landing's impact is over: mode 1 on both feet takes over
         return (vv[2] >= 0.0 or float(vv @ u) <= 0.0 or float(np.linalg.norm(vv)) <= params.handback_speed_mps
                 or (abs(vv[2]) <= 0.1 and capture_room(c, vv) >= 0.0))
 
+    # the landed foot's CoP: towards its capture point, as far as its sole reaches
+    omega_td = math.sqrt(9.81 / max(c_td[2], 0.1))
+    xi_td = c_td[:2] + v_td[:2] / omega_td
+    land_cop = None
+    if plan.landed_sole_xy is not None:
+        lc = project_into(plan.landed_sole_xy, xi_td, params.capture_margin_m)
+        land_cop = np.array([lc[0], lc[1], 0.0])
     sp = simulate_ipm(c_td, v_td, plan.ankle_m, t0_s=t_td, duration_s=params.max_support_s, dt_s=dt_s,
                       mass_kg=mass_kg, cop_m=plan.pivot_m, landing_m=plan.oMlanding.translation,
+                      landing_cop_m=land_cop,
                       k_b_N_per_m=params.k_b_N_per_m, c_b_Ns_per_m=c_b, push_force_N=force, unilateral=True,
                       stop=done)
     plan.support_ipm = sp
     inside = np.array([signed_distance_inside(edges, c[:2]) for c in sp.com_m])
+    # (at touchdown the CoM may still be over the gap between the feet, as in walking:
+    # it counts from when it is first over the new support)
+    first_in = np.nonzero(inside >= 0.0)[0]
     out = np.nonzero(inside < 0.0)[0]
+    out = out[out > first_in[0]] if len(first_in) else out[-1:]
     c_hb, v_hb = sp.com_m[-1], sp.com_vel_mps[-1]
     stopped = done(c_hb, v_hb)
     # can mode 1 stop the rest? the capture point (linear pendulum) must be in the support
@@ -391,7 +419,7 @@ def support_phase(plan: StepPlan, params: StepParams, c_td: np.ndarray, v_td: np
         plan.outcome, plan.fall_time_s = "fell", float(sp.t_s[-1])
         plan.reason = (f"one step cannot stop the body: the landing leg has not stopped the CoM "
                        f"{params.max_support_s} s after touchdown")
-    elif xi_in < 0.0:
+    elif xi_in < -params.handback_capture_slack_m:
         plan.outcome, plan.fall_time_s = "fell", float(sp.t_s[-1])
         plan.reason = (f"one step cannot stop the body: {sp.t_s[-1] - t_td:.3f} s after touchdown the CoM's "
                        f"capture point is {-xi_in * 100:.1f} cm outside the new support")
@@ -399,16 +427,59 @@ def support_phase(plan: StepPlan, params: StepParams, c_td: np.ndarray, v_td: np
         plan.t_handback_s = float(sp.t_s[-1])
 
 
-def landing_point(c_td: np.ndarray, pivot: np.ndarray, leg_ratio: float, fallback=None):
+def landing_point(c_td: np.ndarray, pivot: np.ndarray, leg_ratio: float, fallback=None, tilt_pivot=None,
+                  vel_mps=None, side_m: np.ndarray | None = None):
     """The leg-ratio rule: (landing point on the floor [m], theta_c, alpha_c [rad]).
 
-    ``theta_c``: the stance leg's tilt (the CoP -> CoM line from the vertical);
-    ``alpha_c = leg_ratio * theta_c``: the landing leg's (CoM -> landing point) on the
-    other side, in the direction the body leans."""
-    theta = tilt_angle(c_td, pivot)
-    u = tilt_direction(c_td, pivot, fallback=fallback)
+    The fall direction ``u`` is the CoM's horizontal velocity at touchdown ``vel_mps``
+    (the way the body falls; with the foot on that line the capture point has no
+    sideways offset from it), or, when it is slower than 5 cm/s or not given, the line
+    from the CoP ``pivot`` to the CoM. ``theta_c``: the stance leg's tilt in the vertical
+    plane along ``u`` (from ``tilt_pivot``, default the CoP, to the CoM: the paper's IPM
+    is that plane's pendulum); ``alpha_c = leg_ratio * theta_c``: the landing leg's
+    (CoM -> landing point) on the other side of the vertical, along ``u``.
+
+    ``side_m``: the swing foot's horizontal offset from the CoM at the switch; its part
+    across ``u`` is kept (the step keeps the stance width: a foot landing on the CoM's
+    line would leave the CoM outside the thin support between the feet)."""
+    u = None
+    if vel_mps is not None:
+        vh = np.array([vel_mps[0], vel_mps[1], 0.0])
+        if float(np.linalg.norm(vh)) > 0.05:
+            u = vh / float(np.linalg.norm(vh))
+    if u is None:
+        u = tilt_direction(c_td, pivot, fallback=fallback)
+    theta = fall_plane_tilt(c_td, pivot if tilt_pivot is None else tilt_pivot, u)
     alpha = leg_ratio * theta
-    return np.array([c_td[0], c_td[1], 0.0]) + u * c_td[2] * math.tan(alpha), theta, alpha
+    land = np.array([c_td[0], c_td[1], 0.0]) + u * c_td[2] * math.tan(alpha)
+    if side_m is not None:
+        n = np.array([-u[1], u[0], 0.0])
+        land = land + n * float(np.asarray(side_m)[:2] @ n[:2])
+    return land, theta, alpha
+
+
+def tilt_fulcrum(rig, tilt_from: str, stance: str, oMsole, cop_m: np.ndarray, ankle_m: np.ndarray) -> np.ndarray:
+    """The stance leg's fulcrum [m] for the leg-ratio rule (see ``StepParams.tilt_from``):
+    ``cop``, ``ankle``, or ``ball`` (the CoP brought back to the ball of the foot's line
+    if it is in front of it, on the floor)."""
+    if tilt_from == "ankle":
+        return np.asarray(ankle_m, dtype=float).copy()
+    if tilt_from == "cop":
+        return np.asarray(cop_m, dtype=float).copy()
+    seg = rig.segment(stance)
+    local = oMsole.actInv(np.asarray(cop_m, dtype=float))
+    if seg.ball_x_m is not None and local[0] > seg.ball_x_m:
+        local[0] = seg.ball_x_m
+    p = oMsole.act(local)
+    p[2] = 0.0
+    return p
+
+
+def fall_plane_tilt(com_m: np.ndarray, pivot_m: np.ndarray, u: np.ndarray) -> float:
+    """The angle [rad] of the line pivot -> CoM from the vertical, in the vertical plane
+    along the horizontal unit ``u`` (positive leaning towards ``u``)."""
+    r = np.asarray(com_m, dtype=float) - np.asarray(pivot_m, dtype=float)
+    return float(math.atan2(float(r[:2] @ np.asarray(u)[:2]), float(r[2])))
 
 
 def retarget_landing(plan: StepPlan, params: StepParams, c: np.ndarray, cv: np.ndarray, t_s: float, push,
@@ -419,7 +490,8 @@ def retarget_landing(plan: StepPlan, params: StepParams, c: np.ndarray, cv: np.n
     sw = simulate_ipm(c, cv, plan.ankle_m, t0_s=t_s, duration_s=max(plan.t_touchdown_s - t_s, dt_s), dt_s=dt_s,
                       mass_kg=mass_kg, k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force,
                       leg_profile=plan.leg_profile, cop_m=plan.pivot_m)
-    land, theta, alpha = landing_point(sw.com_m[-1], plan.pivot_m, params.leg_ratio, fallback=cv)
+    land, theta, alpha = landing_point(sw.com_m[-1], plan.pivot_m, params.leg_ratio, fallback=cv,
+                                       tilt_pivot=plan.tilt_pivot_m, vel_mps=sw.com_vel_mps[-1], side_m=plan.side_m)
     return sw, land, theta, alpha
 
 

@@ -361,6 +361,9 @@ class StepRunner:
 
         self.support_done = True
         self.plan.new_support_xy = self.support(q, True)
+        self.plan.landed_sole_xy = convex_hull_ccw(
+            contact_polygon(self.rig, self.plan.swing, self.landed_ref.oMref, flat_roll_rad=1e9,
+                            strip_m=self.params.edge_strip_m))
         support_phase(self.plan, self.params, fq.com_m, fq.vcom_mps, self.push, fq.mass_kg, self.dt)
 
     def support(self, q: np.ndarray, landed: bool) -> np.ndarray:

@@ -216,9 +216,8 @@ class StepQP(BalanceQP):
 
 
 def without_viability(params):
-    """Mode 1's params without its CoM-over-support viability check (during a step the
-    CoM is outside the stance foot by design)."""
+    """Mode 1's params without its viability checks (CoM and capture point over the
+    support): during a step both are outside the stance foot by design."""
     names = {f.name for f in fields(params)}
-    if "require_com_over_support" in names:
-        return replace(params, require_com_over_support=False)
-    return params
+    off = {k: False for k in ("require_com_over_support", "require_capture_point_in_support") if k in names}
+    return replace(params, **off) if off else params
