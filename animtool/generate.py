@@ -206,7 +206,8 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
             else:
                 # planted balance lost on the new stance: one step was not enough
                 outcome, fall_t, done = "fell", t, True
-                fall_reason = f"planted balance lost on the new stance ({res.violated or res.solver_status})"
+                fall_reason = (f"one step cannot stop the body: planted balance lost on the new stance "
+                               f"({res.violated or res.solver_status})")
                 events.append({"kind": "fall", "time_s": t, "reason": fall_reason})
                 continue
         else:
