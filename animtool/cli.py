@@ -231,9 +231,16 @@ def resolve_pose(rig, pose: str):
                    "(default: the rig's own, HumanIK style).")
 @click.option("--preview", "preview_png", is_flag=True,
               help="Also draw <out>.png: filmstrips, CoM and ZMP plots (needs animtool[plots]).")
+@click.option("--clip", "walk_clip", default=None, metavar="WALK.bvh",
+              help="Push during this captured walk (retargeted onto the rig): the walk up to the push, the "
+                   "reaction after it. Push directions are relative to the walker's heading.")
+@click.option("--map", "walk_map", default=None, metavar="NAME|MAP.yaml",
+              help="Name map for --clip (default: guessed).")
+@click.option("--at", "at_s", type=float, default=None, metavar="SECONDS",
+              help="With --clip: when the push starts [s] (default: the preset's push.start_s).")
 @verbosity
 def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver, overrides, as_json, force,
-             names_scheme, preview_png):
+             names_scheme, preview_png, walk_clip, walk_map, at_s):
     """Generate a push reaction and export it (BVH, plus every registered format).
 
     \b
@@ -241,6 +248,7 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
       animtool generate
       animtool generate --push push-behind-120Ns -o out/big.bvh
       animtool generate --height 1.80 --mass 80 --set force_N=320
+      animtool generate --clip walk.bvh --push walk-push-behind-120Ns --at 1.2
     """
     from .clip import atomic_write_text
     from .generate import generate as run
@@ -250,9 +258,18 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
     for name, val, lo, hi in (("--fps", fps, 1, 1000), ("--duration", duration, 1e-3, 60)):
         if val is not None and not (lo <= val <= hi):
             raise click.BadParameter(f"must be in [{lo:g}, {hi:g}], got {val:g}", param_hint=name)
+    if (walk_map is not None or at_s is not None) and walk_clip is None:
+        raise click.BadParameter("--map and --at go with --clip WALK.bvh", param_hint="--clip")
     preset = load_preset(push_name, overrides)
     rig = load_rig(rig_name, height_m=height, mass_kg=mass)
-    q0 = resolve_pose(rig, pose)
+    walk = None
+    if walk_clip is not None:
+        from .walking import load_walk
+
+        walk = load_walk(rig, walk_clip, map_name=walk_map, fps=fps or preset.clip.fps)
+        q0 = None
+    else:
+        q0 = resolve_pose(rig, pose)
     names = None
     if names_scheme:
         from .retarget import load_map, output_names
@@ -276,8 +293,14 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
     update, close = _progress("balancing")
     try:
         with interrupts_that_stick():  # CasADi swallows a Ctrl-C that lands inside a QP solve
-            result = run(rig, preset, q0, solver=solver, duration_s=duration, fps=fps, progress=update,
-                         pose_name=pose)
+            if walk is not None:
+                from .walking import generate_from_walk
+
+                result = generate_from_walk(rig, preset, walk, at_s=at_s, solver=solver, duration_s=duration,
+                                            progress=update, source=str(walk_clip))
+            else:
+                result = run(rig, preset, q0, solver=solver, duration_s=duration, fps=fps, progress=update,
+                             pose_name=pose)
     finally:
         close()
     result.clip.name = report_path.stem
@@ -310,6 +333,14 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
             info(f"  step: {st['foot']} lifted at {st['liftoff_s']:.3f} s, landed at {st['touchdown_s']:.3f} s at "
                  f"({st['landing_position_m'][0]:.2f}, {st['landing_position_m'][1]:.2f}) m, leg ratio "
                  f"{st['leg_ratio']:.2f}")
+    w = report.get("walk")
+    if w is not None:
+        info(f"  walk: pushed at {w['takeover_s']:.3f} s (frame {w['takeover_frame']}, "
+             f"{'double' if len(w['feet_down']) > 1 else 'single'} support on {', '.join(w['feet_down'])}), "
+             f"walking {w['walk_speed_mps']:.2f} m/s"
+             + (f"; {w['stepping_foot']} step {w['pushed_step_length_m']:.2f} m (unperturbed "
+                f"{w['unperturbed_step_length_m']:.2f} m)" if w.get("pushed_step_length_m") is not None
+                and w.get("unperturbed_step_length_m") is not None else ""))
     if report["outcome"] == "fell":
         info(f"  FELL at {report['fall_time_s']:.3f} s: {report['fall_reason']}; the clip ends there")
     elif report["outcome"] == "stepping":

@@ -54,10 +54,12 @@ class GenerateResult:
     (measured on the clip at touchdown), and the plan's figures."""
     fall_time_s: float | None = None
     fall_reason: str | None = None
+    walk: dict | None = None
+    """A push during a walk (:mod:`animtool.walking`): the takeover and the step lengths."""
 
     def report(self) -> dict:
         push = self.clip.push
-        return {
+        out = {
             "outcome": self.outcome,
             "switch_time_s": self.switch_time_s,
             "switch_frame": self.switch_frame,
@@ -76,6 +78,9 @@ class GenerateResult:
             "settings": self.settings,
             "settings_hash": settings_hash(self.settings),
         }
+        if self.walk is not None:
+            out["walk"] = self.walk
+        return out
 
 
 def settings_hash(settings: dict) -> str:
@@ -120,11 +125,20 @@ class PlantedPhase:
 def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = None,
              duration_s: float | None = None, fps: float | None = None,
              progress: Callable[[float], None] | None = None, pose_name: str = "standing",
-             stepping: bool | None = None) -> GenerateResult:
-    """Run the generator from a standing start ``q_start`` (zero velocity).
+             stepping: bool | None = None, v_start: np.ndarray | None = None, t0_s: float = 0.0,
+             feet_down: list[str] | None = None, q_rest: np.ndarray | None = None,
+             push=None) -> GenerateResult:
+    """Run the generator from ``q_start`` (a standing start: zero velocity, both feet down).
 
     ``stepping``: override the preset's ``step.enabled`` (False: the clip ends where
-    planted balance fails, outcome ``needs_step``; the threshold search uses this)."""
+    planted balance fails, outcome ``needs_step``; the threshold search uses this).
+
+    Taking over a motion (a walk, :mod:`animtool.walking`): ``v_start`` the velocity at
+    ``q_start``, ``t0_s`` its time (the clip's frame 0; the push's times are absolute),
+    ``feet_down`` the feet on the floor (one: single support, the other foot's step is
+    continued by mode 2 at once), ``q_rest`` the pose whose upper body the posture
+    returns to after a step (default ``q_start``), ``push`` a resolved push spec
+    (default: the preset's at ``q_start``)."""
     import pinocchio as pin
 
     from .stepping.planner import plan_step
@@ -138,7 +152,8 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     params = preset.balance
     step_params = preset.step
     do_step = step_params.enabled if stepping is None else bool(stepping)
-    push = resolve_push(preset, rig, q_start)
+    push = resolve_push(preset, rig, q_start) if push is None else push
+    q_rest = q_start if q_rest is None else np.asarray(q_rest, dtype=float)
     n_frames = frame_count(clip_cfg.duration_s, clip_cfg.fps)
     sub = clip_cfg.substeps
     dt = clip_cfg.dt_s
@@ -146,13 +161,19 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     mass = rig.total_mass()
 
     fc = FrameComputer(rig)
-    feet = fc.foot_refs(q_start)
+    feet = fc.foot_refs(q_start, list(feet_down) if feet_down is not None else None)
+    if not feet:
+        raise ValueError("no foot on the floor at the start")
+    airborne = None  # single support: the foot in the air steps at once (mode 2)
+    if len(feet) < len(rig.feet):
+        airborne = next(f.name for f in rig.feet if f.name not in {r.name for r in feet})
     data = model.createData()
     com0 = pin.centerOfMass(model, data, q_start)
     ctx = Context(q_ref=q_start.copy(), com_ref_m=com0.copy(), dt_s=dt, params=params)
     planted = PlantedPhase(rig, fc, params, solver, feet, ctx)
 
-    q, v = q_start.copy(), np.zeros(model.nv)
+    q = q_start.copy()
+    v = np.zeros(model.nv) if v_start is None else np.asarray(v_start, dtype=float).copy()
     Q = [q.copy()]
     modes = ["planted"]
     com_path = [com0.copy()]
@@ -170,23 +191,30 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     done = False
     k = 0
     while k < n_sim and not done:
-        t = k * dt
+        t = t0_s + k * dt
         if mode == "planted":
-            res, q_new, v_new = planted.step(t, q, v, push, dt)
-            solve_times.append(res.solve_time_s)
-            if res.success:
+            if airborne is not None and runner is None:
+                res = None  # single support: no planted phase to try
+            else:
+                res, q_new, v_new = planted.step(t, q, v, push, dt)
+                solve_times.append(res.solve_time_s)
+            if res is not None and res.success:
                 margins.append(res.zmp_margin_m)
                 last_zmp = res.zmp_m.copy()
                 q, v = q_new, v_new
             elif runner is None and switch_t is None:
                 switch_t, switch_f = t, k // sub
-                reason = res.violated or res.solver_status
-                events.append({"kind": "planted_infeasible", "time_s": t, "frame": switch_f, "constraint": reason})
+                reason = "single_support" if res is None else (res.violated or res.solver_status)
+                events.append({"kind": "planted_infeasible" if res is not None else "single_support", "time_s": t,
+                               "frame": switch_f, "constraint": reason})
                 if not do_step:
                     outcome, done = "needs_step", True
                     continue
-                plan = plan_step(rig, step_params, t_s=t, q=q, v=v, zmp_m=last_zmp, push=push, mass_kg=mass, dt_s=dt,
-                                 q_ref=q_start, balance=params, solver=solver)
+                sp = step_params
+                if airborne is not None:  # the leg in the air is the one that steps
+                    sp = replace(step_params, foot="left" if airborne.lower().startswith("left") else "right")
+                plan = plan_step(rig, sp, t_s=t, q=q, v=v, zmp_m=last_zmp, push=push, mass_kg=mass, dt_s=dt,
+                                 q_ref=q_rest, balance=params, solver=solver)
                 step = {"foot": plan.swing, "liftoff_s": None, "touchdown_s": None, "landing_position_m": None,
                         "leg_ratio": None, "rule": plan.rule, "candidates": plan.tried,
                         "pivot_m": [round(float(x), 4) for x in plan.pivot_m],
@@ -197,7 +225,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                     outcome, fall_t, fall_reason, done = "fell", t, plan.reason, True
                     events.append({"kind": "fall", "time_s": t, "reason": plan.reason})
                     continue
-                runner = StepRunner(rig, plan, step_params, params, q_ref=q_start, com_ref_m=com0, push=push, dt_s=dt,
+                runner = StepRunner(rig, plan, step_params, params, q_ref=q_rest, com_ref_m=com0, push=push, dt_s=dt,
                                     solver=solver, frame_computer=fc)
                 mode = "stepping"
                 step["liftoff_s"] = round(t, 6)
@@ -235,7 +263,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 new_feet = fc.foot_refs(q, [plan.stance, plan.swing])
                 q_ref = q.copy()
                 up = _upper_q_indices(rig)
-                q_ref[up] = q_start[up]
+                q_ref[up] = q_rest[up]
                 pin.centerOfMass(model, data, q, v)
                 c_now, cv_now = np.array(data.com[0]), np.array(data.vcom[0])
                 hull = runner.support(q, True)

@@ -1,0 +1,144 @@
+"""A push during a walk: the captured walk up to the push, the balance generator after it.
+
+Problem
+    Animators start from motion they have: a walk in BVH. At the push the generator must
+    take over from the walk's pose, joint velocities and contact state, continue the
+    step the walk was taking (single support) or start one (double support), and bring
+    the body to a balanced stop (the paper's fig. 16).
+
+Strategy
+    1. :func:`animtool.retarget.retarget` puts the walk on the rig at the clip's frame
+       rate, with its velocities (low-passed differences) and contacts (foot lock).
+    2. The frame nearest the push start is the takeover; frames before it are the
+       retargeted walk (mode ``walking``).
+    3. :func:`animtool.generate.generate` runs from that state: with both feet down mode 1
+       tries first; with one foot down the foot in the air steps at once (mode 2), its
+       landing point from the pendulum.
+    4. Push directions (``from: behind`` ...) are relative to the walker's heading at the
+       takeover (the pelvis's yaw), so "behind" pushes along the walk.
+
+Units: SI, world frame (x forward of the rig's rest pose, z up); times in the clip's time
+(frame 0 of the walk is t = 0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .presets import Preset, resolve_push
+
+GAIT_MOMENTS = ("after_heel_strike", "mid_stance", "before_toe_off")
+
+
+def heading_yaw(rig, q: np.ndarray) -> float:
+    """The pelvis's heading [rad] about z (0: facing +x)."""
+    import pinocchio as pin
+
+    d = rig.model.createData()
+    pin.framesForwardKinematics(rig.model, d, q)
+    R = d.oMf[rig.frame_id(rig.root.name)].rotation
+    return math.atan2(R[1, 0], R[0, 0])
+
+
+def _rotz(yaw: float, v) -> tuple[float, float, float]:
+    c, s = math.cos(yaw), math.sin(yaw)
+    x, y, z = (float(a) for a in v)
+    return (c * x - s * y, s * x + c * y, z)
+
+
+def load_walk(rig, path: str | Path, *, map_name: str | None = None, fps: float = 30.0):
+    """Read and retarget a walk BVH onto ``rig`` at ``fps`` (:class:`RetargetResult`)."""
+    from .bvh import read_bvh
+    from .retarget import retarget
+
+    p = Path(path)
+    if not p.exists():
+        raise InputError("file not found", path=str(p))
+    return retarget(rig, read_bvh(p), map_name, fps=fps)
+
+
+def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, solver: str | None = None,
+                       duration_s: float | None = None, progress=None, source: str = ""):
+    """Push the retargeted ``walk`` at ``at_s`` (default: the preset's ``push.start_s``) and
+    generate the reaction; returns a :class:`~animtool.generate.GenerateResult` whose clip
+    is the walk up to the push and the generated reaction after it, with a ``walk``
+    section in its report."""
+    from .clip import Clip
+    from .generate import generate
+    from .poses import resolve_pose_arg
+
+    fps = float(walk.fps)
+    t_walk_end = (walk.frames - 1) / fps
+    at = float(preset.push.get("start_s", 0.0)) if at_s is None else float(at_s)
+    if not (math.isfinite(at) and 0.0 < at < t_walk_end - 2.0 / fps):
+        raise InputError(f"the push time {at:g} s must lie inside the walk (0 to {t_walk_end:.2f} s)", path=source)
+    i = walk.frame_at(at)
+    t_at = i / fps
+    q0 = walk.q[i].copy()
+    v0 = walk.v[i].copy()
+    down = [f for j, f in enumerate(walk.feet) if walk.contacts[i, j]]
+    if not down:
+        raise InputError(f"at {t_at:.3f} s neither foot is on the floor in the walk (a flight phase); "
+                         "push at another time (--at)", path=source)
+    yaw = heading_yaw(rig, q0)
+    push = resolve_push(preset, rig, q0, start_s=t_at)
+    push = replace(push, force_vector_N=_rotz(yaw, push.force_vector_N))
+    total = float(duration_s if duration_s is not None else preset.clip.duration_s)
+    if total <= t_at + 0.5:
+        total = t_at + preset.clip.duration_s  # the preset's length after the push
+    clip_cfg = replace(preset.clip, fps=fps)
+    pre = replace(preset, clip=clip_cfg)
+    standing = resolve_pose_arg(rig, "standing")
+    res = generate(rig, pre, q0, solver=solver, duration_s=total - t_at, fps=fps, progress=progress,
+                   pose_name=f"walk:{Path(source).name}@{t_at:.3f}s", v_start=v0, t0_s=t_at, feet_down=down,
+                   q_rest=standing, push=push)
+    g = res.clip
+    import pinocchio as pin
+
+    d = rig.model.createData()
+    com_walk = np.array([pin.centerOfMass(rig.model, d, q) for q in walk.q[:i]]).reshape(-1, 3)
+    zmp_walk = np.full((i, 3), np.nan)
+    walk_events = [{"time_s": e.time_s, "kind": e.kind, "foot": e.foot, "frame": e.frame}
+                   for e in walk.events if e.time_s < t_at]
+    clip = Clip(rig=rig, fps=fps, q=np.vstack([walk.q[:i], g.q]), mode=["walking"] * i + list(g.mode),
+                events=walk_events + list(g.events), push=push,
+                com_m=np.vstack([com_walk, g.com_m]) if g.com_m is not None else None,
+                zmp_m=np.vstack([zmp_walk, g.zmp_m]) if g.zmp_m is not None else None, name=g.name)
+    res.clip = clip
+    res.walk = walk_figures(rig, walk, res, t_at, down, yaw, source)
+    return res
+
+
+def walk_figures(rig, walk, res, t_at: float, down: list[str], yaw: float, source: str) -> dict:
+    """The report's ``walk`` section: the takeover and the step lengths with and without
+    the push (along the walker's heading)."""
+    u = np.array([math.cos(yaw), math.sin(yaw)])
+    i = walk.frame_at(t_at)
+    pelvis_v = (walk.q[min(i + 1, walk.frames - 1), :2] - walk.q[max(i - 1, 0), :2]) * walk.fps / 2.0
+    out = {"source": source, "map": walk.name_map.name, "takeover_s": round(t_at, 6), "takeover_frame": i,
+           "feet_down": down, "heading_deg": round(math.degrees(yaw), 2),
+           "walk_speed_mps": round(float(pelvis_v @ u), 4), "cadence_steps_per_s": round(walk.cadence_steps_per_s, 4)}
+    steps = [s for s in res.steps if s.get("touchdown_s") is not None]
+    if steps:
+        st = steps[0]
+        foot = st["foot"]
+        nxt = [s for s in walk.steps if s.foot == foot and s.time_s > t_at]
+        out["stepping_foot"] = foot
+        out["unperturbed_step_length_m"] = round(float(nxt[0].length_m), 4) if nxt else None
+        # the pushed step: from the stance sole to the landed sole, along the heading
+        import pinocchio as pin
+
+        d = rig.model.createData()
+        k = int(round((st["touchdown_s"] - t_at) * walk.fps))
+        q_td = res.clip.q[min(i + k, res.clip.frames - 1)]
+        pin.framesForwardKinematics(rig.model, d, q_td)
+        stance = next(f.name for f in rig.feet if f.name != foot)
+        p_st = d.oMf[rig.sole_frame(stance)].translation[:2]
+        p_land = np.asarray(st["landing_position_m"][:2])
+        out["pushed_step_length_m"] = round(float((p_land - p_st) @ u), 4)
+    return out
