@@ -1,0 +1,142 @@
+"""Pushes during a walk (animtool/walking.py, ``generate --clip``).
+
+Real data: the three CMU walks in ../shared/data/mocap (skipped when absent). "The data
+used in this project was obtained from mocap.cs.cmu.edu. The database was created with
+funding from NSF EIA-0196217."
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from animtool import paths
+from tests.cli_helpers import animtool, assert_one_line_error
+
+WALKS = ("cmu_16_15_walk_daz43", "cmu_07_03_walk_daz43", "cmu_05_01_walk_daz43")
+
+
+def _walk_path(stem: str):
+    shared = paths.shared_dir()
+    if shared is None:
+        pytest.skip("../shared is absent (set ANIMTOOL_SHARED): real mocap BVH files are not available")
+    p = shared / "data" / "mocap" / f"{stem}.bvh"
+    if not p.exists():
+        pytest.skip(f"{p} is absent")
+    return p
+
+
+@pytest.fixture(scope="module")
+def walks(rig):
+    from animtool.walking import load_walk
+
+    return {stem: load_walk(rig, _walk_path(stem), fps=30.0) for stem in WALKS}
+
+
+@pytest.fixture(scope="module")
+def fig16(rig, walks):
+    """The shipped walk preset on cmu_16_15 at the left foot's mid-stance (single support)."""
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk
+
+    w = walks["cmu_16_15_walk_daz43"]
+    at = w.push_time("mid_stance", "left")
+    return w, generate_from_walk(rig, load_preset("walk-push-behind-120Ns"), w, at_s=at, source="cmu_16_15")
+
+
+def test_frames_before_the_push_are_the_retargeted_walk(fig16):
+    w, r = fig16
+    i = r.walk["takeover_frame"]
+    assert r.clip.mode[:i] == ["walking"] * i and r.clip.mode[i] != "walking"
+    assert np.array_equal(r.clip.q[:i + 1], w.q[:i + 1])  # the takeover frame is the walk's
+    # the motion carries on with the walk's velocity: the CoM's speed across the takeover
+    # is continuous (within 0.15 m/s between the frames either side)
+    c = r.clip.com_m
+    v_before = (c[i] - c[i - 1]) * w.fps
+    v_after = (c[i + 1] - c[i]) * w.fps
+    assert np.linalg.norm(v_before[:2]) > 0.8  # walking
+    assert np.linalg.norm(v_after - v_before) < 0.15
+    assert r.clip.push.start_s == pytest.approx(i / w.fps)
+    # "from behind" is along the walk
+    F = np.asarray(r.clip.push.force_vector_N)
+    assert F[0] > 0.99 * np.linalg.norm(F) * math.cos(math.radians(10))
+
+
+def test_single_support_push_continues_the_swing_leg_with_a_longer_step(fig16):
+    w, r = fig16
+    rep = r.report()
+    wk = rep["walk"]
+    assert wk["feet_down"] == ["LeftFoot"] and rep["switch_reason"] == "single_support"
+    st = rep["steps"][0]
+    assert st["foot"] == "RightFoot" and st["liftoff_s"] == pytest.approx(wk["takeover_s"])
+    assert abs(st["touchdown_s"] - st["liftoff_s"] - 0.25) <= 1 / 240 + 1e-9
+    assert wk["unperturbed_step_length_m"] is not None
+    assert wk["pushed_step_length_m"] > wk["unperturbed_step_length_m"] + 0.03
+    assert rep["outcome"] in ("stepped", "fell")
+    if rep["outcome"] == "fell":
+        assert rep["fall_time_s"] is not None and "cannot stop" in rep["fall_reason"]
+
+
+@pytest.mark.parametrize("stem", WALKS)
+@pytest.mark.parametrize("moment", ["after_heel_strike", "mid_stance", "before_toe_off"])
+def test_every_gait_phase_gives_a_valid_outcome(rig, walks, stem, moment):
+    """Pushes from behind at three gait phases on each clip: an outcome with its reason,
+    a clip that ends where the report says, finite frames."""
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk
+
+    w = walks[stem]
+    at = w.push_time(moment, "left", nth=0 if moment != "after_heel_strike" else min(1, len(w.stances) - 1))
+    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.1"]), w, at_s=at,
+                           source=stem)
+    _valid(r)
+
+
+@pytest.mark.parametrize("side", ["front", "left", "right"])
+def test_pushes_from_each_side_give_a_valid_outcome(rig, walks, side):
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk
+
+    w = walks["cmu_07_03_walk_daz43"]
+    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [f"push.from={side}", "push.duration_s=0.1"]),
+                           w, at_s=w.push_time("mid_stance", "right"), source="cmu_07_03")
+    _valid(r)
+
+
+def _valid(r):
+    rep = r.report()
+    assert rep["outcome"] in ("planted", "stepped", "fell")
+    assert np.all(np.isfinite(r.clip.q))
+    i = rep["walk"]["takeover_frame"]
+    assert r.clip.frames > i
+    if rep["outcome"] == "fell":
+        assert rep["fall_reason"] and rep["fall_time_s"] is not None
+        assert r.clip.duration_s == pytest.approx(rep["fall_time_s"], abs=1 / r.clip.fps + 1e-9)
+    else:
+        assert r.clip.duration_s == pytest.approx(3.0, abs=1 / r.clip.fps + 1e-9)
+
+
+def test_cli_walk_errors_are_one_line(tmp_path):
+    p = _walk_path("cmu_16_15_walk_daz43")
+    r = animtool("generate", "--clip", str(p), "--push", "walk-push-behind-120Ns", "--at", "99",
+                 "-o", str(tmp_path / "w"))
+    assert_one_line_error(r, "push time 99 s must lie inside the walk")
+    assert not list(tmp_path.iterdir())
+    assert_one_line_error(animtool("generate", "--at", "1.0", "-o", str(tmp_path / "w")), "--clip")
+    assert_one_line_error(animtool("generate", "--clip", str(tmp_path / "nope.bvh"), "-o", str(tmp_path / "w")),
+                          "not found")
+
+
+def test_cli_walk_push_writes_and_reports(tmp_path):
+    import json
+
+    p = _walk_path("cmu_16_15_walk_daz43")
+    r = animtool("generate", "--clip", str(p), "--push", "walk-push-behind-120Ns", "-o", str(tmp_path / "w"),
+                 "--json")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    assert "walk" in rep and rep["walk"]["takeover_frame"] > 0
+    assert "walk: pushed at" in r.stderr
+    assert (tmp_path / "w.bvh").exists() and (tmp_path / "w.usda").exists()
