@@ -113,11 +113,14 @@ class BalanceParams:
     keeps the QP feasible while the body gathers speed (120 Ns: the switch came at 0.56 s
     with the CoM at 1.24 m/s, needing a 1.15 m step); with it the step starts at 0.37 s,
     while the push still acts, as people do (Hof 2010: a step needs >= 300 ms, so it must
-    start early). Every planted hold measured (30-41 Ns from behind, 28.5 Ns from the
-    front) keeps its capture point inside (least margin 2.1 cm / 0.1 cm), so the planted
-    limits do not move."""
-    capture_point_margin_m: float = 0.0
-    """How far inside the support the capture point must stay [m] (0: the real soles)."""
+    start early)."""
+    capture_point_margin_m: float = -0.02
+    """How far inside the support the capture point must stay [m]; negative: how far
+    outside it may go. -2 cm: the trunk and arms' angular momentum moves the centroidal
+    moment pivot beyond the ZMP (the hip strategy), so planted balance still holds a
+    capture point slightly past the soles. Measured: at 0 the front limit falls from
+    28.9 to 25.8 Ns (pushes the QP holds are called lost); at -2 cm both limits are as
+    without the check (behind 42.0 Ns, front 28.9 Ns) and 120 Ns still steps at 0.38 s."""
     root_regularization: float = 1e-4
     """Tiny weight on the root's accelerations so the QP's Hessian is positive definite."""
 
