@@ -243,13 +243,19 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
         P = sole_pts[f.name]
         low = P[:, :, 2].min(axis=1)
         lowest[f.name] = low
-        # the speed of the sole point that is lowest in each frame (the one bearing weight)
+        # the speed of the sole point that is lowest in each frame (the one bearing weight),
+        # the slower of the differences to the frame before and after: a foot that lands
+        # at frame i (fast before, still after) or lifts off (still before, fast after)
+        # is on the floor at i, and the second difference around i carries its force
         k = np.argmin(P[:, :, 2], axis=1)
         spd = np.zeros(F)
-        if F > 2:
-            idx = np.arange(1, F - 1)
-            spd[1:-1] = np.linalg.norm(P[idx + 1, k[idx]] - P[idx - 1, k[idx]], axis=1) * fps / 2
-            spd[0], spd[-1] = spd[1], spd[-2]
+        if F > 1:
+            idx = np.arange(F)
+            fwd = np.full(F, np.inf)
+            bwd = np.full(F, np.inf)
+            fwd[:-1] = np.linalg.norm(P[idx[:-1] + 1, k[:-1]] - P[idx[:-1], k[:-1]], axis=1) * fps
+            bwd[1:] = np.linalg.norm(P[idx[1:], k[1:]] - P[idx[1:] - 1, k[1:]], axis=1) * fps
+            spd = np.minimum(fwd, bwd)
         contact[f.name] = (low < limits.contact_height_m) & (spd < limits.contact_speed_mps)
 
     zmp = np.full((F, 2), np.nan)

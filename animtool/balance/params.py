@@ -92,6 +92,8 @@ class BalanceParams:
     joint_brake_rad_s2: float = 60.0
     """Joint deceleration assumed available to stop before a range limit [rad/s^2]: the
     joint-limit bound lets a joint move only as fast as it can still stop in range."""
+    max_joint_speed_rad_s: float = math.inf
+    """EXTENSION: no joint turns faster than this [rad/s] (inf: no bound)."""
     foot_kp_per_s2: float = 400.0
     """Feet fixed: Baumgarte feedback on foot pose drift [1/s^2] (METHOD.md: without it the
     feet drift 0.6-8.7 mm over 3 s)."""

@@ -175,6 +175,12 @@ class BalanceQP:
         iv = np.concatenate([np.arange(s.idx_v, s.idx_v + s.nq) for s in rig.joints])
         lb, ub = joint_accel_bounds(fq.q[iq], fq.v[iv], rig.lower_q[iq], rig.upper_q[iq],
                                     ctx.params.joint_brake_rad_s2, ctx.dt_s)
+        vmax = ctx.params.max_joint_speed_rad_s
+        if math.isfinite(vmax):  # joint speeds stay human: |v + a dt| <= vmax (braking back if above)
+            ub = np.minimum(ub, (vmax - fq.v[iv]) / ctx.dt_s)
+            lb = np.maximum(lb, (-vmax - fq.v[iv]) / ctx.dt_s)
+            bad = lb > ub
+            lb, ub = np.where(bad, np.minimum(lb, ub), lb), np.where(bad, np.maximum(lb, ub), ub)
         lbx[iv], ubx[iv] = lb, ub
         return lbx, ubx
 

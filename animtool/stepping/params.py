@@ -78,6 +78,11 @@ class StepParams:
     collapse)."""
     leg_fraction_step: float = 0.025
     """The planner tries the stance leg's length fraction from 1 down in these steps [-]."""
+    min_vertical_force_bw: float = 0.5
+    """EXTENSION: during the step the vertical ground force stays above this many body
+    weights (mode 1's bound is 0.05): the planner's sink bound (``max_sink_mps2``) assumes
+    about 0.6; near zero the ZMP becomes hypersensitive and the QP meets its ZMP row by
+    unloading the stance leg, a motion whose ZMP no recomputation from the clip follows."""
     max_roll_rad: float = 0.8
     """EXTENSION: the stance foot rolls over the sole edge the body falls over (heel-off
     when falling forward) once its ankle runs out of dorsiflexion, up to this angle [rad]
@@ -100,6 +105,10 @@ class StepParams:
     that breaks the straight knee's singularity, not a constraint)."""
     swing_knee_rad: float = 0.7
     """Swing knee flexion at mid-swing [rad] (40 deg, as in a brisk step)."""
+    w_acceleration_rate: float = 0.0
+    """EXTENSION: weight of the joints' acceleration change from one simulation step to
+    the next in the step's QP [per (rad/s^2)^2] (a jerk cost, see
+    :class:`~animtool.stepping.upper_body.AccelerationRate`); 0 disables it."""
     w_leg_twist: float = 10.0
     """Weight of the legs' ab/adduction and rotation returning to the start pose in the
     step's QP [per (rad/s^2)^2] (mode 1's posture gains)."""

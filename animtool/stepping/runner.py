@@ -153,7 +153,7 @@ class StepRunner:
 
         from ..balance.frame import FrameComputer
         from .ik import toe_point
-        from .upper_body import without_viability
+        from .upper_body import step_balance_params
 
         self.pin = pin
         self.rig = rig
@@ -166,7 +166,7 @@ class StepRunner:
         self.toe = toe_point(rig, plan.swing)
         self.targets = PlanTargets(rig, plan, params, self.toe, dt_s)
         self.fc = frame_computer or FrameComputer(rig)
-        self.bp = without_viability(balance_params)
+        self.bp = step_balance_params(balance_params, params)
         self.ctx = StepContext(q_ref=np.asarray(q_ref, dtype=float).copy(),
                                com_ref_m=np.asarray(com_ref_m, dtype=float).copy(), dt_s=dt_s, params=self.bp)
         self.qps: dict = {}
@@ -414,6 +414,7 @@ class StepRunner:
         if res.success:
             q = pin.integrate(self.model, q, (v + 0.5 * a * dt) * dt)
             v = v + a * dt
+            self.ctx.qdd_prev = a.copy()
         else:
             qp.reset()
         phase = "landing" if landed else "swing"

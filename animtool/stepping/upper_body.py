@@ -47,6 +47,8 @@ from ..balance.qp import BalanceQP
 class StepContext(Context):
     """Mode 1's per-clip context plus the step's task targets at this simulation step."""
 
+    qdd_prev: np.ndarray | None = None
+    """(nv,) the previous simulation step's accelerations (the smoothness cost's anchor)."""
     com_acc_target: np.ndarray | None = None
     """(3,) the CoM acceleration the IPM asks for, with its PD [m/s^2]."""
     swing_J: np.ndarray | None = None
@@ -86,6 +88,33 @@ class ComTrack(Piece):
 
     def fill(self, fq, ctx):
         return Fill({"com_acc_target": np.asarray(ctx.com_acc_target, dtype=float)})
+
+
+class AccelerationRate(Piece):
+    """Smoothness: w dt^2 |qdd_j - qdd_j,prev|^2 over the joint DOF (a jerk cost, per
+    (rad/s^2)^2 of change per step; the root is free). Without it the step's QP meets
+    its ZMP row with bang-bang arm accelerations (up to 1500 rad/s^2, the ZMP jumping
+    between toe and heel from one 4 ms step to the next): consistent with the dynamics
+    at the simulation rate, but no human motion, and a clip whose ZMP, recomputed from
+    its frames, leaves the support."""
+
+    name = "acceleration_rate"
+
+    def __init__(self, rig, w: float):
+        m = np.zeros(rig.nv)
+        for seg in rig.joints:
+            m[seg.idx_v:seg.idx_v + seg.nq] = 1.0
+        self.mask = m
+        self.w = w
+
+    def build(self, S):
+        p = S.param("qdd_prev", S.nv)
+        r = S.x - p
+        return Cost(self.w * S.ca.dot(self.mask * r, r))
+
+    def fill(self, fq, ctx):
+        prev = getattr(ctx, "qdd_prev", None)
+        return Fill({"qdd_prev": np.zeros(fq.v.shape[0]) if prev is None else np.asarray(prev, dtype=float)})
 
 
 class FrameTrack(Piece):
@@ -198,7 +227,7 @@ class StepQP(BalanceQP):
 
     def __init__(self, rig, params, step, *, n_feet: int, swinging: bool, rolling: bool = False,
                  solver: str = "qpoases"):
-        params = without_viability(params)
+        params = step_balance_params(params, step)
         pieces = [ZmpInSupport(), VerticalForce(), ComTrack(step.w_com_track),
                   FrameTrack("pelvis", [step.w_pelvis] * 3), Effort(rig, params)]
         if n_feet > 0:
@@ -210,9 +239,24 @@ class StepQP(BalanceQP):
             pieces.append(FrameTrack("knee", [step.w_swing_knee]))
         if params.w_posture > 0:
             pieces.append(UpperPostureReturn(rig, params))
+        if step.w_acceleration_rate > 0:
+            pieces.append(AccelerationRate(rig, step.w_acceleration_rate))
         if step.w_leg_twist > 0:
             pieces.append(LegTwistReturn(rig, params, step.w_leg_twist))
         super().__init__(rig, params, solver=solver, n_feet=max(n_feet, 1), pieces=pieces)
+
+
+def step_balance_params(params, step):
+    """Mode 1's params as the step's QP uses them: without the viability checks, and
+    the ground carrying at least ``step.min_vertical_force_bw`` (near zero vertical
+    force the ZMP is hypersensitive and the QP would hold it in the toe strip by
+    unloading the stance leg: seen, 0.05-0.3 body weights for 50 ms in the late swing,
+    a ZMP no recomputation from the clip reproduces)."""
+    params = without_viability(params)
+    names = {f.name for f in fields(params)}
+    if "min_vertical_force_bw" in names:
+        params = replace(params, min_vertical_force_bw=max(params.min_vertical_force_bw, step.min_vertical_force_bw))
+    return params
 
 
 def without_viability(params):
