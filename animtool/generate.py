@@ -186,6 +186,30 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     mode = "planted"
     plan = runner = None
     last_zmp = zmp_path[0]
+    def begin_step(t_s: float, q_s: np.ndarray, v_s: np.ndarray, sp) -> bool:
+        """Plan and start a step at ``t_s`` (mode 2); False (the fall recorded) if none is possible."""
+        nonlocal plan, runner, mode, outcome, fall_t, fall_reason
+        plan = plan_step(rig, sp, t_s=t_s, q=q_s, v=v_s, zmp_m=last_zmp, push=push, mass_kg=mass, dt_s=dt,
+                         q_ref=q_rest, balance=params, solver=solver)
+        steps.append({"foot": plan.swing, "liftoff_s": None, "touchdown_s": None, "landing_position_m": None,
+                      "leg_ratio": None, "rule": plan.rule, "candidates": plan.tried,
+                      "pivot_m": [round(float(x), 4) for x in plan.pivot_m],
+                      "planned_landing_m": None if plan.landing_m is None else
+                      [round(float(x), 4) for x in plan.landing_m],
+                      "leg_fraction": round(plan.leg_fraction, 3)})
+        if plan.swing_path is None:  # the step itself is impossible: the body falls now
+            why = plan.reason if len(steps) == 1 else \
+                f"{_steps_word(len(steps) - 1)} did not stop the body, and the next is impossible: {plan.reason}"
+            outcome, fall_t, fall_reason = "fell", t_s, why
+            events.append({"kind": "fall", "time_s": t_s, "reason": why})
+            return False
+        runner = StepRunner(rig, plan, step_params, params, q_ref=q_rest, com_ref_m=com0, push=push, dt_s=dt,
+                            solver=solver, frame_computer=fc)
+        mode = "stepping"
+        steps[-1]["liftoff_s"] = round(t_s, 6)
+        events.append({"kind": "liftoff", "time_s": t_s, "foot": plan.swing})
+        return True
+
     t_wall = time.perf_counter()
     n_sim = (n_frames - 1) * sub
     done = False
@@ -212,30 +236,22 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                     continue
                 sp = step_params
                 if airborne is not None:  # the leg in the air is the one that steps
-                    sp = replace(step_params, foot="left" if airborne.lower().startswith("left") else "right")
-                plan = plan_step(rig, sp, t_s=t, q=q, v=v, zmp_m=last_zmp, push=push, mass_kg=mass, dt_s=dt,
-                                 q_ref=q_rest, balance=params, solver=solver)
-                step = {"foot": plan.swing, "liftoff_s": None, "touchdown_s": None, "landing_position_m": None,
-                        "leg_ratio": None, "rule": plan.rule, "candidates": plan.tried,
-                        "pivot_m": [round(float(x), 4) for x in plan.pivot_m],
-                        "planned_landing_m": None if plan.landing_m is None else [round(float(x), 4) for x in plan.landing_m],
-                        "leg_fraction": round(plan.leg_fraction, 3)}
-                steps.append(step)
-                if plan.swing_path is None:  # the step itself is impossible: the body falls now
-                    outcome, fall_t, fall_reason, done = "fell", t, plan.reason, True
-                    events.append({"kind": "fall", "time_s": t, "reason": plan.reason})
-                    continue
-                runner = StepRunner(rig, plan, step_params, params, q_ref=q_rest, com_ref_m=com0, push=push, dt_s=dt,
-                                    solver=solver, frame_computer=fc)
-                mode = "stepping"
-                step["liftoff_s"] = round(t, 6)
-                events.append({"kind": "liftoff", "time_s": t, "foot": plan.swing})
+                    sp = replace(step_params, foot=_side(airborne))
+                if not begin_step(t, q, v, sp):
+                    done = True
                 continue
             else:
-                # planted balance lost on the new stance: one step was not enough
+                why = res.violated or res.solver_status
+                if len(steps) < step_params.max_steps:
+                    # planted balance lost on the new stance: the trailing foot steps next
+                    events.append({"kind": "planted_infeasible", "time_s": t, "frame": k // sub, "constraint": why})
+                    if begin_step(t, q, v, replace(step_params, foot=_side(plan.stance))):
+                        continue
+                    done = True
+                    continue
                 outcome, fall_t, done = "fell", t, True
-                fall_reason = (f"one step cannot stop the body: planted balance lost on the new stance "
-                               f"({res.violated or res.solver_status})")
+                fall_reason = (f"{_steps_word(len(steps))} cannot stop the body: planted balance lost on the new "
+                               f"stance ({why})")
                 events.append({"kind": "fall", "time_s": t, "reason": fall_reason})
                 continue
         else:
@@ -255,7 +271,14 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 steps[-1]["touchdown_s"] = round(t1, 6)
                 events.append({"kind": "touchdown", "time_s": t1, "foot": plan.swing})
                 steps[-1].update(_touchdown_figures(rig, q, v, plan))
-            if plan.fall_time_s is not None and t1 >= plan.fall_time_s - 1e-9:
+            if (plan.fall_time_s is not None and mode == "landing" and len(steps) < step_params.max_steps
+                    and t1 >= plan.t_touchdown_s + step_params.double_support_s - 1e-9):
+                # this step cannot stop the body: after a short double support the trailing
+                # foot steps (Hof 2010: recovery within two steps)
+                events.append({"kind": "step_not_enough", "time_s": t1, "reason": plan.reason})
+                if not begin_step(t1, q, v, replace(step_params, foot=_side(plan.stance))):
+                    done = True
+            elif plan.fall_time_s is not None and t1 >= plan.fall_time_s - 1e-9:
                 outcome, fall_t, fall_reason, done = "fell", t1, plan.reason, True
                 events.append({"kind": "fall", "time_s": t1, "reason": plan.reason})
             elif mode == "landing" and plan.t_handback_s is not None and t1 >= plan.t_handback_s - 1e-9:
@@ -313,6 +336,15 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     return GenerateResult(clip=clip, outcome=outcome, switch_time_s=switch_t, switch_frame=switch_f,
                           switch_reason=reason, metrics=metrics, solver=solver_info, events=events,
                           settings=settings, steps=steps, fall_time_s=fall_t, fall_reason=fall_reason)
+
+
+def _side(foot: str) -> str:
+    """``left`` or ``right`` for a foot segment's name (the step parameters' ``foot``)."""
+    return "left" if foot.lower().startswith("left") else "right"
+
+
+def _steps_word(n: int) -> str:
+    return "one step" if n == 1 else f"{n} steps"
 
 
 def _upper_q_indices(rig) -> np.ndarray:

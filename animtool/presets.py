@@ -254,6 +254,10 @@ def _validate_step(st: StepParams, lines: Lines) -> None:
         bad("foot", f"must be one of {choices(FOOT_RULES)}, got {st.foot!r}")
     if not 0.05 <= st.t_step_s <= 1.0:
         bad("t_step_s", f"must be in [0.05, 1] s, got {st.t_step_s}")
+    if not (isinstance(st.max_steps, int) and 1 <= st.max_steps <= 10):
+        bad("max_steps", f"must be an integer in [1, 10], got {st.max_steps!r}")
+    if not 0.0 <= st.double_support_s <= 1.0:
+        bad("double_support_s", f"must be in [0, 1] s, got {st.double_support_s}")
     for key in ("leg_ratio", "edge_strip_m", "ik_delta_m", "max_support_s", "leg_fraction_step", "max_sink_mps2",
                 "landing_tolerance_m", "com_tolerance_m", "landing_miss_m", "handback_speed_mps"):
         if getattr(st, key) <= 0:

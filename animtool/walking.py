@@ -88,9 +88,10 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
     yaw = heading_yaw(rig, q0)
     push = resolve_push(preset, rig, q0, start_s=t_at)
     push = replace(push, force_vector_N=_rotz(yaw, push.force_vector_N))
-    total = float(duration_s if duration_s is not None else preset.clip.duration_s)
-    if total <= t_at + 0.5:
-        total = t_at + preset.clip.duration_s  # the preset's length after the push
+    # the preset's clip length is the reaction's, after the takeover; --duration the whole clip's
+    total = float(duration_s) if duration_s is not None else t_at + float(preset.clip.duration_s)
+    if total <= t_at + 2.0 / fps:
+        raise InputError(f"the clip ({total:g} s) must last beyond the push at {t_at:.3f} s", path=source)
     clip_cfg = replace(preset.clip, fps=fps)
     pre = replace(preset, clip=clip_cfg)
     standing = resolve_pose_arg(rig, "standing")

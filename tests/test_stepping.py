@@ -252,7 +252,7 @@ def test_one_step_too_few_is_a_clean_fall(clips):
     rep = r.report()
     assert rep["outcome"] == "fell"
     assert rep["fall_time_s"] is not None and rep["fall_reason"]
-    assert "not possible" in rep["fall_reason"] or "cannot stop" in rep["fall_reason"]
+    assert any(w in rep["fall_reason"] for w in ("not possible", "cannot stop", "did not stop"))
     assert r.clip.duration_s == pytest.approx(rep["fall_time_s"], abs=1 / r.clip.fps + 1e-9)
     assert any(e["kind"] == "fall" for e in rep["events"])
     assert rep["steps"] and rep["steps"][0]["candidates"]

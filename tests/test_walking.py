@@ -76,7 +76,8 @@ def test_single_support_push_continues_the_swing_leg_with_a_longer_step(fig16):
     assert wk["pushed_step_length_m"] > wk["unperturbed_step_length_m"] + 0.03
     assert rep["outcome"] in ("stepped", "fell")
     if rep["outcome"] == "fell":
-        assert rep["fall_time_s"] is not None and "cannot stop" in rep["fall_reason"]
+        assert rep["fall_time_s"] is not None
+        assert "cannot stop" in rep["fall_reason"] or "did not stop" in rep["fall_reason"]
 
 
 @pytest.mark.parametrize("stem", WALKS)
@@ -115,7 +116,7 @@ def _valid(r):
         assert rep["fall_reason"] and rep["fall_time_s"] is not None
         assert r.clip.duration_s == pytest.approx(rep["fall_time_s"], abs=1 / r.clip.fps + 1e-9)
     else:
-        assert r.clip.duration_s == pytest.approx(3.0, abs=1 / r.clip.fps + 1e-9)
+        assert r.clip.duration_s == pytest.approx(i / r.clip.fps + 3.0, abs=1 / r.clip.fps + 1e-9)
 
 
 def test_cli_walk_errors_are_one_line(tmp_path):

@@ -78,11 +78,13 @@ class StepParams:
     collapse)."""
     leg_fraction_step: float = 0.025
     """The planner tries the stance leg's length fraction from 1 down in these steps [-]."""
-    min_vertical_force_bw: float = 0.5
+    min_vertical_force_bw: float = 0.2
     """EXTENSION: during the step the vertical ground force stays above this many body
-    weights (mode 1's bound is 0.05): the planner's sink bound (``max_sink_mps2``) assumes
-    about 0.6; near zero the ZMP becomes hypersensitive and the QP meets its ZMP row by
-    unloading the stance leg, a motion whose ZMP no recomputation from the clip follows."""
+    weights (mode 1's bound is 0.05): near zero the ZMP becomes hypersensitive and the QP
+    can meet its ZMP row by unloading the stance leg, a motion whose ZMP no recomputation
+    from the clip follows. Not higher: a rigid-leg pendulum falling fast sinks at up to
+    5 m/s^2 (0.5 body weights), and at 0.5 the walking push's first step could not follow
+    its pendulum (the CoM 3.9 cm off its path)."""
     max_roll_rad: float = 0.8
     """EXTENSION: the stance foot rolls over the sole edge the body falls over (heel-off
     when falling forward) once its ankle runs out of dorsiflexion, up to this angle [rad]
@@ -171,6 +173,14 @@ class StepParams:
     max_support_s: float = 0.6
     """Longest landing phase on the spring [s]; if the CoM has neither stopped sinking nor
     stopped moving along the step by then, one step did not stop the body (a fall)."""
+    max_steps: int = 2
+    """EXTENSION: steps the body may take [-]. 1 is the paper's single step; when it
+    cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
+    stance has no solution) the trailing foot steps next, up to this many (Hof 2010:
+    lateral recoveries complete within two steps; a walker at 1 m/s needs them)."""
+    double_support_s: float = 0.1
+    """Least time both feet are down between two steps [s] (walking's double support,
+    about 0.1 s at 1.2 m/s)."""
     foot: str = "auto"
     """Which foot steps: ``auto`` (see :mod:`animtool.stepping.planner`), ``left``, ``right``."""
 
