@@ -272,9 +272,10 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 events.append({"kind": "touchdown", "time_s": t1, "foot": plan.swing})
                 steps[-1].update(_touchdown_figures(rig, q, v, plan))
             if (plan.fall_time_s is not None and mode == "landing" and len(steps) < step_params.max_steps
-                    and t1 >= plan.t_touchdown_s + step_params.double_support_s - 1e-9):
-                # this step cannot stop the body: after a short double support the trailing
-                # foot steps (Hof 2010: recovery within two steps)
+                    and t1 >= min(plan.t_touchdown_s + step_params.double_support_s, plan.fall_time_s) - 1e-9):
+                # this step cannot stop the body: after a short double support (or at once
+                # if the pendulum says the body is lost sooner) the trailing foot steps
+                # (Hof 2010: recovery within two steps)
                 events.append({"kind": "step_not_enough", "time_s": t1, "reason": plan.reason})
                 if not begin_step(t1, q, v, replace(step_params, foot=_side(plan.stance))):
                     done = True
