@@ -220,7 +220,7 @@ def resolve_pose(rig, pose: str):
                    "Default: out/<preset>.")
 @click.option("--fps", type=float, default=None, help="Clip frame rate [1/s] (default: the preset's).")
 @click.option("--duration", type=float, default=None, help="Clip length [s] (default: the preset's).")
-@click.option("--solver", type=click.Choice(["qpoases", "ipopt", "osqp"]), default=None,
+@click.option("--solver", type=click.Choice(["qpoases", "daqp", "ipopt", "osqp"]), default=None,
               help="QP solver (default: the preset's, qpoases).")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a preset value, e.g. push.force_N=250 (repeatable).")
@@ -437,7 +437,7 @@ def check(clip, rig_name, push_name, cutoff_hz, as_json):
               help="Preset giving everything but force and direction (point, clip, balance).")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a preset value.")
 @click.option("--tol", type=float, default=0.5, show_default=True, help="Bisection tolerance [Ns].")
-@click.option("--solver", type=click.Choice(["qpoases", "ipopt", "osqp"]), default=None, help="QP solver.")
+@click.option("--solver", type=click.Choice(["qpoases", "daqp", "ipopt", "osqp"]), default=None, help="QP solver.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")
 @verbosity
 def threshold(from_, duration, rig_name, height, mass, pose, push_name, overrides, tol, solver, as_json):

@@ -62,7 +62,7 @@ def _check_range(name: str, val: float | None, lo: float, hi: float) -> None:
 @click.option("--pose", default="standing", show_default=True, help="Start pose (as for generate).")
 @click.option("--fps", type=float, default=None, help="Clip frame rate [1/s] (default: each preset's).")
 @click.option("--duration", type=float, default=None, help="Clip length [s] (default: each preset's).")
-@click.option("--solver", type=click.Choice(["qpoases", "ipopt", "osqp"]), default=None,
+@click.option("--solver", type=click.Choice(["qpoases", "daqp", "ipopt", "osqp"]), default=None,
               help="QP solver (default: each preset's).")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a value in every preset, e.g. push.force_N=250 (repeatable).")

@@ -24,7 +24,7 @@ from .push import FROM_DIRECTIONS_DEG, PROFILES, PushSpec, direction_from_deg
 from .stepping.params import FOOT_RULES, PELVIS_TARGETS, TILT_PIVOTS, StepParams
 from .yamlio import Lines, as_number, as_vector, check_keys, load_yaml
 
-SOLVERS = ("qpoases", "ipopt", "osqp")
+SOLVERS = ("qpoases", "daqp", "ipopt", "osqp")
 DEFAULT_SOLVER = "qpoases"
 DEFAULT_PRESET = "push-behind-30Ns"
 

@@ -38,6 +38,7 @@ TARGETS = {
     "opti_over_ours": 10.0,
     "planted_realtime": 15.0,
     "stepped_realtime": 5.0,
+    "walk_push_realtime": 5.0,
     "help_s": 0.3,
     "generate_s": 3.0,
     "scale_12_over_3": 4.5,
@@ -227,6 +228,33 @@ def clip_realtime(rig, preset_name, overrides=(), clip=None, repeats=1):
             "clip_s": res.clip.duration_s, "wall_s": best, "realtime_x": res.clip.duration_s / best}
 
 
+def walk_realtime(rig, repeats=1):
+    """The walking push (walk-push-behind-120Ns on CMU 16_15, left mid-stance): the
+    generated part's seconds per wall second (retargeting excluded, timed apart)."""
+    from animtool import paths
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk, load_walk
+
+    shared = paths.shared_dir()
+    src = shared / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh" if shared else None
+    if src is None or not src.exists():
+        return {"preset": "walk-push-behind-120Ns", "outcome": "n/a (../shared absent)", "clip_s": float("nan"),
+                "wall_s": float("nan"), "realtime_x": float("nan")}
+    s = time.perf_counter()
+    walk = load_walk(rig, src, fps=30.0)
+    t_retarget = time.perf_counter() - s
+    at = walk.push_time("mid_stance", "left")
+    best = None
+    for _ in range(repeats):
+        s = time.perf_counter()
+        res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns"), walk, at_s=at)
+        wall = time.perf_counter() - s
+        best = wall if best is None else min(best, wall)
+    gen_s = res.clip.duration_s - res.walk["takeover_s"]
+    return {"preset": "walk-push-behind-120Ns", "outcome": res.outcome, "clip_s": gen_s, "wall_s": best,
+            "realtime_x": gen_s / best, "retarget_s": t_retarget}
+
+
 def cli_times(repeats=5):
     env = dict(os.environ, PYTHONPATH=str(ROOT), NO_COLOR="1")
     exe = [sys.executable, "-m", "animtool"]
@@ -313,7 +341,7 @@ def _measure(a, load_rig, load_preset) -> dict:
                        "cpus": os.cpu_count(), "processor": platform.processor() or platform.machine()},
            "sim_dt_s": preset.clip.dt_s, "steps": len(states)}
     res["planted"] = {}
-    for solver in ("qpoases", "ipopt", "osqp"):
+    for solver in ("qpoases", "daqp", "ipopt", "osqp"):
         print(f"planted steps with {solver} ...", file=sys.stderr)
         res["planted"][solver] = planted_breakdown(rig, preset, states, push, feet, ctx, solver)
     print("floor (quadprog, daqp) and Opti + IPOPT ...", file=sys.stderr)
@@ -321,6 +349,7 @@ def _measure(a, load_rig, load_preset) -> dict:
     print("whole clips ...", file=sys.stderr)
     clips = [clip_realtime(rig, "push-behind-30Ns", repeats=1 if a.quick else 3)]
     clips.append(clip_realtime(rig, "push-behind-120Ns"))
+    clips.append(walk_realtime(rig))
     res["clips"] = clips
     res["scale"] = {"3s": clip_realtime(rig, "push-behind-30Ns")["wall_s"],
                     "12s": clip_realtime(rig, "push-behind-30Ns", ["clip.duration_s=12"])["wall_s"]}
@@ -338,6 +367,7 @@ def _measure(a, load_rig, load_preset) -> dict:
         "opti_over_ours": (res["floor"]["opti_ipopt_ms"][0] / q["step_total_ms"][0], ">="),
         "planted_realtime": (clips[0]["realtime_x"], ">="),
         "stepped_realtime": (clips[1]["realtime_x"] if clips[1]["outcome"] == "stepped" else float("nan"), ">="),
+        "walk_push_realtime": (clips[2]["realtime_x"], ">="),
         "help_s": (res["cli"]["help_s"], "<="),
         "generate_s": (res["cli"]["generate_default_s"], "<="),
         "scale_12_over_3": (res["scale"]["ratio"], "<="),
@@ -362,7 +392,7 @@ def _print(res):
           f"({f['opti_steps']} steps); quadprog vs qpOASES |dx| <= {f['quadprog_vs_qpoases_max_dx']:.1e}")
     print("  (TSID, C++: 0.05-0.42 ms per 60-variable QP, its own benchmarks; not run here)")
     for c in res["clips"]:
-        print(f"clip {c['preset']:18s} {c['outcome']:10s} {c['clip_s']:.2f} s in {c['wall_s']:.2f} s: "
+        print(f"clip {c['preset']:22s} {c['outcome']:10s} {c['clip_s']:.2f} s in {c['wall_s']:.2f} s: "
               f"{c['realtime_x']:.1f} x real time")
     s = res["scale"]
     print(f"scale: 3 s clip {s['3s']:.2f} s, 12 s clip {s['12s']:.2f} s (x{s['ratio']:.2f}); "

@@ -21,7 +21,7 @@ from .frame import FrameQuantities, signed_distance_inside
 from .params import BalanceParams
 from .pieces import Context, Cost, Piece, Rows, Symbols, centroidal_fill, default_pieces, joint_accel_bounds
 
-SOLVERS = ("qpoases", "ipopt", "osqp")
+SOLVERS = ("qpoases", "daqp", "ipopt", "osqp")
 
 
 @dataclass
@@ -120,6 +120,12 @@ class BalanceQP:
         if self.solver_name == "qpoases":
             opts = {"printLevel": "none", "error_on_fail": False, "sparse": False, "enableRegularisation": True}
             self.solver = ca.qpsol("balance_qp", "qpoases", prob, opts)
+        elif self.solver_name == "daqp":
+            import os
+            opts = {"error_on_fail": False}
+            if os.environ.get("ANIMTOOL_JIT"):
+                opts.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}})
+            self.solver = ca.qpsol("balance_qp", "daqp", prob, opts)
         elif self.solver_name == "osqp":
             opts = {"error_on_fail": False, "osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7,
                                                      "max_iter": 20000, "polish": True}}
@@ -229,16 +235,19 @@ class BalanceQP:
         (``g``: the rows at ``x`` if already evaluated)."""
         if g is None:
             g = np.array(self._g_fun(x, p)).ravel()
-        by_piece = {}
+        if not hasattr(self, "_row_tol"):  # per row: its piece's tolerance, and where each piece starts
+            self._row_tol = np.concatenate([np.full(sl.stop - sl.start, tol) for _, sl, tol in self.row_slices])
+            self._row_starts = np.array([sl.start for _, sl, _ in self.row_slices])
+        # vectorised over all rows (same figures as a loop over the pieces)
+        ref = np.where(np.isfinite(lbg), lbg, np.where(np.isfinite(ubg), ubg, 0.0))
+        with np.errstate(invalid="ignore"):
+            viol = np.maximum(np.maximum(lbg - g, g - ubg), 0.0) / (self._row_tol * (1.0 + np.abs(ref)))
+        per = np.maximum.reduceat(viol, self._row_starts) if viol.size else np.zeros(0)
+        by_piece = {piece.name: float(v) for (piece, _, _), v in zip(self.row_slices, per)}
         worst, worst_v = None, 0.0
-        for piece, sl, tol in self.row_slices:
-            lo, hi, gv = lbg[sl], ubg[sl], g[sl]
-            scale = tol * (1.0 + np.abs(np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0))))
-            viol = np.maximum(np.maximum(lo - gv, gv - hi), 0.0) / scale
-            v = float(np.max(viol)) if viol.size else 0.0
-            by_piece[piece.name] = v
-            if v > worst_v:
-                worst, worst_v = piece.name, v
+        if per.size and float(per.max()) > 0.0:
+            i = int(np.argmax(per))
+            worst, worst_v = self.row_slices[i][0].name, float(per[i])
         tol_x = 1e-6 * (1.0 + np.abs(np.where(np.isfinite(lbx), lbx, 0.0)))
         vx = np.maximum(np.maximum(lbx - x, x - ubx), 0.0) / tol_x
         v = float(np.max(vx))
