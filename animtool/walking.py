@@ -94,6 +94,15 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
         raise InputError(f"the clip ({total:g} s) must last beyond the push at {t_at:.3f} s", path=source)
     clip_cfg = replace(preset.clip, fps=fps)
     pre = replace(preset, clip=clip_cfg)
+    if len(down) > 1 and preset.step.foot == "auto":
+        # double support: the trailing foot (behind along the heading) is the one about to swing
+        import pinocchio as pin
+
+        d = rig.model.createData()
+        pin.framesForwardKinematics(rig.model, d, q0)
+        u = np.array([math.cos(yaw), math.sin(yaw)])
+        rear = min(down, key=lambda f: float(d.oMf[rig.sole_frame(f)].translation[:2] @ u))
+        pre = replace(pre, step=replace(pre.step, foot="left" if rear.lower().startswith("left") else "right"))
     standing = resolve_pose_arg(rig, "standing")
     res = generate(rig, pre, q0, solver=solver, duration_s=total - t_at, fps=fps, progress=progress,
                    pose_name=f"walk:{Path(source).name}@{t_at:.3f}s", v_start=v0, t0_s=t_at, feet_down=down,

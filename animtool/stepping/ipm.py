@@ -280,8 +280,24 @@ def simulate_ipm(com0_m, vel0_mps, pivot_m, *, t0_s: float, duration_s: float, d
     n = max(1, int(round(duration_s / dt_s)))
     T, C, V, A, FS, FB = [], [], [], [], [], []
     t = t0_s
+    err = np.seterr(all="ignore")  # a diverging pendulum (a body that cannot be held) ends the path
+    try:
+        T, C, V, A, FS, FB = _integrate(c, v, t, t0_s, n, dt_s, kw, stop)
+    finally:
+        np.seterr(**err)
+    return IpmPath(t_s=np.array(T), com_m=np.array(C), com_vel_mps=np.array(V), com_acc_mps2=np.array(A),
+                   stance_force_N=np.array(FS), spring_force_N=np.array(FB), pivot_m=pivot, landing_m=landing,
+                   rest_length_m=rest)
+
+
+def _integrate(c, v, t, t0_s, n, dt_s, kw, stop):
+    """RK4 of :func:`_accel` from ``(c, v)`` for ``n`` steps; stops early at ``stop`` or
+    when the state is no longer finite (the last finite sample ends the path)."""
+    T, C, V, A, FS, FB = [], [], [], [], [], []
     for i in range(n + 1):
         a, fs, fb = _accel(c, v, t, **kw)
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(c)) and np.all(np.isfinite(v))) and T:
+            break
         T.append(t)
         C.append(c.copy())
         V.append(v.copy())
@@ -302,6 +318,4 @@ def simulate_ipm(com0_m, vel0_mps, pivot_m, *, t0_s: float, duration_s: float, d
         c = c + h / 6.0 * (k1c + 2 * k2c + 2 * k3c + k4c)
         v = v + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
         t = t0_s + (i + 1) * dt_s
-    return IpmPath(t_s=np.array(T), com_m=np.array(C), com_vel_mps=np.array(V), com_acc_mps2=np.array(A),
-                   stance_force_N=np.array(FS), spring_force_N=np.array(FB), pivot_m=pivot, landing_m=landing,
-                   rest_length_m=rest)
+    return T, C, V, A, FS, FB

@@ -309,6 +309,11 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
         sw = simulate_ipm(c0, cv0, ankle, t0_s=t_s, duration_s=params.t_step_s, dt_s=dt_s, mass_kg=mass_kg,
                           k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force, leg_profile=prof, cop_m=pivot)
         c_td = sw.com_m[-1]
+        if sw.t_s[-1] < t_td - 0.5 * dt_s:  # the path diverged before touchdown
+            trial = StepPlan(swing=swing, stance=stance, rule="", t_liftoff_s=t_s, t_touchdown_s=t_td, pivot_m=pivot,
+                             stance_ref=stance_ref, leg_fraction=frac, swing_ipm=sw, ankle_m=ankle, leg_profile=prof,
+                             tilt_pivot_m=tilt_pivot, side_m=side)
+            return trial, None, "the pendulum diverges before touchdown (the stance leg cannot carry the body)"
         land, theta, alpha = landing_point(c_td, pivot, params.leg_ratio, fallback=cv0, tilt_pivot=tilt_pivot,
                                            vel_mps=sw.com_vel_mps[-1], side_m=side)
         oMland = pin.SE3(_yaw_only(oMsw0.rotation), land)

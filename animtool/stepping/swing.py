@@ -21,6 +21,7 @@ Units: metres and seconds, world frame.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,6 +125,16 @@ class SwingPath:
         return float(self.position(t_s)[2] - chord[2])
 
 
+@functools.lru_cache(maxsize=1)
+def _unit_lift_apex() -> float:
+    """Apex [m] of the swing path's lift for a unit offset of its three middle control
+    points (sampled at 201 points; the knots and degree are fixed)."""
+    knots = clamped_uniform_knots(11, DEGREE)
+    ctrl = np.zeros((11, 3))
+    ctrl[4:7, 2] = 1.0
+    return max(float(bspline_eval(ctrl, knots, DEGREE, s)[2]) for s in np.linspace(0.0, 1.0, 201))
+
+
 def swing_path(start_m, end_m, *, t_liftoff_s: float, duration_s: float, clearance_m: float) -> SwingPath:
     """The B-spline swing from ``start_m`` to ``end_m`` with the given apex clearance.
 
@@ -146,11 +157,9 @@ def swing_path(start_m, end_m, *, t_liftoff_s: float, duration_s: float, clearan
         d = LEAD * (B - A)
         return np.array([A, A, A, A, A + d + h * up, M + h * up, B - d + h * up, B, B, B, B])
 
-    # the lift is linear in h: scale a unit lift to the wanted apex
-    ss = np.linspace(0.0, 1.0, 201)
-    unit = ctrl(1.0)
-    base = ctrl(0.0)
-    lift = max(float(bspline_eval(unit, knots, DEGREE, s)[2] - bspline_eval(base, knots, DEGREE, s)[2]) for s in ss)
+    # the lift is linear in h and the same for every A, B (the lifted control points' basis
+    # functions): scale the unit lift's apex to the wanted clearance
+    lift = _unit_lift_apex()
     h = clearance_m / lift if lift > 0 else 0.0
     return SwingPath(start_m=A, end_m=B, t_liftoff_s=float(t_liftoff_s), duration_s=float(duration_s),
                      clearance_m=float(clearance_m), ctrl_m=ctrl(h), knots=knots)
