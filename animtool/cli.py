@@ -163,6 +163,8 @@ def _output_targets(out: str | None, default_stem: str) -> tuple[list[tuple[obje
 
     p = Path(out) if out else Path("out") / default_stem
     suffix = p.suffix.lower()
+    if suffix and not suffix[1:].isalpha():
+        suffix = ""  # "push.v2", "x0.01": a dot inside a stem, not a file type
     if suffix and suffix != ".json":
         exp = exporter_for_suffix(suffix)
         return [(exp, p)], p.with_suffix(".json")

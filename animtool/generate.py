@@ -107,7 +107,8 @@ class PlantedPhase:
     def step(self, t: float, q: np.ndarray, v: np.ndarray, push, dt: float):
         import pinocchio as pin
 
-        F = push.force_at(t)
+        F = push.mean_force_over(t, t + dt)  # the exact impulse even where the push starts inside the step
+        self.ctx.dt_s = dt
         fq = self.fc.compute(t, q, v, self.feet, push, F)
         if self.support is not None:
             hull = self.support(q)
@@ -157,6 +158,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     n_frames = frame_count(clip_cfg.duration_s, clip_cfg.fps)
     sub = clip_cfg.substeps
     dt = clip_cfg.dt_s
+    pe = clip_cfg.planted_every  # mode 1 advances this many simulation steps at a time
     model = rig.model
     mass = rig.total_mass()
 
@@ -216,11 +218,15 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     k = 0
     while k < n_sim and not done:
         t = t0_s + k * dt
+        adv = 1
         if mode == "planted":
+            # (after a step the body is still moving fast: mode 1 runs at the step's rate)
+            n_pl = pe if runner is None else 1
+            adv = n_pl if k % n_pl == 0 and k + n_pl <= n_sim else 1
             if airborne is not None and runner is None:
                 res = None  # single support: no planted phase to try
             else:
-                res, q_new, v_new = planted.step(t, q, v, push, dt)
+                res, q_new, v_new = planted.step(t, q, v, push, adv * dt)
                 solve_times.append(res.solve_time_s)
             if res is not None and res.success:
                 margins.append(res.zmp_margin_m)
@@ -307,7 +313,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 outcome = "stepped"
                 events.append({"kind": "handback", "time_s": t1, "support_area_m2": round(_area(hull), 5),
                                "stance_roll_deg": round(math.degrees(runner.roll if runner.rolling else 0.0), 2)})
-        k += 1
+        k += adv
         if k % sub == 0:
             frame = k // sub
             Q.append(q.copy())
@@ -332,7 +338,8 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     settings = {"preset": preset.resolved_dict(push), "rig": {"name": rig.name, "height_m": rig.height_m,
                                                                 "mass_kg": rig.mass_kg},
                 "pose": pose_name, "solver": solver, "clip": {"duration_s": clip_cfg.duration_s, "fps": clip_cfg.fps,
-                                                              "sim_hz": clip_cfg.sim_hz},
+                                                              "sim_hz": clip_cfg.sim_hz,
+                                                              "planted_hz": clip_cfg.planted_hz},
                 "stepping": do_step}
     return GenerateResult(clip=clip, outcome=outcome, switch_time_s=switch_t, switch_frame=switch_f,
                           switch_reason=reason, metrics=metrics, solver=solver_info, events=events,

@@ -41,11 +41,31 @@ class ClipSettings:
     fps: float = 30.0
     """Frame rate of the exported clip [1/s]."""
     sim_hz: float = 240.0
-    """Simulation rate [1/s]; the step is 1 / (fps * round(sim_hz / fps))."""
+    """Simulation rate [1/s] of the step (mode 2); the step is 1 / (fps * round(sim_hz / fps))."""
+    planted_hz: float = 240.0
+    """Rate of mode 1's QP [1/s], rounded to a whole number of simulation steps per
+    planted step dividing the frame (120: every 2nd of 240 Hz), a speed option.
+    Measured against 240 Hz: at 120 Hz the 30 Ns clip's CoM path is within 1.0 mm and
+    the check as clean, 2 x faster, but the limits move to 41.1 Ns behind / 28.6 Ns
+    front (from 42.0 / 28.9) and the A_theta study's spread of limits grows from 0.9 to
+    2.2 Ns; at 60 Hz (4 x faster, CoM within 1.8 mm) the front limit falls to 27.3 Ns:
+    the integrator's damping lets the CoM drift back over the heel 1.5 s after a 27.5 Ns
+    push. So the default stays at the simulation rate. From the
+    switch on (the step, and mode 1 after it, with the body still moving fast) the
+    simulation runs at ``sim_hz``: at 60 Hz the step's feet slide 5 mm."""
 
     @property
     def substeps(self) -> int:
         return max(1, int(round(self.sim_hz / self.fps)))
+
+    @property
+    def planted_every(self) -> int:
+        """Simulation steps per planted step (a divisor of ``substeps``)."""
+        per_frame = max(1, int(round(self.planted_hz / self.fps)))
+        n = max(1, self.substeps // per_frame)
+        while self.substeps % n:
+            n -= 1
+        return n
 
     @property
     def dt_s(self) -> float:
@@ -178,6 +198,9 @@ def preset_from_data(data: Any, lines: Lines, name: str = "preset") -> Preset:
     if not (clip.fps <= clip.sim_hz <= 5000):
         raise E(f"clip.sim_hz must be in [fps, 5000], got {clip.sim_hz}", path=lines.path,
                 line=lines.of("clip", "sim_hz"))
+    if not (clip.fps <= clip.planted_hz <= clip.sim_hz):
+        raise E(f"clip.planted_hz must be in [fps, sim_hz] = [{clip.fps:g}, {clip.sim_hz:g}], got {clip.planted_hz}",
+                path=lines.path, line=lines.of("clip", "planted_hz"))
     balance = _dataclass_from(BalanceParams, data.get("balance") or {}, lines, "balance")
     _validate_balance(balance, lines)
     step = _dataclass_from(StepParams, data.get("step") or {}, lines, "step")

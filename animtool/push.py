@@ -76,9 +76,20 @@ class PushSpec:
         return F.copy()
 
     def mean_force_over(self, t0_s: float, t1_s: float, samples: int = 16) -> np.ndarray:
-        """Mean force over [t0, t1) [N]: what a step of the integrator feels."""
-        ts = t0_s + (np.arange(samples) + 0.5) * (t1_s - t0_s) / samples
-        return np.mean([self.force_at(t) for t in ts], axis=0)
+        """Mean force over [t0, t1) [N], exactly: what a step of the integrator must feel
+        for the impulse to be right when the push starts or ends inside the step."""
+        h = t1_s - t0_s
+        if h <= 0:
+            return self.force_at(t0_s)
+        a, b = max(t0_s, self.start_s), min(t1_s, self.end_s)
+        F = np.asarray(self.force_vector_N, dtype=float)
+        if b <= a:
+            return np.zeros(3)
+        if self.profile == "half-sine":
+            w = math.pi / self.duration_s
+            integral = (math.cos(w * (a - self.start_s)) - math.cos(w * (b - self.start_s))) / w
+            return F * integral / h
+        return F * (b - a) / h
 
 
 def direction_from_deg(direction_deg: float) -> np.ndarray:

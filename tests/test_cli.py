@@ -42,6 +42,16 @@ def test_generate_writes_bvh_and_report(tmp_path):
     assert r3.returncode == 0 and r3.stderr == ""
 
 
+def test_a_dot_inside_the_stem_is_not_a_file_type(tmp_path):
+    """``-o push.v2`` or ``-o x0.01`` is a stem (every format); ``-o clip.fbx`` names an
+    unknown format (one line listing the known ones)."""
+    r = animtool("generate", "-o", str(tmp_path / "x0.01"), "--duration", "0.3", "-q")
+    assert r.returncode == 0, r.stderr
+    assert {p.name for p in tmp_path.iterdir()} >= {"x0.01.bvh", "x0.01.usda", "x0.01.json"}
+    assert_one_line_error(animtool("generate", "-o", str(tmp_path / "clip.fbx"), "--duration", "0.3"),
+                          ".bvh")
+
+
 def test_needs_step_is_reported(tmp_path):
     r = animtool("generate", "--push", "push-behind-120Ns", "-o", str(tmp_path / "big.bvh"), "--json",
                  "--set", "step.enabled=false")

@@ -92,6 +92,9 @@ class BalanceParams:
     joint_brake_rad_s2: float = 60.0
     """Joint deceleration assumed available to stop before a range limit [rad/s^2]: the
     joint-limit bound lets a joint move only as fast as it can still stop in range."""
+    max_joint_accel_rad_s2: float = math.inf
+    """EXTENSION: no joint accelerates faster than this [rad/s^2] (inf: no bound; the
+    step sets its own, ``StepParams.max_joint_accel_rad_s2``)."""
     max_joint_speed_rad_s: float = math.inf
     """EXTENSION: no joint turns faster than this [rad/s] (inf: no bound)."""
     foot_kp_per_s2: float = 400.0

@@ -181,6 +181,11 @@ class BalanceQP:
         iv = np.concatenate([np.arange(s.idx_v, s.idx_v + s.nq) for s in rig.joints])
         lb, ub = joint_accel_bounds(fq.q[iq], fq.v[iv], rig.lower_q[iq], rig.upper_q[iq],
                                     ctx.params.joint_brake_rad_s2, ctx.dt_s)
+        amax = ctx.params.max_joint_accel_rad_s2
+        if math.isfinite(amax):  # human joint accelerations (kept within the range bounds)
+            lb2, ub2 = np.maximum(lb, -amax), np.minimum(ub, amax)
+            ok = lb2 <= ub2
+            lb, ub = np.where(ok, lb2, lb), np.where(ok, ub2, ub)
         vmax = ctx.params.max_joint_speed_rad_s
         if math.isfinite(vmax):  # joint speeds stay human: |v + a dt| <= vmax (braking back if above)
             ub = np.minimum(ub, (vmax - fq.v[iv]) / ctx.dt_s)

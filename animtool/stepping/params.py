@@ -85,6 +85,8 @@ class StepParams:
     from the clip follows. Not higher: a rigid-leg pendulum falling fast sinks at up to
     5 m/s^2 (0.5 body weights), and at 0.5 the walking push's first step could not follow
     its pendulum (the CoM 3.9 cm off its path)."""
+    max_joint_accel_rad_s2: float = float("inf")
+    """EXTENSION: joint acceleration bound in the step's QP [rad/s^2] (inf: none)."""
     max_roll_rad: float = 0.8
     """EXTENSION: the stance foot rolls over the sole edge the body falls over (heel-off
     when falling forward) once its ankle runs out of dorsiflexion, up to this angle [rad]

@@ -256,6 +256,9 @@ def step_balance_params(params, step):
     names = {f.name for f in fields(params)}
     if "min_vertical_force_bw" in names:
         params = replace(params, min_vertical_force_bw=max(params.min_vertical_force_bw, step.min_vertical_force_bw))
+    if "max_joint_accel_rad_s2" in names:
+        params = replace(params, max_joint_accel_rad_s2=min(params.max_joint_accel_rad_s2,
+                                                            step.max_joint_accel_rad_s2))
     return params
 
 
