@@ -104,7 +104,9 @@ class PlantedPhase:
         self.qp = BalanceQP(rig, params, solver=solver, n_feet=len(feet))
         self.model = rig.model
 
-    def step(self, t: float, q: np.ndarray, v: np.ndarray, push, dt: float):
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, push, dt: float, keep_on_capture: bool = False):
+        """One planted step. ``keep_on_capture``: a solution refused only because the
+        capture point left the support still moves the body (the step cannot start yet)."""
         import pinocchio as pin
 
         F = push.mean_force_over(t, t + dt)  # the exact impulse even where the push starts inside the step
@@ -114,7 +116,7 @@ class PlantedPhase:
             hull = self.support(q)
             fq = replace(fq, edges=polygon_edges(hull), support_xy=hull)
         res = self.qp.solve(fq, self.ctx)
-        if not res.success:
+        if not res.success and not (keep_on_capture and res.violated == "capture_point_in_support"):
             self.qp.reset()
             return res, q, v
         a = res.qdd
@@ -226,7 +228,11 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
             if airborne is not None and runner is None:
                 res = None  # single support: no planted phase to try
             else:
-                res, q_new, v_new = planted.step(t, q, v, push, adv * dt)
+                # no step before the reaction time: until then only the QP's own rows count
+                early = runner is None and t < push.start_s + step_params.reaction_time_s
+                res, q_new, v_new = planted.step(t, q, v, push, adv * dt, keep_on_capture=early)
+                if early and not res.success and res.violated == "capture_point_in_support":
+                    res = replace(res, status="solved", violated=None)
                 solve_times.append(res.solve_time_s)
             if res is not None and res.success:
                 margins.append(res.zmp_margin_m)

@@ -163,11 +163,11 @@ def clips(rig, standing):
 
     out = {name: generate(rig, load_preset(name), standing)
            for name in ("push-behind-30Ns", "push-behind-55Ns", "push-behind-120Ns")}
-    out["push-behind-150Ns"] = generate(rig, load_preset("push-behind-120Ns", ["push.duration_s=0.5"]), standing)
+    out["push-behind-180Ns"] = generate(rig, load_preset("push-behind-120Ns", ["push.duration_s=0.6"]), standing)
     return out
 
 
-REGIMES = ("push-behind-30Ns", "push-behind-55Ns", "push-behind-120Ns", "push-behind-150Ns")
+REGIMES = ("push-behind-30Ns", "push-behind-55Ns", "push-behind-120Ns", "push-behind-180Ns")
 
 
 def test_regimes_from_behind_in_order(clips):
@@ -234,7 +234,7 @@ def test_planted_balance_is_tried_first(rig, clips):
         Q = r.clip.q
         k = r.switch_frame
         assert r.switch_reason == "capture_point_in_support"
-        assert r.switch_time_s >= r.clip.push.start_s + 0.1  # planted balance had its go
+        assert r.switch_time_s >= r.clip.push.start_s + 0.2 - 1e-9  # planted balance had its go
         assert all(m == "planted" for m in r.clip.mode[:k + 1]) and r.clip.mode[k + 2] == "stepping"
         d = rig.model.createData()
         q = Q[k + 6]  # 0.2 s into the step
@@ -245,10 +245,17 @@ def test_planted_balance_is_tried_first(rig, clips):
         assert arm_up > math.radians(10)  # the arms come forward
         ev = [e["kind"] for e in r.events]
         assert ev.index("planted_infeasible") < ev.index("liftoff") < ev.index("touchdown") < ev.index("handback")
+    # 55 Ns: the planted reaction is visible before the foot lifts (fig. 14's posture)
+    r = clips["push-behind-55Ns"]
+    q, q0 = r.clip.q[r.switch_frame], r.clip.q[0]
+    c = pin.centerOfMass(rig.model, rig.model.createData(), q)
+    assert math.degrees(rig.angles(q, "Spine")[0]) > 20.0
+    assert c[0] - q[0] > 0.08
+    assert rig.angles(q, "LeftArm")[1] - rig.angles(q0, "LeftArm")[1] > math.radians(30)
 
 
 def test_one_step_too_few_is_a_clean_fall(clips):
-    r = clips["push-behind-150Ns"]
+    r = clips["push-behind-180Ns"]
     rep = r.report()
     assert rep["outcome"] == "fell"
     assert rep["fall_time_s"] is not None and rep["fall_reason"]
@@ -285,7 +292,7 @@ def test_cli_says_so_plainly(tmp_path):
     root = Path(__file__).resolve().parent.parent
     env = dict(os.environ, NO_COLOR="1", PYTHONPATH=str(root))
     r = subprocess.run([sys.executable, "-m", "animtool", "generate", "--push", "push-behind-120Ns", "--set",
-                        "push.duration_s=0.5", "-o", str(tmp_path / "big.bvh"), "--json"], capture_output=True,
+                        "push.duration_s=0.6", "-o", str(tmp_path / "big.bvh"), "--json"], capture_output=True,
                        text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "Traceback" not in r.stderr

@@ -175,6 +175,16 @@ class StepParams:
     max_support_s: float = 0.6
     """Longest landing phase on the spring [s]; if the CoM has neither stopped sinking nor
     stopped moving along the step by then, one step did not stop the body (a fall)."""
+    reaction_time_s: float = 0.2
+    """EXTENSION: no step starts earlier than this after the push's onset [s]; until then
+    a capture point past the soles does not end mode 1 (only its QP failing does).
+    Bounds: Hof 2010 (METHOD.md) has a step take at least 300 ms, i.e. lift-off at least
+    50 ms after the onset with the 250 ms swing; 120 Ns from behind is still stopped
+    with lift-off 0.2 s after the onset, not with 0.25 s (the landing is out of reach).
+    Within that, 0.2 s lets planted balance show before the step, as in fig. 15
+    (55 Ns: 0.33 s planted, the trunk 31 deg forward, hips 10 cm behind the CoM, arms
+    35 deg up at lift-off; with 0 s the step started 0.18 s after the onset with the
+    posture barely changed)."""
     max_steps: int = 2
     """EXTENSION: steps the body may take [-]. 1 is the paper's single step; when it
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
