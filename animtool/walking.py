@@ -93,7 +93,9 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
     if total <= t_at + 2.0 / fps:
         raise InputError(f"the clip ({total:g} s) must last beyond the push at {t_at:.3f} s", path=source)
     clip_cfg = replace(preset.clip, fps=fps)
-    pre = replace(preset, clip=clip_cfg)
+    # a walker's next step is under way: no reaction time before it (step.reaction_time_s
+    # is for a body standing still)
+    pre = replace(preset, clip=clip_cfg, step=replace(preset.step, reaction_time_s=0.0))
     if len(down) > 1 and preset.step.foot == "auto":
         # double support: the trailing foot (behind along the heading) is the one about to swing
         import pinocchio as pin

@@ -184,7 +184,8 @@ class StepParams:
     Within that, 0.2 s lets planted balance show before the step, as in fig. 15
     (55 Ns: 0.33 s planted, the trunk 31 deg forward, hips 10 cm behind the CoM, arms
     35 deg up at lift-off; with 0 s the step started 0.18 s after the onset with the
-    posture barely changed)."""
+    posture barely changed). Pushes during a walk take over a step already under way:
+    there it is 0."""
     max_steps: int = 2
     """EXTENSION: steps the body may take [-]. 1 is the paper's single step; when it
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
