@@ -299,3 +299,21 @@ def test_cli_says_so_plainly(tmp_path):
     rep = json.loads(r.stdout)
     assert rep["outcome"] == "fell"
     assert "FELL at" in r.stderr and "the clip ends there" in r.stderr
+
+
+def test_pelvis_turns_the_swing_hip_towards_the_step(rig, standing):
+    """``step.pelvis_step_yaw_rad``: a forward step of the right foot turns the pelvis
+    to the left (positive yaw), bringing the right hip forward; 0 keeps the heading."""
+    from animtool.stepping.params import StepParams
+    from animtool.stepping.planner import step_pelvis_rotation
+
+    d = rig.model.createData()
+    pin.framesForwardKinematics(rig.model, d, standing)
+    land = np.array([0.6, -0.09, 0.0])
+    R = step_pelvis_rotation(rig, StepParams(pelvis_step_yaw_rad=0.2), d, land, "RightFoot")
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    assert 0.15 < yaw <= 0.2 + 1e-9
+    R0 = step_pelvis_rotation(rig, StepParams(), d, land, "RightFoot")
+    assert abs(math.atan2(R0[1, 0], R0[0, 0])) < 1e-6
+    R_left = step_pelvis_rotation(rig, StepParams(pelvis_step_yaw_rad=0.2), d, np.array([0.6, 0.09, 0.0]), "LeftFoot")
+    assert math.atan2(R_left[1, 0], R_left[0, 0]) < -0.15

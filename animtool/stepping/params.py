@@ -129,6 +129,10 @@ class StepParams:
     pelvis_follows: str = "upright"
     """The pelvis orientation task: ``upright`` (back to upright, keeping the heading) or
     ``pendulum`` (turning with the IPM's leg from its orientation at the switch)."""
+    pelvis_step_yaw_rad: float = 0.0
+    """EXTENSION: the pelvis turns up to this much about the vertical during a step so the
+    swing hip moves towards the landing point [rad] (the pelvic rotation of a long step);
+    0: the heading is kept."""
     pelvis_kp_per_s2: float = 100.0
     """EXTENSION: the IK's secondary task brings the pelvis upright with this stiffness
     [1/s^2] from its angular velocity at the switch (continuous), ..."""

@@ -171,6 +171,9 @@ class StepPlan:
 
     tilt_pivot_m: np.ndarray | None = None
     side_m: np.ndarray | None = None
+    pelvis_R: np.ndarray | None = None
+    """The pelvis orientation the step aims for (upright; turned into the step by
+    ``StepParams.pelvis_step_yaw_rad``), or None: upright with the switch's heading."""
     landed_sole_xy: np.ndarray | None = None
     """The landed sole's outline on the floor at touchdown [m] (the runner sets it)."""
     """The swing sole's horizontal offset from the CoM at the switch (the step keeps its
@@ -252,6 +255,8 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     c0, cv0 = np.array(data.com[0]), np.array(data.vcom[0])
     pin.framesForwardKinematics(model, data, q)
     oMst = data.oMf[rig.sole_frame(stance)].copy()
+    data0 = pin.Data(model)  # placements at the switch, kept (the pelvis's turn into the step)
+    pin.framesForwardKinematics(model, data0, q)
     oMsw0 = data.oMf[rig.sole_frame(swing)].copy()
     hull = contact_polygon(rig, stance, oMst, flat_roll_rad=params.flat_roll_rad, strip_m=params.edge_strip_m)
     pxy = project_into(hull, np.asarray(zmp_m)[:2], params.pivot_inset_m)
@@ -322,7 +327,9 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
                          swing_path=swing_path(oMsw0.act(toe), oMland.act(toe), t_liftoff_s=t_s,
                                                duration_s=params.t_step_s, clearance_m=params.swing_clearance_m),
                          ankle_m=ankle, leg_profile=prof, theta_c_rad=theta, alpha_c_rad=alpha,
-                         tilt_pivot_m=tilt_pivot, side_m=side)
+                         tilt_pivot_m=tilt_pivot, side_m=side,
+                         pelvis_R=step_pelvis_rotation(rig, params, data0, land, swing)
+                         if params.pelvis_step_yaw_rad > 0 else None)
         if frac < 1.0 and float(np.min(sw.com_acc_mps2[:, 2])) < -params.max_sink_mps2:
             return trial, None, f"the CoM would drop faster than {params.max_sink_mps2:g} m/s^2"
         land_poly = convex_hull_ccw(sole_points_world(rig, swing, oMland)[:, :2])
@@ -506,6 +513,30 @@ def _yaw_only(R: np.ndarray) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def step_pelvis_rotation(rig, params: StepParams, data, landing_m: np.ndarray, swing: str) -> np.ndarray:
+    """The pelvis orientation a step aims for: upright, its heading turned by up to
+    ``params.pelvis_step_yaw_rad`` so the swing hip moves towards the landing point (the
+    pelvic rotation of a long step). ``data``: placements at the switch (oMf current)."""
+    import pinocchio as pin
+
+    from .runner import yaw_only
+
+    Mp = data.oMf[rig.frame_id(rig.root.name)]
+    R = yaw_only(Mp.rotation)
+    if params.pelvis_step_yaw_rad <= 0.0:
+        return R
+    thigh = rig.segment(rig.segment(rig.segment(swing).parent).parent)  # foot -> shank -> thigh: the hip joint
+    hip = data.oMi[thigh.joint_id].translation
+    r = np.asarray(hip - Mp.translation)[:2]
+    dvec = np.asarray(landing_m)[:2] - np.asarray(hip)[:2]
+    nr, nd = float(np.linalg.norm(r)), float(np.linalg.norm(dvec))
+    if nr < 1e-6 or nd < 1e-6:
+        return R
+    s = float(r[0] * dvec[1] - r[1] * dvec[0]) / (nr * nd)  # sin of the angle from the hip offset to the step
+    yaw = params.pelvis_step_yaw_rad * float(np.clip(s, -1.0, 1.0))
+    return pin.exp3(np.array([0.0, 0.0, yaw])) @ R
+
+
 def _touchdown_pose_check(rig, params: StepParams, q: np.ndarray, c_td: np.ndarray, stance_ref: StanceRef, oMland,
                           stance: str, swing: str) -> str | None:
     """Fig. 10's IK (:class:`LowerBodyIK`) for the touchdown pose from the switch pose: the
@@ -519,7 +550,7 @@ def _touchdown_pose_check(rig, params: StepParams, q: np.ndarray, c_td: np.ndarr
     ik = LowerBodyIK(rig, stance, swing, delta_m=1e-5, knee_min_rad=KNEE_UNLOCK_RAD)
     d = pin.Data(rig.model)
     pin.framesForwardKinematics(rig.model, d, q)
-    R = yaw_only(d.oMf[rig.frame_id(rig.root.name)].rotation)
+    R = step_pelvis_rotation(rig, params, d, oMland.translation, swing)
     q0 = q.copy()
     q0[0:3] = q[0:3] + (c_td - pin.centerOfMass(rig.model, d, q))
     res = ik.solve(q0, com_target_m=c_td, pelvis_R=R, stance=stance_ref, oMswing_target=oMland, planted=True)

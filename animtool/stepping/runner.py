@@ -104,7 +104,8 @@ class PlanTargets:
         """The pelvis target at ``t``: the switch orientation turned with the pendulum's leg,
         and its angular velocity (world) [rad/s]."""
         if self.params.pelvis_follows != "pendulum":
-            return yaw_only(self.R_switch), np.zeros(3)
+            return (self.plan.pelvis_R if getattr(self.plan, "pelvis_R", None) is not None
+                    else yaw_only(self.R_switch)), np.zeros(3)
         h = 1e-3
         R0 = self.pendulum_rotation(t) @ self.R_switch
         R1 = self.pendulum_rotation(t + h) @ self.R_switch
