@@ -313,7 +313,10 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 # pendulum's bound, decides from here (a fall if it finds no solution)
                 post = replace(params, symmetry=False, require_capture_point_in_support=False,
                                max_com_drop_m=max(params.max_com_drop_m, step_params.lunge_max_com_drop_m))
-                ctx = Context(q_ref=q_ref, com_ref_m=np.array([s_ref[0], s_ref[1], c_now[2]]), dt_s=dt, params=post)
+                # the CoM height law pulls back up towards the standing height (out of the
+                # lunge), as far as the stance width lets it (step.rise_fraction)
+                z_ref = c_now[2] + step_params.rise_fraction * max(0.0, com0[2] - c_now[2])
+                ctx = Context(q_ref=q_ref, com_ref_m=np.array([s_ref[0], s_ref[1], z_ref]), dt_s=dt, params=post)
                 planted = PlantedPhase(rig, fc, post, solver, new_feet, ctx, support=lambda _q, _h=hull: _h)
                 mode = "planted"
                 outcome = "stepped"

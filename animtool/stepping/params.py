@@ -169,6 +169,12 @@ class StepParams:
     standing) allows this drop below the hand-back height [m]: a long recovery step ends
     in a lunge, the landing knee absorbing the body's speed (its height law still pulls
     the CoM back up)."""
+    rise_fraction: float = 0.5
+    """EXTENSION: after the step mode 1's CoM height reference is the hand-back height
+    raised by this fraction of the drop since the start [-] (0: the lunge is held).
+    Measured at 3 s: 0 leaves the trunk bent 22 deg (55 Ns) / 9 deg (120 Ns); 0.5 brings
+    it to 6 / 1 deg with the stance feet still (slide 0.6 mm); 1.0 to 0 / -4 deg with
+    1.2 mm of slide (the split stance cannot reach the standing height)."""
     rest_inset_m: float = 0.04
     """EXTENSION: after the step mode 1 brings the CoM to rest at its capture point moved
     at least this far inside the new support [m] (a capture point on the landed toe
