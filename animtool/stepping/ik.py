@@ -324,7 +324,7 @@ class LowerBodyIK:
         g0, sol0 = need(0.0)
         if g0 <= 0.0:
             return sol0, 0.0
-        step = math.radians(1.0)
+        step = math.radians(3.0)  # the scan brackets, regula falsi refines (1 deg: 3 x the leg solves)
         lo, g_lo = 0.0, g0
         start = max(0.0, roll_hint - 2 * step)
         if start > 0.0:
