@@ -235,6 +235,8 @@ def _dataclass_from(cls, raw: Any, lines: Lines, section: str):
             if not isinstance(v, str):
                 raise E(f"{section}.{k} must be a string, got {v!r}", path=lines.path, line=lines.of(section, k))
             kwargs[k] = v
+        elif d is None:  # an optional number (null keeps it unset)
+            kwargs[k] = None if v is None else as_number(v, lines, section, k, error=E)
         elif isinstance(d, dict):
             if not isinstance(v, dict):
                 raise E(f"{section}.{k} must be a mapping, got {v!r}", path=lines.path, line=lines.of(section, k))

@@ -215,9 +215,9 @@ def test_stepped_clip_figures(rig, clips):
     assert s["joint_limit_excess_max_deg"] <= 0.5
 
 
-@pytest.mark.xfail(reason="issue 4 open: the step's QP keeps its ZMP in the stance toe strip with arm "
-                          "accelerations up to 1500 rad/s^2 late in the swing; the clip's own dynamics (RNEA on "
-                          "30 fps differences) put the ZMP 1-24 cm out on 5 swing/touchdown frames", strict=False)
+@pytest.mark.xfail(reason="issue 4 open: at the push's end (0.6 s, late in the swing) the clip's own dynamics "
+                          "(RNEA on 30 fps differences) put the ZMP 1.7 cm outside the stance foot and need a "
+                          "friction ratio of 0.99; the landed foot creeps 1.45 mm", strict=False)
 def test_stepped_clip_passes_the_30fps_check(rig, clips):
     from animtool.audit import audit_clip
 

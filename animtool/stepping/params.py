@@ -85,6 +85,19 @@ class StepParams:
     from the clip follows. Not higher: a rigid-leg pendulum falling fast sinks at up to
     5 m/s^2 (0.5 body weights), and at 0.5 the walking push's first step could not follow
     its pendulum (the CoM 3.9 cm off its path)."""
+    shoulder_effort_weight: float | None = 3.0
+    """EXTENSION: the shoulders' A_theta entry in the step's QP [-] (null: mode 1's,
+    ``balance.effort_weights``, 0.15). Mode 1 swings the arms cheaply (figs. 12-13); in the
+    step, at 0.15 the QP holds the ZMP in the stance toe strip by windmilling the arms at
+    10-22 rad/s with 500-1100 rad/s^2, which `animtool check` cannot reproduce from the
+    frames (120 Ns: 4 frames up to 11 cm out); at 3 the trunk and legs share the work
+    (2 frames, 1.6 cm), at 10 the CoM lags the pendulum more (3 frames, 2.9 cm)."""
+    foot_kp_per_s2: float = 1600.0
+    """EXTENSION: foot-hold feedback during and after the step [1/s^2] (mode 1's is 400):
+    the lunge's large joint speeds make the landed foot creep 2 mm over 0.4 s at 400
+    (1.4 mm at 1600) ..."""
+    foot_kd_per_s: float = 80.0
+    """... [1/s], critical for ``foot_kp_per_s2``."""
     max_joint_accel_rad_s2: float = float("inf")
     """EXTENSION: joint acceleration bound in the step's QP [rad/s^2] (inf: none)."""
     max_roll_rad: float = 0.8

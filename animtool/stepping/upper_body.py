@@ -40,6 +40,7 @@ import numpy as np
 
 from ..balance.pieces import (Context, Cost, Effort, FeetFixed, Fill, Piece, PostureReturn, Rows, VerticalForce,
                               ZmpInSupport)
+from ..balance.params import SHOULDERS
 from ..balance.qp import BalanceQP
 
 
@@ -256,6 +257,13 @@ def step_balance_params(params, step):
     names = {f.name for f in fields(params)}
     if "min_vertical_force_bw" in names:
         params = replace(params, min_vertical_force_bw=max(params.min_vertical_force_bw, step.min_vertical_force_bw))
+    if step.shoulder_effort_weight is not None and "effort_weights" in names:
+        w = dict(params.effort_weights)
+        for k in SHOULDERS:
+            w[k] = float(step.shoulder_effort_weight)
+        params = replace(params, effort_weights=w)
+    if "foot_kp_per_s2" in names:
+        params = replace(params, foot_kp_per_s2=step.foot_kp_per_s2, foot_kd_per_s=step.foot_kd_per_s)
     if "max_joint_accel_rad_s2" in names:
         params = replace(params, max_joint_accel_rad_s2=min(params.max_joint_accel_rad_s2,
                                                             step.max_joint_accel_rad_s2))
