@@ -220,6 +220,9 @@ def _dataclass_from(cls, raw: Any, lines: Lines, section: str):
     defaults = cls()
     for k, v in raw.items():
         d = getattr(defaults, k)
+        if v is None and "None" in str(valid[k].type):  # an optional setting, unset
+            kwargs[k] = None
+            continue
         if isinstance(d, bool):
             if not isinstance(v, bool):
                 raise E(f"{section}.{k} must be true or false, got {v!r}", path=lines.path, line=lines.of(section, k))

@@ -112,3 +112,13 @@ def test_bad_overrides():
 def test_unknown_preset_lists_shipped():
     with pytest.raises(PresetError, match="shipped presets: .*push-behind-30Ns"):
         load_preset("push-sideways")
+
+
+def test_optional_numbers_are_read_not_ignored():
+    """A key whose default is null (an optional number) takes a number, or null."""
+    from animtool.presets import load_preset
+
+    assert load_preset("push-behind-120Ns", ["step.shoulder_effort_weight=1.5"]).step.shoulder_effort_weight == 1.5
+    assert load_preset("push-behind-120Ns", ["step.shoulder_effort_weight=null"]).step.shoulder_effort_weight is None
+    with pytest.raises(Exception, match="shoulder_effort_weight"):
+        load_preset("push-behind-120Ns", ["step.shoulder_effort_weight=abc"])
