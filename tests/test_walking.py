@@ -74,6 +74,13 @@ def test_single_support_push_continues_the_swing_leg_with_a_longer_step(fig16):
     assert abs(st["touchdown_s"] - st["liftoff_s"] - 0.25) <= 1 / 240 + 1e-9
     assert wk["unperturbed_step_length_m"] is not None
     assert wk["pushed_step_length_m"] > wk["unperturbed_step_length_m"] + 0.03
+    # fig. 16: the arm opposite the stepping leg comes forward, further than in the walk
+    # (LeftArm's first angle: the swing in the sagittal plane, negative forward)
+    i = wk["takeover_frame"]
+    k = i + int(round((st["touchdown_s"] - wk["takeover_s"]) * w.fps))
+    arm = lambda Q, f: math.degrees(r.clip.rig.angles(Q[f], "LeftArm")[0])  # noqa: E731
+    assert arm(r.clip.q, k) < arm(r.clip.q, i) - 5.0
+    assert arm(r.clip.q, k) < arm(w.q, k)
     assert rep["outcome"] in ("stepped", "fell")
     if rep["outcome"] == "fell":
         assert rep["fall_time_s"] is not None
