@@ -75,7 +75,7 @@ class PushSpec:
             return F * math.sin(math.pi * (t_s - self.start_s) / self.duration_s)
         return F.copy()
 
-    def mean_force_over(self, t0_s: float, t1_s: float, samples: int = 16) -> np.ndarray:
+    def mean_force_over(self, t0_s: float, t1_s: float) -> np.ndarray:
         """Mean force over [t0, t1) [N], exactly: what a step of the integrator must feel
         for the impulse to be right when the push starts or ends inside the step."""
         h = t1_s - t0_s

@@ -122,3 +122,23 @@ def test_optional_numbers_are_read_not_ignored():
     assert load_preset("push-behind-120Ns", ["step.shoulder_effort_weight=null"]).step.shoulder_effort_weight is None
     with pytest.raises(Exception, match="shoulder_effort_weight"):
         load_preset("push-behind-120Ns", ["step.shoulder_effort_weight=abc"])
+
+
+def test_mean_force_over_a_step_gives_the_exact_impulse():
+    """What an integrator step feels when the push starts or ends inside it."""
+    import numpy as np
+
+    from animtool.push import PushSpec
+
+    p = PushSpec(force_vector_N=(300.0, 0.0, 0.0), start_s=0.2, duration_s=0.1, body="Hips", point_m=(0, 0, 0))
+    assert p.mean_force_over(0.25, 0.35)[0] == pytest.approx(150.0)
+    assert p.mean_force_over(0.0, 0.1)[0] == 0.0
+    # the impulse over any grid is exact, even one the push's ends do not fall on
+    dt = 1 / 70
+    J = sum(p.mean_force_over(k * dt, (k + 1) * dt)[0] * dt for k in range(70))
+    assert J == pytest.approx(30.0, rel=1e-12)
+    h = PushSpec(force_vector_N=(300.0, 0.0, 0.0), start_s=0.2, duration_s=0.1, body="Hips", point_m=(0, 0, 0),
+                 profile="half-sine")
+    ts = 0.23 + (np.arange(20000) + 0.5) * 0.04 / 20000  # midpoint rule
+    numeric = float(np.mean([h.force_at(t)[0] for t in ts]))
+    assert h.mean_force_over(0.23, 0.27)[0] == pytest.approx(numeric, rel=1e-6)
