@@ -104,9 +104,7 @@ class PlantedPhase:
         self.qp = BalanceQP(rig, params, solver=solver, n_feet=len(feet))
         self.model = rig.model
 
-    def step(self, t: float, q: np.ndarray, v: np.ndarray, push, dt: float, keep_on_capture: bool = False):
-        """One planted step. ``keep_on_capture``: a solution refused only because the
-        capture point left the support still moves the body (the step cannot start yet)."""
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, push, dt: float):
         import pinocchio as pin
 
         F = push.mean_force_over(t, t + dt)  # the exact impulse even where the push starts inside the step
@@ -116,7 +114,7 @@ class PlantedPhase:
             hull = self.support(q)
             fq = replace(fq, edges=polygon_edges(hull), support_xy=hull)
         res = self.qp.solve(fq, self.ctx)
-        if not res.success and not (keep_on_capture and res.violated == "capture_point_in_support"):
+        if not res.success:
             self.qp.reset()
             return res, q, v
         a = res.qdd
@@ -229,10 +227,8 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 res = None  # single support: no planted phase to try
             else:
                 # no step before the reaction time: until then only the QP's own rows count
-                early = runner is None and t < push.start_s + step_params.reaction_time_s
-                res, q_new, v_new = planted.step(t, q, v, push, adv * dt, keep_on_capture=early)
-                if early and not res.success and res.violated == "capture_point_in_support":
-                    res = replace(res, status="solved", violated=None)
+                planted.ctx.capture_check = runner is not None or t >= push.start_s + step_params.reaction_time_s
+                res, q_new, v_new = planted.step(t, q, v, push, adv * dt)
                 solve_times.append(res.solve_time_s)
             if res is not None and res.success:
                 margins.append(res.zmp_margin_m)
@@ -248,7 +244,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                     continue
                 sp = step_params
                 if airborne is not None:  # the leg in the air is the one that steps
-                    sp = replace(step_params, foot=_side(airborne))
+                    sp = replace(step_params, foot=foot_side(airborne))
                 if not begin_step(t, q, v, sp):
                     done = True
                 continue
@@ -257,7 +253,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 if len(steps) < step_params.max_steps:
                     # planted balance lost on the new stance: the trailing foot steps next
                     events.append({"kind": "planted_infeasible", "time_s": t, "frame": k // sub, "constraint": why})
-                    if begin_step(t, q, v, replace(step_params, foot=_side(plan.stance))):
+                    if begin_step(t, q, v, replace(step_params, foot=foot_side(plan.stance))):
                         continue
                     done = True
                     continue
@@ -289,7 +285,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 # if the pendulum says the body is lost sooner) the trailing foot steps
                 # (Hof 2010: recovery within two steps)
                 events.append({"kind": "step_not_enough", "time_s": t1, "reason": plan.reason})
-                if not begin_step(t1, q, v, replace(step_params, foot=_side(plan.stance))):
+                if not begin_step(t1, q, v, replace(step_params, foot=foot_side(plan.stance))):
                     done = True
             elif plan.fall_time_s is not None and t1 >= plan.fall_time_s - 1e-9:
                 outcome, fall_t, fall_reason, done = "fell", t1, plan.reason, True
@@ -356,7 +352,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                           settings=settings, steps=steps, fall_time_s=fall_t, fall_reason=fall_reason)
 
 
-def _side(foot: str) -> str:
+def foot_side(foot: str) -> str:
     """``left`` or ``right`` for a foot segment's name (the step parameters' ``foot``)."""
     return "left" if foot.lower().startswith("left") else "right"
 

@@ -69,7 +69,7 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
     is the walk up to the push and the generated reaction after it, with a ``walk``
     section in its report."""
     from .clip import Clip
-    from .generate import generate
+    from .generate import foot_side, generate
     from .poses import resolve_pose_arg
 
     fps = float(walk.fps)
@@ -104,7 +104,7 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
         pin.framesForwardKinematics(rig.model, d, q0)
         u = np.array([math.cos(yaw), math.sin(yaw)])
         rear = min(down, key=lambda f: float(d.oMf[rig.sole_frame(f)].translation[:2] @ u))
-        pre = replace(pre, step=replace(pre.step, foot="left" if rear.lower().startswith("left") else "right"))
+        pre = replace(pre, step=replace(pre.step, foot=foot_side(rear)))
     standing = resolve_pose_arg(rig, "standing")
     res = generate(rig, pre, q0, solver=solver, duration_s=total - t_at, fps=fps, progress=progress,
                    pose_name=f"walk:{Path(source).name}@{t_at:.3f}s", v_start=v0, t0_s=t_at, feet_down=down,

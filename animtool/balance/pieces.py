@@ -122,6 +122,9 @@ class Context:
     """s_ref of eq. 1 (x, y) and the CoM height reference (z) [m]."""
     dt_s: float
     params: BalanceParams
+    capture_check: bool = True
+    """Whether the capture-point viability check applies now (``params`` switch it on for
+    the clip; the generator holds it off until the step's reaction time has passed)."""
 
 
 # ------------------------------------------------------------------------- constraints

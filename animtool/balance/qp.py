@@ -92,6 +92,10 @@ class BalanceQP:
             else:  # pragma: no cover
                 raise TypeError(f"{piece.name}.build returned {type(out).__name__}")
         self.n_rows = n
+        # per row: its piece's tolerance; where each piece's rows start (the residual check)
+        self._row_tol = np.concatenate([np.full(sl.stop - sl.start, tol) for _, sl, tol in self.row_slices]) \
+            if self.row_slices else np.zeros(0)
+        self._row_starts = np.array([sl.start for _, sl, _ in self.row_slices], dtype=int)
         self.p_sym = ca.vertcat(*[ca.vec(sym) for _, _, sym in S.params])
         self.g_sym = ca.vertcat(*g_rows)
         self.f_sym = f
@@ -218,7 +222,7 @@ class BalanceQP:
         if feasible and ctx.params.require_com_over_support and len(fq.edges):
             if signed_distance_inside(fq.edges, fq.com_m[:2]) < 0.0:
                 feasible, violated = False, "com_over_support"
-        if feasible and ctx.params.require_capture_point_in_support and len(fq.edges):
+        if feasible and ctx.params.require_capture_point_in_support and ctx.capture_check and len(fq.edges):
             xi = capture_point(fq.com_m, fq.vcom_mps)
             if signed_distance_inside(fq.edges, xi) < ctx.params.capture_point_margin_m:
                 feasible, violated = False, "capture_point_in_support"
@@ -237,9 +241,6 @@ class BalanceQP:
         (``g``: the rows at ``x`` if already evaluated)."""
         if g is None:
             g = np.array(self._g_fun(x, p)).ravel()
-        if not hasattr(self, "_row_tol"):  # per row: its piece's tolerance, and where each piece starts
-            self._row_tol = np.concatenate([np.full(sl.stop - sl.start, tol) for _, sl, tol in self.row_slices])
-            self._row_starts = np.array([sl.start for _, sl, _ in self.row_slices])
         # vectorised over all rows (same figures as a loop over the pieces)
         ref = np.where(np.isfinite(lbg), lbg, np.where(np.isfinite(ubg), ubg, 0.0))
         with np.errstate(invalid="ignore"):
