@@ -14,7 +14,12 @@ model: its own differentiation, its own polygon geometry, its own contact detect
 
 The push applied in frame ``i`` is the force averaged with the same triangular kernel a
 second difference applies to the motion (weights over [t_i - dt, t_i + dt]), so a
-rectangular push is not smeared differently from the accelerations it caused.
+rectangular push is not smeared differently from the accelerations it caused. For the
+same reason the ZMP of frame ``i`` is judged against the support over that window: the
+hull of each foot's sole at the frames ``i - 1``, ``i``, ``i + 1`` where it is in contact
+(a foot that lands between two frames carries part of the load the second difference
+around the earlier frame averages; judged with the other foot alone, the 120 Ns step's
+touchdown read 22 cm "outside").
 """
 
 from __future__ import annotations
@@ -72,28 +77,28 @@ class AuditResult:
 
 # ---------------------------------------------------------------------------- geometry
 def _hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull of 2-D points (gift wrapping; a few dozen points)."""
+    """Counter-clockwise convex hull of 2-D points (Andrew's monotone chain; points a
+    fraction of a millimetre apart, as the same sole over three frames, are kept apart
+    without breaking the hull: collinear and near-duplicate points are dropped)."""
     pts = np.unique(np.round(np.asarray(points, dtype=float), 12), axis=0)
     if len(pts) < 3:
         return pts
-    start = int(np.lexsort((pts[:, 1], pts[:, 0]))[0])
-    hull = [start]
-    while True:
-        cur = hull[-1]
-        cand = (cur + 1) % len(pts)
-        for j in range(len(pts)):
-            if j == cur:
-                continue
-            a, b = pts[cand] - pts[cur], pts[j] - pts[cur]
-            cr = a[0] * b[1] - a[1] * b[0]
-            if cr < -1e-15 or (abs(cr) <= 1e-15 and b @ b > a @ a):
-                cand = j
-        if cand == start:
-            break
-        hull.append(cand)
-        if len(hull) > len(pts):
-            break
-    return pts[hull]
+    order = np.lexsort((pts[:, 1], pts[:, 0]))
+    P = pts[order]
+
+    def cross(o, a, b) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    def chain(seq) -> list:
+        out: list = []
+        for p in seq:
+            while len(out) >= 2 and cross(out[-2], out[-1], p) <= 1e-14:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = chain(P), chain(P[::-1])
+    return np.array(lower[:-1] + upper[:-1])
 
 
 def distance_outside(poly_ccw: np.ndarray, p: np.ndarray) -> float:
@@ -277,18 +282,21 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
         Fg, Mo = w.linear, w.angular
         fz[i] = Fg[2]
         in_contact = [f.name for f in feet if contact[f.name][i]]
+        window = [sole_pts[f.name][j][:, :2] for f in feet for j in (i - 1, i, i + 1)
+                  if 0 <= j < F and contact[f.name][j]]
         if Fg[2] <= 1e-6 or not in_contact:
             continue
         fric[i] = float(np.hypot(Fg[0], Fg[1]) / Fg[2])
         p = np.array([-Mo[1] / Fg[2], Mo[0] / Fg[2]])
         zmp[i] = p
-        poly = _hull(np.vstack([sole_pts[n][i][:, :2] for n in in_contact]))
+        poly = _hull(np.vstack(window))
         zmp_out[i] = distance_outside(poly, p)
 
     # foot slide: each sole point's horizontal drift while it stays on the floor (a foot
     # rolling over its toes does not slide; its heel points leave the floor), penetration,
     # joint limits
     slide_max = 0.0
+    slide_where = None  # (foot, first frame, last frame) of the worst slide
     for f in feet:
         P = sole_pts[f.name]
         for j in range(P.shape[1]):
@@ -300,7 +308,9 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
                     while e < F and on[e]:
                         e += 1
                     o = P[i:e, j, :2]
-                    slide_max = max(slide_max, float(np.max(np.linalg.norm(o - o[0], axis=1))))
+                    d = float(np.max(np.linalg.norm(o - o[0], axis=1)))
+                    if d > slide_max:
+                        slide_max, slide_where = d, (f.name, i, e - 1)
                     i = e
                 else:
                     i += 1
@@ -347,7 +357,9 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
         violations.append(f"ZMP outside the support by more than {limits.zmp_tolerance_m * 1000:.0f} mm on "
                           f"{zmp_bad} frame(s), worst {zmp_worst * 1000:.1f} mm")
     if slide_max > limits.foot_slide_m:
-        violations.append(f"foot slides {slide_max * 1000:.2f} mm during contact (limit {limits.foot_slide_m * 1000:.1f} mm)")
+        where = f" ({slide_where[0]}, {slide_where[1] / fps:.2f}-{slide_where[2] / fps:.2f} s)" if slide_where else ""
+        violations.append(f"foot slides {slide_max * 1000:.2f} mm during contact{where} "
+                          f"(limit {limits.foot_slide_m * 1000:.1f} mm)")
     if math.isfinite(clearance) and clearance < limits.swing_clearance_m:
         violations.append(f"a swinging foot clears the floor by only {clearance * 1000:.1f} mm mid-swing "
                           f"(at least {limits.swing_clearance_m * 1000:.0f} mm)")

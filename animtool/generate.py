@@ -118,6 +118,7 @@ class PlantedPhase:
             self.qp.reset()
             return res, q, v
         a = res.qdd
+        self.ctx.qdd_prev = a.copy()
         q = pin.integrate(self.model, q, (v + 0.5 * a * dt) * dt)
         v = v + a * dt
         return res, q, v
@@ -207,6 +208,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
             return False
         runner = StepRunner(rig, plan, step_params, params, q_ref=q_rest, com_ref_m=com0, push=push, dt_s=dt,
                             solver=solver, frame_computer=fc)
+        runner.ctx.qdd_prev = planted.ctx.qdd_prev  # the step's end-of-step rows linearise about it
         mode = "stepping"
         steps[-1]["liftoff_s"] = round(t_s, 6)
         events.append({"kind": "liftoff", "time_s": t_s, "foot": plan.swing})
@@ -290,7 +292,8 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
             elif plan.fall_time_s is not None and t1 >= plan.fall_time_s - 1e-9:
                 outcome, fall_t, fall_reason, done = "fell", t1, plan.reason, True
                 events.append({"kind": "fall", "time_s": t1, "reason": plan.reason})
-            elif mode == "landing" and plan.t_handback_s is not None and t1 >= plan.t_handback_s - 1e-9:
+            elif (mode == "landing" and plan.t_handback_s is not None and t1 >= plan.t_handback_s - 1e-9
+                  and runner.roll_at_rest):
                 # back to mode 1 on the new stance: both soles where they are now
                 new_feet = fc.foot_refs(q, [plan.stance, plan.swing])
                 q_ref = q.copy()
@@ -315,6 +318,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 z_ref = c_now[2] + step_params.rise_fraction * max(0.0, com0[2] - c_now[2])
                 ctx = Context(q_ref=q_ref, com_ref_m=np.array([s_ref[0], s_ref[1], z_ref]), dt_s=dt, params=post)
                 planted = PlantedPhase(rig, fc, post, solver, new_feet, ctx, support=lambda _q, _h=hull: _h)
+                ctx.qdd_prev = runner.ctx.qdd_prev
                 mode = "planted"
                 outcome = "stepped"
                 events.append({"kind": "handback", "time_s": t1, "support_area_m2": round(_area(hull), 5),

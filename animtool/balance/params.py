@@ -14,6 +14,10 @@ from dataclasses import dataclass, field, fields
 
 SHOULDERS = ("LeftArm", "RightArm")
 
+HUMAN_JOINT_SPEEDS_RAD_S = {"Spine": 3.0, "Head": 5.0, "LeftArm": 8.0, "RightArm": 8.0, "LeftForeArm": 8.0,
+                            "RightForeArm": 8.0, "LeftHand": 8.0, "RightHand": 8.0}
+"""Default per-joint speed bounds [rad/s] (:attr:`BalanceParams.joint_speed_limits_rad_s`)."""
+
 
 @dataclass(frozen=True)
 class BalanceParams:
@@ -97,6 +101,18 @@ class BalanceParams:
     step sets its own, ``StepParams.max_joint_accel_rad_s2``)."""
     max_joint_speed_rad_s: float = math.inf
     """EXTENSION: no joint turns faster than this [rad/s] (inf: no bound)."""
+    joint_speed_limits_rad_s: dict = field(default_factory=lambda: dict(HUMAN_JOINT_SPEEDS_RAD_S))
+    """EXTENSION: per-joint speed bounds [rad/s] (each axis of the named joint; others
+    unbounded): a body's joints have top speeds, and without them the QP keeps the ZMP
+    in the support by whipping whichever joint is cheapest. Measured on the 120 Ns step
+    with the ZMP rows at both ends of each step (``contact_at_step_end``): the spine
+    twisted at 11 rad/s and the head at 10.5 rad/s (900 rad/s^2); with those two
+    bounded, the elbows and shoulders took over at 15-16 rad/s. Defaults
+    (:data:`HUMAN_JOINT_SPEEDS_RAD_S`): spine 3 rad/s (170 deg/s; trunk flexion in trip
+    recoveries peaks at about 100-200 deg/s, Grabiner et al. 1993, Pavol et al. 2001),
+    head on trunk 5 rad/s, shoulders, elbows and wrists 8 rad/s (460 deg/s, a fast
+    reach; arm swings in balance reactions are slower). Mode 1's planted limits do not
+    move with them (42.0 / 28.9 Ns)."""
     foot_kp_per_s2: float = 400.0
     """Feet fixed: Baumgarte feedback on foot pose drift [1/s^2] (METHOD.md: without it the
     feet drift 0.6-8.7 mm over 3 s)."""
@@ -126,6 +142,16 @@ class BalanceParams:
     capture point slightly past the soles. Measured: at 0 the front limit falls from
     28.9 to 25.8 Ns (pushes the QP holds are called lost); at -2 cm both limits are as
     without the check (behind 42.0 Ns, front 28.9 Ns) and 120 Ns still steps at 0.38 s."""
+    contact_at_step_end: bool = True
+    """EXTENSION: the ZMP, vertical-force and friction rows hold at the end of each
+    simulation step as well as at its start (:class:`~animtool.balance.pieces.WrenchAtStepEnd`).
+    The integrator holds the chosen accelerations over the step while the configuration
+    and velocity move on, so the ground wrench drifts; a QP pinned to a support edge at
+    each step's start leaves it during the step. Measured on the 120 Ns step (240 Hz):
+    RNEA at each step's start equals the QP's ZMP to 1e-9, but the ZMP recomputed from
+    the clip's own frames (the second difference averages two steps) was up to 25 cm
+    outside in the late swing, with the vertical force at 100 N. Both ends inside make the
+    whole step inside (the wrench is close to linear over 4 ms)."""
     root_regularization: float = 1e-4
     """Tiny weight on the root's accelerations so the QP's Hessian is positive definite."""
 

@@ -75,6 +75,9 @@ class Symbols:
         self.com = self.param("com", 3)
         g = np.array([0.0, 0.0, -9.81])
         hdot = ca.mtimes(Ag, self.x) + hd
+        self.hdot = hdot
+        self.g = g
+        self.Fp, self.Mp = Fp, Mp
         self.cdd = hdot[0:3] / self.mass
         self.F = hdot[0:3] - self.mass * g - Fp
         self.M = hdot[3:6] - Mp
@@ -125,6 +128,8 @@ class Context:
     capture_check: bool = True
     """Whether the capture-point viability check applies now (``params`` switch it on for
     the clip; the generator holds it off until the step's reaction time has passed)."""
+    qdd_prev: np.ndarray | None = None
+    """(nv,) the previous simulation step's accelerations (None at the first step)."""
 
 
 # ------------------------------------------------------------------------- constraints
@@ -173,6 +178,82 @@ class ZmpInSupport(Piece):
         E[:n] = fq.edges[:n]
         E[:n, 2] -= ctx.params.zmp_margin_m
         return Fill({"edges": E}, lb=np.zeros(MAX_EDGES), ub=np.full(MAX_EDGES, np.inf))
+
+
+class WrenchAtStepEnd(Piece):
+    """EXTENSION (``contact_at_step_end``): the ZMP in the support, the vertical force in
+    its bounds and friction, also at the END of the simulation step.
+
+    The integrator holds ``x`` over the step, so the ground wrench at the end is
+    ``hdot(q', v', x)`` with ``q' = q (+) (v + x dt/2) dt``, ``v' = v + x dt``. Linearised
+    about ``x_lin`` (the previous step's accelerations; 0 at the first), with Pinocchio's
+    centroidal derivatives at the end state ``(q', v', x_lin)``:
+
+        hdot_end(x) = B x + b,   B = dhdot/da + dt dhdot/dv + dt^2/2 dhdot/dq,
+                                 b = hdot(q', v', x_lin) - B x_lin
+
+    (``dhdot/da`` is ``Ag`` at ``q'``; pin 4.1's ``dhdot/dv`` is a few per cent off for
+    composite joints, which only touches the small dt-scaled term). The CoM ``c'`` is the
+    end state's. The push keeps its force and its moment about the CoM over the step (the
+    push point and the CoM move together within 4 ms). The rows are those of
+    :class:`ZmpInSupport`, :class:`VerticalForce` and :class:`Friction` with these
+    quantities: ``MAX_EDGES + 1 + 4`` rows [N m, N]."""
+
+    name = "wrench_at_step_end"
+
+    def __init__(self, rig, mu: float):
+        import pinocchio as pin
+
+        self.pin = pin
+        self.rig = rig
+        self.model = rig.model
+        self.data = rig.model.createData()
+        self.mu = mu
+        self.mass = rig.total_mass()
+
+    def build(self, S):
+        ca = S.ca
+        B = S.param("end_B", (6, S.nv))
+        b = S.param("end_b", 6)
+        c = S.param("end_com", 3)
+        E = S.param("edges", (MAX_EDGES, 3))
+        hd = ca.mtimes(B, S.x) + b
+        F = hd[0:3] - S.mass * S.g - S.Fp
+        M = hd[3:6] - S.Mp
+        px_Fz = c[0] * F[2] - M[1] - c[2] * F[0]
+        py_Fz = c[1] * F[2] + M[0] - c[2] * F[1]
+        zmp = E[:, 0] * px_Fz + E[:, 1] * py_Fz + E[:, 2] * F[2]
+        mu = self.mu
+        fric = ca.vertcat(F[0] - mu * F[2], -F[0] - mu * F[2], F[1] - mu * F[2], -F[1] - mu * F[2])
+        return Rows(ca.vertcat(zmp, F[2], fric), MAX_EDGES + 5, tol=1e-4)
+
+    def end_state(self, fq: FrameQuantities, ctx: "Context") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(B [6, nv], b [6], c' [3]) for this step."""
+        pin = self.pin
+        model, data = self.model, self.data
+        dt = ctx.dt_s
+        nv = len(fq.v)
+        a = np.zeros(nv) if ctx.qdd_prev is None else np.asarray(ctx.qdd_prev, dtype=float)
+        q1 = pin.integrate(model, fq.q, (fq.v + 0.5 * a * dt) * dt)
+        v1 = fq.v + a * dt
+        _, dhdq, dhdv, dhda = pin.computeCentroidalDynamicsDerivatives(model, data, q1, v1, a)
+        B = np.array(dhda) + dt * np.array(dhdv) + 0.5 * dt * dt * np.array(dhdq)
+        h1 = np.concatenate([data.dhg.linear, data.dhg.angular])
+        c1 = np.array(data.com[0])
+        return B, h1 - B @ a, c1
+
+    def fill(self, fq, ctx):
+        B, b, c1 = self.end_state(fq, ctx)
+        E = np.zeros((MAX_EDGES, 3))
+        E[:, 2] = 1.0
+        n = min(len(fq.edges), MAX_EDGES)
+        E[:n] = fq.edges[:n]
+        E[:n, 2] -= ctx.params.zmp_margin_m
+        p = ctx.params
+        w = fq.mass_kg * 9.81
+        lb = np.concatenate([np.zeros(MAX_EDGES), [p.min_vertical_force_bw * w], np.full(4, -np.inf)])
+        ub = np.concatenate([np.full(MAX_EDGES, np.inf), [p.max_vertical_force_bw * w], np.zeros(4)])
+        return Fill({"end_B": B, "end_b": b, "end_com": c1, "edges": E}, lb=lb, ub=ub)
 
 
 class VerticalForce(Piece):
@@ -421,6 +502,8 @@ def default_pieces(rig, params: BalanceParams, n_feet: int) -> list[Piece]:
     """The planted-feet QP: the paper's terms plus the documented extensions."""
     pieces: list[Piece] = [FeetFixed(n_feet), ZmpInSupport(), VerticalForce(), Friction(params.friction),
                            ComHeightBound()]
+    if params.contact_at_step_end:
+        pieces.append(WrenchAtStepEnd(rig, params.friction))
     if params.symmetry:
         pieces.append(Symmetry(rig))
     pieces.append(ComLawExact() if params.com_law == "exact" else ComLawSoft(params.w_com_law))

@@ -109,6 +109,11 @@ class BalanceQP:
                                  [ca.vertcat(self.g_sym, self.f_sym, S.F, S.M, S.cdd)])
         self._build_solver()
         self._x_prev = np.zeros(S.nv)
+        # per-joint speed bounds (velocity indices, limits); an unknown joint is a RigError
+        lim = [(seg.idx_v + k, float(v)) for name, v in params.joint_speed_limits_rad_s.items()
+               if math.isfinite(float(v)) for seg in [rig.segment(name)] for k in range(seg.nq)]
+        self._speed_iv = np.array([i for i, _ in lim], dtype=int)
+        self._speed_lim = np.array([v for _, v in lim], dtype=float)
         self.lbx = np.full(S.nv, -np.inf)
         self.ubx = np.full(S.nv, np.inf)
 
@@ -194,6 +199,13 @@ class BalanceQP:
             bad = lb > ub
             lb, ub = np.where(bad, np.minimum(lb, ub), lb), np.where(bad, np.maximum(lb, ub), ub)
         lbx[iv], ubx[iv] = lb, ub
+        if self._speed_iv.size:  # per-joint top speeds: |v + a dt| <= limit (braking back if above)
+            k, vm = self._speed_iv, self._speed_lim
+            ub_s = np.minimum(ubx[k], (vm - fq.v[k]) / ctx.dt_s)
+            lb_s = np.maximum(lbx[k], (-vm - fq.v[k]) / ctx.dt_s)
+            bad = lb_s > ub_s
+            lbx[k] = np.where(bad, np.minimum(lb_s, ub_s), lb_s)
+            ubx[k] = np.where(bad, np.maximum(lb_s, ub_s), ub_s)
         return lbx, ubx
 
     def solve(self, fq: FrameQuantities, ctx: Context) -> BalanceResult:

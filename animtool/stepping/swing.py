@@ -14,7 +14,9 @@ from the floor grows like the fourth power of time, so a straight knee can start
 bend smoothly, and at 30 fps the frame after touchdown already sees it at rest);
 ``h`` is scaled so that the highest point of the path is exactly ``clearance_m`` above
 the straight line A-B (the endpoints are on the floor).
-Time is mapped linearly: ``s = (t - t_liftoff) / duration`` in [0, 1].
+Time is mapped linearly: ``s = (t - t_liftoff) / duration`` in [0, 1]. Near each end
+a small extra lift (:data:`LIFT_FIRST_M`) makes the foot leave and meet the floor
+steeply (the apex stays ``clearance_m``).
 
 Units: metres and seconds, world frame.
 """
@@ -32,6 +34,45 @@ LEAD = 0.2
 and lowers the foot vertically but crowds the travel into mid-swing (peak speed 2.2
 times the mean); 0.2 spreads it (peak 1.5 times the mean) with the foot still leaving
 and meeting the floor at a steep angle."""
+
+
+LIFT_FIRST_M = 0.005
+"""The sole is raised this much [m] near each end of the swing, on top of the spline
+(:func:`_lift_first`): it leaves the floor and meets it moving mostly vertically. The
+spline alone comes in flat: at 90 % of the swing the sole is 1 mm above the floor still
+moving forward at 0.38 m/s, and the 120 Ns step's clip skidded 2 mm at touchdown
+(people's swing foot, too, has all but stopped moving forward at heel strike)."""
+LIFT_WINDOW = 0.15
+"""Share of the swing at each end over which :data:`LIFT_FIRST_M` is added or removed."""
+
+
+def _smooth7(u: float, derivative: int = 0) -> float:
+    """The C3 smoothstep 35u^4 - 84u^5 + 70u^6 - 20u^7 on [0, 1] (0 below, 1 above), or
+    its first or second derivative."""
+    if u <= 0.0:
+        return 0.0
+    if u >= 1.0:
+        return 1.0 if derivative == 0 else 0.0
+    if derivative == 0:
+        return u**4 * (35 - 84 * u + 70 * u * u - 20 * u**3)
+    if derivative == 1:
+        return 140 * u**3 * (1 - u) ** 3
+    return 420 * u**2 * (1 - u) ** 2 * (1 - 2 * u)
+
+
+def _lift_first(s: float, derivative: int = 0) -> float:
+    """The added lift's profile over the phase ``s`` (0 at both ends with its first three
+    derivatives, 1 in between), or its derivative w.r.t. ``s``."""
+    w = LIFT_WINDOW
+    u1, u2 = s / w, (1.0 - s) / w
+    a0, b0 = _smooth7(u1), _smooth7(u2)
+    if derivative == 0:
+        return a0 * b0
+    a1, b1 = _smooth7(u1, 1) / w, -_smooth7(u2, 1) / w
+    if derivative == 1:
+        return a1 * b0 + a0 * b1
+    a2, b2 = _smooth7(u1, 2) / w**2, _smooth7(u2, 2) / w**2
+    return a2 * b0 + 2 * a1 * b1 + a0 * b2
 
 
 def clamped_uniform_knots(n_ctrl: int, degree: int) -> np.ndarray:
@@ -92,6 +133,7 @@ class SwingPath:
     clearance_m: float
     ctrl_m: np.ndarray
     knots: np.ndarray
+    lift_first_m: float = 0.0
 
     @property
     def t_touchdown_s(self) -> float:
@@ -100,28 +142,36 @@ class SwingPath:
     def _s(self, t_s: float) -> float:
         return float(np.clip((t_s - self.t_liftoff_s) / self.duration_s, 0.0, 1.0))
 
+    def _eval(self, s: float, derivative: int) -> np.ndarray:
+        """The path's ``derivative``-th time derivative at phase ``s`` in [0, 1]: the
+        spline plus :data:`LIFT_FIRST_M` times :func:`_lift_first` on z."""
+        T = self.duration_s
+        out = bspline_eval(self.ctrl_m, self.knots, DEGREE, s, derivative) / T**derivative
+        out[2] += self.lift_first_m * _lift_first(s, derivative) / T**derivative
+        return out
+
     def position(self, t_s: float) -> np.ndarray:
         """Sole origin [m] at ``t_s`` (clamped to the swing's ends)."""
-        return bspline_eval(self.ctrl_m, self.knots, DEGREE, self._s(t_s))
+        return self._eval(self._s(t_s), 0)
 
     def velocity(self, t_s: float) -> np.ndarray:
         """[m/s]; zero outside the swing."""
         s = (t_s - self.t_liftoff_s) / self.duration_s
         if s <= 0.0 or s >= 1.0:
             return np.zeros(3)
-        return bspline_eval(self.ctrl_m, self.knots, DEGREE, s, 1) / self.duration_s
+        return self._eval(s, 1)
 
     def acceleration(self, t_s: float) -> np.ndarray:
         """[m/s^2]; zero outside the swing."""
         s = (t_s - self.t_liftoff_s) / self.duration_s
         if s <= 0.0 or s >= 1.0:
             return np.zeros(3)
-        return bspline_eval(self.ctrl_m, self.knots, DEGREE, s, 2) / self.duration_s**2
+        return self._eval(s, 2)
 
     def height_above_chord(self, t_s: float) -> float:
         """Height [m] of the path above the straight line A-B at ``t_s``."""
         s = self._s(t_s)
-        chord = (1 - s) * self.start_m + s * self.end_m  # only z matters; A, B on the floor
+        chord = (1 - s) * self.start_m + s * self.end_m  # only z matters (A, B on the floor)
         return float(self.position(t_s)[2] - chord[2])
 
 
@@ -159,7 +209,9 @@ def swing_path(start_m, end_m, *, t_liftoff_s: float, duration_s: float, clearan
 
     # the lift is linear in h and the same for every A, B (the lifted control points' basis
     # functions): scale the unit lift's apex to the wanted clearance
+    # (the extra lift near the ends is part of the clearance)
+    lift_first = min(LIFT_FIRST_M, 0.5 * clearance_m)
     lift = _unit_lift_apex()
-    h = clearance_m / lift if lift > 0 else 0.0
+    h = (clearance_m - lift_first) / lift if lift > 0 else 0.0
     return SwingPath(start_m=A, end_m=B, t_liftoff_s=float(t_liftoff_s), duration_s=float(duration_s),
-                     clearance_m=float(clearance_m), ctrl_m=ctrl(h), knots=knots)
+                     clearance_m=float(clearance_m), ctrl_m=ctrl(h), knots=knots, lift_first_m=lift_first)

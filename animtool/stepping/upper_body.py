@@ -38,8 +38,8 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from ..balance.pieces import (Context, Cost, Effort, FeetFixed, Fill, Piece, PostureReturn, Rows, VerticalForce,
-                              ZmpInSupport)
+from ..balance.pieces import (Context, Cost, Effort, FeetFixed, Fill, Friction, Piece, PostureReturn, Rows,
+                              VerticalForce, WrenchAtStepEnd, ZmpInSupport)
 from ..balance.params import SHOULDERS
 from ..balance.qp import BalanceQP
 
@@ -48,8 +48,6 @@ from ..balance.qp import BalanceQP
 class StepContext(Context):
     """Mode 1's per-clip context plus the step's task targets at this simulation step."""
 
-    qdd_prev: np.ndarray | None = None
-    """(nv,) the previous simulation step's accelerations (the smoothness cost's anchor)."""
     com_acc_target: np.ndarray | None = None
     """(3,) the CoM acceleration the IPM asks for, with its PD [m/s^2]."""
     swing_J: np.ndarray | None = None
@@ -229,8 +227,10 @@ class StepQP(BalanceQP):
     def __init__(self, rig, params, step, *, n_feet: int, swinging: bool, rolling: bool = False,
                  solver: str = "qpoases"):
         params = step_balance_params(params, step)
-        pieces = [ZmpInSupport(), VerticalForce(), ComTrack(step.w_com_track),
+        pieces = [ZmpInSupport(), VerticalForce(), Friction(params.friction), ComTrack(step.w_com_track),
                   FrameTrack("pelvis", [step.w_pelvis] * 3), Effort(rig, params)]
+        if params.contact_at_step_end:
+            pieces.append(WrenchAtStepEnd(rig, params.friction))
         if n_feet > 0:
             pieces.insert(0, FeetFixed(n_feet))
         if rolling:
