@@ -293,7 +293,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 outcome, fall_t, fall_reason, done = "fell", t1, plan.reason, True
                 events.append({"kind": "fall", "time_s": t1, "reason": plan.reason})
             elif (mode == "landing" and plan.t_handback_s is not None and t1 >= plan.t_handback_s - 1e-9
-                  and runner.roll_at_rest):
+                  and runner.roll_at_rest(t1)):
                 # back to mode 1 on the new stance: both soles where they are now
                 new_feet = fc.foot_refs(q, [plan.stance, plan.swing])
                 q_ref = q.copy()

@@ -75,6 +75,47 @@ def test_zmp_from_qp_wrench_matches_inverse_dynamics(rig, standing, rng):
     assert np.allclose(zmp_qp, zmp_id, atol=1e-9)
 
 
+def test_end_of_step_rows_predict_the_wrench_where_the_step_ends(rig, standing, rng):
+    """WrenchAtStepEnd's linear model B x + b of the momentum rate at the END of a
+    simulation step (q' = q (+) (v + x dt/2) dt, v' = v + x dt), against RNEA at that
+    state, for accelerations x well away from the linearisation point."""
+    from animtool.balance.pieces import WrenchAtStepEnd
+
+    q, v, _ = _state(rig, standing, rng, scale=5.0)  # a fast motion (joints at ~5 rad/s)
+    dt = 1 / 240
+    fc = FrameComputer(rig)
+    fq = fc.compute(0.0, q, v, fc.foot_refs(q), None, np.zeros(3))
+    x_lin = rng.normal(0, 50.0, rig.nv)
+    x_lin[:6] = rng.normal(0, 3.0, 6)  # the root: m/s^2, rad/s^2
+    params = BalanceParams()
+    ctx = Context(q_ref=q, com_ref_m=fq.com_m, dt_s=dt, params=params, qdd_prev=x_lin)
+    piece = WrenchAtStepEnd(rig, params.friction)
+    B, b, c1 = piece.end_state(fq, ctx)
+    model, data = rig.model, rig.model.createData()
+    g = fq.mass_kg * np.array([0.0, 0.0, -9.81])
+    err_end, err_start = [], []
+    for _ in range(10):
+        x = x_lin + rng.normal(0, 20.0, rig.nv)  # the next step's change of the joints
+        x[:6] = x_lin[:6] + rng.normal(0, 1.0, 6)
+        q1 = pin.integrate(model, q, (v + 0.5 * x * dt) * dt)
+        v1 = v + x * dt
+        tau = pin.rnea(model, data, q1, v1, x)
+        pin.forwardKinematics(model, data, q1)
+        w = data.oMi[1].act(pin.Force(tau[0:3], tau[3:6]))  # ground wrench at the step's end, world origin
+        c_true = pin.centerOfMass(model, data, q1)
+        h_true = np.concatenate([w.linear + g, w.angular - np.cross(c_true, w.linear)])  # about the CoM
+        h_end = B @ x + b  # the rows' model: momentum rate about c'
+        h_start = fq.Ag @ x + fq.hdot_drift  # what the start-of-step rows see
+        err_end.append(np.abs(h_end - h_true).max())
+        err_start.append(np.abs(h_start - h_true).max())
+    # left: pin 4.1's dhdot/dv, off for composite joints (the dt-scaled term; measured
+    # here: 1-2 N with the exact Jacobian, up to 13 N with pin's), and second order in
+    # the acceleration change; the start-of-step wrench misses the step's drift by far more
+    assert max(err_end) < 15.0, (err_end, err_start)
+    assert np.mean(err_end) < 0.4 * np.mean(err_start), (err_end, err_start)
+    assert np.allclose(c1, pin.centerOfMass(model, data, pin.integrate(model, q, (v + 0.5 * x_lin * dt) * dt)))
+
+
 def test_polygon_edges_and_distance():
     sq = convex_hull_ccw(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]]))
     E = polygon_edges(sq)

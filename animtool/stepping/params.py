@@ -112,16 +112,16 @@ class StepParams:
     edge_strip_m: float = 0.02
     """Depth of the support strip along a rolled foot's edge [m] (the toes and the
     shoe's rounded outsole stay on the floor as the heel lifts)."""
-    roll_stop_s: float = 0.1
-    """EXTENSION: after touchdown the trailing foot's roll (its push-off, heel rising) is
-    brought to rest with a time constant of this much [s] (roll acceleration at most
-    ``-roll_rate / roll_stop_s``), and mode 1 takes over only once the roll has stopped
-    (below ``roll_rest_rad_s``). Mode 1 holds every planted foot fixed in six axes: a foot
-    handed over still rolling (measured: 3.7 rad/s at the 120 Ns hand-back) is stopped
-    by the Baumgarte rows in a few milliseconds, its toe edge sliding 1-2 mm. 0 disables
-    both."""
     roll_rest_rad_s: float = 0.05
-    """The roll rate [rad/s] below which a rolled trailing foot counts as at rest."""
+    """EXTENSION: mode 1 takes over from the landing only once the trailing foot is flat
+    or its roll (push-off, heel rising) has come to rest, below this rate [rad/s]; at
+    most ``roll_wait_s`` after the pendulum's hand-back time. Mode 1 holds every planted
+    foot fixed in six axes: a foot handed over still rolling (measured: 3.7 rad/s at the
+    120 Ns hand-back) is stopped by the Baumgarte rows within milliseconds and its toe
+    edge slid 1-2 mm. (Braking the roll instead made landings infeasible.)"""
+    roll_wait_s: float = 0.4
+    """Longest wait for the trailing foot's roll to come to rest [s] (then mode 1 takes
+    over anyway)."""
     w_com_track: float = 1.0e4
     """Weight of the CoM task (the IPM path) in the step's QP [per (m/s^2)^2]."""
     w_swing: float = 1.0e4

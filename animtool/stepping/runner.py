@@ -230,11 +230,13 @@ class StepRunner:
         phi = float(pin.log3(M.rotation @ self.stance_ref.oMref.rotation.T) @ a) if a is not None else 0.0
         return phi, float(np.asarray(w) @ a) if a is not None else 0.0, float(q[self.ankle_iq])
 
-    @property
-    def roll_at_rest(self) -> bool:
-        """Whether the stance foot is flat or its roll has stopped (mode 1 may take over)."""
+    def roll_at_rest(self, t_s: float) -> bool:
+        """Whether mode 1 may take over at ``t_s``: the stance foot is flat, its roll has
+        stopped, or the wait for that (``roll_wait_s`` past the hand-back time) is over."""
         p = self.params
-        return not self.rolling or p.roll_stop_s <= 0 or abs(self.roll_rate) < p.roll_rest_rad_s
+        if not self.rolling or abs(self.roll_rate) < p.roll_rest_rad_s:
+            return True
+        return self.plan.t_handback_s is not None and t_s >= self.plan.t_handback_s + p.roll_wait_s - 1e-9
 
     def _update_rolling(self, q: np.ndarray, v: np.ndarray) -> None:
         """Heel-off when the stance ankle runs out of dorsiflexion; flat again when the roll
@@ -254,9 +256,8 @@ class StepRunner:
             self.rolling = False
             self.stance_ref = self.fc.foot_refs(q, [self.plan.stance])[0]
 
-    def _edge_rows(self, q: np.ndarray, v: np.ndarray, landed: bool = False) -> None:
-        """The rolling stance foot's rows for :class:`EdgeRoll` (see there); after
-        touchdown the roll is braked (``roll_stop_s``)."""
+    def _edge_rows(self, q: np.ndarray, v: np.ndarray) -> None:
+        """The rolling stance foot's rows for :class:`EdgeRoll` (see there)."""
         pin = self.pin
         model, data = self.model, self.data
         bp = self.bp
@@ -282,14 +283,10 @@ class StepRunner:
         phi, phid = float(rot @ a), float(w @ a)
         rhs_e = -drift_e - bp.foot_kp_per_s2 * e_pos - bp.foot_kd_per_s * ve
         rhs_p = P @ (-np.array(acc.angular) - bp.foot_kp_per_s2 * rot - bp.foot_kd_per_s * w)
-        roll_drift = float(a @ np.array(acc.angular))
-        lo_roll = brake_lower(phi, phid, 0.0, bp.joint_brake_rad_s2, self.dt) - roll_drift
-        hi_roll = np.inf
-        if landed and self.params.roll_stop_s > 0:
-            hi_roll = max(-phid / self.params.roll_stop_s - roll_drift, lo_roll)
+        lo_roll = brake_lower(phi, phid, 0.0, bp.joint_brake_rad_s2, self.dt) - float(a @ np.array(acc.angular))
         self.ctx.edge_J = np.vstack([Je, P @ J[3:6], a @ J[3:6]])
         self.ctx.edge_lb = np.concatenate([rhs_e, rhs_p, [lo_roll]])
-        self.ctx.edge_ub = np.concatenate([rhs_e, rhs_p, [hi_roll]])
+        self.ctx.edge_ub = np.concatenate([rhs_e, rhs_p, [np.inf]])
         self.roll, self.roll_rate = phi, phid
 
     def _task_targets(self, t: float, q: np.ndarray, v: np.ndarray, fq) -> tuple[float, float]:
@@ -415,7 +412,7 @@ class StepRunner:
         hull = self.support(q, landed)
         fq = replace(fq, edges=polygon_edges(hull), support_xy=hull)
         if self.rolling:
-            self._edge_rows(q, v, landed)
+            self._edge_rows(q, v)
         if not landed:
             self._retarget(t, fq)
         elif not self.support_done:
