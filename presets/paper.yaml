@@ -25,3 +25,6 @@ balance:
   zmp_margin_m: 0.0
   require_com_over_support: false
   require_capture_point_in_support: false
+  contact_at_step_end: false
+  joint_speed_limits_rad_s: {Spine: 1000, Head: 1000, LeftArm: 1000, RightArm: 1000, LeftForeArm: 1000,
+                             RightForeArm: 1000, LeftHand: 1000, RightHand: 1000}

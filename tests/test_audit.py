@@ -94,6 +94,25 @@ def test_catches_a_hand_keyed_lean(rig, standing):
     assert audit_clip(rig, slow, fps).clean  # the same bend, slow and small, is fine
 
 
+def test_hull_of_near_duplicate_soles():
+    """The support over a frame's window stacks the same sole three times, a fraction of
+    a millimetre apart: the hull must stay the outline (a gift-wrapping hull broke on this
+    and called a standing ZMP 4 cm outside)."""
+    from animtool.audit import _hull, distance_outside
+
+    foot = np.array([[-0.06, -0.04], [0.22, -0.05], [0.22, 0.02], [0.19, 0.04], [-0.06, 0.03]])
+    two = np.vstack([foot, foot + [0.6, -0.2]])
+    for seed in range(6):  # (seeds 1 and 5 broke the old hull)
+        rng = np.random.default_rng(seed)
+        pts = np.vstack([two + rng.normal(0, 3e-9, two.shape) for _ in range(3)])  # nanometres apart, as measured
+        hull = _hull(pts)
+        assert len(hull) <= 10
+        for p in two:
+            assert distance_outside(hull, p) < 1e-6
+        assert distance_outside(hull, np.array([0.5, -0.1])) < -0.03  # between the feet: inside
+        assert distance_outside(hull, np.array([0.3, 0.3])) > 0.2
+
+
 def test_geometry_helpers():
     sq = _hull(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.2]]))
     assert len(sq) == 4

@@ -149,9 +149,14 @@ def test_swing_spline_endpoints_derivatives_and_clearance():
     mid = (ts >= 0.6 + 0.25 / 3) & (ts <= 0.6 + 0.5 / 3)
     assert z[mid].min() >= 0.01  # clear by a centimetre over the middle third
     h = 1e-6
-    for t in (0.65, 0.7, 0.8):
+    for t in (0.61, 0.63, 0.65, 0.7, 0.8, 0.83, 0.845):  # (the end windows of the extra lift too)
         assert np.allclose((p.position(t + h) - p.position(t - h)) / (2 * h), p.velocity(t), atol=1e-5)
         assert np.allclose((p.velocity(t + h) - p.velocity(t - h)) / (2 * h), p.acceleration(t), atol=1e-3)
+    # the foot leaves and meets the floor steeply: wherever it is still more than 2 mm
+    # from its end points horizontally, it is at least 2 mm up (no skid along the floor)
+    xy = np.array([p.position(t)[:2] for t in ts])
+    far = (np.linalg.norm(xy - A[:2], axis=1) > 0.002) & (np.linalg.norm(xy - B[:2], axis=1) > 0.002)
+    assert z[far].min() >= 0.002
 
 
 # ---------------------------------------------------------------------- whole clips

@@ -122,6 +122,22 @@ class StepParams:
     roll_wait_s: float = 0.4
     """Longest wait for the trailing foot's roll to come to rest [s] (then mode 1 takes
     over anyway)."""
+    swing_floor_brake_mps2: float = 30.0
+    """EXTENSION: the swing sole never goes below the floor: each outline point may only
+    descend as fast as it can stop at the floor with this deceleration [m/s^2] (hard rows
+    in the step's QP, :class:`~animtool.stepping.upper_body.SwingAboveFloor`; measured
+    without: the foot sank up to 3.7 mm before touchdown on 80-100 Ns steps); 0 disables
+    them."""
+    swing_hover_s: float = 0.01
+    """EXTENSION: a swing sole point moving along the floor at speed ``u`` keeps at least
+    ``swing_hover_s * u`` above it (at most ``swing_hover_max_m``): the foot sets down
+    as it stops, not skidding in (the swing's soft PD lags the spline by about 0.1 m/s at
+    the end). Measured on 100 Ns from behind: skid 1.96 mm with the floor bound alone,
+    1.25 mm with 0.01 s / 3 mm; 0.03 s / 8 mm keeps the foot above the landing tolerance
+    (5 mm) at touchdown, and every step is refused. (Finishing the horizontal travel
+    earlier on the spline, at 90-95 % of the swing, made the skid worse: 3-4 mm.)"""
+    swing_hover_max_m: float = 0.003
+    """[m] cap of the hover height of :attr:`swing_hover_s`."""
     w_com_track: float = 1.0e4
     """Weight of the CoM task (the IPM path) in the step's QP [per (m/s^2)^2]."""
     w_swing: float = 1.0e4

@@ -190,13 +190,14 @@ class StepRunner:
         knee = rig.segment(rig.segment(plan.swing).parent)
         self.knee_iq, self.knee_iv = knee.idx_q, knee.idx_v
         self.stance = plan.stance_ref
+        self.swing_sole = np.array([[p_[0], p_[1], 0.0] for p_ in rig.segment(plan.swing).sole_m])
 
     def _qp(self, landed: bool, rolling: bool) -> StepQP:
         key = (landed, rolling)
         if key not in self.qps:
             n = (0 if rolling else 1) + (1 if landed else 0)
             self.qps[key] = StepQP(self.rig, self.bp, self.params, n_feet=n, swinging=not landed, rolling=rolling,
-                                   solver=self.solver)
+                                   solver=self.solver, n_sole_points=len(self.swing_sole))
         return self.qps[key]
 
     def _feet(self, q: np.ndarray, landed: bool) -> list:
@@ -344,6 +345,21 @@ class StepRunner:
             self.ctx.knee_J, self.ctx.knee_drift = Jk, np.zeros(1)
             self.ctx.knee_target = np.array([kddr + p.swing_kp_per_s2 * (kr - q[self.knee_iq])
                                              + p.swing_kd_per_s * (kdr - v[self.knee_iv])])
+            # the sole's outline above the floor (each point stoppable at z = 0)
+            R = M.rotation
+            rs = (R @ self.swing_sole.T).T  # (n, 3) offsets from the sole origin, world axes
+            z = M.translation[2] + rs[:, 2]
+            # vertical rows of J_lin - [r]x J_ang: J_z - (r_x J_wy - r_y J_wx)
+            Jz = J[2][None, :] - (rs[:, 0:1] * J[4][None, :] - rs[:, 1:2] * J[3][None, :])
+            zd = Jz @ v
+            al, aa = np.array(acc.linear), np.array(acc.angular)
+            drift_z = al[2] + (aa[0] * rs[:, 1] - aa[1] * rs[:, 0]) + np.cross(w, np.cross(w, rs))[:, 2]
+            # a point still moving along the floor keeps clear of it (it lands when it has stopped)
+            vh = np.linalg.norm((vo[None, :] + np.cross(w, rs))[:, :2], axis=1)
+            z_min = np.minimum(p.swing_hover_s * vh, p.swing_hover_max_m)
+            lo = np.array([brake_lower(float(zi), float(zdi), float(zm), p.swing_floor_brake_mps2, self.dt)
+                           for zi, zdi, zm in zip(z, zd, z_min)])
+            self.ctx.floor_J, self.ctx.floor_lb = Jz, lo - drift_z
         return float(np.linalg.norm(e_c)), e_toe
 
     def _retarget(self, t: float, fq) -> None:

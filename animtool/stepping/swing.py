@@ -45,7 +45,6 @@ moving forward at 0.38 m/s, and the 120 Ns step's clip skidded 2 mm at touchdown
 LIFT_WINDOW = 0.15
 """Share of the swing at each end over which :data:`LIFT_FIRST_M` is added or removed."""
 
-
 def _smooth7(u: float, derivative: int = 0) -> float:
     """The C3 smoothstep 35u^4 - 84u^5 + 70u^6 - 20u^7 on [0, 1] (0 below, 1 above), or
     its first or second derivative."""

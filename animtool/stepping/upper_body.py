@@ -70,6 +70,10 @@ class StepContext(Context):
     knee_drift: np.ndarray | None = None
     knee_target: np.ndarray | None = None
     """(1,) the swing knee's wanted acceleration (its flexion profile + PD) [rad/s^2]."""
+    floor_J: np.ndarray | None = None
+    """(n, nv) the swing sole outline points' vertical Jacobian rows."""
+    floor_lb: np.ndarray | None = None
+    """(n,) their least vertical acceleration [m/s^2] (drift removed): above the floor."""
 
 
 class ComTrack(Piece):
@@ -158,6 +162,26 @@ class EdgeRoll(Piece):
         return Fill({"edge_J": ctx.edge_J}, lb=lb, ub=ub)
 
 
+class SwingAboveFloor(Piece):
+    """EXTENSION: the swing sole's outline points stay above the floor: each point's
+    vertical acceleration is bounded below so that it can still stop at z = 0
+    (mode 1's braking bound, :func:`~animtool.balance.pieces.brake_lower`), one row per
+    point [m/s^2]. The swing task alone is a soft PD: its lag let the foot meet the floor
+    early and sink up to 3.7 mm before touchdown (80-100 Ns steps)."""
+
+    name = "swing_above_floor"
+
+    def __init__(self, n_points: int):
+        self.n = n_points
+
+    def build(self, S):
+        J = S.param("floor_J", (self.n, S.nv))
+        return Rows(S.ca.mtimes(J, S.x), self.n, tol=1e-6)
+
+    def fill(self, fq, ctx):
+        return Fill({"floor_J": ctx.floor_J}, lb=np.asarray(ctx.floor_lb, dtype=float), ub=np.full(self.n, np.inf))
+
+
 class UpperPostureReturn(PostureReturn):
     """Mode 1's posture return on the upper body only (the legs follow the step's tasks)."""
 
@@ -221,11 +245,12 @@ class StepQP(BalanceQP):
             gains, ZMP margin); step: :class:`StepParams` (task weights).
         n_feet: feet held fixed (the stance foot while flat, the landed foot after
             touchdown); swinging: whether the swing foot's task is in the problem; rolling:
-            the stance foot rolls over its edge (:class:`EdgeRoll`).
+            the stance foot rolls over its edge (:class:`EdgeRoll`); n_sole_points: the
+            swing sole's outline points kept above the floor (:class:`SwingAboveFloor`).
     """
 
     def __init__(self, rig, params, step, *, n_feet: int, swinging: bool, rolling: bool = False,
-                 solver: str = "qpoases"):
+                 solver: str = "qpoases", n_sole_points: int = 0):
         params = step_balance_params(params, step)
         pieces = [ZmpInSupport(), VerticalForce(), Friction(params.friction), ComTrack(step.w_com_track),
                   FrameTrack("pelvis", [step.w_pelvis] * 3), Effort(rig, params)]
@@ -238,6 +263,8 @@ class StepQP(BalanceQP):
         if swinging:
             pieces.append(FrameTrack("swing", [step.w_swing] * 3 + [step.w_swing_orientation] * 3))
             pieces.append(FrameTrack("knee", [step.w_swing_knee]))
+            if step.swing_floor_brake_mps2 > 0 and n_sole_points > 0:
+                pieces.append(SwingAboveFloor(n_sole_points))
         if params.w_posture > 0:
             pieces.append(UpperPostureReturn(rig, params))
         if step.w_acceleration_rate > 0:
