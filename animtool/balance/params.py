@@ -111,8 +111,8 @@ class BalanceParams:
     (:data:`HUMAN_JOINT_SPEEDS_RAD_S`): spine 3 rad/s (170 deg/s; trunk flexion in trip
     recoveries peaks at about 100-200 deg/s, Grabiner et al. 1993, Pavol et al. 2001),
     head on trunk 5 rad/s, shoulders, elbows and wrists 8 rad/s (460 deg/s, a fast
-    reach; arm swings in balance reactions are slower). Mode 1's planted limits do not
-    move with them (42.0 / 28.9 Ns)."""
+    reach; arm swings in balance reactions are slower). Mode 1's planted limits barely
+    move with them: 41.1 / 28.3 Ns, 41.1 / 28.6 Ns with the bounds at 1000 rad/s."""
     foot_kp_per_s2: float = 400.0
     """Feet fixed: Baumgarte feedback on foot pose drift [1/s^2] (METHOD.md: without it the
     feet drift 0.6-8.7 mm over 3 s)."""
@@ -139,9 +139,9 @@ class BalanceParams:
     """How far inside the support the capture point must stay [m]; negative: how far
     outside it may go. -2 cm: the trunk and arms' angular momentum moves the centroidal
     moment pivot beyond the ZMP (the hip strategy), so planted balance still holds a
-    capture point slightly past the soles. Measured: at 0 the front limit falls from
+    capture point slightly past the soles. Measured: at 0 the front limit fell from
     28.9 to 25.8 Ns (pushes the QP holds are called lost); at -2 cm both limits are as
-    without the check (behind 42.0 Ns, front 28.9 Ns) and 120 Ns still steps at 0.38 s."""
+    without the check (session 3: behind 41.1 Ns, front 28.3 Ns, with and without)."""
     contact_at_step_end: bool = True
     """EXTENSION: the ZMP, vertical-force and friction rows hold at the end of each
     simulation step as well as at its start (:class:`~animtool.balance.pieces.WrenchAtStepEnd`).
@@ -151,7 +151,9 @@ class BalanceParams:
     RNEA at each step's start equals the QP's ZMP to 1e-9, but the ZMP recomputed from
     the clip's own frames (the second difference averages two steps) was up to 25 cm
     outside in the late swing, with the vertical force at 100 N. Both ends inside make the
-    whole step inside (the wrench is close to linear over 4 ms)."""
+    whole step inside (the wrench is close to linear over 4 ms). The planted limits leaned
+    on that drift a little: 42.0 / 28.9 Ns without these rows, 41.1 / 28.3 Ns with them
+    (``animtool threshold --from behind|front``)."""
     root_regularization: float = 1e-4
     """Tiny weight on the root's accelerations so the QP's Hessian is positive definite."""
 

@@ -37,11 +37,12 @@ class StepParams:
     of the foot, the metatarsal heads the foot rolls about at heel-off: the toes bend,
     they are no lever; backwards and sideways that is the CoP at the heel or edge),
     ``cop`` (the CoP at the switch, the toe tip of our rigid foot plate) or ``ankle``
-    (eq. 16's pendulum pivot). Measured on 120 Ns from behind with the final model
-    (``--set step.tilt_from=...``): from the ball 0.70 m, leg ratio 1.23, stepped; from
-    the toe tip 0.66 m, 1.24, stepped; from the ankle 0.84 m, out of the legs' reach by
-    7.9 cm (a fall). The ball is the anatomical fulcrum; it was chosen when the toe tip
-    still fell (0.53 m, before the reaction time and the landed foot's CoP)."""
+    (eq. 16's pendulum pivot). Measured on 120 Ns from behind (``--set
+    step.tilt_from=...``, session 3's model): from the ball 0.74 m, leg ratio 1.25,
+    stepped, ``check`` clean; from the toe tip 0.71 m, 1.25, stepped (2.1 mm touchdown
+    skid); from the ankle 0.85 m, out of the legs' reach by 8.0 cm (a fall). The ball is
+    the anatomical fulcrum; it was chosen when the toe tip still fell (0.53 m, before the
+    reaction time and the landed foot's CoP)."""
     step_side_fraction: float = 0.5
     """EXTENSION: the landed foot's centre sits this many sole widths to the swing side
     of the CoM's line of fall [-] (0.5: the sole's inner edge on that line; Hof 2010:
