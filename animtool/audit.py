@@ -1,9 +1,11 @@
 """``animtool check``: an independent physics audit of any clip on a rig.
 
-It reads the BVH back, maps it onto the rig, differentiates the configurations (central
-finite differences on the configuration manifold, optionally after a zero-phase
-low-pass), runs Pinocchio's inverse dynamics (RNEA) with the push as an external force,
-and takes the ground wrench from the root's generalised force. From it: the ZMP (CoP),
+It reads the BVH back, maps it onto the rig, differentiates the configurations (finite
+differences on the configuration manifold, optionally after a zero-phase low-pass) and
+recomputes the ground wrench with the push as an external force: by default as the rate
+of the centroidal momentum (the CoM's second difference; Pinocchio's centroidal angular
+momentum differenced between the frame midpoints), or (``method="rnea"``) by Pinocchio's
+inverse dynamics at each frame, the root's generalised force. From it: the ZMP (CoP),
 compared with the support polygon of the feet in contact (contacts detected from the
 clip itself: sole low and slow), the friction the floor must supply, the vertical force.
 From the kinematics: foot slide during contact, ground penetration, joint-range
@@ -30,6 +32,12 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .conventions import GRAVITY_MPS2
+
+
+AUDIT_METHODS = ("momentum", "rnea")
+"""How the ground wrench is recomputed from the frames: ``momentum`` (default) as the rate
+of the centroidal momentum, ``rnea`` by Pinocchio's RNEA on central differences at each
+frame (see :func:`audit_clip`)."""
 
 
 @dataclass(frozen=True)
@@ -206,16 +214,29 @@ def push_force_per_frame(push, F: int, fps: float, samples: int = 64) -> np.ndar
 
 
 def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | None = None,
-               cutoff_hz: float | None = None, frame_range: tuple[int, int] | None = None) -> AuditResult:
+               cutoff_hz: float | None = None, frame_range: tuple[int, int] | None = None,
+               method: str = "momentum") -> AuditResult:
     """Audit configurations ``Q`` (F, nq) at ``fps`` on ``rig`` with an optional push.
 
     ``cutoff_hz``: low-pass before differentiating (None: 8 Hz for clips above 60 fps,
     none otherwise). ``frame_range``: [first, last) frames to judge (default: all but the
-    two end frames, which have no central difference).
+    two end frames, which have no central difference). ``method`` (:data:`AUDIT_METHODS`):
+    the ground wrench as the rate of the centroidal momentum (``momentum``: the CoM's
+    second difference, exactly the triangle-window mean of its acceleration, and the
+    centroidal angular momentum differenced between the frame midpoints, where first
+    differences are second-order velocities), or RNEA at each frame on its central
+    differences (``rnea``). The two agree on slow motion (the default clip: within a
+    millimetre); at 30 fps on fast motion RNEA's single-configuration evaluation of a
+    33 ms window is the worse estimate: on the 55 Ns step sampled from its 240 Hz
+    simulation (clean at 240 fps), RNEA put one late-swing frame 6.6 cm outside the
+    stance foot where the 240 Hz motion had it inside, the momentum method inside.
     """
     import pinocchio as pin
 
+    if method not in AUDIT_METHODS:
+        raise ValueError(f"unknown audit method {method!r}; valid: {', '.join(AUDIT_METHODS)}")
     limits = limits or AuditLimits()
+    mass = rig.total_mass()
     if cutoff_hz is None:
         cutoff_hz = 8.0 if fps > 60 else 0.0
     model = rig.model
@@ -267,19 +288,42 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     zmp_out = np.full(F, np.nan)
     fz = np.full(F, np.nan)
     fric = np.full(F, np.nan)
+    if method == "momentum":
+        # the ground wrench is the rate of the centroidal momentum (plus gravity and the
+        # push): linear from second differences of the CoM, angular from differences of
+        # the centroidal angular momentum at the frame midpoints (first-difference
+        # velocities there are second-order accurate)
+        com_f = np.array([pin.centerOfMass(model, data, q) for q in Qf])
+        L_mid = np.zeros((max(F - 1, 0), 3))
+        for i in range(F - 1):
+            qm = pin.interpolate(model, Qf[i], Qf[i + 1], 0.5)
+            vm = pin.difference(model, Qf[i], Qf[i + 1]) * fps
+            pin.computeCentroidalMomentum(model, data, qm, vm)
+            L_mid[i] = data.hg.angular
+        g_vec = np.array([0.0, 0.0, -GRAVITY_MPS2])
     for i in range(lo, hi):
-        fext = [pin.Force.Zero() for _ in range(model.njoints)]
-        pin.framesForwardKinematics(model, data, Qf[i])  # oMi at this frame (rnea does not set it)
-        oMroot = data.oMi[1].copy()
-        if push is not None and np.any(Fpush[i]):
-            Mb = data.oMf[push_fid]
-            r = Mb.act(np.asarray(push.point_m, dtype=float))
-            jid = model.frames[push_fid].parentJoint
-            fw = pin.Force(Fpush[i], np.cross(r, Fpush[i]))
-            fext[jid] = data.oMi[jid].actInv(fw)
-        tau = pin.rnea(model, data, Qf[i], V[i], A[i], fext)
-        w = oMroot.act(pin.Force(tau[0:3], tau[3:6]))  # ground wrench, world, about the origin
-        Fg, Mo = w.linear, w.angular
+        if method == "momentum":
+            c = com_f[i]
+            Fg = mass * ((com_f[i + 1] - 2.0 * c + com_f[i - 1]) * fps * fps - g_vec) - Fpush[i]
+            M_c = (L_mid[i] - L_mid[i - 1]) * fps  # about the CoM
+            if push is not None and np.any(Fpush[i]):
+                pin.framesForwardKinematics(model, data, Qf[i])
+                r = data.oMf[push_fid].act(np.asarray(push.point_m, dtype=float))
+                M_c = M_c - np.cross(r - c, Fpush[i])
+            Mo = M_c + np.cross(c, Fg)  # about the world origin
+        else:  # RNEA on central differences at the frame
+            fext = [pin.Force.Zero() for _ in range(model.njoints)]
+            pin.framesForwardKinematics(model, data, Qf[i])  # oMi at this frame (rnea does not set it)
+            oMroot = data.oMi[1].copy()
+            if push is not None and np.any(Fpush[i]):
+                Mb = data.oMf[push_fid]
+                r = Mb.act(np.asarray(push.point_m, dtype=float))
+                jid = model.frames[push_fid].parentJoint
+                fw = pin.Force(Fpush[i], np.cross(r, Fpush[i]))
+                fext[jid] = data.oMi[jid].actInv(fw)
+            tau = pin.rnea(model, data, Qf[i], V[i], A[i], fext)
+            w = oMroot.act(pin.Force(tau[0:3], tau[3:6]))  # ground wrench, world, about the origin
+            Fg, Mo = np.array(w.linear), np.array(w.angular)
         fz[i] = Fg[2]
         in_contact = [f.name for f in feet if contact[f.name][i]]
         window = [sole_pts[f.name][j][:, :2] for f in feet for j in (i - 1, i, i + 1)
@@ -388,6 +432,7 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
         "final_com_speed_mps": final_speed,
         "final_com_inside_support_m": float(-final_com_out) if math.isfinite(final_com_out) else None,
         "filter_cutoff_hz": cutoff_hz,
+        "method": method,
         "frames_judged": [int(lo), int(hi)],
         "limits": asdict(limits),
     }

@@ -363,9 +363,11 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
               help="Push preset the clip was made with (default: from the report beside the clip, else none).")
 @click.option("--cutoff-hz", type=float, default=None,
               help="Low-pass before differentiating [Hz] (default: 8 Hz above 60 fps, none otherwise).")
+@click.option("--method", type=click.Choice(["momentum", "rnea"]), default="momentum", show_default=True,
+              help="Ground wrench from differences of the centroidal momentum, or RNEA at each frame.")
 @click.option("--json", "as_json", is_flag=True, help="Print the audit as JSON (with per-frame tracks) on stdout.")
 @verbosity
-def check(clip, rig_name, push_name, cutoff_hz, as_json):
+def check(clip, rig_name, push_name, cutoff_hz, method, as_json):
     """Audit the physics of a BVH clip (ours or hand-keyed), independently of the solver.
 
     Inverse dynamics on finite differences of the clip give the ground wrench; the ZMP
@@ -406,7 +408,7 @@ def check(clip, rig_name, push_name, cutoff_hz, as_json):
         push = push_from_report(report) if report else None
     if cutoff_hz is not None and cutoff_hz < 0:
         raise click.BadParameter("must be >= 0", param_hint="--cutoff-hz")
-    res = audit_clip(rig, Q, motion.fps, push, cutoff_hz=cutoff_hz)
+    res = audit_clip(rig, Q, motion.fps, push, cutoff_hz=cutoff_hz, method=method)
     s = res.summary
     info(("clean" if res.clean else "VIOLATIONS") + f": {path} ({res.frames} frames at {res.fps:g} fps, push "
          + (f"{push.impulse_Ns:.1f} Ns on {push.body}" if push else "none") + ")")

@@ -47,6 +47,22 @@ def test_audit_zmp_agrees_with_the_qp(default_run, rig):
     assert np.nanmedian(err) < 0.002
 
 
+def test_both_audit_methods_agree_on_slow_motion(default_run, rig):
+    """Centroidal-momentum differences and RNEA on central differences give the same
+    ground wrench on the default (planted, slow) clip."""
+    clip = default_run.clip
+    a = audit_clip(rig, clip.q, clip.fps, clip.push)
+    b = audit_clip(rig, clip.q, clip.fps, clip.push, method="rnea")
+    assert a.summary["method"] == "momentum" and b.summary["method"] == "rnea"
+    za, zb = a.per_frame["zmp_xy_m"], b.per_frame["zmp_xy_m"]
+    ok = np.isfinite(za[:, 0]) & np.isfinite(zb[:, 0])
+    assert ok.sum() > 80
+    assert np.percentile(np.abs(za[ok] - zb[ok]), 95) < 0.002
+    assert np.allclose(a.per_frame["vertical_force_N"][ok], b.per_frame["vertical_force_N"][ok], atol=5.0)
+    with pytest.raises(ValueError, match="momentum, rnea"):
+        audit_clip(rig, clip.q, clip.fps, clip.push, method="newton")
+
+
 def test_audit_without_the_push_sees_an_impossible_zmp(default_run, rig):
     """Leave the push out and the same motion needs a ZMP far outside the feet."""
     clip = default_run.clip

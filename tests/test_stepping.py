@@ -231,6 +231,24 @@ def test_stepped_clip_passes_the_30fps_check(rig, clips):
     assert a.summary["final_com_speed_mps"] < 0.02
 
 
+def test_the_30fps_audit_follows_the_simulated_motion(rig, clips):
+    """The 55 Ns step is physical at its own rate (its 240 Hz frames pass the audit); its
+    30 fps subsample must pass too. RNEA evaluated at each 30 fps frame puts one frame of
+    the late swing 6.6 cm outside the stance foot (the reason the audit differences the
+    centroidal momentum instead); both methods see the same clip otherwise."""
+    from animtool.audit import audit_clip
+    from animtool.generate import generate
+    from animtool.presets import load_preset
+
+    r240 = generate(rig, load_preset("push-behind-55Ns", ["clip.fps=240"]), rig.pose_q("standing"))
+    assert audit_clip(rig, r240.clip.q, 240.0, r240.clip.push, cutoff_hz=0.0).clean
+    r = clips["push-behind-55Ns"]
+    assert np.allclose(r.clip.q, r240.clip.q[::8])  # the 30 fps clip is the same motion
+    assert audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push).clean
+    rnea = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, method="rnea")
+    assert not rnea.clean and rnea.summary["zmp_outside_frames"] <= 2
+
+
 def test_planted_balance_is_tried_first(rig, clips):
     """Fig. 15's order: mode 1 holds on planted feet from the push until its capture point
     leaves the feet (the switch), then the step; during the step the trunk bends forward
