@@ -36,12 +36,14 @@ times the mean); 0.2 spreads it (peak 1.5 times the mean) with the foot still le
 and meeting the floor at a steep angle."""
 
 
-LIFT_FIRST_M = 0.005
+LIFT_FIRST_M = 0.008
 """The sole is raised this much [m] near each end of the swing, on top of the spline
 (:func:`_lift_first`): it leaves the floor and meets it moving mostly vertically. The
 spline alone comes in flat: at 90 % of the swing the sole is 1 mm above the floor still
 moving forward at 0.38 m/s, and the 120 Ns step's clip skidded 2 mm at touchdown
-(people's swing foot, too, has all but stopped moving forward at heel strike)."""
+(people's swing foot, too, has all but stopped moving forward at heel strike). Measured
+(`animtool check`, 30 fps): with 5 mm the 44 Ns step still skidded 1.6 mm at lift-off
+(the frame after lift-off sees the sole 3.5 mm up, moving); with 8 mm 0.06 mm."""
 LIFT_WINDOW = 0.15
 """Share of the swing at each end over which :data:`LIFT_FIRST_M` is added or removed."""
 
