@@ -102,11 +102,15 @@ class StepParams:
     """... [1/s], critical for ``foot_kp_per_s2``."""
     max_joint_accel_rad_s2: float = float("inf")
     """EXTENSION: joint acceleration bound in the step's QP [rad/s^2] (inf: none)."""
-    max_roll_rad: float = 0.8
+    max_roll_rad: float = 1.2
     """EXTENSION: the stance foot rolls over the sole edge the body falls over (heel-off
     when falling forward) once its ankle runs out of dorsiflexion, up to this angle [rad]
-    (0: it stays flat). People do: a forward recovery step ends on the stance forefoot.
-    While rolled only a strip along that edge supports (``edge_strip_m``)."""
+    (0: it stays flat), braked like a joint limit. People do: a forward recovery step ends
+    on the stance forefoot. While rolled only a strip along that edge supports
+    (``edge_strip_m``). 1.2 rad (69 deg): about the foot's pitch at toe-off (the toes
+    dorsiflex 60-90 deg). Until session 3 the angle was not enforced: the walking push's
+    stance foot rolled to 95 deg, past upright; bounded at the old 0.8 rad, its step is
+    refused (the CoM strays 3.4 cm from the pendulum)."""
     flat_roll_rad: float = 0.005
     """A roll below this [rad] (0.3 deg, under 1.5 mm heel lift) still counts as flat
     (the whole sole supports); above it only the edge strip does."""
@@ -130,8 +134,9 @@ class StepParams:
     without: the foot sank up to 3.7 mm before touchdown on 80-100 Ns steps); 0 disables
     them."""
     swing_hover_s: float = 0.01
-    """EXTENSION: a swing sole point moving along the floor at speed ``u`` keeps at least
-    ``swing_hover_s * u`` above it (at most ``swing_hover_max_m``): the foot sets down
+    """EXTENSION: in the second half of the swing, a sole point moving along the floor at
+    speed ``u`` keeps at least ``swing_hover_s * u`` above it (at most
+    ``swing_hover_max_m``): the foot sets down
     as it stops, not skidding in (the swing's soft PD lags the spline by about 0.1 m/s at
     the end). Measured on 100 Ns from behind: skid 1.96 mm with the floor bound alone,
     1.25 mm with 0.01 s / 3 mm; 0.03 s / 8 mm keeps the foot above the landing tolerance

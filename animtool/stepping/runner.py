@@ -284,10 +284,14 @@ class StepRunner:
         phi, phid = float(rot @ a), float(w @ a)
         rhs_e = -drift_e - bp.foot_kp_per_s2 * e_pos - bp.foot_kd_per_s * ve
         rhs_p = P @ (-np.array(acc.angular) - bp.foot_kp_per_s2 * rot - bp.foot_kd_per_s * w)
-        lo_roll = brake_lower(phi, phid, 0.0, bp.joint_brake_rad_s2, self.dt) - float(a @ np.array(acc.angular))
+        roll_drift = float(a @ np.array(acc.angular))
+        lo_roll = brake_lower(phi, phid, 0.0, bp.joint_brake_rad_s2, self.dt) - roll_drift
+        # ... and at most max_roll_rad (the toes' range), braked like a joint limit
+        hi_roll = -brake_lower(-phi, -phid, -self.params.max_roll_rad, bp.joint_brake_rad_s2, self.dt) - roll_drift
+        hi_roll = max(hi_roll, lo_roll)
         self.ctx.edge_J = np.vstack([Je, P @ J[3:6], a @ J[3:6]])
         self.ctx.edge_lb = np.concatenate([rhs_e, rhs_p, [lo_roll]])
-        self.ctx.edge_ub = np.concatenate([rhs_e, rhs_p, [np.inf]])
+        self.ctx.edge_ub = np.concatenate([rhs_e, rhs_p, [hi_roll]])
         self.roll, self.roll_rate = phi, phid
 
     def _task_targets(self, t: float, q: np.ndarray, v: np.ndarray, fq) -> tuple[float, float]:
@@ -354,9 +358,10 @@ class StepRunner:
             zd = Jz @ v
             al, aa = np.array(acc.linear), np.array(acc.angular)
             drift_z = al[2] + (aa[0] * rs[:, 1] - aa[1] * rs[:, 0]) + np.cross(w, np.cross(w, rs))[:, 2]
-            # a point still moving along the floor keeps clear of it (it lands when it has stopped)
+            # coming in to land, a point still moving along the floor keeps clear of it (it sets
+            # down as it stops); at lift-off the spline's own lift does that
             vh = np.linalg.norm((vo[None, :] + np.cross(w, rs))[:, :2], axis=1)
-            z_min = np.minimum(p.swing_hover_s * vh, p.swing_hover_max_m)
+            z_min = np.minimum(p.swing_hover_s * vh, p.swing_hover_max_m) if s_ >= 0.5 else np.zeros(len(z))
             lo = np.array([brake_lower(float(zi), float(zdi), float(zm), p.swing_floor_brake_mps2, self.dt)
                            for zi, zdi, zm in zip(z, zd, z_min)])
             self.ctx.floor_J, self.ctx.floor_lb = Jz, lo - drift_z
