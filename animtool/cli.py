@@ -332,9 +332,12 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
          + f"; ZMP margin min {m['zmp_margin_min_m'] * 1000:.1f} mm, CoM drop {m['com_drop_max_m'] * 100:.1f} cm")
     for st in report.get("steps") or []:
         if st.get("touchdown_s") is not None:
+            lr = st.get("leg_ratio")
             info(f"  step: {st['foot']} lifted at {st['liftoff_s']:.3f} s, landed at {st['touchdown_s']:.3f} s at "
                  f"({st['landing_position_m'][0]:.2f}, {st['landing_position_m'][1]:.2f}) m, leg ratio "
-                 f"{st['leg_ratio']:.2f}")
+                 + (f"{lr:.2f}" if lr is not None else "- (no tilt towards the step at touchdown)"))
+        elif st.get("liftoff_s") is not None:
+            info(f"  step: {st['foot']} lifted at {st['liftoff_s']:.3f} s, no touchdown")
     w = report.get("walk")
     if w is not None:
         info(f"  walk: pushed at {w['takeover_s']:.3f} s (frame {w['takeover_frame']}, "

@@ -26,9 +26,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .balance.frame import FrameComputer, polygon_edges
+from .balance.frame import FrameComputer, polygon_edges, signed_distance_inside
 from .balance.pieces import Context
-from .balance.qp import BalanceQP
+from .balance.qp import BalanceQP, capture_point
 from .clip import Clip, frame_count
 from .presets import Preset, resolve_push
 
@@ -281,8 +281,21 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 steps[-1]["touchdown_s"] = round(t1, 6)
                 events.append({"kind": "touchdown", "time_s": t1, "foot": plan.swing})
                 steps[-1].update(_touchdown_figures(rig, q, v, plan))
-            if (plan.fall_time_s is not None and mode == "landing" and len(steps) < step_params.max_steps
-                    and t1 >= min(plan.t_touchdown_s + step_params.double_support_s, plan.fall_time_s) - 1e-9):
+            second = (plan.fall_time_s is not None and mode == "landing" and len(steps) < step_params.max_steps
+                      and t1 >= min(plan.t_touchdown_s + step_params.double_support_s, plan.fall_time_s) - 1e-9)
+            if (not second and mode == "landing" and len(steps) < step_params.max_steps
+                    and step_params.next_step_capture_out_m is not None
+                    and abs(t1 - (plan.t_touchdown_s + step_params.double_support_s)) < 0.5 * dt):
+                # the landing's pendulum may call the body stoppable with the capture point
+                # well out of the new support (hand-back slack); after the double support the
+                # trailing foot steps if it is further out than next_step_capture_out_m
+                pin.centerOfMass(model, data, q, v)
+                xi = capture_point(np.array(data.com[0]), np.array(data.vcom[0]))
+                out = -signed_distance_inside(polygon_edges(runner.support(q, True)), xi)
+                if out > step_params.next_step_capture_out_m:
+                    second = True
+                    plan.reason = f"the capture point is {out * 100:.1f} cm outside the new support"
+            if second:
                 # this step cannot stop the body: after a short double support (or at once
                 # if the pendulum says the body is lost sooner) the trailing foot steps
                 # (Hof 2010: recovery within two steps)

@@ -87,6 +87,19 @@ def test_single_support_push_continues_the_swing_leg_with_a_longer_step(fig16):
         assert "cannot stop" in rep["fall_reason"] or "did not stop" in rep["fall_reason"]
 
 
+def test_the_trailing_foot_steps_when_the_capture_point_is_out(fig16):
+    """After the long step the walker's capture point is well outside the new support
+    (the landing's pendulum would have handed back to mode 1 with 10 cm of slack): the
+    trailing foot steps after the double support (``next_step_capture_out_m``)."""
+    w, r = fig16
+    rep = r.report()
+    st = rep["steps"]
+    assert len(st) >= 2 and st[1]["foot"] == "LeftFoot"
+    assert st[1]["liftoff_s"] == pytest.approx(st[0]["touchdown_s"] + 0.1, abs=1 / 240 + 1e-9)
+    ev = next(e for e in rep["events"] if e["kind"] == "step_not_enough")
+    assert "capture point" in ev["reason"]
+
+
 @pytest.mark.parametrize("stem", WALKS)
 @pytest.mark.parametrize("moment", ["after_heel_strike", "mid_stance", "before_toe_off"])
 def test_every_gait_phase_gives_a_valid_outcome(rig, walks, stem, moment):
@@ -147,4 +160,7 @@ def test_cli_walk_push_writes_and_reports(tmp_path):
     rep = json.loads(r.stdout)
     assert "walk" in rep and rep["walk"]["takeover_frame"] > 0
     assert "walk: pushed at" in r.stderr
+    for st in rep["steps"]:  # every step is listed, even one whose leg ratio is undefined
+        if st["liftoff_s"] is not None:
+            assert f"step: {st['foot']} lifted at {st['liftoff_s']:.3f} s" in r.stderr
     assert (tmp_path / "w.bvh").exists() and (tmp_path / "w.usda").exists()

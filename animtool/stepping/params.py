@@ -144,6 +144,11 @@ class StepParams:
     earlier on the spline, at 90-95 % of the swing, made the skid worse: 3-4 mm.)"""
     swing_hover_max_m: float = 0.003
     """[m] cap of the hover height of :attr:`swing_hover_s`."""
+    next_step_capture_out_m: float | None = 0.05
+    """EXTENSION: after a step's double support (``double_support_s``), the trailing foot
+    steps too when the capture point is more than this outside the new support [m], even
+    if the landing's pendulum called the body stoppable (it hands back with up to
+    ``handback_capture_slack_m`` of slack); null: only on the pendulum's verdict."""
     w_com_track: float = 1.0e4
     """Weight of the CoM task (the IPM path) in the step's QP [per (m/s^2)^2]."""
     w_swing: float = 1.0e4
