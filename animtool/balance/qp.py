@@ -110,10 +110,19 @@ class BalanceQP:
         self._build_solver()
         self._x_prev = np.zeros(S.nv)
         # per-joint speed bounds (velocity indices, limits); an unknown joint is a RigError
-        lim = [(seg.idx_v + k, float(v)) for name, v in params.joint_speed_limits_rad_s.items()
-               if math.isfinite(float(v)) for seg in [rig.segment(name)] for k in range(seg.nq)]
-        self._speed_iv = np.array([i for i, _ in lim], dtype=int)
-        self._speed_lim = np.array([v for _, v in lim], dtype=float)
+        iv_lim, v_lim = [], []
+        for name, vmax in params.joint_speed_limits_rad_s.items():
+            seg = rig.segment(name)
+            if seg.is_root:
+                from ..errors import PresetError
+
+                raise PresetError(f"balance.joint_speed_limits_rad_s: {name} is the root, not a joint; joints: "
+                                  f"{', '.join(j.name for j in rig.joints)}")
+            if math.isfinite(float(vmax)):
+                iv_lim += list(range(seg.idx_v, seg.idx_v + seg.nq))
+                v_lim += [float(vmax)] * seg.nq
+        self._speed_iv = np.array(iv_lim, dtype=int)
+        self._speed_lim = np.array(v_lim, dtype=float)
         self.lbx = np.full(S.nv, -np.inf)
         self.ubx = np.full(S.nv, np.inf)
 
