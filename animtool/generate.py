@@ -283,6 +283,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 steps[-1].update(_touchdown_figures(rig, q, v, plan))
             second = (plan.fall_time_s is not None and mode == "landing" and len(steps) < step_params.max_steps
                       and t1 >= min(plan.t_touchdown_s + step_params.double_support_s, plan.fall_time_s) - 1e-9)
+            why_next = plan.reason
             if (not second and mode == "landing" and len(steps) < step_params.max_steps
                     and step_params.next_step_capture_out_m is not None
                     and abs(t1 - (plan.t_touchdown_s + step_params.double_support_s)) < 0.5 * dt):
@@ -294,12 +295,12 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 out = -signed_distance_inside(polygon_edges(runner.support(q, True)), xi)
                 if out > step_params.next_step_capture_out_m:
                     second = True
-                    plan.reason = f"the capture point is {out * 100:.1f} cm outside the new support"
+                    why_next = f"the capture point is {out * 100:.1f} cm outside the new support"
             if second:
                 # this step cannot stop the body: after a short double support (or at once
                 # if the pendulum says the body is lost sooner) the trailing foot steps
                 # (Hof 2010: recovery within two steps)
-                events.append({"kind": "step_not_enough", "time_s": t1, "reason": plan.reason})
+                events.append({"kind": "step_not_enough", "time_s": t1, "reason": why_next})
                 if not begin_step(t1, q, v, replace(step_params, foot=foot_side(plan.stance))):
                     done = True
             elif plan.fall_time_s is not None and t1 >= plan.fall_time_s - 1e-9:

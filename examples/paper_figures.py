@@ -53,7 +53,22 @@ def _style(args):
     sh = rig.segment("LeftArm")
     sp = rig.segment("Spine")
     dq_sh = np.degrees(res.clip.q[:, sh.idx_q] - q0[sh.idx_q])
-    return {"shoulder_weight": w, "outcome": res.outcome, "com_m": res.clip.com_m.tolist(),
+    # fig. 14's features on this clip (README "The paper's figures")
+    from animtool.audit import audit_clip
+
+    Q = res.clip.q
+    after = (res.clip.times_s > 0.2) & (res.clip.times_s < 1.2)
+    knee = np.degrees(Q[:, rig.segment("LeftLeg").idx_q])
+    P = [rig.world_placements(q) for q in Q]
+    hips_x = np.array([p["Hips"].translation[0] for p in P])
+    chest_x = np.array([p["Head"].translation[0] for p in P])
+    aud = audit_clip(rig, Q, res.clip.fps, res.clip.push).summary
+    fig14 = {"knee_start_deg": float(knee[0]), "knee_min_deg": float(knee[after].min()),
+             "spine_peak_deg": float(np.degrees(Q[after, sp.idx_q].max() - q0[sp.idx_q])),
+             "hips_back_m": float(hips_x[0] - hips_x.min()), "chest_forward_m": float(chest_x.max() - chest_x[0]),
+             "com_drop_m": aud["com_drop_max_m"], "final_com_speed_mps": aud["final_com_speed_mps"],
+             "joints_at_end_max_deg": float(np.degrees(np.abs(Q[-1, 7:] - q0[7:]).max()))}
+    return {"shoulder_weight": w, "outcome": res.outcome, "com_m": res.clip.com_m.tolist(), "fig14": fig14,
             "t_s": res.clip.times_s.tolist(), "shoulder_deg": dq_sh.tolist(),
             "shoulder_peak_deg": float(np.max(np.abs(dq_sh))),
             "shoulder_mean_abs_deg": float(np.mean(np.abs(dq_sh))),
@@ -99,6 +114,7 @@ def main(argv=None) -> int:
                     "shoulder_peak_deg": {str(s["shoulder_weight"]): s["shoulder_peak_deg"] for s in style},
                     "shoulder_mean_abs_deg": {str(s["shoulder_weight"]): s["shoulder_mean_abs_deg"] for s in style},
                     "spine_peak_deg": {str(s["shoulder_weight"]): s["spine_peak_deg"] for s in style}},
+        "fig14_default": next(s["fig14"] for s in style if s["shoulder_weight"] == 0.15),
         "wall_s": time.perf_counter() - t0,
     }
     (out / "paper_figures.json").write_text(json.dumps(result, indent=2))
@@ -114,6 +130,11 @@ def main(argv=None) -> int:
               f"{A['shoulder_peak_deg'][str(w)]:5.1f} deg, mean {A['shoulder_mean_abs_deg'][str(w)]:5.1f} deg, "
               f"spine peak {A['spine_peak_deg'][str(w)]:5.1f} deg")
     print(f"CoM paths within {A['com_path_spread_m'] * 100:.2f} cm; thresholds within {A['threshold_spread_Ns']:.2f} Ns")
+    f14 = result["fig14_default"]
+    print(f"fig. 14 (30 Ns, default): knee {f14['knee_start_deg']:.1f} -> {f14['knee_min_deg']:.1f} deg, back bends "
+          f"{f14['spine_peak_deg']:.1f} deg, hips back {f14['hips_back_m'] * 100:.1f} cm, chest forward "
+          f"{f14['chest_forward_m'] * 100:.1f} cm, CoM drop {f14['com_drop_m'] * 100:.1f} cm, final "
+          f"{f14['final_com_speed_mps'] * 100:.2f} cm/s, joints within {f14['joints_at_end_max_deg']:.1f} deg at the end")
     print(f"wrote {out / 'paper_figures.json'} and {out / 'paper_figures.png'} ({result['wall_s']:.0f} s)")
     return 0
 

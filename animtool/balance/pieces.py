@@ -75,7 +75,6 @@ class Symbols:
         self.com = self.param("com", 3)
         g = np.array([0.0, 0.0, -9.81])
         hdot = ca.mtimes(Ag, self.x) + hd
-        self.hdot = hdot
         self.g = g
         self.Fp, self.Mp = Fp, Mp
         self.cdd = hdot[0:3] / self.mass
@@ -164,20 +163,40 @@ class ZmpInSupport(Piece):
     name = "zmp_in_support"
 
     def build(self, S):
-        E = S.param("edges", (MAX_EDGES, 3))
-        c, F, M = S.com, S.F, S.M
-        px_Fz = c[0] * F[2] - M[1] - c[2] * F[0]
-        py_Fz = c[1] * F[2] + M[0] - c[2] * F[1]
-        g = E[:, 0] * px_Fz + E[:, 1] * py_Fz + E[:, 2] * F[2]
-        return Rows(g, MAX_EDGES, tol=1e-4)
+        return Rows(zmp_rows(S.param("edges", (MAX_EDGES, 3)), S.com, S.F, S.M), MAX_EDGES, tol=1e-4)
 
     def fill(self, fq, ctx):
-        E = np.zeros((MAX_EDGES, 3))
-        E[:, 2] = 1.0  # padding rows: F_z >= 0
-        n = min(len(fq.edges), MAX_EDGES)
-        E[:n] = fq.edges[:n]
-        E[:n, 2] -= ctx.params.zmp_margin_m
-        return Fill({"edges": E}, lb=np.zeros(MAX_EDGES), ub=np.full(MAX_EDGES, np.inf))
+        return Fill({"edges": support_edges(fq, ctx)}, lb=np.zeros(MAX_EDGES), ub=np.full(MAX_EDGES, np.inf))
+
+
+def zmp_rows(E, c, F, M):
+    """The support rows of :class:`ZmpInSupport` for CoM ``c``, ground force ``F`` and
+    moment ``M`` about the CoM (CasADi expressions), edges ``E`` (MAX_EDGES, 3)."""
+    px_Fz = c[0] * F[2] - M[1] - c[2] * F[0]
+    py_Fz = c[1] * F[2] + M[0] - c[2] * F[1]
+    return E[:, 0] * px_Fz + E[:, 1] * py_Fz + E[:, 2] * F[2]
+
+
+def support_edges(fq: FrameQuantities, ctx: "Context") -> np.ndarray:
+    """(MAX_EDGES, 3) the support polygon's edges shrunk by ``zmp_margin_m``; unused rows
+    padded with F_z >= 0."""
+    E = np.zeros((MAX_EDGES, 3))
+    E[:, 2] = 1.0
+    n = min(len(fq.edges), MAX_EDGES)
+    E[:n] = fq.edges[:n]
+    E[:n, 2] -= ctx.params.zmp_margin_m
+    return E
+
+
+def friction_rows(ca, F, mu: float):
+    """|F_x|, |F_y| <= mu F_z as four rows ``<= 0`` [N]."""
+    return ca.vertcat(F[0] - mu * F[2], -F[0] - mu * F[2], F[1] - mu * F[2], -F[1] - mu * F[2])
+
+
+def vertical_force_bounds(fq: FrameQuantities, ctx: "Context") -> tuple[float, float]:
+    """(least, most) vertical ground force [N] (``min_`` / ``max_vertical_force_bw``)."""
+    w = fq.mass_kg * 9.81
+    return ctx.params.min_vertical_force_bw * w, ctx.params.max_vertical_force_bw * w
 
 
 class WrenchAtStepEnd(Piece):
@@ -205,27 +224,17 @@ class WrenchAtStepEnd(Piece):
         import pinocchio as pin
 
         self.pin = pin
-        self.rig = rig
         self.model = rig.model
         self.data = rig.model.createData()
         self.mu = mu
-        self.mass = rig.total_mass()
 
     def build(self, S):
         ca = S.ca
-        B = S.param("end_B", (6, S.nv))
-        b = S.param("end_b", 6)
-        c = S.param("end_com", 3)
-        E = S.param("edges", (MAX_EDGES, 3))
-        hd = ca.mtimes(B, S.x) + b
+        hd = ca.mtimes(S.param("end_B", (6, S.nv)), S.x) + S.param("end_b", 6)
         F = hd[0:3] - S.mass * S.g - S.Fp
         M = hd[3:6] - S.Mp
-        px_Fz = c[0] * F[2] - M[1] - c[2] * F[0]
-        py_Fz = c[1] * F[2] + M[0] - c[2] * F[1]
-        zmp = E[:, 0] * px_Fz + E[:, 1] * py_Fz + E[:, 2] * F[2]
-        mu = self.mu
-        fric = ca.vertcat(F[0] - mu * F[2], -F[0] - mu * F[2], F[1] - mu * F[2], -F[1] - mu * F[2])
-        return Rows(ca.vertcat(zmp, F[2], fric), MAX_EDGES + 5, tol=1e-4)
+        zmp = zmp_rows(S.param("edges", (MAX_EDGES, 3)), S.param("end_com", 3), F, M)
+        return Rows(ca.vertcat(zmp, F[2], friction_rows(ca, F, self.mu)), MAX_EDGES + 5, tol=1e-4)
 
     def end_state(self, fq: FrameQuantities, ctx: "Context") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(B [6, nv], b [6], c' [3]) for this step."""
@@ -244,16 +253,10 @@ class WrenchAtStepEnd(Piece):
 
     def fill(self, fq, ctx):
         B, b, c1 = self.end_state(fq, ctx)
-        E = np.zeros((MAX_EDGES, 3))
-        E[:, 2] = 1.0
-        n = min(len(fq.edges), MAX_EDGES)
-        E[:n] = fq.edges[:n]
-        E[:n, 2] -= ctx.params.zmp_margin_m
-        p = ctx.params
-        w = fq.mass_kg * 9.81
-        lb = np.concatenate([np.zeros(MAX_EDGES), [p.min_vertical_force_bw * w], np.full(4, -np.inf)])
-        ub = np.concatenate([np.full(MAX_EDGES, np.inf), [p.max_vertical_force_bw * w], np.zeros(4)])
-        return Fill({"end_B": B, "end_b": b, "end_com": c1, "edges": E}, lb=lb, ub=ub)
+        f_lo, f_hi = vertical_force_bounds(fq, ctx)
+        lb = np.concatenate([np.zeros(MAX_EDGES), [f_lo], np.full(4, -np.inf)])
+        ub = np.concatenate([np.full(MAX_EDGES, np.inf), [f_hi], np.zeros(4)])
+        return Fill({"end_B": B, "end_b": b, "end_com": c1, "edges": support_edges(fq, ctx)}, lb=lb, ub=ub)
 
 
 class VerticalForce(Piece):
@@ -265,9 +268,8 @@ class VerticalForce(Piece):
         return Rows(S.F[2], 1, tol=1e-4)
 
     def fill(self, fq, ctx):
-        w = fq.mass_kg * 9.81
-        p = ctx.params
-        return Fill(lb=np.array([p.min_vertical_force_bw * w]), ub=np.array([p.max_vertical_force_bw * w]))
+        f_lo, f_hi = vertical_force_bounds(fq, ctx)
+        return Fill(lb=np.array([f_lo]), ub=np.array([f_hi]))
 
 
 class Friction(Piece):
@@ -279,9 +281,7 @@ class Friction(Piece):
         self.mu = mu
 
     def build(self, S):
-        F, mu = S.F, self.mu
-        g = S.ca.vertcat(F[0] - mu * F[2], -F[0] - mu * F[2], F[1] - mu * F[2], -F[1] - mu * F[2])
-        return Rows(g, 4, tol=1e-4)
+        return Rows(friction_rows(S.ca, S.F, self.mu), 4, tol=1e-4)
 
     def fill(self, fq, ctx):
         return Fill(lb=np.full(4, -np.inf), ub=np.zeros(4))

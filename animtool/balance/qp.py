@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import SolverError, choices
+from ..errors import PresetError, SolverError, choices
 from ..quiet import silence_stdout
 from .frame import FrameQuantities, signed_distance_inside
 from .params import BalanceParams
@@ -114,8 +114,6 @@ class BalanceQP:
         for name, vmax in params.joint_speed_limits_rad_s.items():
             seg = rig.segment(name)
             if seg.is_root:
-                from ..errors import PresetError
-
                 raise PresetError(f"balance.joint_speed_limits_rad_s: {name} is the root, not a joint; joints: "
                                   f"{', '.join(j.name for j in rig.joints)}")
             if math.isfinite(float(vmax)):

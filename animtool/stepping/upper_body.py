@@ -94,12 +94,13 @@ class ComTrack(Piece):
 
 
 class AccelerationRate(Piece):
-    """Smoothness: w dt^2 |qdd_j - qdd_j,prev|^2 over the joint DOF (a jerk cost, per
-    (rad/s^2)^2 of change per step; the root is free). Without it the step's QP meets
-    its ZMP row with bang-bang arm accelerations (up to 1500 rad/s^2, the ZMP jumping
-    between toe and heel from one 4 ms step to the next): consistent with the dynamics
-    at the simulation rate, but no human motion, and a clip whose ZMP, recomputed from
-    its frames, leaves the support."""
+    """Smoothness: w |qdd_j - qdd_j,prev|^2 over the joint DOF (a jerk cost, per
+    (rad/s^2)^2 of change per simulation step; the root is free). Off by default
+    (``StepParams.w_acceleration_rate`` 0): it was tried against the step QP's bang-bang
+    arm accelerations (up to 1500 rad/s^2); what fixed the clip was the end-of-step
+    contact rows and the joint top speeds (``BalanceParams.contact_at_step_end``,
+    ``joint_speed_limits_rad_s``); small weights changed nothing, 1.0 made the step fall
+    after landing."""
 
     name = "acceleration_rate"
 
@@ -116,7 +117,7 @@ class AccelerationRate(Piece):
         return Cost(self.w * S.ca.dot(self.mask * r, r))
 
     def fill(self, fq, ctx):
-        prev = getattr(ctx, "qdd_prev", None)
+        prev = ctx.qdd_prev
         return Fill({"qdd_prev": np.zeros(fq.v.shape[0]) if prev is None else np.asarray(prev, dtype=float)})
 
 
