@@ -339,12 +339,15 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     # foot slide: each sole point's horizontal drift while it stays on the floor (a foot
     # rolling over its toes does not slide; its heel points leave the floor), penetration,
     # joint limits
+    # (within the judged frames and their neighbours: the differences reach one frame out)
+    span = np.zeros(F, dtype=bool)
+    span[max(lo - 1, 0):min(hi + 1, F)] = True
     slide_max = 0.0
     slide_where = None  # (foot, first frame, last frame) of the worst slide
     for f in feet:
         P = sole_pts[f.name]
         for j in range(P.shape[1]):
-            on = (P[:, j, 2] < 0.5 * limits.contact_height_m) & contact[f.name]
+            on = (P[:, j, 2] < 0.5 * limits.contact_height_m) & contact[f.name] & span
             i = 0
             while i < F:
                 if on[i]:
@@ -361,7 +364,7 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     # swing clearance: the lowest sole point over the middle third of each swing
     clearance = math.inf
     for f in feet:
-        c = contact[f.name]
+        c = contact[f.name] | ~span  # (a swing outside the span is not judged)
         i = 0
         while i < F:
             if not c[i]:
@@ -374,8 +377,8 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
                 i = e
             else:
                 i += 1
-    pen = max(0.0, float(-min(sole_pts[f.name][:, :, 2].min() for f in feet)))
-    over = np.maximum(Q[:, 7:] - rig.upper_q[7:], rig.lower_q[7:] - Q[:, 7:])
+    pen = max(0.0, float(-min(sole_pts[f.name][span, :, 2].min() for f in feet)))
+    over = np.maximum(Q[span, 7:] - rig.upper_q[7:], rig.lower_q[7:] - Q[span, 7:])
     jl_worst = float(np.degrees(max(0.0, over.max()))) if over.size else 0.0
     worst_joint = None
     if jl_worst > 0:

@@ -8,6 +8,7 @@ Data (``--json`` reports) goes to stdout, messages and progress to stderr. Exit 
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -368,9 +369,12 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
               help="Low-pass before differentiating [Hz] (default: 8 Hz above 60 fps, none otherwise).")
 @click.option("--method", type=click.Choice(["momentum", "rnea"]), default="momentum", show_default=True,
               help="Ground wrench from differences of the centroidal momentum, or RNEA at each frame.")
+@click.option("--from", "from_s", type=float, default=None,
+              help="Judge the frames from this time on [s] (default: a walk-push clip from its takeover, as its "
+                   "report says: the frames before it are the captured walk; else the whole clip).")
 @click.option("--json", "as_json", is_flag=True, help="Print the audit as JSON (with per-frame tracks) on stdout.")
 @verbosity
-def check(clip, rig_name, push_name, cutoff_hz, method, as_json):
+def check(clip, rig_name, push_name, cutoff_hz, method, from_s, as_json):
     """Audit the physics of a BVH clip (ours or hand-keyed), independently of the solver.
 
     Inverse dynamics on finite differences of the clip give the ground wrench; the ZMP
@@ -381,6 +385,7 @@ def check(clip, rig_name, push_name, cutoff_hz, method, as_json):
     Examples:
       animtool check out/push-behind-30Ns.bvh
       animtool check hand_keyed.bvh --push push-behind-30Ns --json
+      animtool check out/walk-push.bvh --from 0     (the captured walk too)
     """
     from .audit import audit_clip, push_from_report
     from .bvh import read_bvh, rig_q_from_bvh
@@ -411,10 +416,28 @@ def check(clip, rig_name, push_name, cutoff_hz, method, as_json):
         push = push_from_report(report) if report else None
     if cutoff_hz is not None and cutoff_hz < 0:
         raise click.BadParameter("must be >= 0", param_hint="--cutoff-hz")
-    res = audit_clip(rig, Q, motion.fps, push, cutoff_hz=cutoff_hz, method=method)
+    where = ""
+    last_s = (len(Q) - 2) / motion.fps  # the last frame with a central difference
+    if from_s is None and report and isinstance(report.get("walk"), dict):
+        from_s = float(report["walk"].get("takeover_s", 0.0))
+        where = " (the walk before it is the captured motion; --from 0 judges it too)"
+        if from_s >= last_s:
+            raise InputError(f"the clip ends {max(0.0, (len(Q) - 1) / motion.fps - from_s):.3f} s after the walk's "
+                             f"takeover at {from_s:.3f} s: no generated frames to judge (--from 0 judges the "
+                             f"captured walk)", path=str(path))
+    frame_range = None
+    if from_s is not None:
+        if not (math.isfinite(from_s) and 0.0 <= from_s < last_s):
+            raise click.BadParameter(f"must be in [0, {last_s:.3f}) s (the clip's length), "
+                                     f"got {from_s:g}", param_hint="--from")
+        i0 = int(round(from_s * motion.fps))
+        frame_range = (i0 + 1, len(Q) - 1)
+    res = audit_clip(rig, Q, motion.fps, push, cutoff_hz=cutoff_hz, method=method, frame_range=frame_range)
     s = res.summary
     info(("clean" if res.clean else "VIOLATIONS") + f": {path} ({res.frames} frames at {res.fps:g} fps, push "
          + (f"{push.impulse_Ns:.1f} Ns on {push.body}" if push else "none") + ")")
+    if frame_range is not None:
+        info(f"  judged from {from_s:.3f} s (frame {frame_range[0] - 1}){where}")
     info(f"  ZMP margin min {s['zmp_margin_min_m'] * 1000:.1f} mm, foot slide {s['foot_slide_max_m'] * 1000:.2f} mm, "
          f"penetration {s['penetration_max_m'] * 1000:.2f} mm, friction {s['friction_ratio_max']:.2f}, "
          f"CoM drop {s['com_drop_max_m'] * 100:.1f} cm, final CoM speed {s['final_com_speed_mps'] * 100:.1f} cm/s")

@@ -193,13 +193,15 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
         """Plan and start a step at ``t_s`` (mode 2); False (the fall recorded) if none is possible."""
         nonlocal plan, runner, mode, outcome, fall_t, fall_reason
         plan = plan_step(rig, sp, t_s=t_s, q=q_s, v=v_s, zmp_m=last_zmp, push=push, mass_kg=mass, dt_s=dt,
-                         q_ref=q_rest, balance=params, solver=solver)
+                         q_ref=q_rest, balance=params, solver=solver,
+                         landing_rule="leg_ratio" if not steps else sp.next_step_landing)
         steps.append({"foot": plan.swing, "liftoff_s": None, "touchdown_s": None, "landing_position_m": None,
                       "leg_ratio": None, "rule": plan.rule, "candidates": plan.tried,
                       "pivot_m": [round(float(x), 4) for x in plan.pivot_m],
                       "planned_landing_m": None if plan.landing_m is None else
                       [round(float(x), 4) for x in plan.landing_m],
-                      "leg_fraction": round(plan.leg_fraction, 3)})
+                      "leg_fraction": round(plan.leg_fraction, 3), "landing_rule": plan.landing_rule,
+                      "tolerance_note": plan.tolerance_note})
         if plan.swing_path is None:  # the step itself is impossible: the body falls now
             why = plan.reason if len(steps) == 1 else \
                 f"{_steps_word(len(steps) - 1)} did not stop the body, and the next is impossible: {plan.reason}"

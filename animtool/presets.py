@@ -21,7 +21,7 @@ from . import paths
 from .balance.params import COM_LAWS, BalanceParams
 from .errors import PresetError, choices
 from .push import FROM_DIRECTIONS_DEG, PROFILES, PushSpec, direction_from_deg
-from .stepping.params import FOOT_RULES, PELVIS_TARGETS, TILT_PIVOTS, StepParams
+from .stepping.params import FOOT_RULES, LANDING_RULES, PELVIS_TARGETS, TILT_PIVOTS, StepParams
 from .yamlio import Lines, as_number, as_vector, check_keys, load_yaml
 
 SOLVERS = ("qpoases", "daqp", "ipopt", "osqp")
@@ -285,6 +285,8 @@ def _validate_step(st: StepParams, lines: Lines) -> None:
         bad("t_step_s", f"must be in [0.05, 1] s, got {st.t_step_s}")
     if not (isinstance(st.max_steps, int) and 1 <= st.max_steps <= 10):
         bad("max_steps", f"must be an integer in [1, 10], got {st.max_steps!r}")
+    if not 1.0 <= st.rollout_slack <= 5.0:
+        bad("rollout_slack", f"must be in [1, 5], got {st.rollout_slack}")
     if not 0.0 <= st.double_support_s <= 1.0:
         bad("double_support_s", f"must be in [0, 1] s, got {st.double_support_s}")
     for key in ("leg_ratio", "edge_strip_m", "ik_delta_m", "max_support_s", "leg_fraction_step", "max_sink_mps2",
@@ -307,6 +309,8 @@ def _validate_step(st: StepParams, lines: Lines) -> None:
         bad("retarget_until", f"must be in [0, 1], got {st.retarget_until}")
     if st.tilt_from not in TILT_PIVOTS:
         bad("tilt_from", f"must be one of {choices(TILT_PIVOTS)}, got {st.tilt_from!r}")
+    if st.next_step_landing not in LANDING_RULES:
+        bad("next_step_landing", f"must be one of {choices(LANDING_RULES)}, got {st.next_step_landing!r}")
     if st.pelvis_follows not in PELVIS_TARGETS:
         bad("pelvis_follows", f"must be one of {choices(PELVIS_TARGETS)}, got {st.pelvis_follows!r}")
     if st.max_roll_rad > 1.2:

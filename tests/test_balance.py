@@ -116,6 +116,27 @@ def test_end_of_step_rows_predict_the_wrench_where_the_step_ends(rig, standing, 
     assert np.allclose(c1, pin.centerOfMass(model, data, pin.integrate(model, q, (v + 0.5 * x_lin * dt) * dt)))
 
 
+def test_friction_pyramid_is_inside_the_cone():
+    """The friction rows allow no horizontal force above mu F_z in any direction, and at
+    least cos(pi / sides) of it in every direction."""
+    import casadi as ca
+
+    from animtool.balance.pieces import FRICTION_SIDES, friction_rows
+
+    mu = 0.8
+    F = ca.SX.sym("F", 3)
+    f = ca.Function("f", [F], [friction_rows(ca, F, mu)])
+    for a in np.linspace(0.0, 2 * np.pi, 97):
+        d = np.array([math.cos(a), math.sin(a)])
+        # the largest |F_h| the rows allow along d, for F_z = 1 (bisection on feasibility)
+        lo, hi = 0.0, 2.0
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            ok = np.all(np.array(f(np.array([mid * d[0], mid * d[1], 1.0]))).ravel() <= 1e-12)
+            lo, hi = (mid, hi) if ok else (lo, mid)
+        assert mu * math.cos(math.pi / FRICTION_SIDES) - 1e-9 <= lo <= mu + 1e-9, (a, lo)
+
+
 def test_polygon_edges_and_distance():
     sq = convex_hull_ccw(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]]))
     E = polygon_edges(sq)

@@ -159,6 +159,68 @@ def test_swing_spline_endpoints_derivatives_and_clearance():
     assert z[far].min() >= 0.002
 
 
+def test_swing_spline_taken_over_in_the_air_keeps_the_foot_velocity():
+    """A walk's swing foot taken over mid-flight (2-4 m/s): the path leaves with that
+    velocity and zero acceleration; it lands as before."""
+    A, B = np.array([-1.0, -0.02, 0.12]), np.array([-0.3, -0.04, 0.0])
+    v0 = np.array([3.2, -0.1, -0.2])
+    p = swing_path(A, B, t_liftoff_s=0.3, duration_s=0.25, clearance_m=0.05, start_velocity_mps=v0)
+    h = 1e-6
+    assert np.allclose(p.position(0.3), A, atol=1e-12) and np.allclose(p.position(0.55), B, atol=1e-12)
+    assert np.allclose(p.velocity(0.3 + 1e-9), v0, atol=1e-5)
+    assert np.linalg.norm(p.acceleration(0.3 + 1e-9)) < 1e-3  # (the start's jerk is zero too)
+    assert np.linalg.norm(p.velocity(0.55 - 1e-9)) < 1e-6 and np.linalg.norm(p.acceleration(0.55 - 1e-9)) < 1e-3
+    for t in (0.31, 0.35, 0.45, 0.53):
+        assert np.allclose((p.position(t + h) - p.position(t - h)) / (2 * h), p.velocity(t), atol=1e-5)
+        assert np.allclose((p.velocity(t + h) - p.velocity(t - h)) / (2 * h), p.acceleration(t), atol=1e-3)
+    rest = swing_path(A, B, t_liftoff_s=0.3, duration_s=0.25, clearance_m=0.05)
+    assert np.linalg.norm(rest.velocity(0.3 + 1e-9)) < 1e-6  # without it: from rest, as on the floor
+
+
+def test_capture_landing_puts_the_sole_centre_on_the_capture_point(rig):
+    from animtool.stepping.planner import capture_landing, plan_landing
+
+    yaw = 0.3
+    R = pin.exp3(np.array([0.0, 0.0, yaw]))
+    c, v = np.array([0.1, 0.05, 0.85]), np.array([1.3, 0.2, -0.1])
+    land = capture_landing(rig, "LeftFoot", R, c, v)
+    sole = rig.segment("LeftFoot").sole_m
+    centre = pin.SE3(R, land).act(np.array([sole[:, 0].mean(), sole[:, 1].mean(), 0.0]))
+    xi = c[:2] + v[:2] / math.sqrt(9.81 / c[2])
+    assert np.allclose(centre[:2], xi, atol=1e-12) and land[2] == 0.0
+    # next to the stance foot it is moved sideways off it (to the swing foot's side)
+    from animtool.balance.frame import convex_hull_ccw
+    from animtool.stepping.planner import _polygons_overlap, sole_points_world
+
+    M_st = pin.SE3(R, land + np.array([0.0, 0.0, 0.0]))
+    hull = convex_hull_ccw(sole_points_world(rig, "RightFoot", M_st)[:, :2])
+    moved, _, _ = plan_landing(rig, "capture", "LeftFoot", R, c, v, np.zeros(3), 1.2, side_m=R[:, 1] * 0.1,
+                               stance_hull=hull)
+    assert not _polygons_overlap(hull, convex_hull_ccw(sole_points_world(rig, "LeftFoot", pin.SE3(R, moved))[:, :2]))
+    assert float((moved - land) @ R[:, 1]) > 0.0  # to the left: the left foot's side
+    with pytest.raises(ValueError, match="leg_ratio, capture"):
+        plan_landing(rig, "bogus", "LeftFoot", R, c, v, np.zeros(3), 1.2)
+
+
+def test_swing_pendulum_keeps_its_force_floor():
+    """A rigid leg vaulting fast with a push needs less than the QP's least vertical force
+    (a pull, even); with ``min_vertical_N`` the pendulum's force stays at the floor."""
+    from animtool.stepping.ipm import simulate_ipm
+
+    m = 65.0
+    c0, v0, pivot = np.array([-0.1, 0.0, 0.9]), np.array([2.0, 0.0, 0.0]), np.zeros(3)
+    push = lambda t: np.array([300.0, 0.0, 0.0])  # noqa: E731
+    free = simulate_ipm(c0, v0, pivot, t0_s=0.0, duration_s=0.25, dt_s=1 / 240, mass_kg=m, push_force_N=push)
+    fz_free = m * (free.com_acc_mps2[:, 2] + 9.81)
+    assert fz_free.min() < 0.2 * m * 9.81  # the case this is for
+    floor = 0.2 * m * 9.81
+    held = simulate_ipm(c0, v0, pivot, t0_s=0.0, duration_s=0.25, dt_s=1 / 240, mass_kg=m, push_force_N=push,
+                        min_vertical_N=floor)
+    fz = m * (held.com_acc_mps2[:, 2] + 9.81)
+    assert fz.min() >= floor - 1e-6
+    assert held.com_m[-1, 2] > free.com_m[-1, 2]  # off the leg's sphere, higher
+
+
 # ---------------------------------------------------------------------- whole clips
 @pytest.fixture(scope="module")
 def clips(rig, standing):

@@ -78,7 +78,9 @@ class BalanceParams:
     """EXTENSION: the vertical ground force stays below this many body weights: without
     it the QP widens its ZMP margin with 3.6-6.2 body weights (METHOD.md)."""
     friction: float = 0.8
-    """EXTENSION: horizontal ground force / vertical <= this (pyramid, both axes)."""
+    """EXTENSION: horizontal ground force / vertical <= this (an inscribed 8-sided pyramid,
+    :data:`~animtool.balance.pieces.FRICTION_SIDES`; a rubber sole on a dry floor has
+    about 0.8-1.0)."""
     posture_kp_per_s2: float = 4.0
     """EXTENSION: posture return, joint accelerations pulled towards
     kp (q_start - q) - kd q_dot [1/s^2], so the body comes back to its start pose."""

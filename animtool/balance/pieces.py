@@ -188,9 +188,20 @@ def support_edges(fq: FrameQuantities, ctx: "Context") -> np.ndarray:
     return E
 
 
+FRICTION_SIDES = 16
+"""Sides of the friction pyramid: the cone ``|F_h| <= mu F_z`` by the regular polygon
+inscribed in its circle (``F_h . n_k <= mu cos(pi / 8) F_z``), so the pyramid never
+allows more than ``mu`` and keeps 92 % of it in the worst direction. (The earlier
+four-sided ``|F_x|, |F_y| <= mu F_z`` circumscribes the cone: it let a diagonal force
+reach ``mu sqrt 2``; the walking push's stance foot needed 0.95 at mu 0.8 in ``animtool
+check``, which measures ``|F_h| / F_z``.)"""
+
+
 def friction_rows(ca, F, mu: float):
-    """|F_x|, |F_y| <= mu F_z as four rows ``<= 0`` [N]."""
-    return ca.vertcat(F[0] - mu * F[2], -F[0] - mu * F[2], F[1] - mu * F[2], -F[1] - mu * F[2])
+    """The friction pyramid (:data:`FRICTION_SIDES` rows ``<= 0``) [N]."""
+    k = np.arange(FRICTION_SIDES) * (2.0 * np.pi / FRICTION_SIDES)
+    m = mu * np.cos(np.pi / FRICTION_SIDES)
+    return ca.vertcat(*[float(np.cos(a)) * F[0] + float(np.sin(a)) * F[1] - m * F[2] for a in k])
 
 
 def vertical_force_bounds(fq: FrameQuantities, ctx: "Context") -> tuple[float, float]:
@@ -216,7 +227,7 @@ class WrenchAtStepEnd(Piece):
     end state's. The push keeps its force and its moment about the CoM over the step (the
     push point and the CoM move together within 4 ms). The rows are those of
     :class:`ZmpInSupport`, :class:`VerticalForce` and :class:`Friction` with these
-    quantities: ``MAX_EDGES + 1 + 4`` rows [N m, N]."""
+    quantities: ``MAX_EDGES + 1 + FRICTION_SIDES`` rows [N m, N]."""
 
     name = "wrench_at_step_end"
 
@@ -234,7 +245,8 @@ class WrenchAtStepEnd(Piece):
         F = hd[0:3] - S.mass * S.g - S.Fp
         M = hd[3:6] - S.Mp
         zmp = zmp_rows(S.param("edges", (MAX_EDGES, 3)), S.param("end_com", 3), F, M)
-        return Rows(ca.vertcat(zmp, F[2], friction_rows(ca, F, self.mu)), MAX_EDGES + 5, tol=1e-4)
+        return Rows(ca.vertcat(zmp, F[2], friction_rows(ca, F, self.mu)), MAX_EDGES + 1 + FRICTION_SIDES,
+                    tol=1e-4)
 
     def end_state(self, fq: FrameQuantities, ctx: "Context") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(B [6, nv], b [6], c' [3]) for this step."""
@@ -254,8 +266,8 @@ class WrenchAtStepEnd(Piece):
     def fill(self, fq, ctx):
         B, b, c1 = self.end_state(fq, ctx)
         f_lo, f_hi = vertical_force_bounds(fq, ctx)
-        lb = np.concatenate([np.zeros(MAX_EDGES), [f_lo], np.full(4, -np.inf)])
-        ub = np.concatenate([np.full(MAX_EDGES, np.inf), [f_hi], np.zeros(4)])
+        lb = np.concatenate([np.zeros(MAX_EDGES), [f_lo], np.full(FRICTION_SIDES, -np.inf)])
+        ub = np.concatenate([np.full(MAX_EDGES, np.inf), [f_hi], np.zeros(FRICTION_SIDES)])
         return Fill({"end_B": B, "end_b": b, "end_com": c1, "edges": support_edges(fq, ctx)}, lb=lb, ub=ub)
 
 
@@ -273,7 +285,7 @@ class VerticalForce(Piece):
 
 
 class Friction(Piece):
-    """EXTENSION: |F_x|, |F_y| <= mu F_z (a friction pyramid), 4 rows [N]."""
+    """EXTENSION: |F_h| <= mu F_z (the inscribed pyramid of :data:`FRICTION_SIDES` rows) [N]."""
 
     name = "friction"
 
@@ -281,10 +293,10 @@ class Friction(Piece):
         self.mu = mu
 
     def build(self, S):
-        return Rows(friction_rows(S.ca, S.F, self.mu), 4, tol=1e-4)
+        return Rows(friction_rows(S.ca, S.F, self.mu), FRICTION_SIDES, tol=1e-4)
 
     def fill(self, fq, ctx):
-        return Fill(lb=np.full(4, -np.inf), ub=np.zeros(4))
+        return Fill(lb=np.full(FRICTION_SIDES, -np.inf), ub=np.zeros(FRICTION_SIDES))
 
 
 class ComLawExact(Piece):

@@ -184,7 +184,7 @@ def _accel(c: np.ndarray, v: np.ndarray, t: float, *, pivot: np.ndarray, mass: f
            landing: np.ndarray | None, k_b: float, c_b: float, rest: float | None, leg_damping: float,
            push: Callable[[float], np.ndarray] | None, leg: LegProfile | None,
            unilateral: bool, cop: np.ndarray | None = None,
-           landing_cop: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
+           landing_cop: np.ndarray | None = None, min_vertical_N: float | None = None) -> tuple[np.ndarray, float, float]:
     """CoM acceleration and the two leg forces (stance, spring) at one state."""
     a_ext = GRAVITY_VECTOR.copy()
     if push is not None:
@@ -232,6 +232,8 @@ def _accel(c: np.ndarray, v: np.ndarray, t: float, *, pivot: np.ndarray, mass: f
     mu = (lddot_des - float(rh @ a_ext) - (float(v @ v) - ldot * ldot) / l) / max(float(rh @ u), 1e-6)
     if unilateral and mu < 0.0:
         mu = 0.0  # a leg cannot pull: it extends freely instead
+    if min_vertical_N is not None and u[2] > 1e-6 and mass * mu * u[2] < min_vertical_N:
+        mu = min_vertical_N / (mass * u[2])  # the foot rolls up on its toes: the CoM leaves the sphere
     return a_ext + mu * u, mass * mu, f_spring
 
 
@@ -240,7 +242,8 @@ def simulate_ipm(com0_m, vel0_mps, pivot_m, *, t0_s: float, duration_s: float, d
                  rest_length_m: float | None = None, leg_damping_per_s: float = 20.0,
                  push_force_N: Callable[[float], np.ndarray] | None = None,
                  leg_profile: LegProfile | None = None, unilateral: bool = False, cop_m=None,
-                 landing_cop_m=None, stop: Callable[[np.ndarray, np.ndarray], bool] | None = None) -> IpmPath:
+                 landing_cop_m=None, stop: Callable[[np.ndarray, np.ndarray], bool] | None = None,
+                 min_vertical_N: float | None = None) -> IpmPath:
     """Integrate eq. 16 (no ``landing_m``) or eq. 17 (with it) from ``(com0, vel0)``.
 
     Args:
@@ -264,6 +267,12 @@ def simulate_ipm(com0_m, vel0_mps, pivot_m, *, t0_s: float, duration_s: float, d
             the spring's size from its compression, its line from this CoP through the CoM.
         push_force_N: force on the CoM [N] as a function of time [s] (the push).
         stop: optional ``stop(com, vel) -> bool`` checked after every step (ends early).
+        min_vertical_N: EXTENSION: the stance force's vertical part never drops below this
+            [N] (the step's QP bound, ``StepParams.min_vertical_force_bw``): where the rigid
+            leg would need less (a fast vault: the 120 Ns walking push's pendulum needed
+            -0.3 body weights, a leg pulling the body down), the force stays at the bound
+            and the CoM rises off the leg's sphere, the stance foot rolling up on its toes,
+            as the QP's motion does. None: eq. 16's rigid leg.
     """
     c = np.array(com0_m, dtype=float)
     v = np.array(vel0_mps, dtype=float)
@@ -276,7 +285,8 @@ def simulate_ipm(com0_m, vel0_mps, pivot_m, *, t0_s: float, duration_s: float, d
               rest=rest,
               leg_damping=leg_damping_per_s, push=push_force_N, leg=leg_profile, unilateral=unilateral,
               cop=None if cop_m is None else np.asarray(cop_m, dtype=float),
-              landing_cop=None if landing_cop_m is None else np.asarray(landing_cop_m, dtype=float))
+              landing_cop=None if landing_cop_m is None else np.asarray(landing_cop_m, dtype=float),
+              min_vertical_N=min_vertical_N)
     n = max(1, int(round(duration_s / dt_s)))
     T, C, V, A, FS, FB = [], [], [], [], [], []
     t = t0_s

@@ -12,6 +12,7 @@ from dataclasses import dataclass, fields
 FOOT_RULES = ("auto", "left", "right")
 TILT_PIVOTS = ("ball", "cop", "ankle")
 PELVIS_TARGETS = ("upright", "pendulum")
+LANDING_RULES = ("capture", "leg_ratio")
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,13 @@ class StepParams:
     from the clip follows. Not higher: a rigid-leg pendulum falling fast sinks at up to
     5 m/s^2 (0.5 body weights), and at 0.5 the walking push's first step could not follow
     its pendulum (the CoM 3.9 cm off its path)."""
+    swing_force_floor: bool = True
+    """EXTENSION: the swing's pendulum (eq. 16) keeps its vertical stance force at least
+    ``min_vertical_force_bw`` (:func:`~animtool.stepping.ipm.simulate_ipm`'s
+    ``min_vertical_N``), the bound the step's QP has. A rigid leg vaulting fast needs less
+    (the 120 Ns walking push at 2 m/s: -0.3 body weights near touchdown, a leg pulling
+    the body down); the QP could not follow that path, its CoM ended 2.5 cm above the
+    pendulum's and the swing foot could not reach the floor. False: eq. 16 as written."""
     shoulder_effort_weight: float | None = 3.0
     """EXTENSION: the shoulders' A_theta entry in the step's QP [-] (null: mode 1's,
     ``balance.effort_weights``, 0.15). Mode 1 swings the arms cheaply (figs. 12-13); in the
@@ -200,6 +208,14 @@ class StepParams:
     com_tolerance_m: float = 0.03
     """... and keep the CoM this close to the IPM's path [m] (the QP may trade a little
     CoM tracking for the ZMP; more means the pendulum's step is not what happens)."""
+    rollout_slack: float = 1.5
+    """EXTENSION: when no candidate step meets every rollout tolerance (the landing gap
+    ``landing_tolerance_m``, ``landing_miss_m``, ``com_tolerance_m``), the one nearest to
+    them is taken if its worst criterion is within this factor of its tolerance [-] and
+    the step's QP ran to touchdown (its motion is the full body's dynamics; the
+    tolerances only judge how closely it follows the pendulum and the spline). The report
+    says so. 1: strict. On the walking pushes a step the body could take was refused for
+    a CoM 3.3 cm off its pendulum (3 cm) or a sole 6 mm up (5 mm), and the body fell."""
     retarget_every_steps: int = 6
     """In flight the landing point is recomputed from the CoM's actual state every this
     many simulation steps (25 ms) ..."""
@@ -252,6 +268,19 @@ class StepParams:
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
     stance has no solution) the trailing foot steps next, up to this many (Hof 2010:
     lateral recoveries complete within two steps; a walker at 1 m/s needs them)."""
+    clamp_to_reach: bool = True
+    """EXTENSION: a landing point out of the swing leg's reach at touchdown is brought in
+    to the farthest the legs reach (:func:`~animtool.stepping.planner._clamp_to_reach`)
+    and the body keeps stepping if that does not stop it; false: such a step is not
+    possible (a fall), the paper's single step."""
+    next_step_landing: str = "capture"
+    """EXTENSION: where the steps after the first land: ``capture`` (the sole's centre on
+    the CoM's capture point at touchdown, :func:`~animtool.stepping.planner.capture_landing`)
+    or ``leg_ratio`` (the paper's rule, as the first step). The paper's subjects took one
+    step from standing; its rule measures the tilt over the stance foot, which is near 0
+    when the trailing foot steps with the CoM still over the foot just landed, however
+    fast it moves (the walking push: the foot set down beside the other, the capture
+    point 14 cm ahead)."""
     double_support_s: float = 0.1
     """Least time both feet are down between two steps [s] (walking's double support,
     about 0.1 s at 1.2 m/s)."""

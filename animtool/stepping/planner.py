@@ -176,6 +176,15 @@ class StepPlan:
     ``StepParams.pelvis_step_yaw_rad``), or None: upright with the switch's heading."""
     landed_sole_xy: np.ndarray | None = None
     """The landed sole's outline on the floor at touchdown [m] (the runner sets it)."""
+    landing_rule: str = "leg_ratio"
+    """How the landing point is chosen (:func:`plan_landing`): ``leg_ratio`` or ``capture``."""
+    tolerance_note: str | None = None
+    """Set when no candidate met every rollout tolerance and the nearest miss was taken
+    (``StepParams.rollout_slack``): which tolerance and by how much."""
+    reach_m: float | None = None
+    """When the rule's landing point was out of the legs' reach: the farthest the landing
+    may lie from the CoM's floor point at touchdown [m] (:func:`_clamp_to_reach`; in
+    flight the recomputed point is held to it), else None."""
     """The swing sole's horizontal offset from the CoM at the switch (the step keeps its
     part across the fall direction)."""
     """The stance leg's fulcrum the body tilt theta_c is measured from (``StepParams.tilt_from``)."""
@@ -183,6 +192,40 @@ class StepPlan:
     @property
     def possible(self) -> bool:
         return self.outcome == "step"
+
+
+AIRBORNE_HEIGHT_M = 0.01
+"""A swing foot whose sole is all higher than this [m] at the switch is in the air (a
+walk's swing taken over): its path starts with the toe's velocity."""
+
+
+def airborne_toe_velocity(rig, foot: str, q: np.ndarray, v: np.ndarray, toe_local: np.ndarray):
+    """The swing toe's world velocity [m/s] when ``foot`` is in the air at ``(q, v)``
+    (every sole point above :data:`AIRBORNE_HEIGHT_M`), else None (it lifts off the floor)."""
+    import pinocchio as pin
+
+    model = rig.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    fid = rig.sole_frame(foot)
+    M = data.oMf[fid]
+    if float(sole_points_world(rig, foot, M)[:, 2].min()) <= AIRBORNE_HEIGHT_M:
+        return None
+    vel = pin.getFrameVelocity(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    r = M.rotation @ np.asarray(toe_local, dtype=float)
+    return np.asarray(vel.linear) + np.cross(np.asarray(vel.angular), r)
+
+
+SWING_FORCE_ROOM_BW = 0.1
+"""The swing pendulum's force floor sits this many body weights above the QP's bound
+[-]: a path on the bound itself leaves the QP no room to correct a CoM error downwards."""
+
+
+def swing_min_vertical_N(params: StepParams, mass_kg: float) -> float | None:
+    """The swing pendulum's least vertical stance force [N]: the step QP's bound
+    (``min_vertical_force_bw``) when ``swing_force_floor`` is on, else None (eq. 16)."""
+    return (params.min_vertical_force_bw + SWING_FORCE_ROOM_BW) * mass_kg * 9.81 if params.swing_force_floor else None
 
 
 def _pelvis_offsets(rig, q: np.ndarray):
@@ -194,8 +237,12 @@ def _pelvis_offsets(rig, q: np.ndarray):
 
 
 def plan_step(rig, params: StepParams, *, t_s: float, q: np.ndarray, v: np.ndarray, zmp_m: np.ndarray, push,
-              mass_kg: float, dt_s: float, q_ref: np.ndarray, balance, solver: str = "qpoases") -> StepPlan:
+              mass_kg: float, dt_s: float, q_ref: np.ndarray, balance, solver: str = "qpoases",
+              landing_rule: str = "leg_ratio") -> StepPlan:
     """Plan the step from the switch state ``(t_s, q, v)`` with the last planted ZMP.
+
+    ``landing_rule``: ``leg_ratio`` (the paper's, the first step) or ``capture`` (a later
+    step: the sole's centre on the capture point at touchdown, :func:`capture_landing`).
 
     ``q_ref``: the posture-return target; ``balance``: mode 1's parameters (the step's QP
     uses them); ``solver``: the QP solver (each candidate is rolled out to touchdown)."""
@@ -217,7 +264,8 @@ def plan_step(rig, params: StepParams, *, t_s: float, q: np.ndarray, v: np.ndarr
     for swing in cands:
         stance = next(f for f in feet if f != swing) if len(feet) > 1 else swing
         plans.append(_plan_one(rig, params, t_s=t_s, q=q, v=v, zmp_m=zmp_m, push=push, mass_kg=mass_kg,
-                               dt_s=dt_s, swing=swing, stance=stance, q_ref=q_ref, balance=balance, solver=solver))
+                               dt_s=dt_s, swing=swing, stance=stance, q_ref=q_ref, balance=balance, solver=solver,
+                               landing_rule=landing_rule))
     tried = [f"{p.swing}: " + (f"possible, leg fraction {p.leg_fraction:.2f}" if p.possible else p.reason)
              for p in plans]
     ok = [p for p in plans if p.possible]
@@ -244,7 +292,7 @@ def plan_step(rig, params: StepParams, *, t_s: float, q: np.ndarray, v: np.ndarr
 
 
 def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s, swing, stance, q_ref,
-              balance, solver) -> StepPlan:
+              balance, solver, landing_rule: str = "leg_ratio") -> StepPlan:
     import copy
 
     import pinocchio as pin
@@ -259,14 +307,20 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     pin.framesForwardKinematics(model, data0, q)
     oMsw0 = data.oMf[rig.sole_frame(swing)].copy()
     hull = contact_polygon(rig, stance, oMst, flat_roll_rad=params.flat_roll_rad, strip_m=params.edge_strip_m)
-    pxy = project_into(hull, np.asarray(zmp_m)[:2], params.pivot_inset_m)
-    pivot = np.array([pxy[0], pxy[1], 0.0])  # the CoP: where the pendulum leans from
     ankle = oMst.act(np.array([0.0, 0.0, -rig.segment(stance).sole_z_m]))  # the leg's pivot
+    # the CoP: where the pendulum leans from. A later step (the trailing foot, after a
+    # double support whose ZMP sat at the front of the support braking the body) leans
+    # from the stance ankle's floor point, the classic pendulum walker's pivot: from the
+    # toe the pendulum turns the CoM back before it reaches it.
+    cop_from = ankle[:2] if landing_rule == "capture" else np.asarray(zmp_m)[:2]
+    pxy = project_into(hull, cop_from, params.pivot_inset_m)
+    pivot = np.array([pxy[0], pxy[1], 0.0])
     t_td = t_s + params.t_step_s
     force = push.force_at if push is not None else None
     # the edge the body falls over: the direction it leans at touchdown (rigid pendulum)
+    f_min = swing_min_vertical_N(params, mass_kg)
     rigid = simulate_ipm(c0, cv0, ankle, t0_s=t_s, duration_s=params.t_step_s, dt_s=dt_s, mass_kg=mass_kg,
-                         k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force, cop_m=pivot)
+                         k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force, cop_m=pivot, min_vertical_N=f_min)
     e0, axis = roll_edge(hull, tilt_direction(rigid.com_m[-1], pivot, fallback=cv0)[:2])
     stance_ref = (StanceRef(oMsole0=oMst, edge_point_m=e0, edge_axis=axis) if params.max_roll_rad > 0
                   else StanceRef(oMsole0=oMst))
@@ -280,6 +334,9 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     l0 = float(np.linalg.norm(r0))
     ld0 = float(cv0 @ r0) / l0
     toe = toe_point(rig, swing)
+    v_toe0 = airborne_toe_velocity(rig, swing, q, v, toe)
+
+    severity = [math.inf]
 
     def rollout(trial: StepPlan) -> str | None:
         """Run the step (the generator's own mode 2) from the switch to touchdown: does the
@@ -299,6 +356,9 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
                 worst_com = max(worst_com, st.com_error_m)
             t += dt_s
         miss, gap = runner.landing_miss_m, runner.landing_gap_m
+        # how far past its tolerance the worst criterion is (1: at the tolerance)
+        severity[0] = max(gap / params.landing_tolerance_m if math.isfinite(gap) else math.inf,
+                          miss / params.landing_miss_m, worst_com / params.com_tolerance_m)
         if not math.isfinite(gap) or gap > params.landing_tolerance_m:
             return f"the foot touches down {gap * 100:.1f} cm above the floor (the landing point is out of reach)"
         if miss > params.landing_miss_m:
@@ -312,22 +372,29 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
         """(trial plan before the rollout, the rolled-out plan, why not or None)."""
         prof = LegProfile(t_s, t_td, l0, ld0, frac * l0)
         sw = simulate_ipm(c0, cv0, ankle, t0_s=t_s, duration_s=params.t_step_s, dt_s=dt_s, mass_kg=mass_kg,
-                          k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force, leg_profile=prof, cop_m=pivot)
+                          k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force, leg_profile=prof, cop_m=pivot,
+                          min_vertical_N=f_min)
         c_td = sw.com_m[-1]
         if sw.t_s[-1] < t_td - 0.5 * dt_s:  # the path diverged before touchdown
             trial = StepPlan(swing=swing, stance=stance, rule="", t_liftoff_s=t_s, t_touchdown_s=t_td, pivot_m=pivot,
                              stance_ref=stance_ref, leg_fraction=frac, swing_ipm=sw, ankle_m=ankle, leg_profile=prof,
-                             tilt_pivot_m=tilt_pivot, side_m=side)
+                             tilt_pivot_m=tilt_pivot, side_m=side, landing_rule=landing_rule)
             return trial, None, "the pendulum diverges before touchdown (the stance leg cannot carry the body)"
-        land, theta, alpha = landing_point(c_td, pivot, params.leg_ratio, fallback=cv0, tilt_pivot=tilt_pivot,
-                                           vel_mps=sw.com_vel_mps[-1], side_m=side)
-        oMland = pin.SE3(_yaw_only(oMsw0.rotation), land)
+        R_land = _yaw_only(oMsw0.rotation)
+        land, theta, alpha = plan_landing(rig, landing_rule, swing, R_land, c_td, sw.com_vel_mps[-1], pivot,
+                                          params.leg_ratio, fallback=cv0, tilt_pivot=tilt_pivot, side_m=side,
+                                          stance_hull=hull)
+        reach = None
+        if params.clamp_to_reach:
+            land, reach = _clamp_to_reach(rig, params, q, c_td, stance_ref, R_land, land, stance, swing, hull)
+        oMland = pin.SE3(R_land, land)
         trial = StepPlan(swing=swing, stance=stance, rule="", t_liftoff_s=t_s, t_touchdown_s=t_td, pivot_m=pivot,
                          stance_ref=stance_ref, leg_fraction=frac, swing_ipm=sw, landing_m=land, oMlanding=oMland,
                          swing_path=swing_path(oMsw0.act(toe), oMland.act(toe), t_liftoff_s=t_s,
-                                               duration_s=params.t_step_s, clearance_m=params.swing_clearance_m),
+                                               duration_s=params.t_step_s, clearance_m=params.swing_clearance_m,
+                                               start_velocity_mps=v_toe0),
                          ankle_m=ankle, leg_profile=prof, theta_c_rad=theta, alpha_c_rad=alpha,
-                         tilt_pivot_m=tilt_pivot, side_m=side,
+                         tilt_pivot_m=tilt_pivot, side_m=side, landing_rule=landing_rule, reach_m=reach,
                          pelvis_R=step_pelvis_rotation(rig, params, data0, land, swing)
                          if params.pelvis_step_yaw_rad > 0 else None)
         if frac < 1.0 and float(np.min(sw.com_acc_mps2[:, 2])) < -params.max_sink_mps2:
@@ -349,13 +416,24 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     attempts = []
     first = None
     found = None
+    near = None  # (severity, initial, rolled, why): the closest miss whose QP ran to touchdown
     for frac in np.arange(1.0, params.min_leg_fraction - 1e-9, -params.leg_fraction_step):
+        severity[0] = math.inf
         initial, rolled, why = attempt(float(frac))
         attempts.append((round(float(frac), 3), why))
         first = first or (initial, why)
         if why is None:
             found = (initial, rolled)
             break
+        if rolled is not None and severity[0] <= params.rollout_slack and (near is None or severity[0] < near[0]):
+            near = (severity[0], initial, rolled, why)
+    note = None
+    if found is None and near is not None:
+        # no candidate within every tolerance: the nearest miss is taken (its motion is the
+        # QP's, the full body's dynamics, to touchdown; the tolerances judge how closely it
+        # follows the pendulum and the spline)
+        found = (near[1], near[2])
+        note = f"taken with {near[3]} ({near[0]:.2f} x its tolerance; step.rollout_slack {params.rollout_slack:g})"
     if found is None:
         plan = first[0]
         plan.outcome, plan.fall_time_s = "fell", t_s
@@ -371,6 +449,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
         setattr(plan, key, getattr(rolled, key))
     plan.planned_landing_m = rolled.landing_m
     plan.attempts = attempts
+    plan.tolerance_note = note
     return plan
 
 
@@ -439,6 +518,76 @@ def support_phase(plan: StepPlan, params: StepParams, c_td: np.ndarray, v_td: np
         plan.t_handback_s = float(sp.t_s[-1])
 
 
+def plan_landing(rig, rule: str, swing: str, R_land: np.ndarray, c_td: np.ndarray, v_td: np.ndarray,
+                 pivot: np.ndarray, leg_ratio: float, *, fallback=None, tilt_pivot=None, side_m=None,
+                 stance_hull: np.ndarray | None = None):
+    """The landing point by ``rule``: (the swing sole's origin on the floor [m], theta_c,
+    alpha_c [rad]; the tilts as the leg-ratio rule measures them, also for ``capture``).
+
+    ``leg_ratio``: :func:`landing_point` (the paper's). ``capture``: :func:`capture_landing`
+    with the sole turned by ``R_land``, moved sideways off the stance sole
+    ``stance_hull`` (ccw, (n, 2)) if it would land on it."""
+    if rule == "leg_ratio":
+        return landing_point(c_td, pivot, leg_ratio, fallback=fallback, tilt_pivot=tilt_pivot, vel_mps=v_td,
+                             side_m=side_m)
+    if rule != "capture":
+        raise ValueError(f"landing rule {rule!r}: expected one of leg_ratio, capture")
+    land = capture_landing(rig, swing, R_land, c_td, v_td)
+    if stance_hull is not None:
+        land = _off_the_stance_foot(rig, swing, R_land, land, stance_hull, side_m)
+    u = _fall_direction(c_td, pivot, v_td, fallback)
+    theta = fall_plane_tilt(c_td, pivot if tilt_pivot is None else tilt_pivot, u)
+    alpha = fall_plane_tilt(c_td, land, -u)  # the landing leg's angle on the far side
+    return land, theta, alpha
+
+
+def capture_landing(rig, swing: str, R_land: np.ndarray, c_td: np.ndarray, v_td: np.ndarray) -> np.ndarray:
+    """EXTENSION (steps after the first, ``StepParams.next_step_landing``): the swing sole's
+    origin [m] that puts the sole's centre on the CoM's capture point at touchdown,
+    ``xi = c + c_dot / omega``, ``omega = sqrt(g / z)`` (the point where a ZMP would stop
+    the linear pendulum; Hof 2008's extrapolated CoM). The leg-ratio rule measures the
+    body's tilt over the stance foot and ignores its speed: on a step taken from a
+    stepped stance (the trailing foot, the CoM still behind or just over the foot it
+    landed on, moving 1.3 m/s) the tilt is near 0 and the rule sets the foot down under
+    the CoM, with the capture point 14 cm ahead of it. People stepping to stop (Hof
+    2010, METHOD.md) place the foot at a nearly constant offset from the extrapolated
+    CoM; with the capture point on the sole's centre the ankle can move the CoP both ways
+    to stop the rest."""
+    seg = rig.segment(swing)
+    centre = np.array([float(np.mean(seg.sole_m[:, 0])), float(np.mean(seg.sole_m[:, 1])), 0.0])
+    omega = math.sqrt(9.81 / max(float(c_td[2]), 0.1))
+    xi = np.array([c_td[0] + v_td[0] / omega, c_td[1] + v_td[1] / omega, 0.0])
+    land = xi - np.asarray(R_land) @ centre
+    land[2] = 0.0
+    return land
+
+
+def _off_the_stance_foot(rig, swing: str, R_land, land: np.ndarray, stance_hull: np.ndarray, side_m) -> np.ndarray:
+    """``land`` moved sideways (to the swing foot's side, ``side_m``) in 1 cm steps until
+    the landed sole clears the stance sole (at most 0.3 m; then unchanged)."""
+    import pinocchio as pin
+
+    n = np.asarray(R_land)[:, 1].copy()  # the landed sole's left
+    n[2] = 0.0
+    n /= max(float(np.linalg.norm(n)), 1e-9)
+    if side_m is not None and float(np.asarray(side_m)[:2] @ n[:2]) < 0.0:
+        n = -n
+    for k in range(31):
+        cand = land + n * (0.01 * k)
+        poly = convex_hull_ccw(sole_points_world(rig, swing, pin.SE3(np.asarray(R_land), cand))[:, :2])
+        if not _polygons_overlap(stance_hull, poly):
+            return cand
+    return land
+
+
+def _fall_direction(c_td, pivot, vel_mps, fallback) -> np.ndarray:
+    if vel_mps is not None:
+        vh = np.array([vel_mps[0], vel_mps[1], 0.0])
+        if float(np.linalg.norm(vh)) > 0.05:
+            return vh / float(np.linalg.norm(vh))
+    return tilt_direction(c_td, pivot, fallback=fallback)
+
+
 def landing_point(c_td: np.ndarray, pivot: np.ndarray, leg_ratio: float, fallback=None, tilt_pivot=None,
                   vel_mps=None, side_m: np.ndarray | None = None):
     """The leg-ratio rule: (landing point on the floor [m], theta_c, alpha_c [rad]).
@@ -454,13 +603,7 @@ def landing_point(c_td: np.ndarray, pivot: np.ndarray, leg_ratio: float, fallbac
     ``side_m``: the swing foot's horizontal offset from the CoM at the switch; its part
     across ``u`` is kept (the step keeps the stance width: a foot landing on the CoM's
     line would leave the CoM outside the thin support between the feet)."""
-    u = None
-    if vel_mps is not None:
-        vh = np.array([vel_mps[0], vel_mps[1], 0.0])
-        if float(np.linalg.norm(vh)) > 0.05:
-            u = vh / float(np.linalg.norm(vh))
-    if u is None:
-        u = tilt_direction(c_td, pivot, fallback=fallback)
+    u = _fall_direction(c_td, pivot, vel_mps, fallback)
     theta = fall_plane_tilt(c_td, pivot if tilt_pivot is None else tilt_pivot, u)
     alpha = leg_ratio * theta
     land = np.array([c_td[0], c_td[1], 0.0]) + u * c_td[2] * math.tan(alpha)
@@ -494,17 +637,82 @@ def fall_plane_tilt(com_m: np.ndarray, pivot_m: np.ndarray, u: np.ndarray) -> fl
     return float(math.atan2(float(r[:2] @ np.asarray(u)[:2]), float(r[2])))
 
 
-def retarget_landing(plan: StepPlan, params: StepParams, c: np.ndarray, cv: np.ndarray, t_s: float, push,
+def retarget_landing(rig, plan: StepPlan, params: StepParams, c: np.ndarray, cv: np.ndarray, t_s: float, push,
                      mass_kg: float, dt_s: float):
     """The swing IPM from the CoM's actual state at ``t_s`` to touchdown and the landing
     point it gives: (the new swing IPM path, landing point, theta_c, alpha_c)."""
     force = push.force_at if push is not None else None
     sw = simulate_ipm(c, cv, plan.ankle_m, t0_s=t_s, duration_s=max(plan.t_touchdown_s - t_s, dt_s), dt_s=dt_s,
                       mass_kg=mass_kg, k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force,
-                      leg_profile=plan.leg_profile, cop_m=plan.pivot_m)
-    land, theta, alpha = landing_point(sw.com_m[-1], plan.pivot_m, params.leg_ratio, fallback=cv,
-                                       tilt_pivot=plan.tilt_pivot_m, vel_mps=sw.com_vel_mps[-1], side_m=plan.side_m)
+                      leg_profile=plan.leg_profile, cop_m=plan.pivot_m,
+                      min_vertical_N=swing_min_vertical_N(params, mass_kg))
+    hull = None
+    if plan.landing_rule == "capture":
+        hull = convex_hull_ccw(sole_points_world(rig, plan.stance, plan.stance_ref.oMsole0)[:, :2])
+    land, theta, alpha = plan_landing(rig, plan.landing_rule, plan.swing, plan.oMlanding.rotation, sw.com_m[-1],
+                                      sw.com_vel_mps[-1], plan.pivot_m, params.leg_ratio, fallback=cv,
+                                      tilt_pivot=plan.tilt_pivot_m, side_m=plan.side_m, stance_hull=hull)
+    if plan.reach_m is not None:
+        land = _within(land, sw.com_m[-1], plan.reach_m)
     return sw, land, theta, alpha
+
+
+def _within(land: np.ndarray, c_td: np.ndarray, reach_m: float) -> np.ndarray:
+    """``land`` brought along the line to the CoM's floor point to within ``reach_m`` of it."""
+    g = np.array([c_td[0], c_td[1], 0.0])
+    d = np.asarray(land, dtype=float) - g
+    n = float(np.linalg.norm(d[:2]))
+    return g + d * (reach_m / n) if n > reach_m else np.asarray(land, dtype=float)
+
+
+REACH_MARGIN_M = 0.03
+"""The landing point must be in the legs' reach with this much to spare along the step
+[m] (fig. 10's IK is asked to put the sole this much further out): the IK holds the
+pelvis upright at the pendulum's CoM; the step's QP trades a few centimetres of both.
+Without it the walking push's foot, planned just within reach, came down 7 mm above
+the floor at touchdown."""
+
+
+def _clamp_to_reach(rig, params: StepParams, q, c_td, stance_ref, R_land, land, stance, swing, stance_hull):
+    """EXTENSION (``StepParams.clamp_to_reach``): (landing point, reach [m] or None). When
+    fig. 10's IK cannot put the swing sole on the rule's point (with
+    :data:`REACH_MARGIN_M` to spare: out of the swing leg's reach at touchdown), the point
+    is brought towards the CoM's floor point, by bisection, to the farthest the legs
+    reach; ``reach`` is its distance from that floor point, which the in-flight
+    correction keeps to. A shorter step does not stop the body by itself: the landing
+    phase says so and the trailing foot steps next (``max_steps``). The paper's single
+    step has no such limit (its landing point was always reachable from standing); a
+    walker's pushed step (the swing foot 0.5 m behind, the body moving 1-2 m/s) or a
+    hard push from the front lands short and keeps stepping, as people stumbling do."""
+    import pinocchio as pin
+
+    g = np.array([c_td[0], c_td[1], 0.0])
+    d = np.asarray(land, dtype=float) - g
+    d[2] = 0.0
+    n = float(np.linalg.norm(d))
+    u = d / n if n > 1e-9 else np.zeros(3)
+
+    def why(p):
+        M = pin.SE3(np.asarray(R_land), p)
+        if _polygons_overlap(stance_hull, convex_hull_ccw(sole_points_world(rig, swing, M)[:, :2])):
+            return "overlap"
+        return _touchdown_pose_check(rig, params, q, c_td, stance_ref, pin.SE3(np.asarray(R_land),
+                                                                               p + REACH_MARGIN_M * u), stance, swing)
+
+    w = why(land)
+    if w is None or "swing leg's reach" not in w:
+        return land, (n if w is None else None)
+    lo, hi = 0.0, 1.0
+    for _ in range(7):  # (to 1/128 of the step)
+        mid = 0.5 * (lo + hi)
+        if why(g + mid * (land - g)) is None:
+            lo = mid
+        else:
+            hi = mid
+    if lo <= 0.0:
+        return land, None
+    out = g + lo * (land - g)
+    return out, float(np.linalg.norm((out - g)[:2]))
 
 
 def _yaw_only(R: np.ndarray) -> np.ndarray:
@@ -556,7 +764,7 @@ def _touchdown_pose_check(rig, params: StepParams, q: np.ndarray, c_td: np.ndarr
     res = ik.solve(q0, com_target_m=c_td, pelvis_R=R, stance=stance_ref, oMswing_target=oMland, planted=True)
     if res.com_error_m > 0.02:
         return f"the touchdown pose is out of the legs' reach (the CoM {res.com_error_m * 100:.1f} cm off)"
-    if res.swing_error_m > 0.01:
+    if res.swing_error_m > params.landing_tolerance_m:  # (the rollout's own bound on the sole at touchdown)
         return f"the landing point is out of the swing leg's reach by {res.swing_error_m * 100:.1f} cm"
     # (joint ranges are the rollout's to judge: the stance foot rolls there)
     return None

@@ -56,6 +56,11 @@ def yaw_only(R: np.ndarray) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+SWING_LEVEL_SHARE = 0.6
+"""Share of the swing over which the swing sole turns from its lift-off orientation to
+the landing's (:meth:`PlanTargets.swing_orientation`)."""
+
+
 class PlanTargets:
     """The plan's targets at any time: CoM, swing sole, pelvis orientation, knee floor."""
 
@@ -73,6 +78,7 @@ class PlanTargets:
         self.pelvis_fid = rig.frame_id(rig.root.name)
         self.R_switch = None
         self.r0 = None
+        self.R_lift = None
 
     def start(self, q: np.ndarray) -> None:
         """Remember the pelvis orientation and the pendulum's direction at the switch."""
@@ -119,6 +125,26 @@ class PlanTargets:
 
     def landed(self, t: float) -> bool:
         return t >= self.plan.t_touchdown_s - 1e-9
+
+    def swing_orientation(self, t: float, R_now: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The swing sole's orientation target at ``t``: (R, angular velocity [rad/s],
+        angular acceleration [rad/s^2], world). From the sole's orientation at lift-off
+        (``R_now`` at the first call) it turns to the landing's (level, its heading) along
+        the geodesic with a C2 quintic over the first :data:`SWING_LEVEL_SHARE` of the
+        swing. A foot leaving the floor flat does not turn; a trailing foot lifting off
+        its toes (rolled up to 70 deg) turns level gradually, as a toe-off does, instead
+        of snapping level about its toe in 30 ms (which dragged the toe 4.7 mm along the
+        floor as it lifted, the walking push's stance slide in ``animtool check``)."""
+        if self.R_lift is None:
+            self.R_lift = np.asarray(R_now, dtype=float).copy()
+        path = self.plan.swing_path
+        T = SWING_LEVEL_SHARE * path.duration_s
+        u = float(np.clip((t - path.t_liftoff_s) / T, 0.0, 1.0))
+        rot = self.pin.log3(self.R_swing @ self.R_lift.T)  # the whole turn (world axis times angle)
+        f = u**3 * (10 - 15 * u + 6 * u * u)
+        fd = 30 * u * u * (1 - u) ** 2 / T if 0.0 < u < 1.0 else 0.0
+        fdd = 60 * u * (1 - u) * (1 - 2 * u) / T**2 if 0.0 < u < 1.0 else 0.0
+        return self.pin.exp3(f * rot) @ self.R_lift, fd * rot, fdd * rot
 
 @dataclass
 class StepState:
@@ -334,7 +360,8 @@ class StepRunner:
             xs, vs, as_ = path.position(t), path.velocity(t), path.acceleration(t)
             e_toe = float(np.linalg.norm(xs - x_toe))
             a_lin = as_ + p.swing_kp_per_s2 * (xs - x_toe) + p.swing_kd_per_s * (vs - v_toe)
-            a_ang = p.swing_kp_per_s2 * pin.log3(tg.R_swing @ M.rotation.T) - p.swing_kd_per_s * w
+            R_t, w_t, al_t = tg.swing_orientation(t, M.rotation)
+            a_ang = al_t + p.swing_kp_per_s2 * pin.log3(R_t @ M.rotation.T) + p.swing_kd_per_s * (w_t - w)
             self.ctx.swing_J = np.vstack([J_toe, J[3:6]])
             self.ctx.swing_drift = np.concatenate([drift_toe, np.array(acc.angular)])
             self.ctx.swing_target = np.concatenate([a_lin, a_ang])
@@ -361,7 +388,10 @@ class StepRunner:
             # coming in to land, a point still moving along the floor keeps clear of it (it sets
             # down as it stops); at lift-off the spline's own lift does that
             vh = np.linalg.norm((vo[None, :] + np.cross(w, rs))[:, :2], axis=1)
-            z_min = np.minimum(p.swing_hover_s * vh, p.swing_hover_max_m) if s_ >= 0.5 else np.zeros(len(z))
+            # (never above where the point is: the hover holds the sole up, it does not lift it,
+            # which overshot to 6 mm and kept the walking push's foot off the floor at touchdown)
+            z_min = (np.minimum(np.minimum(p.swing_hover_s * vh, p.swing_hover_max_m), np.maximum(z, 0.0))
+                     if s_ >= 0.5 else np.zeros(len(z)))
             lo = np.array([brake_lower(float(zi), float(zdi), float(zm), p.swing_floor_brake_mps2, self.dt)
                            for zi, zdi, zm in zip(z, zd, z_min)])
             self.ctx.floor_J, self.ctx.floor_lb = Jz, lo - drift_z
@@ -379,12 +409,13 @@ class StepRunner:
         self.k += 1
         if s_ >= p.retarget_until or self.k % p.retarget_every_steps != 0:
             return
-        sw, land, theta, alpha = retarget_landing(plan, p, fq.com_m, fq.vcom_mps, t, self.push, fq.mass_kg, self.dt)
+        sw, land, theta, alpha = retarget_landing(self.rig, plan, p, fq.com_m, fq.vcom_mps, t, self.push, fq.mass_kg, self.dt)
         M = self.pin.SE3(plan.oMlanding.rotation, land)
         plan.swing_ipm, plan.landing_m, plan.oMlanding = sw, land, M
         plan.theta_c_rad, plan.alpha_c_rad = theta, alpha
         plan.swing_path = swing_path(path.start_m, M.act(self.toe), t_liftoff_s=path.t_liftoff_s,
-                                     duration_s=path.duration_s, clearance_m=path.clearance_m)
+                                     duration_s=path.duration_s, clearance_m=path.clearance_m,
+                                     start_velocity_mps=path.start_velocity_mps)
 
     def _touchdown(self, q: np.ndarray, fq) -> None:
         """At touchdown: the new support, and eq. 17 from the state actually reached."""

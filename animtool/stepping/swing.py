@@ -135,6 +135,9 @@ class SwingPath:
     ctrl_m: np.ndarray
     knots: np.ndarray
     lift_first_m: float = 0.0
+    start_velocity_mps: np.ndarray | None = None
+    """The foot's velocity at the start [m/s] when the swing starts in the air (a walk's
+    swing taken over mid-flight), else None (it starts at rest on the floor)."""
 
     @property
     def t_touchdown_s(self) -> float:
@@ -186,13 +189,18 @@ def _unit_lift_apex() -> float:
     return max(float(bspline_eval(ctrl, knots, DEGREE, s)[2]) for s in np.linspace(0.0, 1.0, 201))
 
 
-def swing_path(start_m, end_m, *, t_liftoff_s: float, duration_s: float, clearance_m: float) -> SwingPath:
+def swing_path(start_m, end_m, *, t_liftoff_s: float, duration_s: float, clearance_m: float,
+               start_velocity_mps=None) -> SwingPath:
     """The B-spline swing from ``start_m`` to ``end_m`` with the given apex clearance.
 
     Args:
         start_m: sole origin at lift-off [m]; end_m: landing point [m].
         t_liftoff_s: lift-off time [s]; duration_s: swing duration [s] (> 0).
         clearance_m: apex height above the chord [m] (>= 0).
+        start_velocity_mps: the foot's velocity at the start [m/s] for a swing taken
+            over in the air (a walk's swing foot moves 2-4 m/s at mid-swing): the path
+            leaves ``start_m`` with it (zero acceleration and jerk). None: from rest on
+            the floor.
     """
     if duration_s <= 0:
         raise ValueError(f"swing duration must be > 0 s, got {duration_s}")
@@ -204,9 +212,14 @@ def swing_path(start_m, end_m, *, t_liftoff_s: float, duration_s: float, clearan
     up = np.array([0.0, 0.0, 1.0])
     knots = clamped_uniform_knots(11, DEGREE)
 
+    # the clamped start's derivative control points: velocity 30 (P1 - P0) / T, and zero
+    # acceleration and jerk with P2 - P1 = 2 (P1 - P0), P3 - P2 = 3 (P1 - P0) (knots 0, 1/6, 2/6, 3/6)
+    v0 = None if start_velocity_mps is None else np.asarray(start_velocity_mps, dtype=float)
+    dl = np.zeros(3) if v0 is None else v0 * float(duration_s) / 30.0
+
     def ctrl(h: float) -> np.ndarray:
         d = LEAD * (B - A)
-        return np.array([A, A, A, A, A + d + h * up, M + h * up, B - d + h * up, B, B, B, B])
+        return np.array([A, A + dl, A + 3 * dl, A + 6 * dl, A + d + h * up, M + h * up, B - d + h * up, B, B, B, B])
 
     # the lift is linear in h and the same for every A, B (the lifted control points' basis
     # functions): scale the unit lift's apex to the wanted clearance
@@ -215,4 +228,5 @@ def swing_path(start_m, end_m, *, t_liftoff_s: float, duration_s: float, clearan
     lift = _unit_lift_apex()
     h = (clearance_m - lift_first) / lift if lift > 0 else 0.0
     return SwingPath(start_m=A, end_m=B, t_liftoff_s=float(t_liftoff_s), duration_s=float(duration_s),
-                     clearance_m=float(clearance_m), ctrl_m=ctrl(h), knots=knots, lift_first_m=lift_first)
+                     clearance_m=float(clearance_m), ctrl_m=ctrl(h), knots=knots, lift_first_m=lift_first,
+                     start_velocity_mps=v0)
