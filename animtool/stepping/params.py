@@ -106,8 +106,13 @@ class StepParams:
     """EXTENSION: foot-hold feedback during and after the step [1/s^2] (mode 1's is 400):
     the lunge's large joint speeds make the landed foot creep 2 mm over 0.4 s at 400
     (1.4 mm at 1600) ..."""
-    foot_kd_per_s: float = 80.0
-    """... [1/s], critical for ``foot_kp_per_s2``."""
+    foot_kd_per_s: float = 240.0
+    """... and this damping [1/s], three times critical: a sole's velocity along the floor
+    dies within a few milliseconds (a foot's impact is inelastic, the heel pad and shoe
+    absorb it in about 10 ms) while its small offset returns slowly. At critical damping
+    (80) a landing foot still moving 0.1-0.3 m/s (its swing lags its spline at touchdown)
+    crept 1-4 mm after touchdown: the 120 Ns walking push's landing 1.10 mm in ``animtool
+    check`` (limit 1 mm), 0.71 mm at 240."""
     max_joint_accel_rad_s2: float = float("inf")
     """EXTENSION: joint acceleration bound in the step's QP [rad/s^2] (inf: none)."""
     max_roll_rad: float = 1.2

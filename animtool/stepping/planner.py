@@ -386,7 +386,8 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
                                           stance_hull=hull)
         reach = None
         if params.clamp_to_reach:
-            land, reach = _clamp_to_reach(rig, params, q, c_td, stance_ref, R_land, land, stance, swing, hull)
+            land, reach = _clamp_to_reach(rig, params, q, c_td, stance_ref, R_land, land, stance, swing, hull,
+                                          slack=landing_rule == "capture")
         oMland = pin.SE3(R_land, land)
         trial = StepPlan(swing=swing, stance=stance, rule="", t_liftoff_s=t_s, t_touchdown_s=t_td, pivot_m=pivot,
                          stance_ref=stance_ref, leg_fraction=frac, swing_ipm=sw, landing_m=land, oMlanding=oMland,
@@ -665,18 +666,18 @@ def _within(land: np.ndarray, c_td: np.ndarray, reach_m: float) -> np.ndarray:
     return g + d * (reach_m / n) if n > reach_m else np.asarray(land, dtype=float)
 
 
-REACH_MARGIN_M = 0.03
-"""The landing point must be in the legs' reach with this much to spare along the step
-[m] (fig. 10's IK is asked to put the sole this much further out): the IK holds the
-pelvis upright at the pendulum's CoM; the step's QP trades a few centimetres of both.
-Without it the walking push's foot, planned just within reach, came down 7 mm above
-the floor at touchdown."""
+REACH_SLACK_M = 0.02
+"""How much further from the CoM's floor point than planned the in-flight correction may
+move a landing point [m]: the planned point passed the reach check, a point much further
+out has not (the 120 Ns walking push's second step, unlimited, moved 25 cm forward in
+flight and the foot lagged its path by 11 cm)."""
 
 
-def _clamp_to_reach(rig, params: StepParams, q, c_td, stance_ref, R_land, land, stance, swing, stance_hull):
+def _clamp_to_reach(rig, params: StepParams, q, c_td, stance_ref, R_land, land, stance, swing, stance_hull,
+                    slack: bool = False):
     """EXTENSION (``StepParams.clamp_to_reach``): (landing point, reach [m] or None). When
-    fig. 10's IK cannot put the swing sole on the rule's point (with
-    :data:`REACH_MARGIN_M` to spare: out of the swing leg's reach at touchdown), the point
+    fig. 10's IK cannot put the swing sole on the rule's point (out of the swing leg's
+    reach at touchdown), the point
     is brought towards the CoM's floor point, by bisection, to the farthest the legs
     reach; ``reach`` is its distance from that floor point, which the in-flight
     correction keeps to. A shorter step does not stop the body by itself: the landing
@@ -687,21 +688,19 @@ def _clamp_to_reach(rig, params: StepParams, q, c_td, stance_ref, R_land, land, 
     import pinocchio as pin
 
     g = np.array([c_td[0], c_td[1], 0.0])
-    d = np.asarray(land, dtype=float) - g
-    d[2] = 0.0
-    n = float(np.linalg.norm(d))
-    u = d / n if n > 1e-9 else np.zeros(3)
 
     def why(p):
         M = pin.SE3(np.asarray(R_land), p)
         if _polygons_overlap(stance_hull, convex_hull_ccw(sole_points_world(rig, swing, M)[:, :2])):
             return "overlap"
-        return _touchdown_pose_check(rig, params, q, c_td, stance_ref, pin.SE3(np.asarray(R_land),
-                                                                               p + REACH_MARGIN_M * u), stance, swing)
+        return _touchdown_pose_check(rig, params, q, c_td, stance_ref, M, stance, swing)
 
     w = why(land)
     if w is None or "swing leg's reach" not in w:
-        return land, (n if w is None else None)
+        # within reach: a capture-point step's recomputed point may move REACH_SLACK_M further
+        # out in flight (``slack``); the leg-ratio step's is not held (the paper's ratio at
+        # touchdown: the 55 Ns step's point moves 4 cm in flight; held, its ratio was 0.92)
+        return land, (float(np.linalg.norm((land - g)[:2])) + REACH_SLACK_M if slack else None)
     lo, hi = 0.0, 1.0
     for _ in range(7):  # (to 1/128 of the step)
         mid = 0.5 * (lo + hi)
@@ -764,7 +763,7 @@ def _touchdown_pose_check(rig, params: StepParams, q: np.ndarray, c_td: np.ndarr
     res = ik.solve(q0, com_target_m=c_td, pelvis_R=R, stance=stance_ref, oMswing_target=oMland, planted=True)
     if res.com_error_m > 0.02:
         return f"the touchdown pose is out of the legs' reach (the CoM {res.com_error_m * 100:.1f} cm off)"
-    if res.swing_error_m > params.landing_tolerance_m:  # (the rollout's own bound on the sole at touchdown)
+    if res.swing_error_m > 0.01:
         return f"the landing point is out of the swing leg's reach by {res.swing_error_m * 100:.1f} cm"
     # (joint ranges are the rollout's to judge: the stance foot rolls there)
     return None
