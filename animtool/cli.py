@@ -334,9 +334,16 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
     for st in report.get("steps") or []:
         if st.get("touchdown_s") is not None:
             lr = st.get("leg_ratio")
+            if st.get("landing_rule") == "capture":
+                how = (f"capture-point step, the capture point {st['capture_point_in_sole_m'] * 100:.1f} cm "
+                       "inside the landed sole" if st.get("capture_point_in_sole_m", 0.0) >= 0.0 else
+                       f"capture-point step, the capture point {-st['capture_point_in_sole_m'] * 100:.1f} cm "
+                       "outside the landed sole")
+            else:
+                how = "leg ratio " + (f"{lr:.2f}" if lr is not None else "- (no tilt towards the step at touchdown)")
             info(f"  step: {st['foot']} lifted at {st['liftoff_s']:.3f} s, landed at {st['touchdown_s']:.3f} s at "
-                 f"({st['landing_position_m'][0]:.2f}, {st['landing_position_m'][1]:.2f}) m, leg ratio "
-                 + (f"{lr:.2f}" if lr is not None else "- (no tilt towards the step at touchdown)"))
+                 f"({st['landing_position_m'][0]:.2f}, {st['landing_position_m'][1]:.2f}) m, {how}"
+                 + (f" [{st['tolerance_note']}]" if st.get("tolerance_note") else ""))
         elif st.get("liftoff_s") is not None:
             info(f"  step: {st['foot']} lifted at {st['liftoff_s']:.3f} s, no touchdown")
     w = report.get("walk")

@@ -411,7 +411,14 @@ def _touchdown_figures(rig, q: np.ndarray, v: np.ndarray, plan) -> dict:
     u = vh / np.linalg.norm(vh) if np.linalg.norm(vh) > 0.05 else tilt_direction(c, plan.pivot_m)
     theta = fall_plane_tilt(c, plan.tilt_pivot_m, u)
     alpha = -fall_plane_tilt(c, land, u)
+    # the capture point's distance inside the landed sole (negative: outside it)
+    from .balance.frame import convex_hull_ccw, polygon_edges, signed_distance_inside
+    from .stepping.planner import sole_points_world
+
+    sole = convex_hull_ccw(sole_points_world(rig, plan.swing, data.oMf[rig.sole_frame(plan.swing)])[:, :2])
+    xi = c[:2] + vc[:2] / math.sqrt(9.81 / max(float(c[2]), 0.1))
     return {"landing_position_m": [round(float(x), 4) for x in land],
+            "capture_point_in_sole_m": round(float(signed_distance_inside(polygon_edges(sole), xi)), 4),
             "leg_ratio": round(alpha / theta, 4) if theta > 1e-9 else None,
             "theta_c_deg": round(math.degrees(theta), 3), "alpha_c_deg": round(math.degrees(alpha), 3),
             "planned_leg_ratio": round(plan.alpha_c_rad / plan.theta_c_rad, 4) if plan.theta_c_rad > 0 else None}

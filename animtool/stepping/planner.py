@@ -434,7 +434,8 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
         # QP's, the full body's dynamics, to touchdown; the tolerances judge how closely it
         # follows the pendulum and the spline)
         found = (near[1], near[2])
-        note = f"taken with {near[3]} ({near[0]:.2f} x its tolerance; step.rollout_slack {params.rollout_slack:g})"
+        note = (f"taken although {near[3].split(' (')[0]} ({near[0]:.2f} x its tolerance, step.rollout_slack "
+                f"{params.rollout_slack:g})")
     if found is None:
         plan = first[0]
         plan.outcome, plan.fall_time_s = "fell", t_s
