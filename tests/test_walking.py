@@ -100,6 +100,25 @@ def test_the_trailing_foot_steps_when_the_capture_point_is_out(fig16):
     assert "capture point" in ev["reason"]
 
 
+def test_fig16_walker_is_stopped_and_the_frames_after_the_push_pass_the_check(rig, fig16):
+    """Issue 5's shipped case: the walker (1 m/s) pushed 120 Ns from behind in single
+    support takes the long step, then a capture-point step with the trailing foot, and
+    stands still; the audit (its own inverse dynamics on the 30 fps frames) on the frames
+    after the push is clean: ZMP in the soles, no slide, friction within 0.8."""
+    from animtool.audit import audit_clip
+
+    w, r = fig16
+    rep = r.report()
+    assert rep["outcome"] == "stepped", rep["fall_reason"]
+    assert rep["metrics"]["final_com_speed_mps"] < 0.02
+    st = [s for s in rep["steps"] if s["touchdown_s"] is not None]
+    assert st[1]["landing_rule"] == "capture" and st[1]["capture_point_in_sole_m"] > 0.0
+    i = rep["walk"]["takeover_frame"]
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    assert a.clean, a.violations
+    assert a.summary["friction_ratio_max"] <= 0.8 and a.summary["foot_slide_max_m"] < 1e-3
+
+
 @pytest.mark.parametrize("stem", WALKS)
 @pytest.mark.parametrize("moment", ["after_heel_strike", "mid_stance", "before_toe_off"])
 def test_every_gait_phase_gives_a_valid_outcome(rig, walks, stem, moment):
@@ -164,3 +183,10 @@ def test_cli_walk_push_writes_and_reports(tmp_path):
         if st["liftoff_s"] is not None:
             assert f"step: {st['foot']} lifted at {st['liftoff_s']:.3f} s" in r.stderr
     assert (tmp_path / "w.bvh").exists() and (tmp_path / "w.usda").exists()
+    # `animtool check` judges the frames from the takeover (the report says where), and
+    # --from 0 the captured walk too (not physics on this rig: its ZMP wanders off the soles)
+    c = animtool("check", str(tmp_path / "w.bvh"))
+    assert c.returncode == 0 and "judged from 0.267 s" in c.stderr, c.stderr
+    c0 = animtool("check", str(tmp_path / "w.bvh"), "--from", "0")
+    assert c0.returncode == 1 and "ZMP outside" in c0.stderr
+    assert_one_line_error(animtool("check", str(tmp_path / "w.bvh"), "--from", "50"), "--from")

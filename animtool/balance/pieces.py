@@ -77,6 +77,8 @@ class Symbols:
         hdot = ca.mtimes(Ag, self.x) + hd
         self.g = g
         self.Fp, self.Mp = Fp, Mp
+        self.hdot = hdot
+        """The centroidal momentum rate [N, N m about the CoM] (linear, angular)."""
         self.cdd = hdot[0:3] / self.mass
         self.F = hdot[0:3] - self.mass * g - Fp
         self.M = hdot[3:6] - Mp

@@ -177,6 +177,17 @@ class StepParams:
     """EXTENSION: weight of the joints' acceleration change from one simulation step to
     the next in the step's QP [per (rad/s^2)^2] (a jerk cost, see
     :class:`~animtool.stepping.upper_body.AccelerationRate`); 0 disables it."""
+    w_yaw_momentum: float = 30.0
+    """EXTENSION: weight of the body's vertical angular momentum decaying to zero in the
+    step's QP [per (N m)^2] (:class:`~animtool.stepping.upper_body.YawMomentum`: the arms
+    swing against the legs, as people's do); 0: off. Measured on the 120 Ns walking push
+    (CMU 16_15, left mid-stance; the left arm's forward swing from the push to the right
+    foot's touchdown, 7 deg in the unperturbed walk): 0: -0.3 deg (the floor's free moment
+    does it all), 1: 0.1, 10: 8.8, 30: 21.9, 100: 30.7 deg; the walker stops and ``check``
+    passes after the push at each. Standing 55 / 120 Ns steps at 30: leg ratio 1.17 /
+    1.27, both clean."""
+    yaw_momentum_decay_per_s: float = 5.0
+    """... the rate it decays at [1/s]."""
     w_leg_twist: float = 10.0
     """Weight of the legs' ab/adduction and rotation returning to the start pose in the
     step's QP [per (rad/s^2)^2] (mode 1's posture gains)."""

@@ -93,6 +93,34 @@ class ComTrack(Piece):
         return Fill({"com_acc_target": np.asarray(ctx.com_acc_target, dtype=float)})
 
 
+class YawMomentum(Piece):
+    """EXTENSION: the body's angular momentum about the vertical through the CoM decays
+    to zero: ``w (Ldot_z - M_push,z + k L_z)^2`` [per (N m)^2], ``L_z = (Ag v)_z``.
+
+    The feet are held in six axes, so the floor could supply any torque about the
+    vertical and the QP has no reason to swing the arms against the legs. People do: in
+    walking the whole body's angular momentum is held close to zero (Herr & Popovic 2008,
+    J. Exp. Biol. 211: 467) and the arms, swung opposite the legs, cancel most of the
+    legs' vertical angular momentum (Collins, Adamczyk & Kuo 2009, Proc. R. Soc. B 276:
+    3679: without arm swing the floor's moment about the vertical rises 63 %). Kudoh &
+    Ikeuchi's fig. 16 shows the arm opposite the stepping leg coming forward."""
+
+    name = "yaw_momentum"
+
+    def __init__(self, w: float, k_per_s: float):
+        self.w = w
+        self.k = k_per_s
+
+    def build(self, S):
+        t = S.param("yaw_momentum_rate_target", 1)
+        r = S.hdot[5] - S.Mp[2] - t[0]
+        return Cost(self.w * r * r)
+
+    def fill(self, fq, ctx):
+        L_z = float(fq.Ag[5] @ fq.v)
+        return Fill({"yaw_momentum_rate_target": np.array([-self.k * L_z])})
+
+
 class AccelerationRate(Piece):
     """Smoothness: w |qdd_j - qdd_j,prev|^2 over the joint DOF (a jerk cost, per
     (rad/s^2)^2 of change per simulation step; the root is free). Off by default
@@ -268,6 +296,8 @@ class StepQP(BalanceQP):
                 pieces.append(SwingAboveFloor(n_sole_points))
         if params.w_posture > 0:
             pieces.append(UpperPostureReturn(rig, params))
+        if step.w_yaw_momentum > 0:
+            pieces.append(YawMomentum(step.w_yaw_momentum, step.yaw_momentum_decay_per_s))
         if step.w_acceleration_rate > 0:
             pieces.append(AccelerationRate(rig, step.w_acceleration_rate))
         if step.w_leg_twist > 0:
