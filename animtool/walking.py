@@ -62,6 +62,36 @@ def load_walk(rig, path: str | Path, *, map_name: str | None = None, fps: float 
     return retarget(rig, read_bvh(p), map_name, fps=fps)
 
 
+def contact_consistent_velocity(rig, q: np.ndarray, v: np.ndarray, feet: list[str]) -> np.ndarray:
+    """``v`` with the planted legs' joint velocities changed so the soles of ``feet``
+    stand still (their six-axis frame velocity, world axes), the root and every other
+    joint as they were: the walk's velocity is a low-passed difference of the retargeted
+    frames and gives a planted foot some speed (up to 0.3 m/s on a trailing foot just
+    before toe-off); mode 1 holds that foot where it is, and the contact rows' damping
+    let it slide up to 10 mm after the takeover (``animtool check`` on the frames after
+    the push). Each leg's chain (hip to foot) is solved for in least squares."""
+    import pinocchio as pin
+
+    v = np.asarray(v, dtype=float).copy()
+    if not feet:
+        return v
+    model = rig.model
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    root = rig.root.name
+    for f in feet:
+        J = pin.getFrameJacobian(model, data, rig.sole_frame(f), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        cols, seg = [], rig.segment(f)
+        while seg.name != root:  # the leg's joints, foot to hip
+            cols.extend(range(seg.idx_v, seg.idx_v + seg.nq))
+            seg = rig.segment(seg.parent)
+        cols = np.array(sorted(cols))
+        dv, *_ = np.linalg.lstsq(J[:, cols], -(J @ v), rcond=None)
+        v[cols] += dv
+    return v
+
+
 def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, solver: str | None = None,
                        duration_s: float | None = None, progress=None, source: str = ""):
     """Push the retargeted ``walk`` at ``at_s`` (default: the preset's ``push.start_s``) and
@@ -85,6 +115,7 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
     if not down:
         raise InputError(f"at {t_at:.3f} s neither foot is on the floor in the walk (a flight phase); "
                          "push at another time (--at)", path=source)
+    v0 = contact_consistent_velocity(rig, q0, v0, down)
     yaw = heading_yaw(rig, q0)
     push = resolve_push(preset, rig, q0, start_s=t_at)
     push = replace(push, force_vector_N=_rotz(yaw, push.force_vector_N))

@@ -1,14 +1,16 @@
-"""Pushes from behind during the three CMU walks, at three gait phases: the README's table.
+"""Pushes during the three CMU walks, at three gait phases, from four sides: the README's table.
 
-    python examples/walk_pushes.py [--out examples/out]
+    python examples/walk_pushes.py [--out examples/out] [--jobs 2] [--from behind,front,left,right]
 
-For each clip in ../shared/data/mocap (skipped when absent) and each moment of the left
-foot's stance (heel strike + 50 ms, mid-stance, toe-off - 50 ms), the shipped
-``walk-push-behind-120Ns`` preset at 0.1 s (30 Ns) and 0.4 s (120 Ns): outcome, steps
-taken, final CoM speed, the fall's reason. Writes ``walk_pushes.json`` and prints a table
-with the count of pushes that end still, then the README's fig. 16 figures for the shipped
-preset on CMU 16_15 (step lengths, the opposite arm, the second step, the audit after the
-push).
+For each clip in ../shared/data/mocap (skipped when absent), each moment of the left
+foot's stance (heel strike + 50 ms, mid-stance, toe-off - 50 ms) and each side the
+pusher stands on, the shipped ``walk-push-behind-120Ns`` preset (300 N) for 0.1 s (30 Ns)
+and 0.4 s (120 Ns): outcome, steps taken, final CoM speed, the fall's reason and the
+independent audit of the frames after the push (``animtool check``'s
+:func:`animtool.audit.audit_clip`). Writes ``walk_pushes.json`` and prints the table with,
+per side and impulse, how many end still and how many of those pass the audit, then the
+README's fig. 16 figures for the shipped preset on CMU 16_15 (step lengths, the opposite
+arm, the second step, the audit after the push). About 6 minutes on 2 cores.
 
 The data used in this project was obtained from mocap.cs.cmu.edu. The database was
 created with funding from NSF EIA-0196217.
@@ -19,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -27,59 +30,91 @@ sys.path.insert(0, str(ROOT))
 CLIPS = ("cmu_16_15_walk_daz43", "cmu_07_03_walk_daz43", "cmu_05_01_walk_daz43")
 MOMENTS = ("after_heel_strike", "mid_stance", "before_toe_off")
 DURATIONS_S = (0.1, 0.4)
+STILL_MPS = 0.02
+"""A clip ends still when its final CoM speed is below this [m/s]."""
+
+_WALKS: dict = {}
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(ROOT / "examples" / "out"))
-    a = ap.parse_args(argv)
-
+def _run(job) -> dict:
+    """One push: (clip stem, moment, side, duration) -> the table's row."""
+    stem, moment, side, dur = job
     from animtool import paths
+    from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.quiet import silence_stdout
     from animtool.rig import load_rig
     from animtool.walking import generate_from_walk, load_walk
 
+    rig = load_rig()
+    with silence_stdout():
+        if stem not in _WALKS:
+            _WALKS[stem] = load_walk(rig, paths.shared_dir() / "data" / "mocap" / f"{stem}.bvh", fps=30.0)
+        walk = _WALKS[stem]
+        at = walk.push_time(moment, "left", nth=1 if moment == "after_heel_strike" else 0)
+        res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [f"push.duration_s={dur}",
+                                                                             f"push.from={side}"]),
+                                 walk, at_s=at, source=stem)
+    rep = res.report()
+    i = rep["walk"]["takeover_frame"]
+    audit = (audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(i + 1, res.clip.frames - 1))
+             if res.clip.frames > i + 2 else None)
+    return {"clip": stem, "moment": moment, "from": side, "impulse_Ns": round(rep["impulse_Ns"], 3),
+            "at_s": round(at, 4), "outcome": rep["outcome"], "feet_down": rep["walk"]["feet_down"],
+            "steps": sum(1 for s in rep["steps"] if s.get("touchdown_s") is not None),
+            "final_com_speed_mps": round(rep["metrics"]["final_com_speed_mps"], 4),
+            "fall_reason": rep["fall_reason"], "check": None if audit is None else audit.violations}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(ROOT / "examples" / "out"))
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--from", dest="sides", default="behind,front,left,right",
+                    help="comma-separated sides the pusher stands on")
+    a = ap.parse_args(argv)
+
+    from animtool import paths
+    from animtool.rig import load_rig
+
     shared = paths.shared_dir()
     if shared is None:
         print("../shared is absent (set ANIMTOOL_SHARED): no mocap clips", file=sys.stderr)
         return 0
-    rig = load_rig()
+    sides = [x.strip() for x in a.sides.split(",") if x.strip()]
+    jobs = [(c, m, s, d) for c in CLIPS for m in MOMENTS for s in sides for d in DURATIONS_S]
     rows = []
-    with silence_stdout():
-        for stem in CLIPS:
-            walk = load_walk(rig, shared / "data" / "mocap" / f"{stem}.bvh", fps=30.0)
-            for moment in MOMENTS:
-                at = walk.push_time(moment, "left", nth=1 if moment == "after_heel_strike" else 0)
-                for d in DURATIONS_S:
-                    res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [f"push.duration_s={d}"]),
-                                             walk, at_s=at, source=stem)
-                    rep = res.report()
-                    rows.append({"clip": stem, "moment": moment, "impulse_Ns": round(rep["impulse_Ns"], 3),
-                                 "at_s": round(at, 4), "outcome": rep["outcome"], "feet_down": rep["walk"]["feet_down"],
-                                 "steps": sum(1 for s in rep["steps"] if s.get("touchdown_s") is not None),
-                                 "final_com_speed_mps": round(rep["metrics"]["final_com_speed_mps"], 4),
-                                 "fall_reason": rep["fall_reason"]})
-                    r = rows[-1]
-                    print(f"{stem:22s} {moment:18s} {r['impulse_Ns']:5.0f} Ns {r['outcome']:8s} "
-                          f"{r['steps']} step(s)  {(r['fall_reason'] or '')[:60]}", flush=True)
+    with ProcessPoolExecutor(max(1, a.jobs)) as ex:
+        for r in ex.map(_run, jobs):
+            rows.append(r)
+            still = r["outcome"] != "fell" and r["final_com_speed_mps"] < STILL_MPS
+            verdict = "-" if r["check"] is None else ("clean" if not r["check"] else "; ".join(r["check"])[:70])
+            print(f"{r['clip'][4:9]} {r['moment']:17s} {r['from']:6s} {r['impulse_Ns']:4.0f} Ns {r['outcome']:8s} "
+                  f"{r['steps']} step(s) {'still' if still else '     '}  check: {verdict}  "
+                  f"{(r['fall_reason'] or '')[:70]}", flush=True)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    for J in sorted({r["impulse_Ns"] for r in rows}):
-        sel = [r for r in rows if r["impulse_Ns"] == J]
-        print(f"{J:.0f} Ns: {sum(r['outcome'] == 'stepped' for r in sel)} of {len(sel)} end still after stepping")
-    fig16 = _fig16(rig, shared / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh")
+    for side in sides:
+        for J in sorted({r["impulse_Ns"] for r in rows}):
+            sel = [r for r in rows if r["impulse_Ns"] == J and r["from"] == side]
+            still = [r for r in sel if r["outcome"] != "fell" and r["final_com_speed_mps"] < STILL_MPS]
+            clean = [r for r in still if r["check"] == []]
+            print(f"from {side:6s} {J:3.0f} Ns: {len(still)} of {len(sel)} end still, {len(clean)} of them "
+                  f"pass the check; {sum(r['outcome'] == 'fell' for r in sel)} fall")
+    fig16 = _fig16(load_rig(), shared / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh")
     (out / "walk_pushes.json").write_text(json.dumps({"table": rows, "fig16": fig16}, indent=2) + "\n")
-    print(f"fig. 16 (CMU 16_15, left mid-stance, the shipped preset): {fig16['outcome']}; "
-          f"{fig16['stepping_foot']} step {fig16['pushed_step_length_m']:.2f} m (walk "
-          f"{fig16['unperturbed_step_length_m']:.2f} m); left arm {fig16['arm_forward_deg']:.0f} deg forward by "
-          f"touchdown (walk {fig16['arm_forward_walk_deg']:.0f} deg)")
+    print(f"fig. 16 (CMU 16_15, left mid-stance, the shipped preset): {fig16['outcome']}, final CoM speed "
+          f"{fig16['final_com_speed_mps'] * 100:.1f} cm/s; {fig16['stepping_foot']} step "
+          f"{fig16['pushed_step_length_m']:.2f} m (walk {fig16['unperturbed_step_length_m']:.2f} m); left arm "
+          f"{fig16['arm_forward_deg']:.0f} deg forward by touchdown (walk {fig16['arm_forward_walk_deg']:.0f} deg)")
     if fig16.get("second_step") is not None:
         s2 = fig16["second_step"]
         print(f"  second step at {s2['liftoff_s']:.3f} s ({s2['why']}): CoM {s2['com_speed_forward_mps']:.2f} m/s "
               f"forward, {s2['com_speed_side_mps']:+.2f} m/s sideways, {s2['com_beside_stance_m'] * 100:.0f} cm "
-              f"beside the stance foot")
-    print(f"  fall: {fig16['fall_reason']}")
+              f"beside the stance foot; lands {s2['landing_ahead_m']:.2f} m ahead of it, the capture point "
+              f"{s2['capture_point_in_sole_m'] * 100:.1f} cm inside the landed sole")
+    if fig16["fall_reason"]:
+        print(f"  fall: {fig16['fall_reason']}")
     print(f"  check on the frames after the push: {'; '.join(fig16['check_after_push']) or 'clean'}")
     print(f"wrote {out / 'walk_pushes.json'}")
     return 0
@@ -109,6 +144,7 @@ def _fig16(rig, path) -> dict:
            "pushed_step_length_m": wk["pushed_step_length_m"], "unperturbed_step_length_m": wk["unperturbed_step_length_m"],
            "arm_forward_deg": arm(r.clip.q, i) - arm(r.clip.q, k), "arm_forward_walk_deg": arm(walk.q, i) - arm(walk.q, k),
            "fall_reason": rep["fall_reason"], "second_step": None,
+           "final_com_speed_mps": rep["metrics"]["final_com_speed_mps"],
            "check_after_push": audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push,
                                           frame_range=(i + 1, r.clip.frames - 1)).violations}
     if len(st) > 1 and st[1]["liftoff_s"] is not None:
@@ -120,7 +156,10 @@ def _fig16(rig, path) -> dict:
         why = next((e["reason"] for e in rep["events"] if e["kind"] == "step_not_enough"), "")
         out["second_step"] = {"liftoff_s": st[1]["liftoff_s"], "why": why, "com_speed_forward_mps": float(v[:2] @ u),
                               "com_speed_side_mps": float(v[:2] @ n),
-                              "com_beside_stance_m": float((r.clip.com_m[j, :2] - stance) @ n)}
+                              "com_beside_stance_m": float((r.clip.com_m[j, :2] - stance) @ n),
+                              "landing_ahead_m": (float((np.array(st[1]["landing_position_m"][:2]) - stance) @ u)
+                                                  if st[1].get("landing_position_m") else float("nan")),
+                              "capture_point_in_sole_m": st[1].get("capture_point_in_sole_m", float("nan"))}
     return out
 
 
