@@ -46,6 +46,36 @@ def fig16(rig, walks):
     return w, generate_from_walk(rig, load_preset("walk-push-behind-120Ns"), w, at_s=at, source="cmu_16_15")
 
 
+def test_takeover_velocity_stops_the_planted_soles(rig, walks):
+    """The walk's low-passed velocity gives a planted trailing foot some speed; at the
+    takeover the planted legs' joint velocities are changed so the soles stand still, the
+    root's (and the rest of the body's) velocity untouched."""
+    import pinocchio as pin
+
+    from animtool.walking import contact_consistent_velocity
+
+    w = walks["cmu_07_03_walk_daz43"]
+    i = w.frame_at(w.push_time("before_toe_off", "left"))
+    down = [f for j, f in enumerate(w.feet) if w.contacts[i, j]]
+    assert len(down) == 2
+    q, v = w.q[i], w.v[i]
+    v2 = contact_consistent_velocity(rig, q, v, down)
+    d = rig.model.createData()
+    pin.computeJointJacobians(rig.model, d, q)
+    pin.updateFramePlacements(rig.model, d)
+    speed = lambda f, vv: np.linalg.norm(pin.getFrameJacobian(  # noqa: E731
+        rig.model, d, rig.sole_frame(f), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ vv)
+    assert max(speed(f, v) for f in down) > 0.05  # the case it is for
+    assert max(speed(f, v2) for f in down) < 1e-6
+    legs = np.zeros(rig.nv, dtype=bool)
+    for f in down:
+        seg = rig.segment(f)
+        while seg.name != rig.root.name:
+            legs[seg.idx_v:seg.idx_v + seg.nq] = True
+            seg = rig.segment(seg.parent)
+    assert np.array_equal(v2[~legs], v[~legs])
+
+
 def test_frames_before_the_push_are_the_retargeted_walk(fig16):
     w, r = fig16
     i = r.walk["takeover_frame"]
