@@ -285,6 +285,8 @@ def _validate_step(st: StepParams, lines: Lines) -> None:
         bad("t_step_s", f"must be in [0.05, 1] s, got {st.t_step_s}")
     if not (isinstance(st.max_steps, int) and 1 <= st.max_steps <= 10):
         bad("max_steps", f"must be an integer in [1, 10], got {st.max_steps!r}")
+    if not 0.0 <= st.max_late_touchdown_s <= 0.5:
+        bad("max_late_touchdown_s", f"must be in [0, 0.5] s, got {st.max_late_touchdown_s}")
     if not 1.0 <= st.rollout_slack <= 5.0:
         bad("rollout_slack", f"must be in [1, 5], got {st.rollout_slack}")
     if not 0.0 <= st.double_support_s <= 1.0:

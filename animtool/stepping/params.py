@@ -218,6 +218,13 @@ class StepParams:
     landing_tolerance_m: float = 0.005
     """The planner's rollout must put the whole sole within this of the floor at
     touchdown [m] (the foot lands flat) ..."""
+    max_late_touchdown_s: float = 0.05
+    """EXTENSION: when no candidate step's foot can be on the floor at the planned
+    touchdown (``t_step_s``; the walking pushes: soles 1-9 cm up, a fall), the candidates
+    are tried again with touchdown when the sole reaches the floor, at most this much
+    later [s]. Not for every step: on the shipped walking push, allowing it throughout
+    made the first step land 25-37 ms late with the CoM 21 cm lower, and the second step
+    failed."""
     landing_miss_m: float = 0.03
     """... and within this of the landing point horizontally [m] (the leg ratio is taken
     where it does land)."""

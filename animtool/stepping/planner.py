@@ -178,6 +178,10 @@ class StepPlan:
     """The landed sole's outline on the floor at touchdown [m] (the runner sets it)."""
     landing_rule: str = "leg_ratio"
     """How the landing point is chosen (:func:`plan_landing`): ``leg_ratio`` or ``capture``."""
+    late_touchdown_s: float = 0.0
+    """How long past ``t_touchdown_s`` the foot may take to reach the floor [s] (0: it is
+    set down at the planned time; ``StepParams.max_late_touchdown_s`` when no candidate
+    could land on time)."""
     tolerance_note: str | None = None
     """Set when no candidate met every rollout tolerance and the nearest miss was taken
     (``StepParams.rollout_slack``): which tolerance and by how much."""
@@ -352,7 +356,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
             qq, vv, st, res = runner.step(t, qq, vv)
             if not res.success:
                 return f"no motion keeps the ZMP in the stance foot {t - t_s:.3f} s after lift-off ({res.violated})"
-            if st.phase == "swing":
+            if st.phase == "swing" and t < runner.t_touchdown_planned - 1e-9:  # (not a late touchdown's wait)
                 worst_com = max(worst_com, st.com_error_m)
             t += dt_s
         miss, gap = runner.landing_miss_m, runner.landing_gap_m
@@ -368,7 +372,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
                     f"range holds it back)")
         return None
 
-    def attempt(frac: float):
+    def attempt(frac: float, late_s: float = 0.0):
         """(trial plan before the rollout, the rolled-out plan, why not or None)."""
         prof = LegProfile(t_s, t_td, l0, ld0, frac * l0)
         sw = simulate_ipm(c0, cv0, ankle, t0_s=t_s, duration_s=params.t_step_s, dt_s=dt_s, mass_kg=mass_kg,
@@ -396,6 +400,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
                                                start_velocity_mps=v_toe0),
                          ankle_m=ankle, leg_profile=prof, theta_c_rad=theta, alpha_c_rad=alpha,
                          tilt_pivot_m=tilt_pivot, side_m=side, landing_rule=landing_rule, reach_m=reach,
+                         late_touchdown_s=late_s,
                          pelvis_R=step_pelvis_rotation(rig, params, data0, land, swing)
                          if params.pelvis_step_yaw_rad > 0 else None)
         if frac < 1.0 and float(np.min(sw.com_acc_mps2[:, 2])) < -params.max_sink_mps2:
@@ -428,6 +433,17 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
             break
         if rolled is not None and severity[0] <= params.rollout_slack and (near is None or severity[0] < near[0]):
             near = (severity[0], initial, rolled, why)
+    if found is None and near is None and params.max_late_touchdown_s > 0.0:
+        # nothing lands on time: again, the foot allowed to reach the floor a little later
+        for frac in np.arange(1.0, params.min_leg_fraction - 1e-9, -params.leg_fraction_step):
+            severity[0] = math.inf
+            initial, rolled, why = attempt(float(frac), params.max_late_touchdown_s)
+            attempts.append((round(float(frac), 3), f"{why} (late touchdown allowed)" if why else None))
+            if why is None:
+                found = (initial, rolled)
+                break
+            if rolled is not None and severity[0] <= params.rollout_slack and (near is None or severity[0] < near[0]):
+                near = (severity[0], initial, rolled, why)
     note = None
     if found is None and near is not None:
         # no candidate within every tolerance: the nearest miss is taken (its motion is the
@@ -449,6 +465,9 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     # rollout's outcome of the landing decides whether this step saves the fall
     for key in ("outcome", "fall_time_s", "reason", "t_handback_s", "capture_point_m", "new_support_xy"):
         setattr(plan, key, getattr(rolled, key))
+    if plan.late_touchdown_s > 0.0:
+        note = ((note + "; ") if note else "") + (f"the foot reaches the floor {rolled.t_touchdown_s - plan.t_touchdown_s:.3f}"
+                                                  f" s after the planned touchdown")
     plan.planned_landing_m = rolled.landing_m
     plan.attempts = attempts
     plan.tolerance_note = note

@@ -56,6 +56,16 @@ def yaw_only(R: np.ndarray) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def _carried_on(path, t: float):
+    """The swing IPM's state at ``t``; past its end (a late touchdown,
+    :attr:`StepPlan.late_touchdown_s`) carried on at its last velocity."""
+    t_end = float(path.t_s[-1])
+    if t <= t_end:
+        return path.state(t)
+    c, v, _ = path.state(t_end)
+    return c + v * (t - t_end), v, np.zeros(3)
+
+
 SWING_LEVEL_SHARE = 0.6
 """Share of the swing over which the swing sole turns from its lift-off orientation to
 the landing's (:meth:`PlanTargets.swing_orientation`)."""
@@ -103,7 +113,7 @@ class PlanTargets:
         phase: its last position, at rest)."""
         p = self.plan
         if t <= p.t_touchdown_s or p.support_ipm is None:
-            return p.swing_ipm.state(t)
+            return _carried_on(p.swing_ipm, t)
         return p.support_ipm.state(t)
 
     def pelvis_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -120,7 +130,7 @@ class PlanTargets:
     def com(self, t: float) -> np.ndarray:
         p = self.plan
         if t <= p.t_touchdown_s or p.support_ipm is None:
-            return p.swing_ipm.at(t)[0]
+            return _carried_on(p.swing_ipm, t)[0]
         return p.support_ipm.at(t)[0]
 
     def landed(self, t: float) -> bool:
@@ -207,6 +217,7 @@ class StepRunner:
         self.support_done = False
         self.landing_miss_m = math.nan
         self.landing_gap_m = math.nan
+        self.t_touchdown_planned = plan.t_touchdown_s
         self.stance_fid = rig.sole_frame(plan.stance)
         self.ankle_iq = rig.segment(plan.stance).idx_q  # the stance ankle's pitch (its first axis)
         self.edge_axis = None if plan.stance_ref.edge_axis is None else np.asarray(plan.stance_ref.edge_axis)
@@ -428,6 +439,19 @@ class StepRunner:
                             strip_m=self.params.edge_strip_m))
         support_phase(self.plan, self.params, fq.com_m, fq.vcom_mps, self.push, fq.mass_kg, self.dt)
 
+    def _wait_for_the_floor(self, t1: float, q: np.ndarray) -> None:
+        """A late touchdown (:attr:`StepPlan.late_touchdown_s`): if at the planned time
+        ``t1`` the swing sole is still higher than ``landing_tolerance_m``, touchdown waits
+        a simulation step (the spline holds its end, the CoM target carries on at the
+        pendulum's last velocity), at most ``late_touchdown_s`` past the plan."""
+        plan = self.plan
+        if t1 < plan.t_touchdown_s - 1e-9 or t1 >= self.t_touchdown_planned + plan.late_touchdown_s - 1e-9:
+            return
+        self.pin.framesForwardKinematics(self.model, self.data, q)
+        M = self.data.oMf[self.swing_fid]
+        if float(max(M.act(pt)[2] for pt in self.swing_sole)) > self.params.landing_tolerance_m:
+            plan.t_touchdown_s = t1 + self.dt
+
     def support(self, q: np.ndarray, landed: bool) -> np.ndarray:
         """The support polygon now: the stance sole (flat) or its edge strip (rolling),
         and after touchdown the landed sole."""
@@ -477,6 +501,8 @@ class StepRunner:
             q = pin.integrate(self.model, q, (v + 0.5 * a * dt) * dt)
             v = v + a * dt
             self.ctx.qdd_prev = a.copy()
+            if not landed and self.plan.late_touchdown_s > 0.0:
+                self._wait_for_the_floor(t + dt, q)
         else:
             qp.reset()
         phase = "landing" if landed else "swing"
