@@ -555,6 +555,7 @@ def plan_landing(rig, rule: str, swing: str, R_land: np.ndarray, c_td: np.ndarra
         raise ValueError(f"landing rule {rule!r}: expected one of leg_ratio, capture")
     land = capture_landing(rig, swing, R_land, c_td, v_td)
     if stance_hull is not None:
+        land = _no_crossover(land, R_land, stance_hull, side_m)
         land = _off_the_stance_foot(rig, swing, R_land, land, stance_hull, side_m)
     u = _fall_direction(c_td, pivot, v_td, fallback)
     theta = fall_plane_tilt(c_td, pivot if tilt_pivot is None else tilt_pivot, u)
@@ -580,6 +581,32 @@ def capture_landing(rig, swing: str, R_land: np.ndarray, c_td: np.ndarray, v_td:
     xi = np.array([c_td[0] + v_td[0] / omega, c_td[1] + v_td[1] / omega, 0.0])
     land = xi - np.asarray(R_land) @ centre
     land[2] = 0.0
+    return land
+
+
+STEP_WIDTH_MIN_M = 0.12
+"""A capture-point step lands at least this far [m] to its own side of the stance sole's
+centre line (:func:`_no_crossover`)."""
+
+
+def _no_crossover(land: np.ndarray, R_land, stance_hull: np.ndarray, side_m) -> np.ndarray:
+    """``land`` kept on the swing foot's side of the stance foot (its origin at least
+    :data:`STEP_WIDTH_MIN_M` from the stance sole's centre, across the heading): when the
+    capture point lies beyond the stance foot (a fall sideways towards the stance side,
+    after a side step), the trailing foot steps beside the stance foot instead of across
+    it, and the stance foot steps out next (a side shuffle). A crossover put the legs in
+    their ranges (``joint_limits``) on every side push during a walk."""
+    if side_m is None:
+        return land
+    n = np.asarray(R_land)[:, 1].copy()
+    n[2] = 0.0
+    n /= max(float(np.linalg.norm(n)), 1e-9)
+    if float(np.asarray(side_m)[:2] @ n[:2]) < 0.0:
+        n = -n  # towards the swing foot's side
+    c = np.array([*np.asarray(stance_hull, dtype=float).mean(axis=0), 0.0])
+    off = float((np.asarray(land) - c)[:2] @ n[:2])
+    if off < STEP_WIDTH_MIN_M:
+        land = np.asarray(land, dtype=float) + n * (STEP_WIDTH_MIN_M - off)
     return land
 
 
