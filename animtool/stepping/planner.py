@@ -466,8 +466,8 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     for key in ("outcome", "fall_time_s", "reason", "t_handback_s", "capture_point_m", "new_support_xy"):
         setattr(plan, key, getattr(rolled, key))
     if plan.late_touchdown_s > 0.0:
-        note = ((note + "; ") if note else "") + (f"the foot reaches the floor {rolled.t_touchdown_s - plan.t_touchdown_s:.3f}"
-                                                  f" s after the planned touchdown")
+        late = f"the foot reaches the floor {rolled.t_touchdown_s - plan.t_touchdown_s:.3f} s after the planned touchdown"
+        note = f"{note}; {late}" if note else late
     plan.planned_landing_m = rolled.landing_m
     plan.attempts = attempts
     plan.tolerance_note = note

@@ -399,8 +399,8 @@ class StepRunner:
             # coming in to land, a point still moving along the floor keeps clear of it (it sets
             # down as it stops); at lift-off the spline's own lift does that
             vh = np.linalg.norm((vo[None, :] + np.cross(w, rs))[:, :2], axis=1)
-            # (never above where the point is: the hover holds the sole up, it does not lift it,
-            # which overshot to 6 mm and kept the walking push's foot off the floor at touchdown)
+            # (never above where the point is: the hover holds a sole up, it does not lift one
+            # that is already lower, which the braking rows would do with an upward kick)
             z_min = (np.minimum(np.minimum(p.swing_hover_s * vh, p.swing_hover_max_m), np.maximum(z, 0.0))
                      if s_ >= 0.5 else np.zeros(len(z)))
             lo = np.array([brake_lower(float(zi), float(zdi), float(zm), p.swing_floor_brake_mps2, self.dt)
@@ -420,7 +420,8 @@ class StepRunner:
         self.k += 1
         if s_ >= p.retarget_until or self.k % p.retarget_every_steps != 0:
             return
-        sw, land, theta, alpha = retarget_landing(self.rig, plan, p, fq.com_m, fq.vcom_mps, t, self.push, fq.mass_kg, self.dt)
+        sw, land, theta, alpha = retarget_landing(self.rig, plan, p, fq.com_m, fq.vcom_mps, t, self.push, fq.mass_kg,
+                                                  self.dt)
         M = self.pin.SE3(plan.oMlanding.rotation, land)
         plan.swing_ipm, plan.landing_m, plan.oMlanding = sw, land, M
         plan.theta_c_rad, plan.alpha_c_rad = theta, alpha
