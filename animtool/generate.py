@@ -311,7 +311,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
             elif (mode == "landing" and plan.t_handback_s is not None and t1 >= plan.t_handback_s - 1e-9
                   and runner.roll_at_rest(t1)):
                 # back to mode 1 on the new stance: both soles where they are now
-                new_feet = fc.foot_refs(q, [plan.stance, plan.swing])
+                new_feet = settled_on_the_floor(fc.foot_refs(q, [plan.stance, plan.swing]), step_params.flat_roll_rad)
                 q_ref = q.copy()
                 up = _upper_q_indices(rig)
                 q_ref[up] = q_rest[up]
@@ -370,6 +370,26 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     return GenerateResult(clip=clip, outcome=outcome, switch_time_s=switch_t, switch_frame=switch_f,
                           switch_reason=reason, metrics=metrics, solver=solver_info, events=events,
                           settings=settings, steps=steps, fall_time_s=fall_t, fall_reason=fall_reason)
+
+
+def settled_on_the_floor(refs, flat_roll_rad: float):
+    """Foot references with each flat foot's (tilted less than ``flat_roll_rad``) set level
+    on the floor (its heading kept, z = 0); a rolled foot as it is. Mode 1 holds its feet
+    at their references: handed over a landed foot that was still settling a few
+    millimetres up (the step's contact rows are damped three times critical, so the last
+    millimetres go slowly), it held it there for good, its sole hovering at the audit's
+    contact height (`push-front-30Ns`: 4.4 mm for 2 s, read as a 4 mm slide)."""
+    import pinocchio as pin
+
+    from .stepping.runner import yaw_only
+
+    out = []
+    for r in refs:
+        M = r.oMref
+        if math.acos(float(np.clip(M.rotation[2, 2], -1.0, 1.0))) < flat_roll_rad:
+            r.oMref = pin.SE3(yaw_only(M.rotation), np.array([M.translation[0], M.translation[1], 0.0]))
+        out.append(r)
+    return out
 
 
 def foot_side(foot: str) -> str:
