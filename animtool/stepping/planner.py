@@ -68,6 +68,38 @@ from .swing import SwingPath, swing_path
 
 
 # ------------------------------------------------------------------------ sole geometry
+HEEL_STRIKE_MAX_RAD = 0.35
+"""A stance foot on its heel, tilted toes-up by less than this [rad] (20 deg; at heel
+strike the foot meets the floor 15-25 deg toes-up), is taken as flat: see
+:func:`foot_flat`."""
+
+
+def foot_flat(rig, foot: str, oMsole, flat_roll_rad: float):
+    """The stance sole's placement for a step taken over from a walk: a foot on its heel
+    (tilted toes-up by more than ``flat_roll_rad``, less than :data:`HEEL_STRIKE_MAX_RAD`)
+    comes down flat (foot-flat follows heel strike within 50-80 ms in walking): its level
+    placement on the floor, its heading kept; any other placement as it is. A heel-only
+    support has no edge the body can roll forward over: rolling "over" the inner side of
+    the heel strip drove the forefoot 20 cm into the floor (a side push just after heel
+    strike, ``check``: "sole 198 mm below the floor")."""
+    import pinocchio as pin
+
+    R = oMsole.rotation
+    tilt = math.acos(float(np.clip(R[2, 2], -1.0, 1.0)))
+    if not (flat_roll_rad < tilt < HEEL_STRIKE_MAX_RAD):
+        return oMsole
+    pts = sole_points_world(rig, foot, oMsole)
+    seg = rig.segment(foot)
+    low = pts[:, 2] <= pts[:, 2].min() + 1e-3
+    if float(np.mean(np.asarray(seg.sole_m)[low, 0])) >= float(np.mean(np.asarray(seg.sole_m)[:, 0])):
+        return oMsole  # on the toes or an edge: a roll
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    level = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    t = oMsole.translation
+    return pin.SE3(level, np.array([t[0], t[1], 0.0]))
+
+
 def sole_points_world(rig, foot: str, oMsole) -> np.ndarray:
     """(n, 3) the foot's sole outline in the world at a sole placement."""
     seg = rig.segment(foot)
@@ -306,7 +338,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     pin.centerOfMass(model, data, q, v)
     c0, cv0 = np.array(data.com[0]), np.array(data.vcom[0])
     pin.framesForwardKinematics(model, data, q)
-    oMst = data.oMf[rig.sole_frame(stance)].copy()
+    oMst = foot_flat(rig, stance, data.oMf[rig.sole_frame(stance)].copy(), params.flat_roll_rad)
     data0 = pin.Data(model)  # placements at the switch, kept (the pelvis's turn into the step)
     pin.framesForwardKinematics(model, data0, q)
     oMsw0 = data.oMf[rig.sole_frame(swing)].copy()

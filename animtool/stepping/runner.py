@@ -242,7 +242,9 @@ class StepRunner:
         the switch, or where it came back down), the landed sole where it touched down,
         settled flat on the floor."""
         if self.stance_ref is None:
+            # where the plan has the stance sole (a foot on its heel comes down flat: planner.foot_flat)
             self.stance_ref = self.fc.foot_refs(q, [self.plan.stance])[0]
+            self.stance_ref.oMref = self.plan.stance_ref.oMsole0.copy()
         if landed and self.landed_ref is None:
             ref = self.fc.foot_refs(q, [self.plan.swing])[0]
             M = ref.oMref
