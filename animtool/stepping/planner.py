@@ -69,9 +69,9 @@ from .swing import SwingPath, swing_path
 
 # ------------------------------------------------------------------------ sole geometry
 HEEL_STRIKE_MAX_RAD = 0.35
-"""A stance foot on its heel, tilted toes-up by less than this [rad] (20 deg; at heel
-strike the foot meets the floor 15-25 deg toes-up), is taken as flat: see
-:func:`foot_flat`."""
+"""A stance foot on its heel, tilted toes-up by less than this [rad] (20 deg), is taken
+as coming down flat (:func:`foot_flat`); tilted more, it is still landing. (The CMU
+walks' feet 50 ms after heel strike are tilted about 5 deg.)"""
 
 
 def foot_flat(rig, foot: str, oMsole, flat_roll_rad: float):
@@ -202,7 +202,10 @@ class StepPlan:
     """(leg fraction, why it failed or None) for each fraction tried."""
 
     tilt_pivot_m: np.ndarray | None = None
+    """The stance leg's fulcrum the body tilt theta_c is measured from (``StepParams.tilt_from``)."""
     side_m: np.ndarray | None = None
+    """The swing sole's horizontal offset from the CoM at the switch (the step keeps its
+    part across the fall direction)."""
     pelvis_R: np.ndarray | None = None
     """The pelvis orientation the step aims for (upright; turned into the step by
     ``StepParams.pelvis_step_yaw_rad``), or None: upright with the switch's heading."""
@@ -218,12 +221,10 @@ class StepPlan:
     """Set when no candidate met every rollout tolerance and the nearest miss was taken
     (``StepParams.rollout_slack``): which tolerance and by how much."""
     reach_m: float | None = None
-    """When the rule's landing point was out of the legs' reach: the farthest the landing
-    may lie from the CoM's floor point at touchdown [m] (:func:`_clamp_to_reach`; in
-    flight the recomputed point is held to it), else None."""
-    """The swing sole's horizontal offset from the CoM at the switch (the step keeps its
-    part across the fall direction)."""
-    """The stance leg's fulcrum the body tilt theta_c is measured from (``StepParams.tilt_from``)."""
+    """The farthest the landing point may lie from the CoM's floor point at touchdown [m],
+    which the in-flight correction keeps to: set when the rule's point was out of the
+    legs' reach (:func:`_clamp_to_reach`) or for a capture-point step (its planned
+    distance plus :data:`REACH_SLACK_M`), else None."""
 
     @property
     def possible(self) -> bool:
