@@ -379,17 +379,12 @@ def settled_on_the_floor(refs, flat_roll_rad: float):
     millimetres up (the step's contact rows are damped three times critical, so the last
     millimetres go slowly), it held it there for good, its sole hovering at the audit's
     contact height (`push-front-30Ns`: 4.4 mm for 2 s, read as a 4 mm slide)."""
-    import pinocchio as pin
+    from .stepping.planner import level_on_the_floor, sole_tilt
 
-    from .stepping.runner import yaw_only
-
-    out = []
     for r in refs:
-        M = r.oMref
-        if math.acos(float(np.clip(M.rotation[2, 2], -1.0, 1.0))) < flat_roll_rad:
-            r.oMref = pin.SE3(yaw_only(M.rotation), np.array([M.translation[0], M.translation[1], 0.0]))
-        out.append(r)
-    return out
+        if sole_tilt(r.oMref) < flat_roll_rad:
+            r.oMref = level_on_the_floor(r.oMref)
+    return refs
 
 
 def foot_side(foot: str) -> str:

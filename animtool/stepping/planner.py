@@ -82,22 +82,27 @@ def foot_flat(rig, foot: str, oMsole, flat_roll_rad: float):
     support has no edge the body can roll forward over: rolling "over" the inner side of
     the heel strip drove the forefoot 20 cm into the floor (a side push just after heel
     strike, ``check``: "sole 198 mm below the floor")."""
-    import pinocchio as pin
-
-    R = oMsole.rotation
-    tilt = math.acos(float(np.clip(R[2, 2], -1.0, 1.0)))
-    if not (flat_roll_rad < tilt < HEEL_STRIKE_MAX_RAD):
+    if not (flat_roll_rad < sole_tilt(oMsole) < HEEL_STRIKE_MAX_RAD):
         return oMsole
     pts = sole_points_world(rig, foot, oMsole)
     seg = rig.segment(foot)
     low = pts[:, 2] <= pts[:, 2].min() + 1e-3
     if float(np.mean(np.asarray(seg.sole_m)[low, 0])) >= float(np.mean(np.asarray(seg.sole_m)[:, 0])):
         return oMsole  # on the toes or an edge: a roll
-    yaw = math.atan2(R[1, 0], R[0, 0])
-    c, s_ = math.cos(yaw), math.sin(yaw)
-    level = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    return level_on_the_floor(oMsole)
+
+
+def sole_tilt(oMsole) -> float:
+    """The sole's tilt from level [rad] (the angle of its normal from the vertical)."""
+    return math.acos(float(np.clip(oMsole.rotation[2, 2], -1.0, 1.0)))
+
+
+def level_on_the_floor(oMsole):
+    """The sole placement brought level onto the floor: its heading kept, z = 0 (pin.SE3)."""
+    import pinocchio as pin
+
     t = oMsole.translation
-    return pin.SE3(level, np.array([t[0], t[1], 0.0]))
+    return pin.SE3(_yaw_only(oMsole.rotation), np.array([t[0], t[1], 0.0]))
 
 
 def sole_points_world(rig, foot: str, oMsole) -> np.ndarray:
@@ -111,8 +116,7 @@ def contact_polygon(rig, foot: str, oMsole, *, flat_roll_rad: float, strip_m: fl
     foot is flat (tilted less than ``flat_roll_rad``), else a strip ``strip_m`` deep
     along its lowest edge (the foot rolled over that edge)."""
     pts = sole_points_world(rig, foot, oMsole)
-    tilt = math.acos(float(np.clip(oMsole.rotation[2, 2], -1.0, 1.0)))
-    if tilt < flat_roll_rad:
+    if sole_tilt(oMsole) < flat_roll_rad:
         return convex_hull_ccw(pts[:, :2])
     low = pts[:, 2] <= pts[:, 2].min() + 1e-3
     edge = pts[low, :2]

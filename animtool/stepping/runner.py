@@ -40,7 +40,7 @@ import numpy as np
 
 from ..balance.frame import convex_hull_ccw
 from ..balance.pieces import brake_lower
-from .planner import StepPlan, contact_polygon
+from .planner import StepPlan, contact_polygon, level_on_the_floor
 from .swing import swing_path
 from .upper_body import StepContext, StepQP
 
@@ -251,7 +251,7 @@ class StepRunner:
             self.landing_miss_m = float(np.linalg.norm(M.translation[:2] - self.plan.oMlanding.translation[:2]))
             sole = np.array([M.act(np.array([p_[0], p_[1], 0.0])) for p_ in self.rig.segment(self.plan.swing).sole_m])
             self.landing_gap_m = float(sole[:, 2].max())  # the sole's highest point above the floor
-            ref.oMref = self.pin.SE3(yaw_only(M.rotation), np.array([M.translation[0], M.translation[1], 0.0]))
+            ref.oMref = level_on_the_floor(M)
             self.landed_ref = ref
         feet = [] if self.rolling else [self.stance_ref]
         if landed:
