@@ -184,8 +184,9 @@ class StepParams:
     (CMU 16_15, left mid-stance; the left arm's forward swing from the push to the right
     foot's touchdown, 7 deg in the unperturbed walk): 0: -0.3 deg (the floor's free moment
     does it all), 1: 0.1, 10: 8.8, 30: 21.9, 100: 30.7 deg; the walker stops and ``check``
-    passes after the push at each. Standing 55 / 120 Ns steps at 30: leg ratio 1.17 /
-    1.27, both clean."""
+    passes after the push at each (30 with the later takeover changes: 20 deg, ``python
+    examples/walk_pushes.py``). Standing 55 / 120 Ns steps at 30: leg ratio 1.17 / 1.27,
+    both clean."""
     yaw_momentum_decay_per_s: float = 5.0
     """... the rate it decays at [1/s]."""
     w_leg_twist: float = 10.0
