@@ -146,21 +146,16 @@ class StepParams:
     in the step's QP, :class:`~animtool.stepping.upper_body.SwingAboveFloor`; measured
     without: the foot sank up to 3.7 mm before touchdown on 80-100 Ns steps); 0 disables
     them."""
-    swing_hover_s: float = 0.05
+    swing_hover_s: float = 0.01
     """EXTENSION: in the second half of the swing, a sole point moving along the floor at
     speed ``u`` keeps at least ``swing_hover_s * u`` above it (at most
     ``swing_hover_max_m``): the foot sets down
     as it stops, not skidding in (the swing's soft PD lags the spline by about 0.1 m/s at
-    the end). Measured on 100 Ns from behind (session 3): skid 1.96 mm with the floor
-    bound alone, 1.25 mm with 0.01 s / 3 mm. Session 4: 3 mm is under ``animtool check``'s
-    contact height (a sole point below 5 mm moving slower than 0.15 m/s is on the floor),
-    so a foot hovering 3-4 mm up at 0.1 m/s in the last frame before touchdown read as a
-    1-4 mm slide (80 / 100 Ns: 1.08 / 1.51 mm, ``push-front-30Ns`` 4 mm, most walking
-    pushes that ended still). 0.05 s / 6 mm (with ``landing_tolerance_m`` 8 mm) holds a
-    sole moving 0.1 m/s 5 mm up: 80 / 100 Ns 0.12 / 0.12 mm, ``push-front-30Ns`` 0.29 mm,
-    55 / 120 Ns 0.07 / 0.26 mm, all clean, leg ratios 1.16-1.29. (Finishing the horizontal
-    travel earlier on the spline, at 90-95 % of the swing, made the skid worse: 3-4 mm.)"""
-    swing_hover_max_m: float = 0.006
+    the end). Measured on 100 Ns from behind: skid 1.96 mm with the floor bound alone,
+    1.25 mm with 0.01 s / 3 mm; 0.03 s / 8 mm keeps the foot above the landing tolerance
+    (5 mm) at touchdown, and every step is refused. (Finishing the horizontal travel
+    earlier on the spline, at 90-95 % of the swing, made the skid worse: 3-4 mm.)"""
+    swing_hover_max_m: float = 0.003
     """[m] cap of the hover height of :attr:`swing_hover_s`."""
     next_step_capture_out_m: float | None = 0.05
     """EXTENSION: after a step's double support (``double_support_s``), the trailing foot
@@ -221,11 +216,9 @@ class StepParams:
     """... and this damping [1/s] (critical for kp)."""
     ik_delta_m: float = 1e-6
     """Fig. 10's delta [m]: the IK stops when the task error is below it."""
-    landing_tolerance_m: float = 0.008
+    landing_tolerance_m: float = 0.005
     """The planner's rollout must put the whole sole within this of the floor at
-    touchdown [m] (the foot lands flat; the contact rows set it down from there): above
-    the hover's 6 mm (``swing_hover_max_m``; at 5 mm with it every standing step needed
-    the rollout slack and the 55 Ns one landed 50 ms late, leg ratio 0.78) ..."""
+    touchdown [m] (the foot lands flat) ..."""
     max_late_touchdown_s: float = 0.05
     """EXTENSION: when no candidate step's foot can be on the floor at the planned
     touchdown (``t_step_s``; the walking pushes: soles 1-9 cm up, a fall), the candidates
