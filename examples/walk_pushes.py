@@ -1,6 +1,7 @@
 """Pushes during the three CMU walks, at three gait phases, from four sides: the README's table.
 
     python examples/walk_pushes.py [--out examples/out] [--jobs 2] [--from behind,front,left,right]
+                                   [--set step.key=value ...] [--fig16-only]
 
 For each clip in ../shared/data/mocap (skipped when absent), each moment of the left
 foot's stance (heel strike + 50 ms, mid-stance, toe-off - 50 ms) and each side the
@@ -37,8 +38,8 @@ _WALKS: dict = {}
 
 
 def _run(job) -> dict:
-    """One push: (clip stem, moment, side, duration) -> the table's row."""
-    stem, moment, side, dur = job
+    """One push: (clip stem, moment, side, duration, preset overrides) -> the table's row."""
+    stem, moment, side, dur, sets = job
     from animtool import paths
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
@@ -53,7 +54,7 @@ def _run(job) -> dict:
         walk = _WALKS[stem]
         at = walk.push_time(moment, "left", nth=1 if moment == "after_heel_strike" else 0)
         res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [f"push.duration_s={dur}",
-                                                                             f"push.from={side}"]),
+                                                                             f"push.from={side}", *sets]),
                                  walk, at_s=at, source=stem)
     rep = res.report()
     i = rep["walk"]["takeover_frame"]
@@ -72,6 +73,9 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--from", dest="sides", default="behind,front,left,right",
                     help="comma-separated sides the pusher stands on")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a preset value for every push (e.g. step.w_yaw_momentum=0)")
+    ap.add_argument("--fig16-only", action="store_true", help="only the fig. 16 figures of the shipped preset")
     a = ap.parse_args(argv)
 
     from animtool import paths
@@ -82,7 +86,8 @@ def main(argv=None) -> int:
         print("../shared is absent (set ANIMTOOL_SHARED): no mocap clips", file=sys.stderr)
         return 0
     sides = [x.strip() for x in a.sides.split(",") if x.strip()]
-    jobs = [(c, m, s, d) for c in CLIPS for m in MOMENTS for s in sides for d in DURATIONS_S]
+    jobs = [] if a.fig16_only else [(c, m, s, d, tuple(a.sets)) for c in CLIPS for m in MOMENTS for s in sides
+                                     for d in DURATIONS_S]
     rows = []
     with ProcessPoolExecutor(max(1, a.jobs)) as ex:
         for r in ex.map(_run, jobs):
@@ -101,7 +106,7 @@ def main(argv=None) -> int:
             clean = [r for r in still if r["check"] == []]
             print(f"from {side:6s} {J:3.0f} Ns: {len(still)} of {len(sel)} end still, {len(clean)} of them "
                   f"pass the check; {sum(r['outcome'] == 'fell' for r in sel)} fall")
-    fig16 = _fig16(load_rig(), shared / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh")
+    fig16 = _fig16(load_rig(), shared / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh", a.sets)
     (out / "walk_pushes.json").write_text(json.dumps({"table": rows, "fig16": fig16}, indent=2) + "\n")
     print(f"fig. 16 (CMU 16_15, left mid-stance, the shipped preset): {fig16['outcome']}, final CoM speed "
           f"{fig16['final_com_speed_mps'] * 100:.1f} cm/s; {fig16['stepping_foot']} step "
@@ -120,7 +125,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def _fig16(rig, path) -> dict:
+def _fig16(rig, path, sets=()) -> dict:
     """The shipped preset on one clip: step lengths, the opposite arm, the second step."""
     import math
 
@@ -133,7 +138,7 @@ def _fig16(rig, path) -> dict:
 
     with silence_stdout():
         walk = load_walk(rig, path, fps=30.0)
-        r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns"), walk, at_s=walk.push_time("mid_stance", "left"),
+        r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", list(sets)), walk, at_s=walk.push_time("mid_stance", "left"),
                                source=path.stem)
     rep, wk = r.report(), r.walk
     st = rep["steps"]

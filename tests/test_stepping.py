@@ -192,8 +192,7 @@ def test_capture_landing_puts_the_sole_centre_on_the_capture_point(rig):
     from animtool.balance.frame import convex_hull_ccw
     from animtool.stepping.planner import _polygons_overlap, sole_points_world
 
-    M_st = pin.SE3(R, land + np.array([0.0, 0.0, 0.0]))
-    hull = convex_hull_ccw(sole_points_world(rig, "RightFoot", M_st)[:, :2])
+    hull = convex_hull_ccw(sole_points_world(rig, "RightFoot", pin.SE3(R, land))[:, :2])  # a stance foot right there
     moved, _, _ = plan_landing(rig, "capture", "LeftFoot", R, c, v, np.zeros(3), 1.2, side_m=R[:, 1] * 0.1,
                                stance_hull=hull)
     assert not _polygons_overlap(hull, convex_hull_ccw(sole_points_world(rig, "LeftFoot", pin.SE3(R, moved))[:, :2]))

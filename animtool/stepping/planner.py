@@ -458,29 +458,28 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     # is not an interval: too much sinking folds the legs into their ranges)
     attempts = []
     first = None
-    found = None
-    near = None  # (severity, initial, rolled, why): the closest miss whose QP ran to touchdown
-    for frac in np.arange(1.0, params.min_leg_fraction - 1e-9, -params.leg_fraction_step):
-        severity[0] = math.inf
-        initial, rolled, why = attempt(float(frac))
-        attempts.append((round(float(frac), 3), why))
-        first = first or (initial, why)
-        if why is None:
-            found = (initial, rolled)
-            break
-        if rolled is not None and severity[0] <= params.rollout_slack and (near is None or severity[0] < near[0]):
-            near = (severity[0], initial, rolled, why)
-    if found is None and near is None and params.max_late_touchdown_s > 0.0:
-        # nothing lands on time: again, the foot allowed to reach the floor a little later
+
+    def scan(late_s: float):
+        """The leg fractions from the rigid leg down: (the first candidate that passes or
+        None, the nearest miss whose QP ran to touchdown (severity, initial, rolled, why)
+        or None)."""
+        nonlocal first
+        near = None
         for frac in np.arange(1.0, params.min_leg_fraction - 1e-9, -params.leg_fraction_step):
             severity[0] = math.inf
-            initial, rolled, why = attempt(float(frac), params.max_late_touchdown_s)
-            attempts.append((round(float(frac), 3), f"{why} (late touchdown allowed)" if why else None))
+            initial, rolled, why = attempt(float(frac), late_s)
+            attempts.append((round(float(frac), 3), f"{why} (late touchdown allowed)" if why and late_s else why))
+            first = first or (initial, why)
             if why is None:
-                found = (initial, rolled)
-                break
+                return (initial, rolled), near
             if rolled is not None and severity[0] <= params.rollout_slack and (near is None or severity[0] < near[0]):
                 near = (severity[0], initial, rolled, why)
+        return None, near
+
+    found, near = scan(0.0)
+    if found is None and near is None and params.max_late_touchdown_s > 0.0:
+        # nothing lands on time: again, the foot allowed to reach the floor a little later
+        found, near = scan(params.max_late_touchdown_s)
     note = None
     if found is None and near is not None:
         # no candidate within every tolerance: the nearest miss is taken (its motion is the
