@@ -22,7 +22,9 @@ Strategy (:func:`lock_feet`):
 5. The root takes the supporting foot's drift (:func:`root_correction`); a damped
    least-squares IK per leg (:func:`_solve_leg`) holds the locks while tracking the
    source's thigh and shin directions inside the joint ranges; its corrections fade out
-   into the swing; swing soles are turned (then lifted) clear of the floor.
+   into the swing (low-passed there); swing soles are turned, then lifted over a smooth
+   envelope, clear of the floor; the last toe-only frames that would bend the leg away
+   from the source leave the floor a little early (the rig has no toes).
 6. Gait events (heel strike, foot flat, heel off, toe off), stances (with their slide and
    the middle of single support) and steps (length, width, duration) are read off.
 """
@@ -59,6 +61,27 @@ LOCK_CHAIN = 0.7
 """How far a stance's heel lock follows the other foot's correction in the double support (0-1)."""
 LOCK_TOL_M = 0.004
 """A stance's first / last frames whose lock the leg misses by more than this leave the stance [m]."""
+ROOT_Z_TOE_WEIGHT = 0.05
+"""Weight of a foot on its toe, against 1 for a foot with its heel down, in the root's
+height (alone, a foot on its toe still sets it): a foot on its toe is a rigid
+plate whose tip (22 cm ahead of the ankle) is ahead of where the source's foot pivots
+(the ball), so at the source's pitch the tip sits up to 2.4 cm under the floor; lifting
+the root for it lifted the landing heel 1.3 cm too (the landing leg then bent 5-9 deg).
+The toe's height is the ankle's to fix (the sole pitch gives way: :data:`W_ROT_TOE`)."""
+SWING_SMOOTH_HZ = 4.0
+"""Low-pass of a leg's corrections over its flight [Hz]: the per-frame floor clearance
+(foot turned, then the leg lifted) and the fade of the stance's correction into the swing
+popped the knee by up to 20 deg in one frame at toe-off."""
+RHO_LIFT = 2.5e-3
+"""Pull of each leg angle to where it is while a swing leg lifts [1/rad^2] (1 deg costs
+about 1 mm), and of the foot's turn."""
+LIFT_WINDOW_S = 0.1
+"""Window of the sliding maximum that makes a swing leg's lift smooth [s]."""
+TOE_OFF_BENT_DEG = 3.0
+"""A stance's last frames on the toe whose leg the lock bends more than this away from the
+source's directions leave the floor [deg] ..."""
+TOE_OFF_EARLY_S = 0.05
+"""... at most this much before the source's toe-off [s]."""
 ROOT_CUTOFF_HZ = 8.0
 """Low-pass of the root correction [Hz]."""
 
@@ -78,6 +101,12 @@ TOE_OFF_RELAX_S = 0.12
 """After toe-off the sole rotation weight returns to :data:`W_ROT` over this time [s]."""
 RHO_Q = 1e-6
 """Pull of the leg angles towards the transferred ones [1/rad^2]."""
+RHO_TWIST = 2.5e-3
+"""Pull of the thigh's twist (the hip angle about the thigh's own axis) towards the
+transferred one [1/rad^2]: 1 deg costs about 1 mm, as a direction error does. With the
+knee nearly straight the twist moves neither the thigh nor the shin direction, so with
+only :data:`RHO_Q` it was free, and at toe-off it swung 35 deg in one frame to place the
+weakly held toe (cmu_07_03, frame 138)."""
 
 
 @dataclass
@@ -166,6 +195,8 @@ class FootLockResult:
     stances: list[Stance]
     steps: list[Step]
     diagnostics: dict = field(default_factory=dict)
+    foot_turns: dict[str, np.ndarray] = field(default_factory=dict)
+    """The constant turn given to each foot (:func:`_calibrate_feet`), 3x3 in its frame."""
 
 
 # ---------------------------------------------------------------------------------------
@@ -273,6 +304,9 @@ def fit_floor(points: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, np.nd
 # kinematics of the feet
 
 
+_AXIS = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
+
+
 class _Kin:
     """Pinocchio frames and index sets for the legs."""
 
@@ -290,7 +324,9 @@ class _Kin:
             cols_q = [thigh.idx_q + i for i in range(thigh.nq)] + [shin.idx_q + i for i in range(shin.nq)] + \
                 [ft.idx_q + i for i in range(ft.nq)]
             heel, toe = sole_points(ft)
-            self.legs.append(dict(foot=ft, shin=shin, thigh=thigh, cols_v=cols_v, cols_q=cols_q,
+            along = [i for i, ax in enumerate(thigh.axes)
+                     if abs(float(_unit(shin.offset_m) @ _AXIS[ax.lstrip("+-")])) > 0.9]
+            self.legs.append(dict(foot=ft, shin=shin, thigh=thigh, cols_v=cols_v, cols_q=cols_q, twist=along,
                                   f_sole=rig.sole_frame(ft), f_thigh=rig.frame_id(thigh.name),
                                   f_shin=rig.frame_id(shin.name), heel=heel, toe=toe,
                                   d_thigh=_unit(shin.offset_m), d_shin=_unit(ft.offset_m),
@@ -360,7 +396,7 @@ class _FootPlan:
     w_heel: np.ndarray   # (F,)
     toe: np.ndarray      # (F,3) toe point target
     w_toe: np.ndarray
-    origin: np.ndarray   # (F,3) sole origin target (blend windows, swing clearance)
+    origin: np.ndarray   # (F,3) sole origin target: its height only (swing clearance)
     w_origin: np.ndarray
     w_rot: np.ndarray    # (F,) weight of the sole rotation task
     locks: list[dict]
@@ -472,7 +508,7 @@ def _plan_feet(kin: _Kin, soles: list[dict], heel_c: np.ndarray, toe_c: np.ndarr
 
 
 def _solve_leg(kin: _Kin, q: np.ndarray, q_ref: np.ndarray, plan: _FootPlan, k: int, f: int,
-               targets: FootTargets | None, iters: int = 8) -> np.ndarray:
+               targets: FootTargets | None, iters: int = 8, rho_all: float | None = None) -> np.ndarray:
     """Damped least squares on leg ``k`` at frame ``f``: point tasks (the planted heel or
     toe, the sole origin), the sole rotation, the thigh and shin directions, a small pull
     to the transferred angles; joint ranges by an active set; sole points found under the
@@ -484,6 +520,8 @@ def _solve_leg(kin: _Kin, q: np.ndarray, q_ref: np.ndarray, plan: _FootPlan, k: 
     cv, cq = L["cols_v"], np.array(L["cols_q"])
     n = len(cq)
     x_lo, x_hi, x_ref = kin.rig.lower_q[cq], kin.rig.upper_q[cq], q_ref[cq]
+    rho = np.full(n, RHO_Q if rho_all is None else rho_all)
+    rho[L["twist"]] = max(RHO_TWIST, rho_all or 0.0)
     q = q.copy()
     dirs = []
     if targets is not None:
@@ -494,11 +532,13 @@ def _solve_leg(kin: _Kin, q: np.ndarray, q_ref: np.ndarray, plan: _FootPlan, k: 
                 dirs.append((fid, dref, u[f]))
     pts = []
     if plan.w_heel[f] > 0:
-        pts.append((L["heel"], plan.heel[f], W_POS * plan.w_heel[f]))
+        pts.append((L["heel"], plan.heel[f], W_POS * plan.w_heel[f] * np.ones(3)))
     if plan.w_toe[f] > 0:
-        pts.append((L["toe"], plan.toe[f], W_POS * plan.w_toe[f]))
+        pts.append((L["toe"], plan.toe[f], W_POS * plan.w_toe[f] * np.ones(3)))
     if plan.w_origin[f] > 0:
-        pts.append((np.zeros(3), plan.origin[f], W_POS * plan.w_origin[f]))
+        # the sole origin's height only (a swing foot's lift: where it is along the
+        # floor stays the legs' directions' business)
+        pts.append((np.zeros(3), plan.origin[f], W_POS * plan.w_origin[f] * np.array([0.0, 0.0, 1.0])))
     R_d = plan.R_d[f]
     pin.framesForwardKinematics(model, data, q)
     M = data.oMf[L["f_sole"]]
@@ -546,8 +586,8 @@ def _solve_leg(kin: _Kin, q: np.ndarray, q_ref: np.ndarray, plan: _FootPlan, k: 
                 r0 += 3
             x = q[cq]
             Jw_ = J * w[:, None]
-            H = Jw_.T @ J + (RHO_Q + 1e-10) * np.eye(n)
-            g = Jw_.T @ e - RHO_Q * (x - x_ref)
+            H = Jw_.T @ J + np.diag(rho + 1e-10)
+            g = Jw_.T @ e - rho * (x - x_ref)
             dx = np.linalg.solve(H, g)
             bad = (x + dx < x_lo - 1e-12) | (x + dx > x_hi + 1e-12)
             free = np.ones(n, dtype=bool)
@@ -685,19 +725,28 @@ def root_correction(kin: _Kin, soles: list[dict], plans: list[_FootPlan], contac
     F = contact.shape[0]
     shares = _support_shares(contact)
     need = np.zeros((F, 3))
+    z_num, z_den = np.zeros(F), np.zeros(F)
     for k, pl in enumerate(plans):
         heel = pl.w_heel > 0
         toe = (pl.w_toe > 0) & ~heel
         c = np.zeros((F, 3))
         c[heel] = pl.heel[heel] - soles[k]["heel"][heel]
         c[toe] = pl.toe[toe] - soles[k]["toe"][toe]
-        need += shares[:, k:k + 1] * c
+        need[:, :2] += shares[:, k:k + 1] * c[:, :2]
+        wz = shares[:, k] * (heel + ROOT_Z_TOE_WEIGHT * toe)
+        z_num += wz * c[:, 2]
+        z_den += wz
     have = contact.any(axis=1)
     if not have.any():
         return np.zeros((F, 3))
+    has_z = z_den > 1e-9
+    need[has_z, 2] = z_num[has_z] / z_den[has_z]
     idx = np.flatnonzero(have)
     if idx.size < F:
-        need = np.stack([np.interp(np.arange(F), idx, need[idx, i]) for i in range(3)], axis=1)
+        need[:, :2] = np.stack([np.interp(np.arange(F), idx, need[idx, i]) for i in range(2)], axis=1)
+    iz = np.flatnonzero(has_z)
+    if iz.size and iz.size < F:
+        need[:, 2] = np.interp(np.arange(F), iz, need[iz, 2])
     return lowpass_zero_phase(need, fps, ROOT_CUTOFF_HZ) if F > 6 else need
 
 
@@ -727,6 +776,7 @@ def _ik(kin: _Kin, Q: np.ndarray, plans: list[_FootPlan], targets: FootTargets |
             continue
         D = np.zeros((F, len(cl)))
         miss = np.zeros(F)
+        bent = np.zeros(F)
         delta = np.zeros(len(cl))
         last = -10
         for f in idx:
@@ -739,10 +789,18 @@ def _ik(kin: _Kin, Q: np.ndarray, plans: list[_FootPlan], targets: FootTargets |
             delta = D[f].copy()
             last = f
             miss[f] = _lock_error(kin, q, plans[k], k, int(f))
+            if plans[k].w_heel[f] == 0 and targets is not None:
+                bent[f] = _direction_error_deg(kin, q, k, int(f), targets)
         # a stance's last (or first) frames whose lock the leg cannot reach are not
-        # contacts after all: the foot leaves (lands) there
+        # contacts after all: the foot leaves (lands) there; nor are the last frames on
+        # the toe that hold the rigid plate's tip down only by bending the leg away from
+        # the source's (a foot with toes would still be on them)
+        n_early = int(round(TOE_OFF_EARLY_S * fps))
         for a, b in _runs(ck):
-            while b > a and miss[b] > LOCK_TOL_M:
+            b_end = b
+            # (never a frame with no foot down, and the double support keeps a frame)
+            while b > a and (miss[b] > LOCK_TOL_M or (bent[b] > TOE_OFF_BENT_DEG and b_end - b < n_early
+                                                      and contact[b - 1:b + 1, :].sum(axis=1).min() > 1)):
                 ck[b] = False
                 b -= 1
             while a < b and miss[a] > LOCK_TOL_M:
@@ -756,11 +814,87 @@ def _ik(kin: _Kin, Q: np.ndarray, plans: list[_FootPlan], targets: FootTargets |
         Dk = D[pick] * _blend_weights(ck, fps)[:, None]
         Dk[ck] = D[ck]
         out[:, cl] = np.clip(base[:, cl] + Dk, kin.rig.lower_q[cl], kin.rig.upper_q[cl])
+        if F > 6 and SWING_SMOOTH_HZ > 0:
+            _smooth_swings(kin, out, base, ck, k, fps)
         for f in np.flatnonzero(~ck):
             out[f] = _clear_floor(kin, out[f], k)
-            if _sole_zmin(kin, out[f], k) < -1e-3:  # the ankle's range was not enough: the leg lifts
-                out[f] = _solve_leg(kin, out[f], out[f], plans[k], k, int(f), targets)
+        _lift_swings(kin, out, plans[k], ck, k, fps)
     return out, dr, contact
+
+
+def _smooth_swings(kin: _Kin, out: np.ndarray, base: np.ndarray, ck: np.ndarray, k: int, fps: float) -> None:
+    """Low-pass leg ``k``'s corrections (``out - base``, its joint angles) over each of
+    its flights at :data:`SWING_SMOOTH_HZ`, keeping their values at the stance frames on
+    either side (a linear fix-up). ``out`` is changed in place."""
+    cl = kin.legs[k]["cols_q"]
+    F = len(out)
+    lo, hi = kin.rig.lower_q[cl], kin.rig.upper_q[cl]
+    for a, b in _runs(~ck):
+        a0, b0 = max(a - 1, 0), min(b + 1, F - 1)
+        C = out[a0:b0 + 1, cl] - base[a0:b0 + 1, cl]
+        n = len(C)
+        if n < 4:
+            continue
+        pad = max(1, int(round(fps / SWING_SMOOTH_HZ)))
+        Cp = np.concatenate([np.repeat(C[:1], pad, 0), C, np.repeat(C[-1:], pad, 0)])
+        Cs = lowpass_zero_phase(Cp, fps, SWING_SMOOTH_HZ)[pad:pad + n]
+        u = np.linspace(0.0, 1.0, n)[:, None]
+        Cs += (1 - u) * (C[0] - Cs[0]) + u * (C[-1] - Cs[-1])
+        out[a0:b0 + 1, cl] = np.clip(base[a0:b0 + 1, cl] + Cs, lo, hi)
+
+
+def _lift_swings(kin: _Kin, out: np.ndarray, plan: _FootPlan, ck: np.ndarray, k: int, fps: float) -> None:
+    """Where turning the foot was not enough to clear the floor (the ankle's range), leg
+    ``k`` lifts its sole: the shortfall per frame is wrapped in a smooth upper envelope
+    (a sliding maximum over :data:`LIFT_WINDOW_S`, low-passed at :data:`SWING_SMOOTH_HZ`,
+    never below the shortfall) and the leg IK raises the sole origin by that much, the
+    foot kept as turned. ``out`` is changed in place."""
+    F = len(out)
+    need = np.zeros(F)
+    for f in np.flatnonzero(~ck):
+        need[f] = max(0.0, -_sole_zmin(kin, out[f], k) + 5e-4)
+    if not (need > 1e-3).any():
+        return
+    half = max(1, int(round(LIFT_WINDOW_S * fps / 2)))
+    env = _sliding_max(need, half)
+    if F > 6:
+        env = lowpass_zero_phase(env, fps, SWING_SMOOTH_HZ)
+    env = np.maximum(env, need)
+    env[ck] = 0.0
+    L = kin.legs[k]
+    import pinocchio as pin
+
+    w_rot = plan.w_rot.copy()
+    for f in np.flatnonzero(env > 1e-4):
+        pin.framesForwardKinematics(kin.model, kin.data, out[f])
+        M = kin.data.oMf[L["f_sole"]]
+        plan.R_d[f] = M.rotation.copy()
+        plan.origin[f] = M.translation + np.array([0.0, 0.0, env[f]])
+        plan.w_origin[f] = 1.0
+        plan.w_rot[f] = RHO_LIFT
+        # the smallest change of the leg's angles (each pulled to where it is) that
+        # raises the sole: no direction targets, so neighbouring frames lift alike
+        out[f] = _solve_leg(kin, out[f], out[f], plan, k, int(f), None, rho_all=RHO_LIFT)
+        plan.w_origin[f] = 0.0
+    plan.w_rot[:] = w_rot
+
+
+def _sliding_max(x: np.ndarray, half: int) -> np.ndarray:
+    return -_sliding_min(-x, half)
+
+
+def _direction_error_deg(kin: _Kin, q: np.ndarray, k: int, f: int, targets: FootTargets) -> float:
+    """The larger of leg ``k``'s thigh and shin direction errors at ``q`` against the
+    source's at frame ``f`` [deg] (forward kinematics must be current)."""
+    L = kin.legs[k]
+    name = L["foot"].name
+    worst = 0.0
+    for fid, dref, u in ((L["f_thigh"], L["d_thigh"], targets.thigh_dirs.get(name)),
+                         (L["f_shin"], L["d_shin"], targets.shin_dirs.get(name))):
+        if u is not None:
+            d = kin.data.oMf[fid].rotation @ dref
+            worst = max(worst, math.degrees(math.acos(float(np.clip(d @ u[f], -1.0, 1.0)))))
+    return worst
 
 
 def _lock_error(kin: _Kin, q: np.ndarray, plan: _FootPlan, k: int, f: int) -> float:
@@ -849,10 +983,11 @@ def _slide(s: dict, heel_c: np.ndarray, toe_c: np.ndarray, a: int, b: int) -> fl
     return worst
 
 
-def _calibrate_feet(kin: _Kin, Q: np.ndarray, flat: np.ndarray) -> tuple[np.ndarray, dict]:
+def _calibrate_feet(kin: _Kin, Q: np.ndarray, flat: np.ndarray) -> tuple[np.ndarray, dict, dict]:
     """Turn each foot by the constant (foot-frame) rotation that makes it flat on
     average while the source's foot is flat: a source's rest foot need not be flat on the
-    floor (the Daz toe end site sits mid-foot). Returns Q and the turn per foot [deg]."""
+    floor (the Daz toe end site sits mid-foot). Returns Q, the turn per foot [deg] and
+    the turns themselves (3x3, foot frame: the new foot rotation is the old one times it)."""
     from exporters.bvh import local_rotations
 
     from .bvh import angle_tracks_for_axes
@@ -861,6 +996,7 @@ def _calibrate_feet(kin: _Kin, Q: np.ndarray, flat: np.ndarray) -> tuple[np.ndar
     rig = kin.rig
     soles = kin.soles(Q)
     out = {}
+    turns = {}
     Q = Q.copy()
     for k, L in enumerate(kin.legs):
         idx = np.flatnonzero(flat[:, k])
@@ -880,11 +1016,12 @@ def _calibrate_feet(kin: _Kin, Q: np.ndarray, flat: np.ndarray) -> tuple[np.ndar
             continue
         C = axis_angle_matrix(rv / a, a)
         ft = L["foot"]
+        turns[ft.name] = C
         R_loc = local_rotations(rig, Q, ft) @ C
         sl = slice(ft.idx_q, ft.idx_q + ft.nq)
         ang_q = angle_tracks_for_axes(ft.axes, R_loc, lower=ft.lower_rad, upper=ft.upper_rad, start=Q[0, sl])
         Q[:, sl] = np.clip(ang_q, ft.lower_rad, ft.upper_rad)
-    return Q, out
+    return Q, out, turns
 
 
 # ---------------------------------------------------------------------------------------
@@ -988,7 +1125,7 @@ def lock_feet(rig: Any, Q: np.ndarray, fps: float, targets: FootTargets, *, cuto
     shift = float(np.median(hz))
     Q[:, 2] -= shift
     diag["floor_shift_m"] = round(shift, 4)
-    Q, calib = _calibrate_feet(kin, Q, heel_s & toe_s) if lock else (Q, {})
+    Q, calib, turns = _calibrate_feet(kin, Q, heel_s & toe_s) if lock else (Q, {}, {})
     diag["foot_calibration_deg"] = calib
     soles_before = kin.soles(Q)
     # heel / flat / toe phases from the (calibrated) sole pitch
@@ -1019,4 +1156,4 @@ def lock_feet(rig: Any, Q: np.ndarray, fps: float, targets: FootTargets, *, cuto
         "contact_fraction": [float(contact[:, k].mean()) for k in range(nf)],
     })
     return FootLockResult(q=Q, contacts=contact, heel_contacts=heel_c, toe_contacts=toe_c, events=events,
-                          stances=stances, steps=steps, diagnostics=diag)
+                          stances=stances, steps=steps, diagnostics=diag, foot_turns=turns)

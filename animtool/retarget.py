@@ -1011,17 +1011,26 @@ def rig_world_rotations(rig: Any, q: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def direction_errors(rig: Any, q: np.ndarray, src_dirs: dict[str, np.ndarray],
-                     src_rot: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+                     src_rot: dict[str, np.ndarray], turns: dict[str, np.ndarray] | None = None
+                     ) -> dict[str, np.ndarray]:
     """Per-frame angle [deg] between each rig bone and the source bone it follows (for
-    rotation-only segments: the angle between the two rotations)."""
+    rotation-only segments: the angle between the two rotations). ``turns``: a constant
+    rotation (segment frame) deliberately given to a segment after the transfer (the
+    feet's calibration, :attr:`animtool.footlock.FootLockResult.foot_turns`), taken out
+    before comparing."""
     Rw = rig_world_rotations(rig, q)
     out = {}
+    turns = turns or {}
     for seg in rig.joints:
         if seg.name in src_dirs:
-            d = np.einsum("fij,j->fi", Rw[seg.name], rig_bone_direction(rig, seg))
+            b = rig_bone_direction(rig, seg)
+            if seg.name in turns:
+                b = turns[seg.name].T @ b
+            d = np.einsum("fij,j->fi", Rw[seg.name], b)
             out[seg.name] = np.degrees(np.arccos(np.clip(np.sum(d * src_dirs[seg.name], axis=-1), -1, 1)))
         elif seg.name in src_rot:
-            out[seg.name] = np.degrees(rotation_angle(np.swapaxes(src_rot[seg.name], -1, -2) @ Rw[seg.name]))
+            R = Rw[seg.name] @ turns[seg.name].T if seg.name in turns else Rw[seg.name]
+            out[seg.name] = np.degrees(rotation_angle(np.swapaxes(src_rot[seg.name], -1, -2) @ R))
     return out
 
 
@@ -1072,6 +1081,9 @@ class RetargetResult:
     diagnostics: dict = field(default_factory=dict)
     source_directions: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     source_rotations: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    foot_turns: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    """The feet's constant calibration turns (3x3, foot frame; ``direction_errors(...,
+    turns=foot_turns)`` compares against the source with them taken out)."""
     name: str = "retarget"
 
     @property
@@ -1210,16 +1222,17 @@ def retarget(rig: Any, motion: BvhMotion, name_map: NameMap | str | Path | None 
                                   level=level_floor, lock=foot_lock)
     q = feet_res.q
     diag.update(feet_res.diagnostics)
-    err = direction_errors(rig, q, tr.src_dirs, tr.src_rot)
+    err = direction_errors(rig, q, tr.src_dirs, tr.src_rot, feet_res.foot_turns)
     diag["direction_error_deg"] = {s: _stats(e) for s, e in err.items()}
     diag["direction_error_before_foot_lock_deg"] = {s: _stats(e) for s, e in err0.items()}
+    diag["direction_error_by_phase_deg"] = _phase_stats(rig, err, feet_res)
     _, V, _ = differentiate(rig, q, src.fps, cutoff_hz=cutoff_hz)
     return RetargetResult(rig=rig, q=q, v=V, fps=src.fps, feet=tuple(f.name for f in rig.feet),
                           contacts=feet_res.contacts, heel_contacts=feet_res.heel_contacts,
                           toe_contacts=feet_res.toe_contacts, events=feet_res.events, stances=feet_res.stances,
                           steps=feet_res.steps, name_map=nm, bones=bones, source_leg_length_m=tr.leg_src_m,
                           scale=tr.scale, diagnostics=diag, source_directions=tr.src_dirs,
-                          source_rotations=tr.src_rot, name=Path(motion.path).stem or "retarget")
+                          source_rotations=tr.src_rot, foot_turns=feet_res.foot_turns, name=Path(motion.path).stem or "retarget")
 
 
 def _foot_targets(rig: Any, src: _Source, bones: dict[str, BoneSource], tr: _Transfer, motion: BvhMotion):
@@ -1243,6 +1256,24 @@ def _foot_targets(rig: Any, src: _Source, bones: dict[str, BoneSource], tr: _Tra
         heel[ft.name] = start * tr.scale
         toe[ft.name] = end * tr.scale
     return FootTargets(thigh_dirs=thigh, shin_dirs=shin, heel_src=heel, toe_src=toe)
+
+
+def _phase_stats(rig: Any, err: dict[str, np.ndarray], feet_res: Any) -> dict:
+    """Each leg's (thigh, shin, foot) direction errors split by its foot's phase:
+    ``heel_down`` (heel strike to heel off: the rig's foot and the source's correspond),
+    ``toe_only`` (heel off to toe off: the source's foot pivots about its ball, the rig's
+    rigid plate about its tip), ``swing``."""
+    out = {}
+    for k, ft in enumerate(rig.feet):
+        shin = rig.segment(ft.parent)
+        heel = feet_res.heel_contacts[:, k]
+        toe = feet_res.toe_contacts[:, k] & ~heel
+        swing = ~feet_res.contacts[:, k]
+        for seg in (shin.parent, shin.name, ft.name):
+            if seg in err:
+                out[seg] = {name: _stats(err[seg][m]) for name, m in
+                            (("heel_down", heel), ("toe_only", toe), ("swing", swing))}
+    return out
 
 
 def _stats(e: np.ndarray) -> dict:

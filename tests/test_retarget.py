@@ -624,17 +624,27 @@ def test_cmu_walk(rig, walks, stem):
     assert d["skipped_frames"] == 6  # the T-pose frame 0 and frames 1-5 blending out of it
     assert abs(d["floor_rise_along_walk_deg"] - rise) < tol and d["floor_slope_deg"] < rise + tol
     # directions: upper body exact; the legs follow in stance, give way at push-off
-    err = direction_errors(rig, res.q, res.source_directions, res.source_rotations)
+    err = direction_errors(rig, res.q, res.source_directions, res.source_rotations, res.foot_turns)
     for seg in UPPER:
         assert err[seg].max() < DIR_TOL_DEG, (seg, err[seg].max())
+    phases = d["direction_error_by_phase_deg"]
     for k, side in enumerate(("Left", "Right")):
         own = res.contacts[:, k]
         for seg in (f"{side}UpLeg", f"{side}Leg"):
             assert np.median(err[seg]) < 0.5 * DIR_TOL_DEG, seg
             assert np.percentile(err[seg][own], 75) < DIR_TOL_DEG, seg
-        # the foot follows the source's rotation from rest, turned by the stance calibration
-        # (the Daz rest foot is not flat), and gives way at push-off (a rigid foot, no toes)
-        assert np.median(err[f"{side}Foot"]) < d["foot_calibration_deg"][f"{side}Foot"] + 3.0
+            # push-off and swing clearance of a rigid foot plate bend the legs most
+            assert np.percentile(err[seg], 95) < 3 * DIR_TOL_DEG, seg
+            assert phases[seg]["heel_down"]["p95"] < 2 * DIR_TOL_DEG, seg
+        # the foot follows the source's rotation (its stance calibration taken out), flat on
+        # the floor in stance and turned clear of it in the swing (a rigid foot, no toes)
+        assert np.median(err[f"{side}Foot"]) < 4 * DIR_TOL_DEG
+    # no pops: at 120 Hz no leg angle jumps more than 8 deg between frames (measured <= 6.1;
+    # the floor clearance in the swing used to snap the knee 20 deg, the hip's twist 35)
+    for seg in ("LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot"):
+        sg = rig.segment(seg)
+        jump = np.abs(np.diff(np.degrees(res.q[:, sg.idx_q:sg.idx_q + sg.nq]), axis=0)).max()
+        assert jump < 8.0, (seg, jump)
     # stance feet still, soles (almost) out of the floor
     complete = [s for s in res.stances if s.complete]
     assert len(complete) >= 4

@@ -7,6 +7,7 @@ funding from NSF EIA-0196217."
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -55,16 +56,22 @@ def test_takeover_velocity_stops_the_planted_soles(rig, walks):
     from animtool.walking import contact_consistent_velocity
 
     w = walks["cmu_07_03_walk_daz43"]
-    i = w.frame_at(w.push_time("before_toe_off", "left"))
-    down = [f for j, f in enumerate(w.feet) if w.contacts[i, j]]
-    assert len(down) == 2
+    d = rig.model.createData()
+
+    def speed(q, f, vv):
+        pin.computeJointJacobians(rig.model, d, q)
+        pin.updateFramePlacements(rig.model, d)
+        return np.linalg.norm(pin.getFrameJacobian(rig.model, d, rig.sole_frame(f),
+                                                   pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ vv)
+
+    # the double-support frame whose planted soles move fastest in the walk's velocity
+    doubles = np.flatnonzero(w.contacts.all(axis=1))
+    assert doubles.size >= 2  # every step has one
+    i = max(doubles, key=lambda j: max(speed(w.q[j], f, w.v[j]) for f in w.feet))
+    down = list(w.feet)
     q, v = w.q[i], w.v[i]
     v2 = contact_consistent_velocity(rig, q, v, down)
-    d = rig.model.createData()
-    pin.computeJointJacobians(rig.model, d, q)
-    pin.updateFramePlacements(rig.model, d)
-    speed = lambda f, vv: np.linalg.norm(pin.getFrameJacobian(  # noqa: E731
-        rig.model, d, rig.sole_frame(f), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ vv)
+    speed = functools.partial(speed, q)
     assert max(speed(f, v) for f in down) > 0.05  # the case it is for
     assert max(speed(f, v2) for f in down) < 1e-6
     legs = np.zeros(rig.nv, dtype=bool)

@@ -266,10 +266,19 @@ class StepParams:
     Measured at 3 s: 0 leaves the trunk bent 22 deg (55 Ns) / 9 deg (120 Ns); 0.5 brings
     it to 6 / 1 deg with the stance feet still (slide 0.6 mm); 1.0 to 0 / -4 deg with
     1.2 mm of slide (the split stance cannot reach the standing height)."""
-    rest_inset_m: float = 0.04
+    rest_inset_m: float = 0.08
     """EXTENSION: after the step mode 1 brings the CoM to rest at its capture point moved
     at least this far inside the new support [m] (a capture point on the landed toe
-    would leave the body balanced on its forefoot, where the smallest sway tips it)."""
+    would leave the body balanced on its forefoot, where the smallest sway tips it).
+    The damped CoM law asks for the ZMP ``z / g`` times its deceleration ahead of the CoM
+    as it comes in (about 14 cm at 1.5 m/s^2): with the target 4 cm inside the toe edge
+    the ZMP sat on the edge for a second, the CoM ran 3 cm past its target and the
+    walking push fell 1.1 s after the hand-back (on the retargeted walk of session 5);
+    at 6, 8 and 10 cm it stops (0.1-0.3 cm/s). 8 cm is still well forward of quiet
+    stance, whose CoM is 4.5 cm ahead of the ankles (Winter 2009), about 16 cm behind
+    this rig's toe edge. Walking pushes (``examples/walk_pushes.py``) ending still: 19 of
+    72 at 4 cm, 21 at 8 cm (22 on the final foot lock of session 5); the standing sweep
+    (``examples/step_sweep.py``) is the same at 4 and 8 cm."""
     handback_speed_mps: float = 0.15
     """Mode 1 takes over as soon as the CoM is slower than this [m/s] (or has stopped
     sinking, or stopped moving along the step)."""
