@@ -108,6 +108,9 @@ def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps
     info(f"  {len(res.stances)} stances, slide max {d['slide_max_m'] * 1000:.1f} mm, cadence "
          f"{res.cadence_steps_per_s:.2f} steps/s, step length "
          + (f"{float(res.step_lengths_m.mean()):.2f} m" if res.steps else "n/a"))
+    legs = _leg_direction_summary(res.rig, d)
+    if legs:
+        info("  " + legs)
     info(f"wrote {out_path}")
     info(f"wrote {report_path}")
     if as_json:
@@ -138,3 +141,22 @@ def register(main: click.Group) -> None:
     """Add ``retarget`` and ``maps`` to the CLI group."""
     main.add_command(retarget_cmd)
     main.add_command(maps_group)
+
+
+def _leg_direction_summary(rig, d: dict) -> str:
+    """One line on how closely the thighs and shins follow the source's bone directions:
+    the worst p95 over the clip, the worst p95 while the heel is down, the worst frame."""
+    all_, phases = d.get("direction_error_deg", {}), d.get("direction_error_by_phase_deg", {})
+    legs = []
+    for ft in rig.feet:
+        shin = rig.segment(ft.parent)
+        legs += [s for s in (shin.parent, shin.name) if s in all_]
+    if not legs:
+        return ""
+    p95 = max(all_[s]["p95"] for s in legs)
+    worst = max(all_[s]["max"] for s in legs)
+    heel = max((phases[s]["heel_down"]["p95"] for s in legs if s in phases), default=float("nan"))
+    where = max(((phases[s][ph]["max"], ph) for s in legs if s in phases for ph in phases[s]), default=(0.0, ""))[1]
+    said = {"heel_down": "with the heel down", "toe_only": "on the toe (push-off)", "swing": "in the swing"}
+    return (f"legs vs the source's bone directions: p95 {p95:.1f} deg ({heel:.1f} with the heel down), "
+            f"worst {worst:.1f} deg" + (f" {said.get(where, where)}" if where else ""))

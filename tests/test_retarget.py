@@ -577,6 +577,11 @@ def test_cli_retarget_writes_bvh_and_report(rig, walk, tmp_path):
     assert back.joint_names[0] == "Hips" and back.n_frames == len(walk)
     assert json.loads(out.with_suffix(".json").read_text())["outputs"][0] == str(out)
     assert "wrote" in r.stderr
+    # one line on the legs' direction errors, the report's figures
+    d = rep["diagnostics"]
+    p95 = max(d["direction_error_deg"][s]["p95"] for s in ("LeftUpLeg", "LeftLeg", "RightUpLeg", "RightLeg"))
+    legs = [ln for ln in r.stderr.splitlines() if "legs vs the source's bone directions" in ln]
+    assert len(legs) == 1 and f"p95 {p95:.1f} deg" in legs[0], r.stderr
     # no silent overwrite; bad options and maps are one line, exit 2
     r = _cli("retarget", str(src), "-o", str(out))
     assert r.returncode == 2 and "exists; use --force" in r.stderr
