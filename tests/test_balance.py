@@ -269,3 +269,30 @@ def test_each_solver_solves_the_same_step(rig, standing, solver):
     assert res.success, res.solver_status
     tol = {"qpoases": 1e-8, "ipopt": 1e-4, "osqp": 1e-2}[solver]
     assert np.abs(res.qdd - ref.qdd).max() < tol * (1 + np.abs(ref.qdd).max())
+
+
+def test_trunk_upright_pulls_a_bent_trunk_back_up(rig, standing, rng):
+    """TrunkUpright's rows, against finite differences: its Jacobian is the pelvis and
+    trunk's world angular-acceleration map (pitch, roll), and its target turns a pelvis
+    bent 20 deg forward back (kp e - kd omega, e about -20 deg about the pitch axis)."""
+    from types import SimpleNamespace
+
+    from animtool.balance.pieces import TrunkUpright
+
+    params = BalanceParams(w_trunk_upright=1.0)
+    piece = TrunkUpright(rig, params)
+    q = standing.copy()
+    pitch = math.radians(20.0)
+    q[3:7] = pin.Quaternion(pin.utils.rotate("y", pitch)).coeffs()  # pelvis pitched forward (+y)
+    fill = piece.fill(SimpleNamespace(q=q, v=np.zeros(rig.nv)), SimpleNamespace(params=params))
+    t = fill.params["trunk_target"]
+    assert t[1] == pytest.approx(-params.trunk_upright_kp_per_s2 * pitch, rel=1e-6)  # back up
+    assert abs(t[0]) < 1e-9
+    # J x is the world angular acceleration of the pelvis (v = 0: no drift)
+    x = rng.normal(size=rig.nv)
+    d = rig.model.createData()
+    pin.forwardKinematics(rig.model, d, q, np.zeros(rig.nv), x)
+    pin.updateFramePlacements(rig.model, d)
+    fid = rig.frame_id(rig.root.name)
+    a = pin.getFrameClassicalAcceleration(rig.model, d, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).angular
+    assert fill.params["trunk_J"][0:2] @ x == pytest.approx(a[0:2], abs=1e-9)

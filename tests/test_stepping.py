@@ -281,6 +281,21 @@ def test_stepped_clip_figures(rig, clips):
     assert s["joint_limit_excess_max_deg"] <= 0.5
 
 
+@pytest.mark.parametrize("name", ["push-behind-55Ns", "push-behind-120Ns"])
+def test_a_stepped_body_ends_upright(rig, clips, name):
+    """After the step, mode 1 brings the pelvis and the trunk back up (``TrunkUpright``):
+    the clip ends with both within 12 deg of upright (without it: trunk 29 / 47 deg,
+    pelvis 14 / 22 deg)."""
+    from animtool.retarget import rig_world_rotations
+
+    r = clips[name]
+    assert r.outcome == "stepped"
+    Rw = rig_world_rotations(rig, r.clip.q[-1:])
+    for seg in ("Hips", "Spine"):
+        up = Rw[seg][0][:, 2]
+        assert math.degrees(math.acos(float(np.clip(up[2], -1, 1)))) < 12.0, seg
+
+
 def test_stepped_clip_passes_the_30fps_check(rig, clips):
     """Issue 4's bar: the 120 Ns clip's own dynamics (RNEA on its 30 fps differences) keep
     the ZMP in the support, the feet still, friction and joint ranges kept."""

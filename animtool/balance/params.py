@@ -95,6 +95,15 @@ class BalanceParams:
     whole body and the return afterwards is brisk. 0 disables it."""
     posture_boost_scale_m: float = 0.03
     """Capture-point distance [m] over which the boost fades out."""
+    w_trunk_upright: float = 0.0
+    """EXTENSION: weight of the pelvis and trunk's return to upright
+    (:class:`~animtool.balance.pieces.TrunkUpright`) [per (rad/s^2)^2]. 0 in quiet-stance
+    balance (the hip strategy bends the back, fig. 14); mode 1 after a step takes
+    ``step.w_trunk_upright_after_step``."""
+    trunk_upright_kp_per_s2: float = 100.0
+    """[1/s^2] of that return ..."""
+    trunk_upright_kd_per_s: float = 20.0
+    """... [1/s] (critical)."""
     joint_brake_rad_s2: float = 60.0
     """Joint deceleration assumed available to stop before a range limit [rad/s^2]: the
     joint-limit bound lets a joint move only as fast as it can still stop in range."""

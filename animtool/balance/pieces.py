@@ -512,6 +512,60 @@ def joint_accel_bounds(q: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndar
     return lb, ub
 
 
+class TrunkUpright(Piece):
+    """EXTENSION (``w_trunk_upright``): the pelvis and the trunk turn back to upright,
+    each keeping its heading: for each, the world pitch and roll rows of
+    ``w (J_w x + drift - (kp e - kd omega))^2``, ``e`` the rotation vector from the
+    segment's orientation to its upright one [rad/s^2]. Off in quiet-stance balance (the
+    hip strategy bends the back, fig. 14); mode 1 after a step turns it on."""
+
+    name = "trunk_upright"
+
+    def __init__(self, rig, params: BalanceParams):
+        import pinocchio as pin
+
+        self.pin = pin
+        self.model = rig.model
+        self.data = rig.model.createData()
+        names = [rig.root.name] + [n for n in TRUNK_SEGMENTS if n in rig.segment_names]
+        self.frames = [rig.frame_id(n) for n in names]
+        self.w = float(params.w_trunk_upright)
+
+    def build(self, S):
+        n = 2 * len(self.frames)
+        J = S.param("trunk_J", (n, S.nv))
+        t = S.param("trunk_target", n)
+        r = S.ca.mtimes(J, S.x) - t
+        return Cost(self.w * S.ca.dot(r, r))
+
+    def fill(self, fq, ctx):
+        pin = self.pin
+        p = ctx.params
+        model, data = self.model, self.data
+        nv = len(fq.v)
+        pin.forwardKinematics(model, data, fq.q, fq.v, np.zeros(nv))
+        pin.computeJointJacobians(model, data, fq.q)
+        pin.updateFramePlacements(model, data)
+        LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        z = np.array([0.0, 0.0, 1.0])
+        J = np.zeros((2 * len(self.frames), nv))
+        t = np.zeros(2 * len(self.frames))
+        for i, fid in enumerate(self.frames):
+            R = data.oMf[fid].rotation
+            f = R[:, 0] - R[2, 0] * z  # the heading, level
+            f = f / max(float(np.linalg.norm(f)), 1e-9)
+            e = pin.log3(np.column_stack([f, np.cross(z, f), z]) @ R.T)
+            w = pin.getFrameVelocity(model, data, fid, LWA).angular
+            drift = pin.getFrameClassicalAcceleration(model, data, fid, LWA).angular
+            J[2 * i:2 * i + 2] = pin.getFrameJacobian(model, data, fid, LWA)[3:5]
+            t[2 * i:2 * i + 2] = (p.trunk_upright_kp_per_s2 * e - p.trunk_upright_kd_per_s * w - drift)[0:2]
+        return Fill({"trunk_J": J, "trunk_target": t})
+
+
+TRUNK_SEGMENTS = ("Spine",)
+"""The segments above the pelvis that :class:`TrunkUpright` also turns upright (if the rig has them)."""
+
+
 def default_pieces(rig, params: BalanceParams, n_feet: int) -> list[Piece]:
     """The planted-feet QP: the paper's terms plus the documented extensions."""
     pieces: list[Piece] = [FeetFixed(n_feet), ZmpInSupport(), VerticalForce(), Friction(params.friction),
@@ -526,4 +580,6 @@ def default_pieces(rig, params: BalanceParams, n_feet: int) -> list[Piece]:
         pieces.append(ComHeight(params.w_com_height))
     if params.w_posture > 0:
         pieces.append(PostureReturn(rig, params))
+    if params.w_trunk_upright > 0:
+        pieces.append(TrunkUpright(rig, params))
     return pieces

@@ -192,6 +192,19 @@ class StepParams:
     w_leg_twist: float = 10.0
     """Weight of the legs' ab/adduction and rotation returning to the start pose in the
     step's QP [per (rad/s^2)^2] (mode 1's posture gains)."""
+    w_trunk_upright_after_step: float = 10.0
+    """EXTENSION: mode 1 on the stepped stance turns the pelvis and trunk back upright
+    with this weight (``balance.w_trunk_upright``, :class:`~animtool.balance.pieces.TrunkUpright`)
+    [per (rad/s^2)^2]; 0: off. Without it that phase had no orientation task but the
+    weak posture return towards the pose at the hand-back, and the body ended the clip
+    bent over: the trunk 47 deg from upright, the pelvis 22 deg (120 Ns from behind),
+    29 and 14 deg (55 Ns). Measured (trunk / pelvis at the end, final CoM speed): w 3:
+    3.9 / 4.7 deg, 0.28 cm/s (120 Ns), 11.0 / 3.7 deg (55 Ns); w 10: 1.2 / 1.5 deg, 0.38
+    cm/s (120 Ns), 8.0 / 2.0 deg, 0.07 cm/s (55 Ns); w 30: 0.3 / 0.5 deg, 0.53 cm/s
+    (120 Ns). Every clip passes ``check`` and the shipped walking push still stops. People
+    end a recovery upright; it is the ones who fall whose trunk keeps flexing (trip
+    recoveries: Pavol et al. 2001). The fold during the landing itself (trunk up to 84
+    deg from upright at 120 Ns) is before the hand-back and unchanged."""
     w_pelvis: float = 1.0e2
     """Weight of the pelvis orientation task [per (rad/s^2)^2]."""
     com_kp_per_s2: float = 400.0
@@ -277,7 +290,8 @@ class StepParams:
     at 6, 8 and 10 cm it stops (0.1-0.3 cm/s). 8 cm is still well forward of quiet
     stance, whose CoM is 4.5 cm ahead of the ankles (Winter 2009), about 16 cm behind
     this rig's toe edge. Walking pushes (``examples/walk_pushes.py``) ending still: 19 of
-    72 at 4 cm, 21 at 8 cm (22 on the final foot lock of session 5); the standing sweep
+    72 at 4 cm, 21 at 8 cm (22 on the final foot lock of session 5, 21 with the trunk
+    brought upright after the step); the standing sweep
     (``examples/step_sweep.py``) is the same at 4 and 8 cm."""
     handback_speed_mps: float = 0.15
     """Mode 1 takes over as soon as the CoM is slower than this [m/s] (or has stopped
