@@ -78,6 +78,8 @@ def test_needs_step_is_reported(tmp_path):
     (["generate", "--set", "step.next_step_landing=bogus"], ["next_step_landing", "capture, leg_ratio"]),
     (["generate", "--set", "step.rollout_slack=0.5"], ["rollout_slack must be in [1, 5]"]),
     (["generate", "--set", "step.w_yaw_momentum=-1"], ["w_yaw_momentum must be >= 0"]),
+    (["generate", "--set", "step.w_trunk_upright_after_step=-1"], ["w_trunk_upright_after_step must be >= 0"]),
+    (["generate", "--set", "balance.trunk_upright_kd_per_s=-2"], ["trunk_upright_kd_per_s must be >= 0"]),
     (["check", "nope.bvh", "--from", "1"], ["nope.bvh", "not found"]),
     (["generate", "--set", "colour=red"], ["unknown key"]),
     (["generate", "--set", "force_N=nan"], ["must be finite"]),
