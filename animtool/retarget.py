@@ -1232,7 +1232,8 @@ def retarget(rig: Any, motion: BvhMotion, name_map: NameMap | str | Path | None 
                           toe_contacts=feet_res.toe_contacts, events=feet_res.events, stances=feet_res.stances,
                           steps=feet_res.steps, name_map=nm, bones=bones, source_leg_length_m=tr.leg_src_m,
                           scale=tr.scale, diagnostics=diag, source_directions=tr.src_dirs,
-                          source_rotations=tr.src_rot, foot_turns=feet_res.foot_turns, name=Path(motion.path).stem or "retarget")
+                          source_rotations=tr.src_rot, foot_turns=feet_res.foot_turns,
+                          name=Path(motion.path).stem or "retarget")
 
 
 def _foot_targets(rig: Any, src: _Source, bones: dict[str, BoneSource], tr: _Transfer, motion: BvhMotion):
