@@ -158,5 +158,7 @@ def _leg_direction_summary(rig, d: dict) -> str:
     heel = max((phases[s]["heel_down"]["p95"] for s in legs if s in phases), default=float("nan"))
     where = max(((phases[s][ph]["max"], ph) for s in legs if s in phases for ph in phases[s]), default=(0.0, ""))[1]
     said = {"heel_down": "with the heel down", "toe_only": "on the toe (push-off)", "swing": "in the swing"}
+    jumps = d.get("leg_angle_jump_max_deg", {})
+    jump = f"; largest jump between frames {max(jumps.values()):.1f} deg" if jumps else ""
     return (f"legs vs the source's bone directions: p95 {p95:.1f} deg ({heel:.1f} with the heel down), "
-            f"worst {worst:.1f} deg" + (f" {said.get(where, where)}" if where else ""))
+            f"worst {worst:.1f} deg" + (f" {said.get(where, where)}" if where else "") + jump)

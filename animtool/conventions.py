@@ -20,6 +20,8 @@ axis map applies.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 GRAVITY_MPS2 = 9.81
@@ -114,6 +116,14 @@ def matrix_to_euler(order: str | tuple[str, ...], R: np.ndarray) -> np.ndarray:
     a = np.arctan2(-sign * R[..., j, k], R[..., k, k])
     c = np.arctan2(-sign * R[..., i, j], R[..., i, i])
     return np.stack([a, b, c], axis=-1)
+
+
+def yaw_only(R: np.ndarray) -> np.ndarray:
+    """The upright rotation (about ``z``) with the heading of ``R`` (where its ``x`` axis
+    points, seen from above)."""
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def unwrap_angles(angles_rad: np.ndarray) -> np.ndarray:

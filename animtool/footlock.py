@@ -857,7 +857,7 @@ def _lift_swings(kin: _Kin, out: np.ndarray, plan: _FootPlan, ck: np.ndarray, k:
         return
     half = max(1, int(round(LIFT_WINDOW_S * fps / 2)))
     env = _sliding_max(need, half)
-    if F > 6:
+    if F > 6 and SWING_SMOOTH_HZ > 0:
         env = lowpass_zero_phase(env, fps, SWING_SMOOTH_HZ)
     env = np.maximum(env, need)
     env[ck] = 0.0

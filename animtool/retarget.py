@@ -1226,6 +1226,7 @@ def retarget(rig: Any, motion: BvhMotion, name_map: NameMap | str | Path | None 
     diag["direction_error_deg"] = {s: _stats(e) for s, e in err.items()}
     diag["direction_error_before_foot_lock_deg"] = {s: _stats(e) for s, e in err0.items()}
     diag["direction_error_by_phase_deg"] = _phase_stats(rig, err, feet_res)
+    diag["leg_angle_jump_max_deg"] = leg_angle_jumps_deg(rig, q)
     _, V, _ = differentiate(rig, q, src.fps, cutoff_hz=cutoff_hz)
     return RetargetResult(rig=rig, q=q, v=V, fps=src.fps, feet=tuple(f.name for f in rig.feet),
                           contacts=feet_res.contacts, heel_contacts=feet_res.heel_contacts,
@@ -1279,9 +1280,21 @@ def _phase_stats(rig: Any, err: dict[str, np.ndarray], feet_res: Any) -> dict:
 
 def _stats(e: np.ndarray) -> dict:
     if e.size == 0:
-        return {"max": 0.0, "p95": 0.0, "mean": 0.0}
+        return {"max": 0.0, "p95": 0.0, "median": 0.0, "mean": 0.0}
     return {"max": round(float(np.max(e)), 3), "p95": round(float(np.percentile(e, 95)), 3),
-            "mean": round(float(np.mean(e)), 3)}
+            "median": round(float(np.median(e)), 3), "mean": round(float(np.mean(e)), 3)}
+
+
+def leg_angle_jumps_deg(rig: Any, q: np.ndarray) -> dict[str, float]:
+    """The largest change of any of each leg segment's joint angles between two frames
+    [deg] (a pop in the animation)."""
+    out = {}
+    for ft in rig.feet:
+        shin = rig.segment(ft.parent)
+        for seg in (rig.segment(shin.parent), shin, ft):
+            a = q[:, seg.idx_q:seg.idx_q + seg.nq]
+            out[seg.name] = round(float(np.degrees(np.abs(np.diff(a, axis=0)).max())) if len(q) > 1 else 0.0, 3)
+    return out
 
 
 def _axis_name(v: np.ndarray) -> str:

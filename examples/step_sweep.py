@@ -29,7 +29,7 @@ FORCE_N = 300.0
 
 
 def run(args) -> dict:
-    impulse_ns, method = args
+    impulse_ns, method, sets = args
     import math
 
     import numpy as np
@@ -42,7 +42,7 @@ def run(args) -> dict:
 
     rig = load_rig()
     q0 = rig.pose_q("standing")
-    preset = load_preset("push-behind-120Ns", [f"push.duration_s={round(impulse_ns / FORCE_N, 5)}"])
+    preset = load_preset("push-behind-120Ns", [f"push.duration_s={round(impulse_ns / FORCE_N, 5)}", *sets])
     r = generate(rig, preset, q0)
     rep = r.report()
     a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, method=method)
@@ -59,11 +59,15 @@ def run(args) -> dict:
         td = int(round(rep["steps"][0]["touchdown_s"] * fps))
         trunk = [deg(q, "Spine") for q in Q[td:]]
         arms = max(abs(deg(Q[-1], n, i)) for n in ("LeftArm", "RightArm") for i in range(3))
+        d = rig.model.createData()
+        pin.framesForwardKinematics(rig.model, d, Q[-1])
+        up = d.oMf[rig.frame_id(rig.root.name)].rotation[2, 2]  # the pelvis's z axis, vertical part
         row["posture"] = {"switch_trunk_deg": deg(Q[k], "Spine"), "switch_hips_behind_com_m": float(c[0] - Q[k][0]),
                           "switch_arm_up_deg": deg(Q[k], "LeftArm", 1),
                           "after_touchdown_trunk_max_deg": max(trunk),
                           "after_touchdown_trunk_max_s": (td + int(np.argmax(trunk))) / fps,
-                          "end_trunk_deg": trunk[-1], "end_arms_max_deg": arms}
+                          "end_trunk_deg": trunk[-1], "end_arms_max_deg": arms,
+                          "end_pelvis_from_upright_deg": math.degrees(math.acos(max(-1.0, min(1.0, up))))}
     return row
 
 
@@ -72,9 +76,11 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "examples" / "out"))
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--method", choices=("momentum", "rnea"), default="momentum", help="the audit's wrench")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="a preset override for every clip, e.g. step.w_trunk_upright_after_step=0")
     a = ap.parse_args(argv)
     with ProcessPoolExecutor(max(1, a.jobs)) as ex:
-        rows = list(ex.map(run, [(j, a.method) for j in IMPULSES_NS]))
+        rows = list(ex.map(run, [(j, a.method, tuple(a.sets)) for j in IMPULSES_NS]))
     print(f"{'impulse':>8}  {'outcome':8} {'steps (foot: landing m, leg ratio)':40} {'final':>9}  check")
     for r in rows:
         st = ", ".join(f"{s['foot']}: {s['landing_position_m'][0]:.2f}, {s['leg_ratio']:.2f}" for s in r["steps"]
@@ -82,13 +88,14 @@ def main(argv=None) -> int:
         chk = "clean" if r["check_clean"] else "; ".join(r["check_violations"])
         print(f"{r['impulse_Ns']:7.1f}  {r['outcome']:8} {st:40} {r['final_com_speed_mps'] * 100:6.2f} cm/s  {chk}")
     print(f"\n{'impulse':>8}  at the switch: trunk, hips behind CoM, arm up | after touchdown: trunk max (at), "
-          f"trunk at the end, arms at the end (deg, m from the start pose)")
+          f"trunk at the end, arms at the end (deg, m from the start pose), pelvis from upright at the end (deg)")
     for r in rows:
         if "posture" in r:
             p = r["posture"]
             print(f"{r['impulse_Ns']:7.1f}  {p['switch_trunk_deg']:5.1f} {p['switch_hips_behind_com_m']:6.3f} "
                   f"{p['switch_arm_up_deg']:5.1f} | {p['after_touchdown_trunk_max_deg']:5.1f} "
-                  f"({p['after_touchdown_trunk_max_s']:.2f} s) {p['end_trunk_deg']:5.1f} {p['end_arms_max_deg']:5.1f}")
+                  f"({p['after_touchdown_trunk_max_s']:.2f} s) {p['end_trunk_deg']:5.1f} {p['end_arms_max_deg']:5.1f} "
+                  f"{p['end_pelvis_from_upright_deg']:5.1f}")
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "step_sweep.json").write_text(json.dumps(rows, indent=1))

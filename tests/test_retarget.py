@@ -646,9 +646,12 @@ def test_cmu_walk(rig, walks, stem):
         assert np.median(err[f"{side}Foot"]) < 4 * DIR_TOL_DEG
     # no pops: at 120 Hz no leg angle jumps more than 8 deg between frames (measured <= 6.1;
     # the floor clearance in the swing used to snap the knee 20 deg, the hip's twist 35)
-    for seg in ("LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot"):
-        sg = rig.segment(seg)
-        jump = np.abs(np.diff(np.degrees(res.q[:, sg.idx_q:sg.idx_q + sg.nq]), axis=0)).max()
+    jumps = d["leg_angle_jump_max_deg"]
+    assert set(jumps) == {"LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot"}
+    for seg, jump in jumps.items():
+        sg = rig.segment(seg)  # the report's figure is the clip's own
+        assert jump == pytest.approx(np.abs(np.diff(np.degrees(res.q[:, sg.idx_q:sg.idx_q + sg.nq]), axis=0)).max(),
+                                     abs=1e-3)
         assert jump < 8.0, (seg, jump)
     # stance feet still, soles (almost) out of the floor
     complete = [s for s in res.stances if s.complete]

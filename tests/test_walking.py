@@ -7,7 +7,6 @@ funding from NSF EIA-0196217."
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
@@ -71,9 +70,8 @@ def test_takeover_velocity_stops_the_planted_soles(rig, walks):
     down = list(w.feet)
     q, v = w.q[i], w.v[i]
     v2 = contact_consistent_velocity(rig, q, v, down)
-    speed = functools.partial(speed, q)
-    assert max(speed(f, v) for f in down) > 0.05  # the case it is for
-    assert max(speed(f, v2) for f in down) < 1e-6
+    assert max(speed(q, f, v) for f in down) > 0.05  # the case it is for
+    assert max(speed(q, f, v2) for f in down) < 1e-6
     legs = np.zeros(rig.nv, dtype=bool)
     for f in down:
         seg = rig.segment(f)

@@ -552,7 +552,7 @@ class TrunkUpright(Piece):
         t = np.zeros(2 * len(self.frames))
         for i, fid in enumerate(self.frames):
             R = data.oMf[fid].rotation
-            f = R[:, 0] - R[2, 0] * z  # the heading, level
+            f = R[:, 0] - R[2, 0] * z  # the heading, level (conventions.yaw_only, without the angle)
             f = f / max(float(np.linalg.norm(f)), 1e-9)
             e = pin.log3(np.column_stack([f, np.cross(z, f), z]) @ R.T)
             w = pin.getFrameVelocity(model, data, fid, LWA).angular

@@ -197,14 +197,15 @@ class StepParams:
     with this weight (``balance.w_trunk_upright``, :class:`~animtool.balance.pieces.TrunkUpright`)
     [per (rad/s^2)^2]; 0: off. Without it that phase had no orientation task but the
     weak posture return towards the pose at the hand-back, and the body ended the clip
-    bent over: the trunk 47 deg from upright, the pelvis 22 deg (120 Ns from behind),
-    29 and 14 deg (55 Ns). Measured (trunk / pelvis at the end, final CoM speed): w 3:
-    3.9 / 4.7 deg, 0.28 cm/s (120 Ns), 11.0 / 3.7 deg (55 Ns); w 10: 1.2 / 1.5 deg, 0.38
-    cm/s (120 Ns), 8.0 / 2.0 deg, 0.07 cm/s (55 Ns); w 30: 0.3 / 0.5 deg, 0.53 cm/s
-    (120 Ns). Every clip passes ``check`` and the shipped walking push still stops. People
-    end a recovery upright; it is the ones who fall whose trunk keeps flexing (trip
-    recoveries: Pavol et al. 2001). The fold during the landing itself (trunk up to 84
-    deg from upright at 120 Ns) is before the hand-back and unchanged."""
+    bent over. ``python examples/step_sweep.py [--set step.w_trunk_upright_after_step=0]``
+    (44-150 Ns from behind, the posture table): at the end the trunk is -0.6 to 2.8 deg
+    from its start pose and the pelvis 1.1-6.2 deg from upright at 10; 2.7-40.6 deg and
+    15-29 deg at 0. Every outcome and ``check`` verdict is the same either way and the
+    shipped walking push still stops. (Weights 3 and 30 were tried: 3 leaves the trunk
+    more bent, 30 stops the CoM more slowly.) People end a recovery upright; it is the
+    ones who fall whose trunk keeps flexing (trip recoveries: Pavol et al. 2001). The
+    fold during the landing itself (the table's "trunk max", 45-80 deg) is before the
+    hand-back and unchanged."""
     w_pelvis: float = 1.0e2
     """Weight of the pelvis orientation task [per (rad/s^2)^2]."""
     com_kp_per_s2: float = 400.0

@@ -61,8 +61,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..balance.frame import convex_hull_ccw, polygon_edges, signed_distance_inside
+from ..conventions import yaw_only
 from .ik import StanceRef, toe_point
-from .ipm import IpmPath, LegProfile, simulate_ipm, tilt_angle, tilt_direction
+from .ipm import IpmPath, LegProfile, simulate_ipm, tilt_direction
 from .params import StepParams
 from .swing import SwingPath, swing_path
 
@@ -102,7 +103,7 @@ def level_on_the_floor(oMsole):
     import pinocchio as pin
 
     t = oMsole.translation
-    return pin.SE3(_yaw_only(oMsole.rotation), np.array([t[0], t[1], 0.0]))
+    return pin.SE3(yaw_only(oMsole.rotation), np.array([t[0], t[1], 0.0]))
 
 
 def sole_points_world(rig, foot: str, oMsole) -> np.ndarray:
@@ -421,7 +422,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
                              stance_ref=stance_ref, leg_fraction=frac, swing_ipm=sw, ankle_m=ankle, leg_profile=prof,
                              tilt_pivot_m=tilt_pivot, side_m=side, landing_rule=landing_rule)
             return trial, None, "the pendulum diverges before touchdown (the stance leg cannot carry the body)"
-        R_land = _yaw_only(oMsw0.rotation)
+        R_land = yaw_only(oMsw0.rotation)
         land, theta, alpha = plan_landing(rig, landing_rule, swing, R_land, c_td, sw.com_vel_mps[-1], pivot,
                                           params.leg_ratio, fallback=cv0, tilt_pivot=tilt_pivot, side_m=side,
                                           stance_hull=hull)
@@ -797,19 +798,12 @@ def _clamp_to_reach(rig, params: StepParams, q, c_td, stance_ref, R_land, land, 
     return out, float(np.linalg.norm((out - g)[:2]))
 
 
-def _yaw_only(R: np.ndarray) -> np.ndarray:
-    yaw = math.atan2(R[1, 0], R[0, 0])
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def step_pelvis_rotation(rig, params: StepParams, data, landing_m: np.ndarray, swing: str) -> np.ndarray:
     """The pelvis orientation a step aims for: upright, its heading turned by up to
     ``params.pelvis_step_yaw_rad`` so the swing hip moves towards the landing point (the
     pelvic rotation of a long step). ``data``: placements at the switch (oMf current)."""
     import pinocchio as pin
 
-    from .runner import yaw_only
 
     Mp = data.oMf[rig.frame_id(rig.root.name)]
     R = yaw_only(Mp.rotation)
@@ -835,7 +829,7 @@ def _touchdown_pose_check(rig, params: StepParams, q: np.ndarray, c_td: np.ndarr
     import pinocchio as pin
 
     from .ik import LowerBodyIK
-    from .runner import KNEE_UNLOCK_RAD, yaw_only
+    from .runner import KNEE_UNLOCK_RAD
 
     ik = LowerBodyIK(rig, stance, swing, delta_m=1e-5, knee_min_rad=KNEE_UNLOCK_RAD)
     d = pin.Data(rig.model)

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..balance.frame import convex_hull_ccw
+from ..conventions import yaw_only
 from ..balance.pieces import brake_lower
 from .planner import StepPlan, contact_polygon, level_on_the_floor
 from .swing import swing_path
@@ -47,13 +48,6 @@ from .upper_body import StepContext, StepQP
 KNEE_UNLOCK_RAD = math.radians(5.0)
 """Least knee flexion the planner's IK gives the touchdown pose [rad] (a straight knee is
 the leg's singular configuration)."""
-
-
-def yaw_only(R: np.ndarray) -> np.ndarray:
-    """An upright orientation with the heading of ``R``."""
-    yaw = math.atan2(R[1, 0], R[0, 0])
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def _carried_on(path, t: float):
