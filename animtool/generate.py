@@ -194,7 +194,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
         nonlocal plan, runner, mode, outcome, fall_t, fall_reason
         plan = plan_step(rig, sp, t_s=t_s, q=q_s, v=v_s, zmp_m=last_zmp, push=push, mass_kg=mass, dt_s=dt,
                          q_ref=q_rest, balance=params, solver=solver,
-                         landing_rule="leg_ratio" if not steps else sp.next_step_landing)
+                         landing_rule=sp.first_step_landing if not steps else sp.next_step_landing)
         steps.append({"foot": plan.swing, "liftoff_s": None, "touchdown_s": None, "landing_position_m": None,
                       "leg_ratio": None, "rule": plan.rule, "candidates": plan.tried,
                       "pivot_m": [round(float(x), 4) for x in plan.pivot_m],
@@ -270,9 +270,17 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
             q, v, st, sres = runner.step(t, q, v)
             solve_times.append(sres.solve_time_s)
             if not sres.success:
-                outcome, fall_t, done = "fell", t, True
-                fall_reason = (f"during the {st.phase} no motion keeps the ZMP in the support "
-                               f"({st.violated or sres.solver_status})")
+                why = (f"during the {st.phase} no motion keeps the ZMP in the support "
+                       f"({st.violated or sres.solver_status})")
+                if (st.phase == "landing" and step_params.step_when_landing_fails
+                        and len(steps) < step_params.max_steps):
+                    # both feet down and no motion holds the ZMP in their support: the
+                    # trailing foot steps now (StepParams.step_when_landing_fails)
+                    events.append({"kind": "step_not_enough", "time_s": t, "reason": why})
+                    if not begin_step(t, q, v, replace(step_params, foot=foot_side(plan.stance))):
+                        done = True
+                    continue
+                outcome, fall_t, done, fall_reason = "fell", t, True, why
                 events.append({"kind": "fall", "time_s": t, "reason": fall_reason})
                 continue
             last_zmp = st.zmp_m

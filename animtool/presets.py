@@ -312,8 +312,9 @@ def _validate_step(st: StepParams, lines: Lines) -> None:
         bad("retarget_until", f"must be in [0, 1], got {st.retarget_until}")
     if st.tilt_from not in TILT_PIVOTS:
         bad("tilt_from", f"must be one of {choices(TILT_PIVOTS)}, got {st.tilt_from!r}")
-    if st.next_step_landing not in LANDING_RULES:
-        bad("next_step_landing", f"must be one of {choices(LANDING_RULES)}, got {st.next_step_landing!r}")
+    for key in ("first_step_landing", "next_step_landing"):
+        if getattr(st, key) not in LANDING_RULES:
+            bad(key, f"must be one of {choices(LANDING_RULES)}, got {getattr(st, key)!r}")
     if st.pelvis_follows not in PELVIS_TARGETS:
         bad("pelvis_follows", f"must be one of {choices(PELVIS_TARGETS)}, got {st.pelvis_follows!r}")
     if st.max_roll_rad > 1.2:

@@ -34,6 +34,18 @@ from .presets import Preset, resolve_push
 
 GAIT_MOMENTS = ("after_heel_strike", "mid_stance", "before_toe_off")
 
+TAKEOVER_CONTACT_HEIGHT_M = 0.005
+"""At the takeover a foot whose lowest sole point is this close to the floor (or under it)
+is down, whatever the walk's contact mask says [m]. The mask ends a stance a little early
+where the rig's rigid foot plate cannot follow the source's toes
+(:data:`animtool.footlock.TOE_OFF_EARLY_S`, ``LOCK_TOL_M``): a push 50 ms after heel
+strike found CMU 07_03's trailing foot "in the air" 4.3 mm under the floor, its tip moving
+down at 0.29 m/s (the low-passed difference of a foot pushing off), and every step was
+impossible at its first frame (the swing-above-floor rows asked for a 500 m/s^2 kick up
+against the stance foot's ZMP rows). Held as a contact, that foot's velocity is made
+consistent with it (:func:`contact_consistent_velocity`) and the walk's double support
+(100-120 ms in walking at 1-1.3 m/s, Perry 1992) is kept."""
+
 
 def heading_yaw(rig, q: np.ndarray) -> float:
     """The pelvis's heading [rad] about z (0: facing +x)."""
@@ -60,6 +72,21 @@ def load_walk(rig, path: str | Path, *, map_name: str | None = None, fps: float 
     if not p.exists():
         raise InputError("file not found", path=str(p))
     return retarget(rig, read_bvh(p), map_name, fps=fps)
+
+
+def feet_down_at(rig, q: np.ndarray, down: list[str]) -> list[str]:
+    """The walk's feet down at ``q`` (``down``, its contact mask) and any other foot whose
+    sole's lowest point is within :data:`TAKEOVER_CONTACT_HEIGHT_M` of the floor, in the
+    rig's foot order."""
+    import pinocchio as pin
+
+    from .stepping.planner import sole_points_world
+
+    d = rig.model.createData()
+    pin.framesForwardKinematics(rig.model, d, q)
+    low = {f.name for f in rig.feet
+           if float(sole_points_world(rig, f.name, d.oMf[rig.sole_frame(f)])[:, 2].min()) <= TAKEOVER_CONTACT_HEIGHT_M}
+    return [f.name for f in rig.feet if f.name in down or f.name in low]
 
 
 def contact_consistent_velocity(rig, q: np.ndarray, v: np.ndarray, feet: list[str]) -> np.ndarray:
@@ -111,7 +138,7 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
     t_at = i / fps
     q0 = walk.q[i].copy()
     v0 = walk.v[i].copy()
-    down = [f for j, f in enumerate(walk.feet) if walk.contacts[i, j]]
+    down = feet_down_at(rig, q0, [f for j, f in enumerate(walk.feet) if walk.contacts[i, j]])
     if not down:
         raise InputError(f"at {t_at:.3f} s neither foot is on the floor in the walk (a flight phase); "
                          "push at another time (--at)", path=source)

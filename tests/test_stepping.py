@@ -201,6 +201,26 @@ def test_capture_landing_puts_the_sole_centre_on_the_capture_point(rig):
         plan_landing(rig, "bogus", "LeftFoot", R, c, v, np.zeros(3), 1.2)
 
 
+def test_capture_landing_keeps_each_foot_on_its_own_side(rig):
+    """A right foot that finds itself to the left of the CoM (after a first step across
+    the stance foot) still lands on its own side, the right of the stance foot: the side
+    is the foot's, not where it happens to be (``planner.own_side``)."""
+    from animtool.balance.frame import convex_hull_ccw
+    from animtool.stepping.planner import STEP_WIDTH_MIN_M, own_side, plan_landing, sole_points_world
+
+    R = pin.exp3(np.array([0.0, 0.0, 0.2]))
+    left = R[:, 1]
+    assert np.allclose(own_side("LeftFoot", R, -left), left) and np.allclose(own_side("RightFoot", R, left), -left)
+    assert own_side("Paw", R, None) is None and np.allclose(own_side("Paw", R, -left), -left)
+    stance = pin.SE3(R, np.array([0.0, 0.0, 0.0]))  # the left foot, standing
+    hull = convex_hull_ccw(sole_points_world(rig, "LeftFoot", stance)[:, :2])
+    centre = np.array([*hull.mean(axis=0), 0.0])
+    c, v = centre + np.array([0.0, 0.0, 0.9]) - 0.05 * left, 0.3 * left  # the CoM drifting left, over the foot
+    land, _, _ = plan_landing(rig, "capture", "RightFoot", R, c, v, np.zeros(3), 1.2, side_m=0.1 * left,
+                              stance_hull=hull)
+    assert float((land - centre) @ -left) >= STEP_WIDTH_MIN_M - 1e-9  # right of the stance foot
+
+
 def test_swing_pendulum_keeps_its_force_floor():
     """A rigid leg vaulting fast with a push needs less than the QP's least vertical force
     (a pull, even); with ``min_vertical_N`` the pendulum's force stays at the floor."""

@@ -81,6 +81,54 @@ def test_takeover_velocity_stops_the_planted_soles(rig, walks):
     assert np.array_equal(v2[~legs], v[~legs])
 
 
+def test_a_trailing_foot_still_on_the_floor_is_down_at_the_takeover(rig, walks):
+    """The walk's contact mask ends CMU 07_03's stance of the right foot a frame early (the
+    rig's rigid plate cannot stay on its toes); 50 ms after the left heel strike that foot
+    is still under the floor: the takeover holds it as a contact (double support), where
+    the mask alone made it a swing that no step could lift (its first QP infeasible)."""
+    import pinocchio as pin
+
+    from animtool.stepping.planner import sole_points_world
+    from animtool.walking import TAKEOVER_CONTACT_HEIGHT_M, feet_down_at
+
+    w = walks["cmu_07_03_walk_daz43"]
+    i = w.frame_at(w.push_time("after_heel_strike", "left", nth=1))
+    mask = [f for j, f in enumerate(w.feet) if w.contacts[i, j]]
+    d = rig.model.createData()
+    pin.framesForwardKinematics(rig.model, d, w.q[i])
+    low = {f: float(sole_points_world(rig, f, d.oMf[rig.sole_frame(f)])[:, 2].min()) for f in w.feet}
+    assert mask == ["LeftFoot"] and low["RightFoot"] < 0.0  # the case it is for
+    assert feet_down_at(rig, w.q[i], mask) == ["LeftFoot", "RightFoot"]
+    # mid-stance: the swing foot is well up and stays a swing
+    k = w.frame_at(w.push_time("mid_stance", "left"))
+    pin.framesForwardKinematics(rig.model, d, w.q[k])
+    mask = [f for j, f in enumerate(w.feet) if w.contacts[k, j]]
+    assert float(sole_points_world(rig, "RightFoot", d.oMf[rig.sole_frame("RightFoot")])[:, 2].min()) \
+        > TAKEOVER_CONTACT_HEIGHT_M
+    assert feet_down_at(rig, w.q[k], mask) == mask == ["LeftFoot"]
+
+
+def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
+    """CMU 07_03 pushed from the right 50 ms before the left toe-off (double support): no
+    leg-ratio step of either foot passes its rollout; the capture-point landing
+    (``step.capture_fallback``) does, and the body stops. Without it the body falls."""
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk
+
+    w = walks["cmu_07_03_walk_daz43"]
+    at = w.push_time("before_toe_off", "left")
+    sets = ["push.from=right", "push.duration_s=0.1"]
+    off = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, "step.capture_fallback=false"]), w,
+                             at_s=at, source="cmu_07_03").report()
+    assert off["outcome"] == "fell"
+    on = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", sets), w, at_s=at, source="cmu_07_03").report()
+    assert on["outcome"] == "stepped" and on["metrics"]["final_com_speed_mps"] < 0.02
+    first = on["steps"][0]
+    assert first["landing_rule"] == "capture"
+    assert any("(capture-point landing): possible" in c for c in first["candidates"])
+    assert not any(c.startswith(first["foot"] + ": possible") for c in first["candidates"])
+
+
 def test_frames_before_the_push_are_the_retargeted_walk(fig16):
     w, r = fig16
     i = r.walk["takeover_frame"]

@@ -316,6 +316,13 @@ class StepParams:
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
     stance has no solution) the trailing foot steps next, up to this many (Hof 2010:
     lateral recoveries complete within two steps; a walker at 1 m/s needs them)."""
+    step_when_landing_fails: bool = True
+    """EXTENSION: when the landing's QP (both feet down, before the hand-back) finds no
+    motion that keeps the ZMP in their support, the trailing foot steps at once (while
+    ``max_steps`` allows), as when the pendulum says the step cannot stop the body; else
+    the body falls there. The landing's QP is the first to see that the capture point has
+    run out of the new support (in the walking table 16 of 44 falls came in a landing, 12
+    of them the second step's, where ``max_steps`` 2 leaves no further step)."""
     clamp_to_reach: bool = True
     """EXTENSION: a landing point out of the swing leg's reach at touchdown is brought in
     to the farthest the legs reach (:func:`~animtool.stepping.planner._clamp_to_reach`)
@@ -329,6 +336,22 @@ class StepParams:
     when the trailing foot steps with the CoM still over the foot just landed, however
     fast it moves (the walking push: the foot set down beside the other, the capture
     point 14 cm ahead)."""
+    first_step_landing: str = "leg_ratio"
+    """Where the first step lands: ``leg_ratio`` (the paper's rule) or ``capture`` (see
+    ``next_step_landing``)."""
+    capture_fallback: bool = True
+    """EXTENSION: when no foot's leg-ratio step can stop the body (every candidate fails
+    its checks), both feet are planned again with the ``capture`` rule, and a possible
+    one is taken (the report's candidates list both). The paper's rule is for a body
+    standing on both feet, leaning the way it falls; a walker is not: pushed in double
+    support, the trailing foot steps while the CoM vaults over the leading foot, and the
+    rule set that foot down behind the CoM (CMU 05_01 pushed from the left 50 ms before
+    toe-off: 31 cm behind it; the pendulum about the leading heel, the CoM 13 cm behind
+    it at 0.6 m/s, was predicted to fall back) or on the leading foot (CMU 07_03 and 16_15
+    pushed 50 ms after heel strike from behind and the front: "puts the RightFoot on the
+    LeftFoot"). Walkers place the foot relative to the extrapolated CoM (Hof 2010; Wang &
+    Srinivasan 2014), which is the capture rule. Trying it only when the paper's rule
+    fails keeps every step the paper's rule can take as it was (the standing pushes)."""
     double_support_s: float = 0.1
     """Least time both feet are down between two steps [s] (walking's double support,
     about 0.1 s at 1.2 m/s)."""

@@ -311,6 +311,15 @@ def plan_step(rig, params: StepParams, *, t_s: float, q: np.ndarray, v: np.ndarr
     tried = [f"{p.swing}: " + (f"possible, leg fraction {p.leg_fraction:.2f}" if p.possible else p.reason)
              for p in plans]
     ok = [p for p in plans if p.possible]
+    if not ok and landing_rule == "leg_ratio" and params.capture_fallback:
+        # no leg-ratio step works: the capture-point rule (StepParams.capture_fallback)
+        more = [_plan_one(rig, params, t_s=t_s, q=q, v=v, zmp_m=zmp_m, push=push, mass_kg=mass_kg, dt_s=dt_s,
+                          swing=p.swing, stance=p.stance, q_ref=q_ref, balance=balance, solver=solver,
+                          landing_rule="capture") for p in plans]
+        tried += [f"{p.swing} (capture-point landing): " +
+                  (f"possible, leg fraction {p.leg_fraction:.2f}" if p.possible else p.reason) for p in more]
+        ok = [p for p in more if p.possible]
+        plans = plans + more
     if ok:
         # least knee bend, then the less loaded foot (farther from the ZMP), then the right foot
         ok.sort(key=lambda p: (-round(p.leg_fraction, 2), -round(load[p.swing], 2),
@@ -423,13 +432,14 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
                              tilt_pivot_m=tilt_pivot, side_m=side, landing_rule=landing_rule)
             return trial, None, "the pendulum diverges before touchdown (the stance leg cannot carry the body)"
         R_land = yaw_only(oMsw0.rotation)
-        land, theta, alpha = plan_landing(rig, landing_rule, swing, R_land, c_td, sw.com_vel_mps[-1], pivot,
+        rule = landing_rule
+        land, theta, alpha = plan_landing(rig, rule, swing, R_land, c_td, sw.com_vel_mps[-1], pivot,
                                           params.leg_ratio, fallback=cv0, tilt_pivot=tilt_pivot, side_m=side,
                                           stance_hull=hull)
         reach = None
         if params.clamp_to_reach:
             land, reach = _clamp_to_reach(rig, params, q, c_td, stance_ref, R_land, land, stance, swing, hull,
-                                          slack=landing_rule == "capture")
+                                          slack=rule == "capture")
         oMland = pin.SE3(R_land, land)
         trial = StepPlan(swing=swing, stance=stance, rule="", t_liftoff_s=t_s, t_touchdown_s=t_td, pivot_m=pivot,
                          stance_ref=stance_ref, leg_fraction=frac, swing_ipm=sw, landing_m=land, oMlanding=oMland,
@@ -437,7 +447,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
                                                duration_s=params.t_step_s, clearance_m=params.swing_clearance_m,
                                                start_velocity_mps=v_toe0),
                          ankle_m=ankle, leg_profile=prof, theta_c_rad=theta, alpha_c_rad=alpha,
-                         tilt_pivot_m=tilt_pivot, side_m=side, landing_rule=landing_rule, reach_m=reach,
+                         tilt_pivot_m=tilt_pivot, side_m=side, landing_rule=rule, reach_m=reach,
                          late_touchdown_s=late_s,
                          pelvis_R=step_pelvis_rotation(rig, params, data0, land, swing)
                          if params.pelvis_step_yaw_rad > 0 else None)
@@ -592,7 +602,7 @@ def plan_landing(rig, rule: str, swing: str, R_land: np.ndarray, c_td: np.ndarra
         raise ValueError(f"landing rule {rule!r}: expected one of leg_ratio, capture")
     land = capture_landing(rig, swing, R_land, c_td, v_td)
     if stance_hull is not None:
-        land = _no_crossover(land, R_land, stance_hull, side_m)
+        land = _no_crossover(land, R_land, stance_hull, side_m, swing)
         land = _off_the_stance_foot(rig, swing, R_land, land, stance_hull, side_m)
     u = _fall_direction(c_td, pivot, v_td, fallback)
     theta = fall_plane_tilt(c_td, pivot if tilt_pivot is None else tilt_pivot, u)
@@ -626,20 +636,38 @@ STEP_WIDTH_MIN_M = 0.12
 centre line (:func:`_no_crossover`)."""
 
 
-def _no_crossover(land: np.ndarray, R_land, stance_hull: np.ndarray, side_m) -> np.ndarray:
-    """``land`` kept on the swing foot's side of the stance foot (its origin at least
+def own_side(swing: str, R_land, side_m) -> np.ndarray | None:
+    """The horizontal unit vector [-] from the stance foot towards the swing foot's own
+    side: the landed sole's left (``R_land``'s y axis) for a left foot, its right for a
+    right foot (by the segment's name), else the side ``side_m`` lies on (None without
+    it). Anatomical, not where the swing foot happens to be: after a first step that
+    landed across the stance foot (a walker pushed towards the stance side), the side the
+    swing foot was on pointed the capture step the wrong way, and the right foot was set
+    down 25 cm to the left of a CoM falling right at 0.8 m/s (CMU 05_01, 30 Ns from the
+    left before toe-off)."""
+    n = np.asarray(R_land, dtype=float)[:, 1].copy()
+    n[2] = 0.0
+    n /= max(float(np.linalg.norm(n)), 1e-9)
+    name = swing.lower()
+    if name.startswith("left"):
+        return n
+    if name.startswith("right"):
+        return -n
+    if side_m is None:
+        return None
+    return n if float(np.asarray(side_m)[:2] @ n[:2]) >= 0.0 else -n
+
+
+def _no_crossover(land: np.ndarray, R_land, stance_hull: np.ndarray, side_m, swing: str = "") -> np.ndarray:
+    """``land`` kept on the swing foot's own side (:func:`own_side`) of the stance foot (its origin at least
     :data:`STEP_WIDTH_MIN_M` from the stance sole's centre, across the heading): when the
     capture point lies beyond the stance foot (a fall sideways towards the stance side,
     after a side step), the trailing foot steps beside the stance foot instead of across
     it, and the stance foot steps out next (a side shuffle). A crossover put the legs in
     their ranges (``joint_limits``) on every side push during a walk."""
-    if side_m is None:
+    n = own_side(swing, R_land, side_m)
+    if n is None:
         return land
-    n = np.asarray(R_land)[:, 1].copy()
-    n[2] = 0.0
-    n /= max(float(np.linalg.norm(n)), 1e-9)
-    if float(np.asarray(side_m)[:2] @ n[:2]) < 0.0:
-        n = -n  # towards the swing foot's side
     c = np.array([*np.asarray(stance_hull, dtype=float).mean(axis=0), 0.0])
     off = float((np.asarray(land) - c)[:2] @ n[:2])
     if off < STEP_WIDTH_MIN_M:
@@ -648,15 +676,15 @@ def _no_crossover(land: np.ndarray, R_land, stance_hull: np.ndarray, side_m) -> 
 
 
 def _off_the_stance_foot(rig, swing: str, R_land, land: np.ndarray, stance_hull: np.ndarray, side_m) -> np.ndarray:
-    """``land`` moved sideways (to the swing foot's side, ``side_m``) in 1 cm steps until
+    """``land`` moved sideways (to the swing foot's own side, :func:`own_side`) in 1 cm steps until
     the landed sole clears the stance sole (at most 0.3 m; then unchanged)."""
     import pinocchio as pin
 
-    n = np.asarray(R_land)[:, 1].copy()  # the landed sole's left
-    n[2] = 0.0
-    n /= max(float(np.linalg.norm(n)), 1e-9)
-    if side_m is not None and float(np.asarray(side_m)[:2] @ n[:2]) < 0.0:
-        n = -n
+    n = own_side(swing, R_land, side_m)
+    if n is None:
+        n = np.asarray(R_land, dtype=float)[:, 1].copy()  # the landed sole's left
+        n[2] = 0.0
+        n /= max(float(np.linalg.norm(n)), 1e-9)
     for k in range(31):
         cand = land + n * (0.01 * k)
         poly = convex_hull_ccw(sole_points_world(rig, swing, pin.SE3(np.asarray(R_land), cand))[:, :2])
