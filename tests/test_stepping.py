@@ -221,6 +221,24 @@ def test_capture_landing_keeps_each_foot_on_its_own_side(rig):
     assert float((land - centre) @ -left) >= STEP_WIDTH_MIN_M - 1e-9  # right of the stance foot
 
 
+def test_swing_floor_rows_hold_a_sunk_sole_without_a_kick():
+    """The swing outline's lowest heights: the floor at lift-off, a hover over it while a
+    point still moves in to land (never above the point), and a point already under the
+    floor held at its depth, not sent back to z = 0 within one step (an upward kick)."""
+    from animtool.balance.pieces import brake_lower
+    from animtool.stepping.runner import swing_floor_heights
+
+    z = np.array([0.02, 0.001, -0.004])
+    speed = np.array([0.5, 0.5, 0.5])
+    assert np.allclose(swing_floor_heights(z, speed, 0.1, 0.01, 0.003), [0.0, 0.0, -0.004])
+    assert np.allclose(swing_floor_heights(z, speed, 0.8, 0.01, 0.003), [0.003, 0.001, -0.004])
+    assert np.allclose(swing_floor_heights(z, np.zeros(3), 0.8, 0.01, 0.003), [0.0, 0.0, -0.004])
+    dt = 1 / 240
+    kick = brake_lower(-0.004, 0.0, 0.0, 30.0, dt)  # what z = 0 asked of the sunk point at rest
+    held = brake_lower(-0.004, 0.0, float(swing_floor_heights(z, speed, 0.1, 0.01, 0.003)[2]), 30.0, dt)
+    assert kick > 400.0 and held == pytest.approx(0.0, abs=1e-9)
+
+
 def test_swing_pendulum_keeps_its_force_floor():
     """A rigid leg vaulting fast with a push needs less than the QP's least vertical force
     (a pull, even); with ``min_vertical_N`` the pendulum's force stays at the floor."""

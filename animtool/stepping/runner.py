@@ -392,13 +392,8 @@ class StepRunner:
             zd = Jz @ v
             al, aa = np.array(acc.linear), np.array(acc.angular)
             drift_z = al[2] + (aa[0] * rs[:, 1] - aa[1] * rs[:, 0]) + np.cross(w, np.cross(w, rs))[:, 2]
-            # coming in to land, a point still moving along the floor keeps clear of it (it sets
-            # down as it stops); at lift-off the spline's own lift does that
             vh = np.linalg.norm((vo[None, :] + np.cross(w, rs))[:, :2], axis=1)
-            # (never above where the point is: the hover holds a sole up, it does not lift one
-            # that is already lower, which the braking rows would do with an upward kick)
-            z_min = (np.minimum(np.minimum(p.swing_hover_s * vh, p.swing_hover_max_m), np.maximum(z, 0.0))
-                     if s_ >= 0.5 else np.zeros(len(z)))
+            z_min = swing_floor_heights(z, vh, s_, p.swing_hover_s, p.swing_hover_max_m)
             lo = np.array([brake_lower(float(zi), float(zdi), float(zm), p.swing_floor_brake_mps2, self.dt)
                            for zi, zdi, zm in zip(z, zd, z_min)])
             self.ctx.floor_J, self.ctx.floor_lb = Jz, lo - drift_z
@@ -507,6 +502,30 @@ class StepRunner:
                        qp_status=res.status, violated=res.violated, com_error_m=e_c, swing_error_m=e_toe,
                        roll_rad=self.roll if self.rolling else 0.0, support_xy=hull)
         return q, v, st, res
+
+
+def swing_floor_heights(z_m: np.ndarray, speed_mps: np.ndarray, s: float, hover_s: float,
+                        hover_max_m: float) -> np.ndarray:
+    """The lowest heights [m] the swing sole's outline points may reach (the braking rows
+    of :class:`~animtool.stepping.upper_body.SwingAboveFloor`), for points at heights
+    ``z_m`` moving ``speed_mps`` along the floor, at swing phase ``s`` (0 lift-off, 1
+    touchdown):
+
+    * the floor, z = 0;
+    * coming in to land (``s >= 0.5``), a point still moving along the floor keeps clear
+      of it by ``hover_s`` x its speed, at most ``hover_max_m`` (it sets down as it stops;
+      at lift-off the spline's own lift does that), but never above where it is (the
+      hover holds a sole up; lifting one that is already lower would be an upward kick);
+    * a point already under the floor (a retargeted walk's sole a few mm down as it lifts,
+      a landed sole that sank) may not sink further but is not kicked up to z = 0 within
+      one step either (that asked a trailing foot 5 mm down for 500 m/s^2 and made its
+      step impossible at lift-off): the spline lifts it."""
+    z = np.asarray(z_m, dtype=float)
+    if s >= 0.5:
+        out = np.minimum(np.minimum(hover_s * np.asarray(speed_mps, dtype=float), hover_max_m), np.maximum(z, 0.0))
+    else:
+        out = np.zeros(len(z))
+    return np.where(z < 0.0, np.minimum(out, z), out)
 
 
 def edge_strip(rig, foot: str, oMsole, edge_point: np.ndarray, axis: np.ndarray, strip_m: float) -> np.ndarray:
