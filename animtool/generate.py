@@ -337,6 +337,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 post = replace(params, symmetry=False, require_capture_point_in_support=False,
                                max_com_drop_m=max(params.max_com_drop_m, step_params.lunge_max_com_drop_m),
                                foot_kp_per_s2=step_params.foot_kp_per_s2, foot_kd_per_s=step_params.foot_kd_per_s,
+                               foot_kd_vertical_per_s=step_params.foot_kd_vertical_per_s,
                                w_trunk_upright=step_params.w_trunk_upright_after_step)
                 # the CoM height law pulls back up towards the standing height (out of the
                 # lunge), as far as the stance width lets it (step.rise_fraction)

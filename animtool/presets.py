@@ -267,6 +267,8 @@ def _validate_balance(b: BalanceParams, lines: Lines) -> None:
                 "trunk_upright_kp_per_s2", "trunk_upright_kd_per_s"):
         if getattr(b, key) < 0:
             bad(key, f"must be >= 0, got {getattr(b, key)}")
+    if b.foot_kd_vertical_per_s is not None and b.foot_kd_vertical_per_s < 0:
+        bad("foot_kd_vertical_per_s", f"must be >= 0 or null, got {b.foot_kd_vertical_per_s}")
     for key in ("max_com_drop_m", "com_brake_mps2", "joint_brake_rad_s2", "friction", "max_vertical_force_bw"):
         if getattr(b, key) <= 0:
             bad(key, f"must be > 0, got {getattr(b, key)}")
@@ -303,6 +305,8 @@ def _validate_step(st: StepParams, lines: Lines) -> None:
                 "swing_kd_per_s", "w_yaw_momentum", "yaw_momentum_decay_per_s", "w_trunk_upright_after_step"):
         if getattr(st, key) < 0:
             bad(key, f"must be >= 0, got {getattr(st, key)}")
+    if st.foot_kd_vertical_per_s is not None and st.foot_kd_vertical_per_s < 0:
+        bad("foot_kd_vertical_per_s", f"must be >= 0 or null, got {st.foot_kd_vertical_per_s}")
     for key in ("min_leg_fraction",):
         if not 0 < getattr(st, key) <= 1:
             bad(key, f"must be in (0, 1], got {getattr(st, key)}")

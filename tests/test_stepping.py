@@ -10,6 +10,7 @@ from animtool.stepping.ik import LowerBodyIK, StanceRef, damped_pinv, pseudo_inv
 from animtool.stepping.ipm import simulate_ipm, small_angle_theta, tilt_angle
 from animtool.stepping.legs import Leg
 from animtool.stepping.swing import swing_path
+from animtool.stepping.params import StepParams
 
 G = 9.81
 DT = 1 / 240
@@ -308,7 +309,16 @@ def test_stepped_clip_figures(rig, clips):
     assert abs(st["touchdown_s"] - st["liftoff_s"] - 0.25) <= DT + 1e-9
     assert abs(st["leg_ratio"] - 1.2) <= 0.1
     assert st["landing_position_m"][0] > 0.2  # forward, in the push's direction
-    assert abs(st["landing_position_m"][2]) < 2e-3
+    # it touches down within the landing tolerance (above the swing's hover) and is on
+    # the floor 0.1 s later
+    assert 0.0 <= st["landing_position_m"][2] <= StepParams().landing_tolerance_m
+    from animtool.stepping.planner import sole_points_world
+
+    k = int(round((st["touchdown_s"] + 0.1) * r.clip.fps))
+    d = rig.model.createData()
+    pin.framesForwardKinematics(rig.model, d, r.clip.q[k])
+    sole = sole_points_world(rig, st["foot"], d.oMf[rig.sole_frame(st["foot"])])
+    assert abs(float(sole[:, 2].max())) < 1e-3
     assert r.metrics["step_zmp_margin_min_m"] >= 0.0  # the step's QP kept the ZMP in the support
     assert r.clip.frames == 91 and r.clip.mode[-1] == "planted"
     a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push)

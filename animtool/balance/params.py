@@ -129,6 +129,9 @@ class BalanceParams:
     feet drift 0.6-8.7 mm over 3 s)."""
     foot_kd_per_s: float = 40.0
     """[1/s], critical for ``foot_kp_per_s2``."""
+    foot_kd_vertical_per_s: float | None = None
+    """[1/s] the same damping for the feet's vertical motion alone (None: ``foot_kd_per_s``);
+    the step sets its own (``StepParams.foot_kd_vertical_per_s``)."""
     require_com_over_support: bool = True
     """EXTENSION: planted balance is declared lost (a step is needed) when the CoM's ground
     projection leaves the support polygon, even if a QP solution still exists: with the

@@ -151,8 +151,18 @@ class FeetFixed(Piece):
 
     def fill(self, fq, ctx):
         p = ctx.params
-        rhs = -fq.foot_drift - p.foot_kp_per_s2 * fq.foot_err - p.foot_kd_per_s * fq.foot_vel
+        rhs = -fq.foot_drift - p.foot_kp_per_s2 * fq.foot_err - foot_damping(p, len(fq.foot_vel)) * fq.foot_vel
         return Fill({"foot_J": fq.foot_J}, lb=rhs, ub=rhs)
+
+
+def foot_damping(params, n_rows: int) -> np.ndarray:
+    """(n_rows,) the Baumgarte damping of the feet's rows [1/s] (6 per foot: linear x, y,
+    z, angular x, y, z, world axes): ``foot_kd_per_s``, the vertical rows
+    ``foot_kd_vertical_per_s`` when set."""
+    kd = np.full(n_rows, float(params.foot_kd_per_s))
+    if params.foot_kd_vertical_per_s is not None:
+        kd[2::6] = float(params.foot_kd_vertical_per_s)
+    return kd
 
 
 class ZmpInSupport(Piece):

@@ -113,6 +113,12 @@ class StepParams:
     (80) a landing foot still moving 0.1-0.3 m/s (its swing lags its spline at touchdown)
     crept 1-4 mm after touchdown: the 120 Ns walking push's landing 1.10 mm in ``animtool
     check`` (limit 1 mm), 0.71 mm at 240."""
+    foot_kd_vertical_per_s: float | None = 80.0
+    """... except vertically [1/s]: critical for ``foot_kp_per_s2`` (None: ``foot_kd_per_s``).
+    A foot touches down up to ``landing_tolerance_m`` above the floor (the swing's hover
+    keeps a moving sole 5.5 mm up), and at three times critical its landed sole came down
+    with a 0.14 s time constant: 2.5 mm up 30 ms after touchdown, 1.2 mm 0.13 s after
+    (the 55 Ns step). The impact's inelastic stop is along the floor."""
     max_joint_accel_rad_s2: float = float("inf")
     """EXTENSION: joint acceleration bound in the step's QP [rad/s^2] (inf: none)."""
     max_roll_rad: float = 1.2
@@ -146,17 +152,23 @@ class StepParams:
     in the step's QP, :class:`~animtool.stepping.upper_body.SwingAboveFloor`; measured
     without: the foot sank up to 3.7 mm before touchdown on 80-100 Ns steps); 0 disables
     them."""
-    swing_hover_s: float = 0.01
+    swing_hover_s: float = 0.03
     """EXTENSION: in the second half of the swing, a sole point moving along the floor at
     speed ``u`` keeps at least ``swing_hover_s * u`` above it (at most
-    ``swing_hover_max_m``): the foot sets down
-    as it stops, not skidding in (the swing's soft PD lags the spline by about 0.1 m/s at
-    the end). Measured on 100 Ns from behind: skid 1.96 mm with the floor bound alone,
-    1.25 mm with 0.01 s / 3 mm; 0.03 s / 8 mm keeps the foot above the landing tolerance
-    (5 mm) at touchdown, and every step is refused. (Finishing the horizontal travel
-    earlier on the spline, at 90-95 % of the swing, made the skid worse: 3-4 mm.)"""
-    swing_hover_max_m: float = 0.003
-    """[m] cap of the hover height of :attr:`swing_hover_s`."""
+    ``swing_hover_max_m``): the foot sets down as it stops, not skidding in (the swing's
+    soft PD lags the spline by about 0.1 m/s at the end). Measured on 100 Ns from behind
+    (session 3): skid 1.96 mm with the floor bound alone, 1.25 mm with 0.01 s / 3 mm.
+    Session 6: a point under 5 mm is on the floor for ``animtool check`` (half its contact
+    height), and at 0.01 s / 3 mm the feet still moved 1-4 mm along the floor below that
+    height as they set down (the 80 and 100 Ns steps, most walking pushes that ended
+    still); 0.03 s / 5.5 mm keeps a moving point above it (``python examples/step_sweep.py``:
+    every clip clean, the same outcomes and leg ratios 1.17-1.28; the walking table 15 ->
+    22 clips still and clean), with ``landing_tolerance_m`` 8 mm above the cap (at 5 mm
+    the walking push's second step was refused, its sole 9 mm up at touchdown).
+    (Finishing the horizontal travel earlier on the spline, at 90-95 % of the swing, made
+    the skid worse: 3-4 mm.)"""
+    swing_hover_max_m: float = 0.0055
+    """[m] cap of the hover height of :attr:`swing_hover_s` (just above the audit's 5 mm)."""
     next_step_capture_out_m: float | None = 0.05
     """EXTENSION: after a step's double support (``double_support_s``), the trailing foot
     steps too when the capture point is more than this outside the new support [m], even
@@ -230,9 +242,10 @@ class StepParams:
     """... and this damping [1/s] (critical for kp)."""
     ik_delta_m: float = 1e-6
     """Fig. 10's delta [m]: the IK stops when the task error is below it."""
-    landing_tolerance_m: float = 0.005
+    landing_tolerance_m: float = 0.008
     """The planner's rollout must put the whole sole within this of the floor at
-    touchdown [m] (the foot lands flat) ..."""
+    touchdown [m] (the foot lands flat; above the swing's hover cap ``swing_hover_max_m``,
+    5.5 mm, which a foot still moving at touchdown may keep; was 5 mm with a 3 mm cap) ..."""
     max_late_touchdown_s: float = 0.05
     """EXTENSION: when no candidate step's foot can be on the floor at the planned
     touchdown (``t_step_s``; the walking pushes: soles 1-9 cm up, a fall), the candidates

@@ -321,7 +321,8 @@ def step_balance_params(params, step):
             w[k] = float(step.shoulder_effort_weight)
         params = replace(params, effort_weights=w)
     if "foot_kp_per_s2" in names:
-        params = replace(params, foot_kp_per_s2=step.foot_kp_per_s2, foot_kd_per_s=step.foot_kd_per_s)
+        params = replace(params, foot_kp_per_s2=step.foot_kp_per_s2, foot_kd_per_s=step.foot_kd_per_s,
+                         foot_kd_vertical_per_s=step.foot_kd_vertical_per_s)
     if "max_joint_accel_rad_s2" in names:
         params = replace(params, max_joint_accel_rad_s2=min(params.max_joint_accel_rad_s2,
                                                             step.max_joint_accel_rad_s2))
