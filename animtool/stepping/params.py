@@ -334,8 +334,10 @@ class StepParams:
     motion that keeps the ZMP in their support, the trailing foot steps at once (while
     ``max_steps`` allows), as when the pendulum says the step cannot stop the body; else
     the body falls there. The landing's QP is the first to see that the capture point has
-    run out of the new support (in the walking table 16 of 44 falls came in a landing, 12
-    of them the second step's, where ``max_steps`` 2 leaves no further step)."""
+    run out of the new support (in the walking table 16 of 44 falls came in a landing, 11
+    of them the second step's, where ``max_steps`` 2 leaves no further step; with
+    ``--set step.max_steps=3`` the six tried took a third step that was impossible at
+    once: the body is lost by then)."""
     clamp_to_reach: bool = True
     """EXTENSION: a landing point out of the swing leg's reach at touchdown is brought in
     to the farthest the legs reach (:func:`~animtool.stepping.planner._clamp_to_reach`)

@@ -48,7 +48,10 @@ Which foot steps (``foot: auto``)
     same step either way) steps with the right foot; a push from the side steps with
     whichever foot can reach the landing point on the side the body falls to: the foot
     on that side sideways, or the other one crossing over, whichever is possible (the
-    rule does not check that the legs do not collide in a crossover).
+    rule does not check that the legs do not collide in a crossover). When no foot's
+    leg-ratio step is possible, both are planned again with the capture-point landing
+    (``StepParams.capture_fallback``), which keeps each foot on its own side of the
+    stance foot (:func:`own_side`).
 
 Units: metres, seconds, radians; world frame (x forward, y left, z up).
 """
@@ -432,14 +435,13 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
                              tilt_pivot_m=tilt_pivot, side_m=side, landing_rule=landing_rule)
             return trial, None, "the pendulum diverges before touchdown (the stance leg cannot carry the body)"
         R_land = yaw_only(oMsw0.rotation)
-        rule = landing_rule
-        land, theta, alpha = plan_landing(rig, rule, swing, R_land, c_td, sw.com_vel_mps[-1], pivot,
+        land, theta, alpha = plan_landing(rig, landing_rule, swing, R_land, c_td, sw.com_vel_mps[-1], pivot,
                                           params.leg_ratio, fallback=cv0, tilt_pivot=tilt_pivot, side_m=side,
                                           stance_hull=hull)
         reach = None
         if params.clamp_to_reach:
             land, reach = _clamp_to_reach(rig, params, q, c_td, stance_ref, R_land, land, stance, swing, hull,
-                                          slack=rule == "capture")
+                                          slack=landing_rule == "capture")
         oMland = pin.SE3(R_land, land)
         trial = StepPlan(swing=swing, stance=stance, rule="", t_liftoff_s=t_s, t_touchdown_s=t_td, pivot_m=pivot,
                          stance_ref=stance_ref, leg_fraction=frac, swing_ipm=sw, landing_m=land, oMlanding=oMland,
@@ -447,7 +449,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
                                                duration_s=params.t_step_s, clearance_m=params.swing_clearance_m,
                                                start_velocity_mps=v_toe0),
                          ankle_m=ankle, leg_profile=prof, theta_c_rad=theta, alpha_c_rad=alpha,
-                         tilt_pivot_m=tilt_pivot, side_m=side, landing_rule=rule, reach_m=reach,
+                         tilt_pivot_m=tilt_pivot, side_m=side, landing_rule=landing_rule, reach_m=reach,
                          late_touchdown_s=late_s,
                          pelvis_R=step_pelvis_rotation(rig, params, data0, land, swing)
                          if params.pelvis_step_yaw_rad > 0 else None)
