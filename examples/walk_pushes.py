@@ -11,7 +11,9 @@ independent audit of the frames after the push (``animtool check``'s
 :func:`animtool.audit.audit_clip`). Writes ``walk_pushes.json`` and prints the table with,
 per side and impulse, how many end still and how many of those pass the audit, then the
 README's fig. 16 figures for the shipped preset on CMU 16_15 (step lengths, the opposite
-arm, the second step, the audit after the push). About 6 minutes on 2 cores.
+arm, the second step, the audit after the push), and draws the table as ``walk_pushes.png``
+(one cell per push, coloured by the outcome; needs ``animtool[plots]``). About 6 minutes
+on 2 cores.
 
 The data used in this project was obtained from mocap.cs.cmu.edu. The database was
 created with funding from NSF EIA-0196217.
@@ -121,8 +123,65 @@ def main(argv=None) -> int:
     if fig16["fall_reason"]:
         print(f"  fall: {fig16['fall_reason']}")
     print(f"  check on the frames after the push: {'; '.join(fig16['check_after_push']) or 'clean'}")
-    print(f"wrote {out / 'walk_pushes.json'}")
+    png = _plot_table(rows, out / "walk_pushes.png") if rows else None
+    print(f"wrote {out / 'walk_pushes.json'}" + (f" and {png}" if png else ""))
     return 0
+
+
+OUTCOME_COLOURS = {"still, check clean": "#2e9d49", "still, check fails": "#a6d96a",
+                   "moving at the end": "#fdae61", "fell": "#d7301f"}
+"""The picture's colour for each outcome (:func:`_verdict`)."""
+
+
+def _verdict(r) -> str:
+    if r["outcome"] == "fell":
+        return "fell"
+    if r["final_com_speed_mps"] >= STILL_MPS:
+        return "moving at the end"
+    return "still, check clean" if r["check"] == [] else "still, check fails"
+
+
+def _plot_table(rows, path: Path):
+    """The table as a picture: one cell per push (rows: clip x gait phase, columns: side x
+    impulse), coloured by the outcome, with the number of steps taken; None without
+    matplotlib (``animtool[plots]``)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        from matplotlib.patches import Patch
+    except ImportError:
+        print("matplotlib is absent (pip install 'animtool[plots]'): no picture", file=sys.stderr)
+        return None
+    clips = [c for c in CLIPS if any(r["clip"] == c for r in rows)]
+    sides = [s for s in ("behind", "front", "left", "right") if any(r["from"] == s for r in rows)]
+    imps = sorted({r["impulse_Ns"] for r in rows})
+    ylab = [f"{c[4:9]} {m.replace('_', ' ')}" for c in clips for m in MOMENTS]
+    xlab = [f"{s}\n{j:.0f} Ns" for s in sides for j in imps]
+    fig, ax = plt.subplots(figsize=(1.1 * len(xlab) + 2.5, 0.45 * len(ylab) + 1.6))
+    for r in rows:
+        y = clips.index(r["clip"]) * len(MOMENTS) + MOMENTS.index(r["moment"])
+        x = sides.index(r["from"]) * len(imps) + imps.index(r["impulse_Ns"])
+        ax.add_patch(plt.Rectangle((x, y), 0.95, 0.9, color=OUTCOME_COLOURS[_verdict(r)]))
+        ax.text(x + 0.475, y + 0.45, f"{r['steps']}", ha="center", va="center", fontsize=8)
+    ax.set_xlim(0, len(xlab))
+    ax.set_ylim(len(ylab), 0)
+    ax.set_xticks([i + 0.475 for i in range(len(xlab))], xlab, fontsize=8)
+    ax.set_yticks([i + 0.45 for i in range(len(ylab))], ylab, fontsize=8)
+    ax.tick_params(length=0)
+    for spine in ax.spines.values():
+        spine.set_visible(False)
+    still = sum(_verdict(r).startswith("still") for r in rows)
+    clean = sum(_verdict(r) == "still, check clean" for r in rows)
+    ax.set_title(f"300 N pushes during three CMU walks: {still} of {len(rows)} end still, {clean} of them pass "
+                 f"animtool check (numbers: steps taken)", fontsize=9)
+    ax.legend(handles=[Patch(color=c, label=k) for k, c in OUTCOME_COLOURS.items()], loc="upper center",
+              bbox_to_anchor=(0.5, -0.08), ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def _fig16(rig, path, sets=()) -> dict:
