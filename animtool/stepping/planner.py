@@ -638,6 +638,13 @@ STEP_WIDTH_MIN_M = 0.12
 centre line (:func:`_no_crossover`)."""
 
 
+def sole_left(R_land) -> np.ndarray:
+    """The horizontal unit vector [-] to the left of a sole turned by ``R_land``."""
+    n = np.asarray(R_land, dtype=float)[:, 1].copy()
+    n[2] = 0.0
+    return n / max(float(np.linalg.norm(n)), 1e-9)
+
+
 def own_side(swing: str, R_land, side_m) -> np.ndarray | None:
     """The horizontal unit vector [-] from the stance foot towards the swing foot's own
     side: the landed sole's left (``R_land``'s y axis) for a left foot, its right for a
@@ -647,9 +654,7 @@ def own_side(swing: str, R_land, side_m) -> np.ndarray | None:
     swing foot was on pointed the capture step the wrong way, and the right foot was set
     down 25 cm to the left of a CoM falling right at 0.8 m/s (CMU 05_01, 30 Ns from the
     left before toe-off)."""
-    n = np.asarray(R_land, dtype=float)[:, 1].copy()
-    n[2] = 0.0
-    n /= max(float(np.linalg.norm(n)), 1e-9)
+    n = sole_left(R_land)
     name = swing.lower()
     if name.startswith("left"):
         return n
@@ -684,9 +689,7 @@ def _off_the_stance_foot(rig, swing: str, R_land, land: np.ndarray, stance_hull:
 
     n = own_side(swing, R_land, side_m)
     if n is None:
-        n = np.asarray(R_land, dtype=float)[:, 1].copy()  # the landed sole's left
-        n[2] = 0.0
-        n /= max(float(np.linalg.norm(n)), 1e-9)
+        n = sole_left(R_land)
     for k in range(31):
         cand = land + n * (0.01 * k)
         poly = convex_hull_ccw(sole_points_world(rig, swing, pin.SE3(np.asarray(R_land), cand))[:, :2])
