@@ -129,7 +129,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
              progress: Callable[[float], None] | None = None, pose_name: str = "standing",
              stepping: bool | None = None, v_start: np.ndarray | None = None, t0_s: float = 0.0,
              feet_down: list[str] | None = None, q_rest: np.ndarray | None = None,
-             push=None) -> GenerateResult:
+             push=None, prefer_foot: str | None = None) -> GenerateResult:
     """Run the generator from ``q_start`` (a standing start: zero velocity, both feet down).
 
     ``stepping``: override the preset's ``step.enabled`` (False: the clip ends where
@@ -140,7 +140,9 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     ``feet_down`` the feet on the floor (one: single support, the other foot's step is
     continued by mode 2 at once), ``q_rest`` the pose whose upper body the posture
     returns to after a step (default ``q_start``), ``push`` a resolved push spec
-    (default: the preset's at ``q_start``)."""
+    (default: the preset's at ``q_start``), ``prefer_foot`` the foot planned first for the
+    first step (a walker's trailing foot; :func:`~animtool.stepping.planner.plan_step`'s
+    ``prefer``)."""
     import pinocchio as pin
 
     from .stepping.planner import plan_step
@@ -189,12 +191,12 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     mode = "planted"
     plan = runner = None
     last_zmp = zmp_path[0]
-    def begin_step(t_s: float, q_s: np.ndarray, v_s: np.ndarray, sp) -> bool:
+    def begin_step(t_s: float, q_s: np.ndarray, v_s: np.ndarray, sp, prefer: str | None = None) -> bool:
         """Plan and start a step at ``t_s`` (mode 2); False (the fall recorded) if none is possible."""
         nonlocal plan, runner, mode, outcome, fall_t, fall_reason
         plan = plan_step(rig, sp, t_s=t_s, q=q_s, v=v_s, zmp_m=last_zmp, push=push, mass_kg=mass, dt_s=dt,
                          q_ref=q_rest, balance=params, solver=solver,
-                         landing_rule=sp.first_step_landing if not steps else sp.next_step_landing)
+                         landing_rule=sp.first_step_landing if not steps else sp.next_step_landing, prefer=prefer)
         steps.append({"foot": plan.swing, "liftoff_s": None, "touchdown_s": None, "landing_position_m": None,
                       "leg_ratio": None, "rule": plan.rule, "candidates": plan.tried,
                       "pivot_m": [round(float(x), 4) for x in plan.pivot_m],
@@ -215,6 +217,14 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
         steps[-1]["liftoff_s"] = round(t_s, 6)
         events.append({"kind": "liftoff", "time_s": t_s, "foot": plan.swing})
         return True
+
+    def next_step(t_s: float) -> bool:
+        """A later step from the current state: the trailing foot (the last step's stance)
+        is planned first; with ``step.foot: auto`` the other foot steps instead when only
+        its step can stop the body (a second side step by the same foot: a side shuffle
+        needs the trailing foot beside it first, a crossover is not planned)."""
+        sp = step_params if step_params.foot == "auto" else replace(step_params, foot=foot_side(plan.stance))
+        return begin_step(t_s, q, v, sp, prefer=plan.stance)
 
     t_wall = time.perf_counter()
     n_sim = (n_frames - 1) * sub
@@ -249,7 +259,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 sp = step_params
                 if airborne is not None:  # the leg in the air is the one that steps
                     sp = replace(step_params, foot=foot_side(airborne))
-                if not begin_step(t, q, v, sp):
+                if not begin_step(t, q, v, sp, prefer=prefer_foot if airborne is None else None):
                     done = True
                 continue
             else:
@@ -257,7 +267,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 if len(steps) < step_params.max_steps:
                     # planted balance lost on the new stance: the trailing foot steps next
                     events.append({"kind": "planted_infeasible", "time_s": t, "frame": k // sub, "constraint": why})
-                    if begin_step(t, q, v, replace(step_params, foot=foot_side(plan.stance))):
+                    if next_step(t):
                         continue
                     done = True
                     continue
@@ -277,7 +287,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                     # both feet down and no motion holds the ZMP in their support: the
                     # trailing foot steps now (StepParams.step_when_landing_fails)
                     events.append({"kind": "step_not_enough", "time_s": t, "reason": why})
-                    if not begin_step(t, q, v, replace(step_params, foot=foot_side(plan.stance))):
+                    if not next_step(t):
                         done = True
                     continue
                 outcome, fall_t, done, fall_reason = "fell", t, True, why
@@ -311,7 +321,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 # if the pendulum says the body is lost sooner) the trailing foot steps
                 # (Hof 2010: recovery within two steps)
                 events.append({"kind": "step_not_enough", "time_s": t1, "reason": why_next})
-                if not begin_step(t1, q, v, replace(step_params, foot=foot_side(plan.stance))):
+                if not next_step(t1):
                     done = True
             elif plan.fall_time_s is not None and t1 >= plan.fall_time_s - 1e-9:
                 outcome, fall_t, fall_reason, done = "fell", t1, plan.reason, True
@@ -327,10 +337,10 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 c_now, cv_now = np.array(data.com[0]), np.array(data.vcom[0])
                 hull = runner.support(q, True)
                 # the CoM comes to rest over its capture point, kept well inside the new support
-                from .stepping.planner import project_into
+                from .stepping.planner import nearest_inside
 
                 xi = c_now[:2] + cv_now[:2] / math.sqrt(9.81 / max(c_now[2], 0.1))
-                s_ref = project_into(hull, xi, step_params.rest_inset_m)
+                s_ref = nearest_inside(hull, xi, step_params.rest_inset_m)
                 # eq. 9's knee/ankle symmetry assumes side-by-side feet: not on a stepped stance
                 # the capture point may still be out (the step's slack): the QP, not the
                 # pendulum's bound, decides from here (a fall if it finds no solution)
@@ -338,7 +348,8 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                                max_com_drop_m=max(params.max_com_drop_m, step_params.lunge_max_com_drop_m),
                                foot_kp_per_s2=step_params.foot_kp_per_s2, foot_kd_per_s=step_params.foot_kd_per_s,
                                foot_kd_vertical_per_s=step_params.foot_kd_vertical_per_s,
-                               w_trunk_upright=step_params.w_trunk_upright_after_step)
+                               w_trunk_upright=step_params.w_trunk_upright_after_step,
+                               trunk_yaw_kd_per_s=step_params.trunk_yaw_kd_per_s)
                 # the CoM height law pulls back up towards the standing height (out of the
                 # lunge), as far as the stance width lets it (step.rise_fraction)
                 z_ref = c_now[2] + step_params.rise_fraction * max(0.0, com0[2] - c_now[2])

@@ -12,8 +12,10 @@ Strategy
     2. The frame nearest the push start is the takeover; frames before it are the
        retargeted walk (mode ``walking``).
     3. :func:`animtool.generate.generate` runs from that state: with both feet down mode 1
-       tries first; with one foot down the foot in the air steps at once (mode 2), its
-       landing point from the pendulum.
+       tries first, and the step it may need is planned for the trailing foot first (the
+       one about to swing; the leading foot steps if only its step can stop the body);
+       with one foot down the foot in the air steps at once (mode 2), its landing point
+       from the pendulum.
     4. Push directions (``from: behind`` ...) are relative to the walker's heading at the
        takeover (the pelvis's yaw), so "behind" pushes along the walk.
 
@@ -126,7 +128,7 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
     is the walk up to the push and the generated reaction after it, with a ``walk``
     section in its report."""
     from .clip import Clip
-    from .generate import foot_side, generate
+    from .generate import generate
     from .poses import resolve_pose_arg
 
     fps = float(walk.fps)
@@ -154,19 +156,21 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
     # a walker's next step is under way: no reaction time before it (step.reaction_time_s
     # is for a body standing still)
     pre = replace(preset, clip=clip_cfg, step=replace(preset.step, reaction_time_s=0.0))
+    prefer = None
     if len(down) > 1 and preset.step.foot == "auto":
-        # double support: the trailing foot (behind along the heading) is the one about to swing
+        # double support: the trailing foot (behind along the heading) is the one about to
+        # swing; it is planned first (the other steps if only its step can stop the body)
         import pinocchio as pin
 
         d = rig.model.createData()
         pin.framesForwardKinematics(rig.model, d, q0)
         u = np.array([math.cos(yaw), math.sin(yaw)])
         rear = min(down, key=lambda f: float(d.oMf[rig.sole_frame(f)].translation[:2] @ u))
-        pre = replace(pre, step=replace(pre.step, foot=foot_side(rear)))
+        prefer = rear
     standing = resolve_pose_arg(rig, "standing")
     res = generate(rig, pre, q0, solver=solver, duration_s=total - t_at, fps=fps, progress=progress,
                    pose_name=f"walk:{Path(source).name}@{t_at:.3f}s", v_start=v0, t0_s=t_at, feet_down=down,
-                   q_rest=standing, push=push)
+                   q_rest=standing, push=push, prefer_foot=prefer)
     g = res.clip
     import pinocchio as pin
 

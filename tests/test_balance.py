@@ -296,3 +296,41 @@ def test_trunk_upright_pulls_a_bent_trunk_back_up(rig, standing, rng):
     fid = rig.frame_id(rig.root.name)
     a = pin.getFrameClassicalAcceleration(rig.model, d, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).angular
     assert fill.params["trunk_J"][0:2] @ x == pytest.approx(a[0:2], abs=1e-9)
+
+
+def test_trunk_yaw_damping_row_brakes_a_turning_pelvis(rig, standing, rng):
+    """``trunk_yaw_kd_per_s``: a third row brakes the pelvis's turn about the vertical
+    (target -kd omega_z, no stiffness: a turned pelvis at rest is left where it is), its
+    Jacobian the pelvis's world yaw acceleration map; off (0) the piece has two rows per
+    segment as before."""
+    from types import SimpleNamespace
+
+    from animtool.balance.pieces import TrunkUpright
+
+    off = TrunkUpright(rig, BalanceParams(w_trunk_upright=1.0))
+    params = BalanceParams(w_trunk_upright=1.0, trunk_yaw_kd_per_s=20.0)
+    piece = TrunkUpright(rig, params)
+    q = standing.copy()
+    q[3:7] = pin.Quaternion(pin.utils.rotate("z", math.radians(30.0))).coeffs()  # turned, at rest
+    ns = SimpleNamespace(params=params)
+    n_off = len(off.fill(SimpleNamespace(q=q, v=np.zeros(rig.nv)), ns).params["trunk_target"])
+    rest = piece.fill(SimpleNamespace(q=q, v=np.zeros(rig.nv)), ns).params
+    assert len(rest["trunk_target"]) == n_off + 1
+    assert abs(rest["trunk_target"][-1]) < 1e-9  # no pull back to any heading
+    v = np.zeros(rig.nv)
+    v[5] = 1.5  # the free flyer's angular velocity (local = world z here: the pelvis is level)
+    turning = piece.fill(SimpleNamespace(q=q, v=v), ns).params
+    d = rig.model.createData()
+    pin.forwardKinematics(rig.model, d, q, v, np.zeros(rig.nv))
+    pin.updateFramePlacements(rig.model, d)
+    fid = rig.frame_id(rig.root.name)
+    LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    wz = pin.getFrameVelocity(rig.model, d, fid, LWA).angular[2]
+    drift = pin.getFrameClassicalAcceleration(rig.model, d, fid, LWA).angular[2]
+    assert wz == pytest.approx(1.5, rel=1e-6)
+    assert turning["trunk_target"][-1] == pytest.approx(-20.0 * wz - drift, rel=1e-9)
+    x = rng.normal(size=rig.nv)
+    pin.forwardKinematics(rig.model, d, q, np.zeros(rig.nv), x)
+    pin.updateFramePlacements(rig.model, d)
+    a = pin.getFrameClassicalAcceleration(rig.model, d, fid, LWA).angular
+    assert turning["trunk_J"][-1] @ x == pytest.approx(a[2], abs=1e-9)

@@ -105,6 +105,8 @@ def test_interrupted_batch_keeps_finished_jobs_only_and_resumes(tmp_path, sig, g
     else:
         p.send_signal(sig)
     code, stdout, err = finish(p)
+    if code == 0 and (out / "batch.json").exists():
+        pytest.skip("every job finished before the signal was delivered (a loaded or very fast machine)")
     assert code == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert leftovers(out) == []

@@ -202,6 +202,49 @@ def test_capture_landing_puts_the_sole_centre_on_the_capture_point(rig):
         plan_landing(rig, "bogus", "LeftFoot", R, c, v, np.zeros(3), 1.2)
 
 
+def _brute_nearest_inside(hull, p, inset, n=401):
+    from animtool.balance.frame import polygon_edges
+
+    e = polygon_edges(hull)
+    xs = np.linspace(hull[:, 0].min(), hull[:, 0].max(), n)
+    ys = np.linspace(hull[:, 1].min(), hull[:, 1].max(), n)
+    X, Y = np.meshgrid(xs, ys)
+    P = np.column_stack([X.ravel(), Y.ravel()])
+    inside = (P @ e[:, :2].T + e[:, 2]).min(axis=1) >= inset
+    Q = P[inside]
+    return Q[np.argmin(((Q - p) ** 2).sum(axis=1))]
+
+
+def test_nearest_inside_is_the_nearest_point_of_the_shrunk_polygon():
+    """Where the CoM comes to rest after a step: the point of the support shrunk by the
+    inset nearest to the capture point, against a grid search, also from beyond a corner
+    (where cyclic projections stop at a point that is inside but not the nearest)."""
+    from animtool.stepping.planner import nearest_inside
+
+    hull = np.array([[0.0, 0.0], [0.40, 0.0], [0.45, 0.30], [0.05, 0.35]])
+    for p in ([0.6, -0.2], [0.2, 0.15], [-0.3, 0.5], [0.2, -0.4]):
+        got = nearest_inside(hull, np.array(p), 0.05)
+        want = _brute_nearest_inside(hull, np.array(p), 0.05)
+        assert np.linalg.norm(got - want) < 3e-3, (p, got, want)
+
+
+def test_nearest_inside_a_stance_narrower_than_the_inset_stays_across_from_the_point():
+    """A tandem stance (two 25 x 10 cm soles 1 m apart, one 3 cm left of the other) has
+    nothing left when shrunk by 8 cm: the point moves across the stance onto its middle,
+    not along it to where it is widest (the body bent over reaching 30 cm along a stance
+    like this one for that point)."""
+    from animtool.balance.frame import convex_hull_ccw, polygon_edges, signed_distance_inside
+    from animtool.stepping.planner import nearest_inside
+
+    sole = np.array([[-0.125, -0.05], [0.125, -0.05], [0.125, 0.05], [-0.125, 0.05]])
+    hull = convex_hull_ccw(np.vstack([sole + [-0.5, -0.015], sole + [0.5, 0.015]]))
+    e = polygon_edges(hull)
+    for p in ([0.1, -0.2], [-0.2, 0.3], [0.0, 0.0]):
+        got = nearest_inside(hull, np.array(p), 0.08)
+        assert abs(got[0] - p[0]) < 0.01, (p, got)  # across the stance, not along it
+        assert signed_distance_inside(e, got) > 0.02, (p, got)  # on its middle
+
+
 def test_capture_landing_keeps_each_foot_on_its_own_side(rig):
     """A right foot that finds itself to the left of the CoM (after a first step across
     the stance foot) still lands on its own side, the right of the stance foot: the side

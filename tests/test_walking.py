@@ -110,14 +110,16 @@ def test_a_trailing_foot_still_on_the_floor_is_down_at_the_takeover(rig, walks):
 
 def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
     """CMU 07_03 pushed from the right 50 ms before the left toe-off (double support): no
-    leg-ratio step of either foot passes its rollout; the capture-point landing
-    (``step.capture_fallback``) does, and the body stops. Without it the body falls."""
+    leg-ratio step of the trailing (left) foot passes its rollout; the capture-point
+    landing (``step.capture_fallback``) does, and the body stops. Without it the body
+    falls. (The left foot is asked for: with ``step.foot: auto`` the right foot's step is
+    tried when the left's fails, and it stops the body without the fallback.)"""
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
 
     w = walks["cmu_07_03_walk_daz43"]
     at = w.push_time("before_toe_off", "left")
-    sets = ["push.from=right", "push.duration_s=0.1"]
+    sets = ["push.from=right", "push.duration_s=0.1", "step.foot=left"]
     off = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, "step.capture_fallback=false"]), w,
                              at_s=at, source="cmu_07_03").report()
     assert off["outcome"] == "fell"
@@ -127,6 +129,34 @@ def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
     assert first["landing_rule"] == "capture"
     assert any("(capture-point landing): possible" in c for c in first["candidates"])
     assert not any(c.startswith(first["foot"] + ": possible") for c in first["candidates"])
+
+
+def test_a_walker_pushed_sideways_side_steps_twice_with_the_same_foot(rig, walks):
+    """CMU 05_01 pushed from the left 50 ms after the left heel strike: the trailing right
+    foot steps to the right, the body still falls right, and the next step is the right
+    foot's again (the left foot's, the trailing one, cannot stop the body: it would have
+    to cross over), landing further right. The body stops and the frames after the push
+    pass the check. (Before the trailing foot was only preferred, not imposed, the
+    left foot stepped beside the right and the body fell.)"""
+    from animtool.audit import audit_clip
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk
+
+    w = walks["cmu_05_01_walk_daz43"]
+    at = w.push_time("after_heel_strike", "left", nth=1)
+    res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.from=left", "push.duration_s=0.1"]),
+                             w, at_s=at, source="cmu_05_01")
+    rep = res.report()
+    assert rep["outcome"] == "stepped" and rep["metrics"]["final_com_speed_mps"] < 0.02
+    steps = [s for s in rep["steps"] if s["touchdown_s"] is not None]
+    assert [s["foot"] for s in steps] == ["RightFoot", "RightFoot"]
+    assert steps[1]["rule"].startswith("LeftFoot's step cannot stop the body")
+    push_dir = np.asarray(res.clip.push.force_vector_N[:2]) / np.linalg.norm(res.clip.push.force_vector_N[:2])
+    first, second = (np.asarray(s["landing_position_m"][:2]) for s in steps)
+    assert float((second - first) @ push_dir) > 0.2  # the second side step goes on, the way the push went
+    i = rep["walk"]["takeover_frame"]
+    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(i + 1, res.clip.frames - 1))
+    assert a.clean, a.violations
 
 
 def test_frames_before_the_push_are_the_retargeted_walk(fig16):

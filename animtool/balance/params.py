@@ -104,6 +104,11 @@ class BalanceParams:
     """[1/s^2] of that return ..."""
     trunk_upright_kd_per_s: float = 20.0
     """... [1/s] (critical)."""
+    trunk_yaw_kd_per_s: float = 0.0
+    """EXTENSION: with ``w_trunk_upright`` on, the pelvis's turn about the vertical is
+    damped at this rate [1/s] (a third row, ``-kd omega_z``, no stiffness: the heading
+    it ends at is free); 0: its yaw is left to the posture return. Mode 1 after a step
+    takes ``step.trunk_yaw_kd_per_s``."""
     joint_brake_rad_s2: float = 60.0
     """Joint deceleration assumed available to stop before a range limit [rad/s^2]: the
     joint-limit bound lets a joint move only as fast as it can still stop in range."""

@@ -540,9 +540,10 @@ class TrunkUpright(Piece):
         names = [rig.root.name] + [n for n in TRUNK_SEGMENTS if n in rig.segment_names]
         self.frames = [rig.frame_id(n) for n in names]
         self.w = float(params.w_trunk_upright)
+        self.yaw_kd = float(params.trunk_yaw_kd_per_s)
 
     def build(self, S):
-        n = 2 * len(self.frames)
+        n = 2 * len(self.frames) + (1 if self.yaw_kd > 0 else 0)
         J = S.param("trunk_J", (n, S.nv))
         t = S.param("trunk_target", n)
         r = S.ca.mtimes(J, S.x) - t
@@ -558,8 +559,9 @@ class TrunkUpright(Piece):
         pin.updateFramePlacements(model, data)
         LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         z = np.array([0.0, 0.0, 1.0])
-        J = np.zeros((2 * len(self.frames), nv))
-        t = np.zeros(2 * len(self.frames))
+        n = 2 * len(self.frames)
+        J = np.zeros((n + (1 if self.yaw_kd > 0 else 0), nv))
+        t = np.zeros(len(J))
         for i, fid in enumerate(self.frames):
             R = data.oMf[fid].rotation
             f = R[:, 0] - R[2, 0] * z  # the heading, level (conventions.yaw_only, without the angle)
@@ -569,6 +571,9 @@ class TrunkUpright(Piece):
             drift = pin.getFrameClassicalAcceleration(model, data, fid, LWA).angular
             J[2 * i:2 * i + 2] = pin.getFrameJacobian(model, data, fid, LWA)[3:5]
             t[2 * i:2 * i + 2] = (p.trunk_upright_kp_per_s2 * e - p.trunk_upright_kd_per_s * w - drift)[0:2]
+            if i == 0 and self.yaw_kd > 0:  # the pelvis's turn about the vertical, damped
+                J[n] = pin.getFrameJacobian(model, data, fid, LWA)[5]
+                t[n] = -self.yaw_kd * w[2] - drift[2]
         return Fill({"trunk_J": J, "trunk_target": t})
 
 

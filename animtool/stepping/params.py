@@ -218,6 +218,9 @@ class StepParams:
     ones who fall whose trunk keeps flexing (trip recoveries: Pavol et al. 2001). The
     fold during the landing itself (the table's "trunk max", 45-80 deg) is before the
     hand-back and unchanged."""
+    trunk_yaw_kd_per_s: float = 20.0
+    """EXTENSION: mode 1 on the stepped stance damps the pelvis's turn about the vertical
+    at this rate [1/s] (``balance.trunk_yaw_kd_per_s``); 0: off."""
     w_pelvis: float = 1.0e2
     """Weight of the pelvis orientation task [per (rad/s^2)^2]."""
     com_kp_per_s2: float = 400.0

@@ -51,7 +51,12 @@ Which foot steps (``foot: auto``)
     rule does not check that the legs do not collide in a crossover). When no foot's
     leg-ratio step is possible, both are planned again with the capture-point landing
     (``StepParams.capture_fallback``), which keeps each foot on its own side of the
-    stance foot (:func:`own_side`).
+    stance foot (:func:`own_side`). A walker in double support, and every step after the
+    first, plans the trailing foot first (``prefer``): it steps if its step is possible,
+    else the other foot does if its is (a walker pushed sideways towards the foot that
+    just landed sets that foot out again: the trailing foot, kept on its own side, could
+    only step beside it; CMU 05_01 from the left after heel strike side-steps twice with
+    the right foot and stops), and when neither is, the trailing foot steps.
 
 Units: metres, seconds, radians; world frame (x forward, y left, z up).
 """
@@ -132,8 +137,85 @@ def contact_polygon(rig, foot: str, oMsole, *, flat_roll_rad: float, strip_m: fl
     return convex_hull_ccw(np.vstack([edge, edge + strip_m * n]))
 
 
+def _clip_halfplanes(edges: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """The convex polygon ``start`` ((n, 2), ccw) cut by the half-planes
+    ``a x + b y + c >= 0`` (rows of ``edges``); (0, 2) when nothing is left."""
+    poly = np.asarray(start, dtype=float)
+    for a, b, c in edges:
+        if len(poly) == 0:
+            break
+        d = poly @ np.array([a, b]) + c
+        out = []
+        for i in range(len(poly)):
+            j = (i + 1) % len(poly)
+            if d[i] >= 0.0:
+                out.append(poly[i])
+            if (d[i] >= 0.0) != (d[j] >= 0.0):
+                t = d[i] / (d[i] - d[j])
+                out.append(poly[i] + t * (poly[j] - poly[i]))
+        poly = np.array(out).reshape(-1, 2)
+    return poly
+
+
+def _nearest_in_polygon(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The point of the convex polygon ``poly`` ((n, 2), ccw) nearest to ``p``."""
+    if len(poly) == 1:
+        return poly[0].copy()
+    edges = polygon_edges(poly).reshape(-1, 3)
+    if len(edges) >= 3 and float(np.min(edges[:, :2] @ p + edges[:, 2])) >= 0.0:
+        return p.copy()
+    best, best_d = poly[0].copy(), math.inf
+    for i in range(len(poly)):
+        a, b = poly[i], poly[(i + 1) % len(poly)]
+        ab = b - a
+        t = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-18), 0.0, 1.0))
+        x = a + t * ab
+        dd = float((x - p) @ (x - p))
+        if dd < best_d:
+            best, best_d = x, dd
+    return best
+
+
+def nearest_inside(hull_ccw: np.ndarray, p_xy: np.ndarray, inset_m: float) -> np.ndarray:
+    """The point of the polygon shrunk by ``inset_m`` nearest to ``p_xy`` (2-D), exactly.
+
+    A polygon narrower than twice the inset (a tandem stance after a side step: the two
+    feet one before the other) has nothing left when shrunk by it: the inset is then half
+    the largest that leaves something (found by bisection). (The largest itself leaves a
+    point or a sliver where the polygon is widest, at one of the feet: on a stance 1.2 m
+    long the CoM was sent 30 cm along it and the body bent over; at half of it the
+    shrunk polygon is a strip along the stance's middle and the point stays across from
+    ``p_xy``.) Where the CoM comes to rest after a step (``StepParams.rest_inset_m``):
+    :func:`project_into`'s cyclic projections stop wherever their last pass left them
+    when the set is empty or a thin sliver, and sent the CoM to rest 3 mm inside the
+    support's edge, which it slid out of 1.4 s later (CMU 16_15 pushed from the right
+    after heel strike)."""
+    hull = np.asarray(hull_ccw, dtype=float)
+    edges = polygon_edges(hull)
+    p0 = np.asarray(p_xy, dtype=float)[:2].copy()
+
+    def shrunk(inset: float) -> np.ndarray:
+        e = edges.copy()
+        e[:, 2] -= inset
+        return _clip_halfplanes(e, hull)
+
+    poly = shrunk(float(inset_m))
+    if len(poly) == 0:
+        lo, hi = 0.0, float(inset_m)  # the largest inset that leaves a polygon
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if len(shrunk(mid)) else (lo, mid)
+        poly = shrunk(0.5 * lo)
+        if len(poly) == 0:
+            poly = hull
+    return _nearest_in_polygon(poly, p0)
+
+
 def project_into(hull_ccw: np.ndarray, p_xy: np.ndarray, inset_m: float) -> np.ndarray:
-    """The point of the polygon shrunk by ``inset_m`` nearest to ``p_xy`` (2-D)."""
+    """A point of the polygon shrunk by ``inset_m`` near ``p_xy`` (2-D): cyclic
+    projections onto the violated half-planes (the nearest point when one edge is
+    violated; near a corner, a point inside but not always the nearest; see
+    :func:`nearest_inside` for the exact one). The step's CoP and pivot use it."""
     edges = polygon_edges(hull_ccw)
     shrunk = edges.copy()
     shrunk[:, 2] -= inset_m
@@ -283,11 +365,17 @@ def _pelvis_offsets(rig, q: np.ndarray):
 
 def plan_step(rig, params: StepParams, *, t_s: float, q: np.ndarray, v: np.ndarray, zmp_m: np.ndarray, push,
               mass_kg: float, dt_s: float, q_ref: np.ndarray, balance, solver: str = "qpoases",
-              landing_rule: str = "leg_ratio") -> StepPlan:
+              landing_rule: str = "leg_ratio", prefer: str | None = None) -> StepPlan:
     """Plan the step from the switch state ``(t_s, q, v)`` with the last planted ZMP.
 
     ``landing_rule``: ``leg_ratio`` (the paper's, the first step) or ``capture`` (a later
     step: the sole's centre on the capture point at touchdown, :func:`capture_landing`).
+
+    ``prefer``: with ``params.foot`` ``auto``, the foot planned first (a walker's trailing
+    foot, about to swing; the trailing foot after a step): it steps if its step is
+    possible; if not, the other foot is planned as well and the usual choice is made
+    among both (a foot whose step stops the body over one whose does not; when neither
+    does, ``prefer`` still steps).
 
     ``q_ref``: the posture-return target; ``balance``: mode 1's parameters (the step's QP
     uses them); ``solver``: the QP solver (each candidate is rolled out to touchdown)."""
@@ -296,39 +384,56 @@ def plan_step(rig, params: StepParams, *, t_s: float, q: np.ndarray, v: np.ndarr
         if params.foot not in ("left", "right"):
             raise ValueError(params.foot)
         want = next(f for f in feet if f.lower().startswith(params.foot))
-        cands = [want]
+        rounds = [[want]]
+    elif prefer is not None and prefer in feet and len(feet) > 1:
+        rounds = [[prefer], [f for f in feet if f != prefer]]
     else:
-        cands = list(feet)
+        rounds = [list(feet)]
     import pinocchio as pin
 
     data = rig.model.createData()
     pin.framesForwardKinematics(rig.model, data, q)
     load = {f: float(np.linalg.norm(data.oMf[rig.sole_frame(f)].translation[:2] - np.asarray(zmp_m)[:2]))
             for f in feet}
-    plans = []
-    for swing in cands:
-        stance = next(f for f in feet if f != swing) if len(feet) > 1 else swing
-        plans.append(_plan_one(rig, params, t_s=t_s, q=q, v=v, zmp_m=zmp_m, push=push, mass_kg=mass_kg,
-                               dt_s=dt_s, swing=swing, stance=stance, q_ref=q_ref, balance=balance, solver=solver,
-                               landing_rule=landing_rule))
-    tried = [f"{p.swing}: " + (f"possible, leg fraction {p.leg_fraction:.2f}" if p.possible else p.reason)
-             for p in plans]
-    ok = [p for p in plans if p.possible]
-    if not ok and landing_rule == "leg_ratio" and params.capture_fallback:
-        # no leg-ratio step works: the capture-point rule (StepParams.capture_fallback)
-        more = [_plan_one(rig, params, t_s=t_s, q=q, v=v, zmp_m=zmp_m, push=push, mass_kg=mass_kg, dt_s=dt_s,
-                          swing=p.swing, stance=p.stance, q_ref=q_ref, balance=balance, solver=solver,
-                          landing_rule="capture") for p in plans]
-        tried += [f"{p.swing} (capture-point landing): " +
-                  (f"possible, leg fraction {p.leg_fraction:.2f}" if p.possible else p.reason) for p in more]
-        ok = [p for p in more if p.possible]
-        plans = plans + more
+
+    def plan_feet(swings):
+        """(plans, report lines, the possible ones) for these swing feet: the landing
+        rule's, then the capture fallback's when none is possible."""
+        plans = []
+        for swing in swings:
+            stance = next(f for f in feet if f != swing) if len(feet) > 1 else swing
+            plans.append(_plan_one(rig, params, t_s=t_s, q=q, v=v, zmp_m=zmp_m, push=push, mass_kg=mass_kg,
+                                   dt_s=dt_s, swing=swing, stance=stance, q_ref=q_ref, balance=balance,
+                                   solver=solver, landing_rule=landing_rule))
+        tried = [f"{p.swing}: " + (f"possible, leg fraction {p.leg_fraction:.2f}" if p.possible else p.reason)
+                 for p in plans]
+        ok = [p for p in plans if p.possible]
+        if not ok and landing_rule == "leg_ratio" and params.capture_fallback:
+            # no leg-ratio step works: the capture-point rule (StepParams.capture_fallback)
+            more = [_plan_one(rig, params, t_s=t_s, q=q, v=v, zmp_m=zmp_m, push=push, mass_kg=mass_kg, dt_s=dt_s,
+                              swing=p.swing, stance=p.stance, q_ref=q_ref, balance=balance, solver=solver,
+                              landing_rule="capture") for p in plans]
+            tried += [f"{p.swing} (capture-point landing): " +
+                      (f"possible, leg fraction {p.leg_fraction:.2f}" if p.possible else p.reason) for p in more]
+            ok = [p for p in more if p.possible]
+            plans = plans + more
+        return plans, tried, ok
+
+    plans, tried, ok = plan_feet(rounds[0])
+    first_round = list(plans)
+    if not ok and len(rounds) > 1:
+        more, more_tried, ok = plan_feet(rounds[1])
+        plans, tried = plans + more, tried + more_tried
     if ok:
         # least knee bend, then the less loaded foot (farther from the ZMP), then the right foot
         ok.sort(key=lambda p: (-round(p.leg_fraction, 2), -round(load[p.swing], 2),
                                0 if p.swing.lower().startswith("right") else 1))
         best = ok[0]
-        if len(ok) > 1:
+        if prefer is not None and best.swing == prefer:
+            best.rule = f"{best.swing} steps first (the trailing foot) and its step is possible"
+        elif prefer is not None and len(rounds) > 1:
+            best.rule = f"{prefer}'s step cannot stop the body; {best.swing}'s can"
+        elif len(ok) > 1:
             best.rule = ("both feet could step; " + best.swing + " needs the least knee bend" if
                          round(ok[0].leg_fraction, 2) != round(ok[1].leg_fraction, 2) else
                          "both feet could step; " + best.swing + (" carries less load" if
@@ -337,9 +442,10 @@ def plan_step(rig, params: StepParams, *, t_s: float, q: np.ndarray, v: np.ndarr
             best.rule = (f"{best.swing} is the only foot whose step is possible" if len(plans) > 1
                          else f"{best.swing} asked for (step.foot)")
     else:
-        # no step saves the fall: report the latest-failing candidate
-        plans.sort(key=lambda p: -(p.fall_time_s or t_s))
-        best = plans[0]
+        # no step saves the fall: report the latest-failing candidate (of the preferred foot's)
+        pool = first_round if prefer is not None else plans
+        pool.sort(key=lambda p: -(p.fall_time_s or t_s))
+        best = pool[0]
         best.rule = "no foot's step can stop the body"
     best.tried = tried
     return best
