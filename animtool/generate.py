@@ -129,7 +129,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
              progress: Callable[[float], None] | None = None, pose_name: str = "standing",
              stepping: bool | None = None, v_start: np.ndarray | None = None, t0_s: float = 0.0,
              feet_down: list[str] | None = None, q_rest: np.ndarray | None = None,
-             push=None, prefer_foot: str | None = None) -> GenerateResult:
+             push=None, prefer_foot: str | None = None, first_swing_s: float | None = None) -> GenerateResult:
     """Run the generator from ``q_start`` (a standing start: zero velocity, both feet down).
 
     ``stepping``: override the preset's ``step.enabled`` (False: the clip ends where
@@ -142,7 +142,8 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     returns to after a step (default ``q_start``), ``push`` a resolved push spec
     (default: the preset's at ``q_start``), ``prefer_foot`` the foot planned first for the
     first step (a walker's trailing foot; :func:`~animtool.stepping.planner.plan_step`'s
-    ``prefer``)."""
+    ``prefer``), ``first_swing_s`` the swing time of a single-support takeover's step
+    (default ``step.t_step_s``; :func:`animtool.walking.late_swing_time`)."""
     import pinocchio as pin
 
     from .stepping.planner import plan_step
@@ -259,6 +260,8 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 sp = step_params
                 if airborne is not None:  # the leg in the air is the one that steps
                     sp = replace(step_params, foot=foot_side(airborne))
+                    if first_swing_s is not None:
+                        sp = replace(sp, t_step_s=float(first_swing_s))
                 if not begin_step(t, q, v, sp, prefer=prefer_foot if airborne is None else None):
                     done = True
                 continue

@@ -286,6 +286,10 @@ def _validate_step(st: StepParams, lines: Lines) -> None:
         bad("foot", f"must be one of {choices(FOOT_RULES)}, got {st.foot!r}")
     if not 0.05 <= st.t_step_s <= 1.0:
         bad("t_step_s", f"must be in [0.05, 1] s, got {st.t_step_s}")
+    if not 0.0 <= st.late_swing_s <= 1.0:
+        bad("late_swing_s", f"must be in [0, 1] s, got {st.late_swing_s}")
+    if not 0.05 <= st.min_swing_s <= 1.0:
+        bad("min_swing_s", f"must be in [0.05, 1] s, got {st.min_swing_s}")
     if not (isinstance(st.max_steps, int) and 1 <= st.max_steps <= 10):
         bad("max_steps", f"must be an integer in [1, 10], got {st.max_steps!r}")
     if not 0.0 <= st.max_late_touchdown_s <= 0.5:

@@ -167,10 +167,12 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
         u = np.array([math.cos(yaw), math.sin(yaw)])
         rear = min(down, key=lambda f: float(d.oMf[rig.sole_frame(f)].translation[:2] @ u))
         prefer = rear
+    first_swing = late_swing_time(rig, walk, t_at, down, pre.step)
     standing = resolve_pose_arg(rig, "standing")
     res = generate(rig, pre, q0, solver=solver, duration_s=total - t_at, fps=fps, progress=progress,
                    pose_name=f"walk:{Path(source).name}@{t_at:.3f}s", v_start=v0, t0_s=t_at, feet_down=down,
-                   q_rest=standing, push=push, prefer_foot=prefer)
+                   q_rest=standing, push=push, prefer_foot=prefer,
+                   first_swing_s=first_swing)
     g = res.clip
     import pinocchio as pin
 
@@ -186,6 +188,20 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
     res.clip = clip
     res.walk = walk_figures(rig, walk, res, t_at, down, yaw, source)
     return res
+
+
+def late_swing_time(rig, walk, t_at: float, down: list[str], step) -> float | None:
+    """The first step's swing time [s] for a takeover late in a swing
+    (``StepParams.late_swing_s``, ``min_swing_s``): the time to the foot in the air's own
+    heel strike in the walk, at least ``min_swing_s``; None (``t_step_s``) in double
+    support, when the heel strike is further off or the walk has none left."""
+    if len(down) != 1 or step.late_swing_s <= 0.0:
+        return None
+    air = next((f.name for f in rig.feet if f.name not in down), None)
+    hs = [e.time_s for e in walk.events if e.kind == "heel_strike" and e.foot == air and e.time_s > t_at]
+    if not hs or hs[0] - t_at >= step.late_swing_s:
+        return None
+    return max(hs[0] - t_at, step.min_swing_s)
 
 
 def walk_figures(rig, walk, res, t_at: float, down: list[str], yaw: float, source: str) -> dict:

@@ -159,6 +159,43 @@ def test_a_walker_pushed_sideways_side_steps_twice_with_the_same_foot(rig, walks
     assert a.clean, a.violations
 
 
+def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
+    """CMU 16_15 50 ms before the left toe-off: the right foot is in the air, 33 ms from
+    its heel strike in the walk. Its step lands after ``step.min_swing_s`` (0.15 s), not
+    a full ``t_step_s`` swing later; pushed from behind (30 Ns) the body stops and passes
+    the check. Swinging on for 0.25 s (``step.late_swing_s=0``) no step can be made. A
+    mid-stance takeover keeps ``t_step_s``."""
+    from animtool.audit import audit_clip
+    from animtool.presets import load_preset
+    from animtool.walking import feet_down_at, generate_from_walk, late_swing_time
+
+    w = walks["cmu_16_15_walk_daz43"]
+    at = w.push_time("before_toe_off", "left")
+    sets = ["push.from=behind", "push.duration_s=0.1"]
+    pre = load_preset("walk-push-behind-120Ns", sets)
+    i = w.frame_at(at)
+    down = feet_down_at(rig, w.q[i], [f for j, f in enumerate(w.feet) if w.contacts[i, j]])
+    assert down == ["LeftFoot"]
+    assert late_swing_time(rig, w, i / w.fps, down, pre.step) == pytest.approx(pre.step.min_swing_s)
+    mid = w.frame_at(w.push_time("mid_stance", "left"))
+    assert late_swing_time(rig, w, mid / w.fps, ["LeftFoot"], pre.step) is None
+    res = generate_from_walk(rig, pre, w, at_s=at, source="cmu_16_15")
+    rep = res.report()
+    assert rep["outcome"] == "stepped" and rep["metrics"]["final_com_speed_mps"] < 0.02
+    first = rep["steps"][0]
+    assert first["foot"] == "RightFoot"
+    # planned at 0.15 s; the foot may reach the floor up to step.max_late_touchdown_s later
+    swing = first["touchdown_s"] - first["liftoff_s"]
+    assert pre.step.min_swing_s - 1e-6 <= swing <= pre.step.min_swing_s + pre.step.max_late_touchdown_s + 1e-6
+    assert swing < pre.step.t_step_s
+    k = rep["walk"]["takeover_frame"]
+    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(k + 1, res.clip.frames - 1))
+    assert a.clean, a.violations
+    on = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, "step.late_swing_s=0"]), w, at_s=at,
+                            source="cmu_16_15").report()
+    assert on["outcome"] == "fell" and not any(s["touchdown_s"] for s in on["steps"])
+
+
 def test_frames_before_the_push_are_the_retargeted_walk(fig16):
     w, r = fig16
     i = r.walk["takeover_frame"]

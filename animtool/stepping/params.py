@@ -26,6 +26,23 @@ class StepParams:
     reading. With 0 the pendulum's ZMP is its pivot."""
     t_step_s: float = 0.25
     """Swing time, lift-off to touchdown [s]: about 8 frames at 30 fps in every trial."""
+    late_swing_s: float = 0.1
+    """EXTENSION (a push during a walk's swing): when the foot in the air is due to strike
+    the floor in the walk within this long of the takeover [s], its step lands when the
+    walk's would, but no sooner than ``min_swing_s`` after the takeover, not ``t_step_s``
+    later (0: always ``t_step_s``). A foot 1 cm up and 33 ms from its heel strike (CMU
+    16_15 "before toe-off - 50 ms") cannot be held in the air another quarter second: the
+    stance leg went on behind the body and no step worked from behind (30 Ns); landed at
+    0.15 s, three of the four 30 Ns pushes there end still with `check` clean (they were
+    a fall and two clips that failed `check`), the 120 Ns outcomes are unchanged. Only
+    that takeover is this late in its swing; mid-stance takeovers (0.23 s or more left,
+    the shipped fig. 16 case) keep ``t_step_s`` (a swing ending at the walk's own heel
+    strike was tried there in session 6 and the shipped case fell)."""
+    min_swing_s: float = 0.15
+    """The shortest such swing [s]. At 0.1 s the foot touched down 2.2-2.5 cm above the
+    floor on all eight pushes (it cannot be brought down and re-aimed that fast); at 0.2
+    s two of the four 30 Ns pushes ended still and one clean. About the 0.1-0.15 s people
+    take to start changing a swing foot's placement after a push."""
     leg_ratio: float = 1.2
     """alpha_c / theta_c at touchdown (1.20 +- 0.256 over the subjects): the landing leg's
     angle from the vertical (CoM -> landing point) over the stance leg's (pivot -> CoM).
