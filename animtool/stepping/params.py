@@ -41,8 +41,8 @@ class StepParams:
     min_swing_s: float = 0.15
     """The shortest such swing [s]. At 0.1 s the foot touched down 2.2-2.5 cm above the
     floor on all eight pushes (it cannot be brought down and re-aimed that fast); at 0.2
-    s two of the four 30 Ns pushes ended still and one clean. About the 0.1-0.15 s people
-    take to start changing a swing foot's placement after a push."""
+    s two of the four 30 Ns pushes ended still and one clean. Chosen from those runs
+    (eight pushes on one clip), not from human data."""
     leg_ratio: float = 1.2
     """alpha_c / theta_c at touchdown (1.20 +- 0.256 over the subjects): the landing leg's
     angle from the vertical (CoM -> landing point) over the stance leg's (pivot -> CoM).

@@ -189,7 +189,9 @@ def nearest_inside(hull_ccw: np.ndarray, p_xy: np.ndarray, inset_m: float) -> np
     :func:`project_into`'s cyclic projections stop wherever their last pass left them
     when the set is empty or a thin sliver, and sent the CoM to rest 3 mm inside the
     support's edge, which it slid out of 1.4 s later (CMU 16_15 pushed from the right
-    after heel strike)."""
+    after heel strike, 30 Ns; with the exact point it still falls there, the CoM leaving
+    the stance before it reaches the point: the walking table is neutral to this change,
+    one push flipping between still and a fall)."""
     hull = np.asarray(hull_ccw, dtype=float)
     edges = polygon_edges(hull)
     p0 = np.asarray(p_xy, dtype=float)[:2].copy()
@@ -429,9 +431,10 @@ def plan_step(rig, params: StepParams, *, t_s: float, q: np.ndarray, v: np.ndarr
         ok.sort(key=lambda p: (-round(p.leg_fraction, 2), -round(load[p.swing], 2),
                                0 if p.swing.lower().startswith("right") else 1))
         best = ok[0]
-        if prefer is not None and best.swing == prefer:
+        preferring = len(rounds) > 1
+        if preferring and best.swing == prefer:
             best.rule = f"{best.swing} steps first (the trailing foot) and its step is possible"
-        elif prefer is not None and len(rounds) > 1:
+        elif preferring:
             best.rule = f"{prefer}'s step cannot stop the body; {best.swing}'s can"
         elif len(ok) > 1:
             best.rule = ("both feet could step; " + best.swing + " needs the least knee bend" if
@@ -443,7 +446,7 @@ def plan_step(rig, params: StepParams, *, t_s: float, q: np.ndarray, v: np.ndarr
                          else f"{best.swing} asked for (step.foot)")
     else:
         # no step saves the fall: report the latest-failing candidate (of the preferred foot's)
-        pool = first_round if prefer is not None else plans
+        pool = first_round if len(rounds) > 1 else plans
         pool.sort(key=lambda p: -(p.fall_time_s or t_s))
         best = pool[0]
         best.rule = "no foot's step can stop the body"
