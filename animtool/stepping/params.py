@@ -344,20 +344,25 @@ class StepParams:
     35 deg up at lift-off; with 0 s the step started 0.18 s after the onset with the
     posture barely changed). Pushes during a walk take over a step already under way:
     there it is 0."""
-    max_steps: int = 2
+    max_steps: int = 3
     """EXTENSION: steps the body may take [-]. 1 is the paper's single step; when it
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
-    stance has no solution) the trailing foot steps next, up to this many (Hof 2010:
-    lateral recoveries complete within two steps; a walker at 1 m/s needs them)."""
+    stance has no solution) the trailing foot steps next (or, with ``foot: auto``, the
+    other if only its step can stop the body), up to this many (Hof 2010: lateral
+    recoveries complete within two steps; a walker at 1 m/s needs them). 3 since session
+    7: with the other foot allowed to step again, a third step stops three more pushes
+    in the walking table (35 -> 38 of 72 still, 27 -> 28 clean, 35 -> 32 falls, none
+    lost; e.g. CMU 16_15 pushed from the right after heel strike, 30 Ns); the standing
+    sweep is identical at 2 and 3 (``python examples/step_sweep.py --set step.max_steps=2``)."""
     step_when_landing_fails: bool = True
     """EXTENSION: when the landing's QP (both feet down, before the hand-back) finds no
     motion that keeps the ZMP in their support, the trailing foot steps at once (while
     ``max_steps`` allows), as when the pendulum says the step cannot stop the body; else
     the body falls there. The landing's QP is the first to see that the capture point has
     run out of the new support (in the walking table 16 of 44 falls came in a landing, 11
-    of them the second step's, where ``max_steps`` 2 leaves no further step; with
-    ``--set step.max_steps=3`` the six tried took a third step that was impossible at
-    once: the body is lost by then)."""
+    of them the second step's, where ``max_steps`` 2 left no further step; with 3 the
+    six tried in session 6 took a third step that was impossible at once: the body is
+    lost by then)."""
     clamp_to_reach: bool = True
     """EXTENSION: a landing point out of the swing leg's reach at touchdown is brought in
     to the farthest the legs reach (:func:`~animtool.stepping.planner._clamp_to_reach`)
