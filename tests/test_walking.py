@@ -113,13 +113,14 @@ def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
     leg-ratio step of the trailing (left) foot passes its rollout; the capture-point
     landing (``step.capture_fallback``) does, and the body stops. Without it the body
     falls. (The left foot is asked for: with ``step.foot: auto`` the right foot's step is
-    tried when the left's fails, and it stops the body without the fallback.)"""
+    tried when the left's fails, and it stops the body without the fallback; so does a
+    third step, `max_steps` 3: the test keeps two.)"""
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
 
     w = walks["cmu_07_03_walk_daz43"]
     at = w.push_time("before_toe_off", "left")
-    sets = ["push.from=right", "push.duration_s=0.1", "step.foot=left"]
+    sets = ["push.from=right", "push.duration_s=0.1", "step.foot=left", "step.max_steps=2"]
     off = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, "step.capture_fallback=false"]), w,
                              at_s=at, source="cmu_07_03").report()
     assert off["outcome"] == "fell"
