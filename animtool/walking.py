@@ -193,15 +193,16 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
 def late_swing_time(rig, walk, t_at: float, down: list[str], step) -> float | None:
     """The first step's swing time [s] for a takeover late in a swing
     (``StepParams.late_swing_s``, ``min_swing_s``): the time to the foot in the air's own
-    heel strike in the walk, at least ``min_swing_s``; None (``t_step_s``) in double
-    support, when the heel strike is further off or the walk has none left."""
+    heel strike in the walk, at least ``min_swing_s`` and at most ``t_step_s`` (a late
+    swing is never longer than a full one); None (``t_step_s``) in double support, when
+    the heel strike is further off or the walk has none left."""
     if len(down) != 1 or step.late_swing_s <= 0.0:
         return None
     air = next((f.name for f in rig.feet if f.name not in down), None)
     hs = [e.time_s for e in walk.events if e.kind == "heel_strike" and e.foot == air and e.time_s > t_at]
     if not hs or hs[0] - t_at >= step.late_swing_s:
         return None
-    return max(hs[0] - t_at, step.min_swing_s)
+    return min(max(hs[0] - t_at, step.min_swing_s), step.t_step_s)
 
 
 def walk_figures(rig, walk, res, t_at: float, down: list[str], yaw: float, source: str) -> dict:

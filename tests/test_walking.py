@@ -180,6 +180,10 @@ def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     assert late_swing_time(rig, w, i / w.fps, down, pre.step) == pytest.approx(pre.step.min_swing_s)
     mid = w.frame_at(w.push_time("mid_stance", "left"))
     assert late_swing_time(rig, w, mid / w.fps, ["LeftFoot"], pre.step) is None
+    from dataclasses import replace
+
+    short = replace(pre.step, t_step_s=0.12)  # a late swing is never longer than a full one
+    assert late_swing_time(rig, w, i / w.fps, down, short) == pytest.approx(0.12)
     res = generate_from_walk(rig, pre, w, at_s=at, source="cmu_16_15")
     rep = res.report()
     assert rep["outcome"] == "stepped" and rep["metrics"]["final_com_speed_mps"] < 0.02

@@ -569,10 +569,11 @@ class TrunkUpright(Piece):
             e = pin.log3(np.column_stack([f, np.cross(z, f), z]) @ R.T)
             w = pin.getFrameVelocity(model, data, fid, LWA).angular
             drift = pin.getFrameClassicalAcceleration(model, data, fid, LWA).angular
-            J[2 * i:2 * i + 2] = pin.getFrameJacobian(model, data, fid, LWA)[3:5]
+            Jf = pin.getFrameJacobian(model, data, fid, LWA)
+            J[2 * i:2 * i + 2] = Jf[3:5]
             t[2 * i:2 * i + 2] = (p.trunk_upright_kp_per_s2 * e - p.trunk_upright_kd_per_s * w - drift)[0:2]
             if i == 0 and self.yaw_kd > 0:  # the pelvis's turn about the vertical, damped
-                J[n] = pin.getFrameJacobian(model, data, fid, LWA)[5]
+                J[n] = Jf[5]
                 t[n] = -self.yaw_kd * w[2] - drift[2]
         return Fill({"trunk_J": J, "trunk_target": t})
 

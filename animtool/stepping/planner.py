@@ -162,7 +162,7 @@ def _nearest_in_polygon(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
     if len(poly) == 1:
         return poly[0].copy()
     edges = polygon_edges(poly).reshape(-1, 3)
-    if len(edges) >= 3 and float(np.min(edges[:, :2] @ p + edges[:, 2])) >= 0.0:
+    if len(edges) >= 3 and signed_distance_inside(edges, p) >= 0.0:
         return p.copy()
     best, best_d = poly[0].copy(), math.inf
     for i in range(len(poly)):
