@@ -269,7 +269,8 @@ def _validate_balance(b: BalanceParams, lines: Lines) -> None:
             bad(key, f"must be >= 0, got {getattr(b, key)}")
     if b.foot_kd_vertical_per_s is not None and b.foot_kd_vertical_per_s < 0:
         bad("foot_kd_vertical_per_s", f"must be >= 0 or null, got {b.foot_kd_vertical_per_s}")
-    for key in ("max_com_drop_m", "com_brake_mps2", "joint_brake_rad_s2", "friction", "max_vertical_force_bw"):
+    for key in ("max_com_drop_m", "com_brake_mps2", "joint_brake_rad_s2", "friction", "max_vertical_force_bw",
+                "root_angular_speed_rad_s"):
         if getattr(b, key) <= 0:
             bad(key, f"must be > 0, got {getattr(b, key)}")
     if not 0 <= b.min_vertical_force_bw < b.max_vertical_force_bw:

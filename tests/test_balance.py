@@ -334,3 +334,26 @@ def test_trunk_yaw_damping_row_brakes_a_turning_pelvis(rig, standing, rng):
     pin.updateFramePlacements(rig.model, d)
     a = pin.getFrameClassicalAcceleration(rig.model, d, fid, LWA).angular
     assert turning["trunk_J"][-1] @ x == pytest.approx(a[2], abs=1e-9)
+
+
+def test_the_pelvis_turning_speed_is_bounded_about_each_of_its_axes(rig, standing):
+    """``root_angular_speed_rad_s``: the free flyer's angular velocity after the step
+    (its own axes, ``v[3:6] + a dt``) stays within the bound: a turn below it may
+    accelerate only up to it, one above it (a takeover from a fast walk) must brake back;
+    its linear velocity and the joints are not bounded by it."""
+    from types import SimpleNamespace
+
+    dt = 1.0 / 240.0
+    v = np.zeros(rig.nv)
+    v[3:6] = [2.9, -3.5, 0.0]
+    fq = SimpleNamespace(q=standing.copy(), v=v)
+    params = BalanceParams(root_angular_speed_rad_s=3.0)
+    lb, ub = BalanceQP(rig, params).variable_bounds(fq, SimpleNamespace(params=params, dt_s=dt))
+    assert ub[3] == pytest.approx((3.0 - 2.9) / dt) and lb[3] == pytest.approx((-3.0 - 2.9) / dt)
+    assert lb[4] == pytest.approx((-3.0 + 3.5) / dt) and ub[4] == pytest.approx((3.0 + 3.5) / dt)  # brakes back
+    assert ub[5] == pytest.approx(3.0 / dt) and lb[5] == pytest.approx(-3.0 / dt)
+    assert np.all(np.isinf(lb[0:3])) and np.all(np.isinf(ub[0:3]))
+    free = BalanceParams(root_angular_speed_rad_s=math.inf)
+    lb_f, ub_f = BalanceQP(rig, free).variable_bounds(fq, SimpleNamespace(params=free, dt_s=dt))
+    assert np.all(np.isinf(ub_f[0:6]))
+    assert np.allclose(lb_f[6:], lb[6:]) and np.allclose(ub_f[6:], ub[6:])

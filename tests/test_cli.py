@@ -86,6 +86,8 @@ def test_needs_step_is_reported(tmp_path):
     (["generate", "--set", "balance.trunk_upright_kd_per_s=-2"], ["trunk_upright_kd_per_s must be >= 0"]),
     (["generate", "--set", "step.trunk_yaw_kd_per_s=-1"], ["trunk_yaw_kd_per_s must be >= 0"]),
     (["generate", "--set", "balance.trunk_yaw_kd_per_s=-1"], ["trunk_yaw_kd_per_s must be >= 0"]),
+    (["generate", "--set", "balance.root_angular_speed_rad_s=0"], ["root_angular_speed_rad_s must be > 0"]),
+    (["generate", "--set", "balance.root_angular_speed_rad_s=.inf"], ["root_angular_speed_rad_s must be finite"]),
     (["generate", "--set", "step.late_swing_s=2"], ["late_swing_s must be in [0, 1] s"]),
     (["generate", "--set", "step.min_swing_s=0.01"], ["min_swing_s must be in [0.05, 1] s"]),
     (["check", "nope.bvh", "--from", "1"], ["nope.bvh", "not found"]),

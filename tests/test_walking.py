@@ -201,6 +201,51 @@ def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     assert on["outcome"] == "fell" and not any(s["touchdown_s"] for s in on["steps"])
 
 
+def _pelvis_turn_rate_max(rig, clip, first: int) -> float:
+    """The pelvis's largest turning speed about one of its own axes [rad/s] from the
+    clip's own frames (the rotation between consecutive root orientations, in the first
+    one's axes, times the frame rate), from frame ``first``."""
+    import pinocchio as pin
+
+    Q = clip.q[first:]
+    w = [np.abs(pin.log3(pin.XYZQUATToSE3(a[:7]).rotation.T @ pin.XYZQUATToSE3(b[:7]).rotation)).max() * clip.fps
+         for a, b in zip(Q[:-1], Q[1:])]
+    return float(max(w))
+
+
+def test_the_pelvis_turns_no_faster_than_a_trunk_can(rig, walks):
+    """CMU 16_15 just after the left heel strike, pushed from behind (30 Ns): mode 1 used
+    to spin the pelvis (11 rad/s about the vertical) in the last 60 ms before it gave up,
+    and at that speed the one-step integration slid the heel 3 mm. With
+    ``balance.root_angular_speed_rad_s`` (3 rad/s) the exported frames turn the pelvis no
+    faster than that, and the stance heel stays put until the step; without the bound
+    the frames show the spin and the slide."""
+    from animtool.audit import audit_clip
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk
+
+    w = walks["cmu_16_15_walk_daz43"]
+    at = w.push_time("after_heel_strike", "left", nth=1)
+    sets = ["push.from=behind", "push.duration_s=0.1"]
+
+    def run(extra):
+        res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, *extra]), w, at_s=at,
+                                 source="cmu_16_15")
+        rep = res.report()
+        k = rep["walk"]["takeover_frame"]
+        lift = min(s["liftoff_s"] for s in rep["steps"])
+        j = int(math.floor((lift - 1e-9) * res.clip.fps))  # the last frame before the first lift-off
+        a = audit_clip(rig, res.clip.q[:j + 2], res.clip.fps, res.clip.push, frame_range=(k + 1, j + 1))
+        return rep, _pelvis_turn_rate_max(rig, res.clip, k), a.summary["foot_slide_max_m"]
+
+    rep, rate, slide = run([])
+    assert rep["outcome"] == "stepped"
+    assert rate <= 3.0 + 0.05, rate  # (a frame's rotation in the first frame's axes: within 2%)
+    assert slide < 1e-3, slide
+    _, rate_free, slide_free = run(["balance.root_angular_speed_rad_s=1000"])
+    assert rate_free > 8.0 and slide_free > 2e-3, (rate_free, slide_free)
+
+
 def test_frames_before_the_push_are_the_retargeted_walk(fig16):
     w, r = fig16
     i = r.walk["takeover_frame"]

@@ -119,6 +119,10 @@ class BalanceQP:
             if math.isfinite(float(vmax)):
                 iv_lim += list(range(seg.idx_v, seg.idx_v + seg.nq))
                 v_lim += [float(vmax)] * seg.nq
+        w_root = float(params.root_angular_speed_rad_s)
+        if math.isfinite(w_root):  # the free-flyer's angular velocity (its own axes): v[3:6]
+            iv_lim += [3, 4, 5]
+            v_lim += [w_root] * 3
         self._speed_iv = np.array(iv_lim, dtype=int)
         self._speed_lim = np.array(v_lim, dtype=float)
         self.lbx = np.full(S.nv, -np.inf)
