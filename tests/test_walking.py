@@ -201,7 +201,7 @@ def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     assert on["outcome"] == "fell" and not any(s["touchdown_s"] for s in on["steps"])
 
 
-def _pelvis_turn_rate_max(rig, clip, first: int) -> float:
+def _pelvis_turn_rate_max(clip, first: int) -> float:
     """The pelvis's largest turning speed about one of its own axes [rad/s] from the
     clip's own frames (the rotation between consecutive root orientations, in the first
     one's axes, times the frame rate), from frame ``first``."""
@@ -236,7 +236,7 @@ def test_the_pelvis_turns_no_faster_than_a_trunk_can(rig, walks):
         lift = min(s["liftoff_s"] for s in rep["steps"])
         j = int(math.floor((lift - 1e-9) * res.clip.fps))  # the last frame before the first lift-off
         a = audit_clip(rig, res.clip.q[:j + 2], res.clip.fps, res.clip.push, frame_range=(k + 1, j + 1))
-        return rep, _pelvis_turn_rate_max(rig, res.clip, k), a.summary["foot_slide_max_m"]
+        return rep, _pelvis_turn_rate_max(res.clip, k), a.summary["foot_slide_max_m"]
 
     rep, rate, slide = run([])
     assert rep["outcome"] == "stepped"

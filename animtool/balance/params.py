@@ -131,14 +131,18 @@ class BalanceParams:
     move with them: 41.1 / 28.3 Ns, 41.1 / 28.6 Ns with the bounds at 1000 rad/s."""
     root_angular_speed_rad_s: float = 3.0
     """EXTENSION: the pelvis (the root) turns no faster than this about each of its own
-    axes [rad/s] (1000: effectively none), as ``joint_speed_limits_rad_s`` bounds the joints: without
+    axes [rad/s], as ``joint_speed_limits_rad_s`` bounds the joints (inf from Python, or a
+    large number such as 1000 in a preset, which must be finite: no bound). Without
     it a walker pushed from behind just after heel strike spun its pelvis at 11 rad/s
     about the vertical and 7 rad/s in pitch in the 60 ms before mode 1 gave up (CMU
     16_15, 30 Ns), and at such speeds the one-step integration no longer honours the
     feet's rows (the heel slid 3 mm: ``check`` failed). 3 rad/s (170 deg/s) is the spine's
     bound: trunk angular velocities in trip recoveries peak at about 100-200 deg/s
     (Grabiner et al. 1993, Pavol et al. 2001); the pelvis turns at under 1 rad/s in
-    walking."""
+    walking. Measured on the walking table (``examples/walk_pushes.py``): still / clean /
+    falls of 72 went from 38 / 28 / 32 to 40 / 27 / 30 (at 5 rad/s: 37 / 28 / 34); the
+    planted limits are unchanged (41.1 / 28.3 Ns); the standing 150 Ns push, on the edge,
+    now falls after three steps (session 7: two steps, still)."""
     foot_kp_per_s2: float = 400.0
     """Feet fixed: Baumgarte feedback on foot pose drift [1/s^2] (METHOD.md: without it the
     feet drift 0.6-8.7 mm over 3 s)."""
