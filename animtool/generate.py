@@ -342,8 +342,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
                 # the CoM comes to rest over its capture point, kept well inside the new support
                 from .stepping.planner import nearest_inside
 
-                xi = c_now[:2] + cv_now[:2] / math.sqrt(9.81 / max(c_now[2], 0.1))
-                s_ref = nearest_inside(hull, xi, step_params.rest_inset_m)
+                s_ref = nearest_inside(hull, capture_point(c_now, cv_now), step_params.rest_inset_m)
                 # eq. 9's knee/ankle symmetry assumes side-by-side feet: not on a stepped stance
                 # the capture point may still be out (the step's slack): the QP, not the
                 # pendulum's bound, decides from here (a fall if it finds no solution)
