@@ -36,7 +36,8 @@ DURATIONS_S = (0.1, 0.4)
 STILL_MPS = 0.02
 """A clip ends still when its final CoM speed is below this [m/s]."""
 END_TILT_DEG = 10.0
-"""A foot tilted more than this in the last frame is counted as left on its toe [deg]."""
+"""A foot tilted more than this in the last frame is counted as left on an edge (its toe or
+its heel) [deg]."""
 
 _WALKS: dict = {}
 
@@ -72,14 +73,22 @@ def _run(job) -> dict:
 
     d = rig.model.createData()
     pin.framesForwardKinematics(rig.model, d, res.clip.q[-1])
-    # the most tilted foot in the last frame (a foot left on its toe) [deg]
-    end_tilt = max(math.degrees(sole_tilt(d.oMf[rig.sole_frame(f)])) for f in rig.feet)
+    # the most tilted foot in the last frame [deg], and the edge it stands on: its toe (its
+    # lowest outline points ahead of the sole's middle) or its heel
+    import numpy as np
+
+    from animtool.stepping.planner import sole_points_world
+
+    tilt, foot = max((math.degrees(sole_tilt(d.oMf[rig.sole_frame(f)])), f.name) for f in rig.feet)
+    z = sole_points_world(rig, foot, d.oMf[rig.sole_frame(foot)])[:, 2]
+    sole_x = np.asarray(rig.segment(foot).sole_m)[:, 0]
+    on = "toe" if sole_x[z <= z.min() + 1e-3].mean() > sole_x.mean() else "heel"
     return {"clip": stem, "moment": moment, "from": side, "impulse_Ns": round(rep["impulse_Ns"], 3),
             "at_s": round(at, 4), "outcome": rep["outcome"], "feet_down": rep["walk"]["feet_down"],
             "steps": sum(1 for s in rep["steps"] if s.get("touchdown_s") is not None),
             "final_com_speed_mps": round(rep["metrics"]["final_com_speed_mps"], 4),
             "fall_reason": rep["fall_reason"], "check": None if audit is None else audit.violations,
-            "end_foot_tilt_deg": round(end_tilt, 1)}
+            "end_foot_tilt_deg": round(tilt, 1), "end_foot_on": on}
 
 
 def main(argv=None) -> int:
@@ -122,9 +131,14 @@ def main(argv=None) -> int:
             print(f"from {side:6s} {J:3.0f} Ns: {len(still)} of {len(sel)} end still, {len(clean)} of them "
                   f"pass the check; {sum(r['outcome'] == 'fell' for r in sel)} fall")
     still = [r for r in rows if r["outcome"] != "fell" and r["final_com_speed_mps"] < STILL_MPS]
-    tilted = [r["end_foot_tilt_deg"] for r in still if r["end_foot_tilt_deg"] > END_TILT_DEG]
+    tilted = [r for r in still if r["end_foot_tilt_deg"] > END_TILT_DEG]
+    parts = []
+    for on in ("toe", "heel"):
+        t = [r["end_foot_tilt_deg"] for r in tilted if r["end_foot_on"] == on]
+        if t:
+            parts.append(f"{len(t)} on a {on}, {min(t):.0f}-{max(t):.0f} deg")
     print(f"{len(tilted)} of the {len(still)} that end still end on a foot tilted more than {END_TILT_DEG:g} deg"
-          + (f" ({min(tilted):.0f}-{max(tilted):.0f} deg: left on its toe)" if tilted else ""))
+          + (f" ({'; '.join(parts)})" if parts else ""))
     fig16 = _fig16(load_rig(), shared / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh", a.sets)
     (out / "walk_pushes.json").write_text(json.dumps({"table": rows, "fig16": fig16}, indent=2) + "\n")
     print(f"fig. 16 (CMU 16_15, left mid-stance, the shipped preset): {fig16['outcome']}, final CoM speed "

@@ -387,6 +387,41 @@ def test_a_stepped_body_ends_upright(rig, clips, name):
         assert math.degrees(math.acos(float(np.clip(up[2], -1, 1)))) < 12.0, seg
 
 
+def test_a_rolled_foot_rows_match_its_motion(rig, standing):
+    """:class:`RolledFoot`'s rows: the edge point's Jacobian gives its velocity and the
+    roll row the roll's rate (finite differences of forward kinematics), the roll is
+    measured from the flat orientation about the edge axis."""
+    from animtool.stepping.planner import sole_points_world
+    from animtool.stepping.runner import RolledFoot
+
+    foot = "LeftFoot"
+    fid = rig.sole_frame(foot)
+    model, data = rig.model, rig.model.createData()
+    pin.framesForwardKinematics(model, data, standing)
+    M = data.oMf[fid].copy()
+    sole = np.asarray(rig.segment(foot).sole_m)
+    toe = sole_points_world(rig, foot, M)[np.isclose(sole[:, 0], sole[:, 0].max())].mean(axis=0)
+    yaw_axis = M.rotation[:, 1]  # the foot's own y axis, horizontal when flat: toes-down is +
+    axis = yaw_axis / np.linalg.norm(yaw_axis)
+    rf = RolledFoot(name=foot, frame_id=fid, edge_local=np.asarray(M.actInv(toe)), edge_ref_m=toe, axis=axis,
+                    R_flat=np.array(M.rotation))
+    rng = np.random.default_rng(3)
+    v = rng.normal(scale=0.5, size=model.nv)
+    rows = rf.rows(pin, model, data, standing, v, kp=0.0, kd=0.0, brake=300.0, dt=1 / 240, max_roll_rad=1.2)
+    h = 1e-6
+
+    def state(q):
+        pin.framesForwardKinematics(model, data, q)
+        Mq = data.oMf[fid]
+        return Mq.act(rf.edge_local), float(pin.log3(Mq.rotation @ rf.R_flat.T) @ axis)
+
+    (p1, r1), (p0, r0) = state(pin.integrate(model, standing, v * h)), state(pin.integrate(model, standing, -v * h))
+    assert np.allclose(rows.J[0:3] @ v, (p1 - p0) / (2 * h), atol=1e-6)
+    assert math.isclose(float(rows.J[5] @ v), (r1 - r0) / (2 * h), abs_tol=1e-6)
+    assert abs(rows.roll_rad) < 1e-9  # flat: no roll
+    assert math.isclose(rows.roll_rate_rad_s, float(rows.J[5] @ v), abs_tol=1e-12)
+
+
 def test_stepped_clip_passes_the_30fps_check(rig, clips):
     """Issue 4's bar: the 120 Ns clip's own dynamics (RNEA on its 30 fps differences) keep
     the ZMP in the support, the feet still, friction and joint ranges kept."""

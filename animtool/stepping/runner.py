@@ -290,42 +290,22 @@ class StepRunner:
             self.rolling = False
             self.stance_ref = self.fc.foot_refs(q, [self.plan.stance])[0]
 
+    def rolled_foot(self) -> "RolledFoot | None":
+        """The stance foot's roll as :class:`RolledFoot` (None while it is flat)."""
+        if not self.rolling:
+            return None
+        return RolledFoot(name=self.plan.stance, frame_id=self.stance_fid, edge_local=np.array(self.edge_local),
+                          edge_ref_m=np.array(self.edge_ref), axis=np.array(self.edge_axis),
+                          R_flat=np.array(self.stance_ref.oMref.rotation))
+
     def _edge_rows(self, q: np.ndarray, v: np.ndarray) -> None:
         """The rolling stance foot's rows for :class:`EdgeRoll` (see there)."""
-        pin = self.pin
-        model, data = self.model, self.data
         bp = self.bp
-        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        J = pin.getFrameJacobian(model, data, self.stance_fid, LWA)
-        acc = pin.getFrameClassicalAcceleration(model, data, self.stance_fid, LWA)
-        M = data.oMf[self.stance_fid]
-        r = M.rotation @ self.edge_local
-        w = J[3:6] @ v
-        ve = J[0:3] @ v + np.cross(w, r)
-        Je = J[0:3] - _skew(r) @ J[3:6]
-        drift_e = np.array(acc.linear) + np.cross(np.array(acc.angular), r) + np.cross(w, np.cross(w, r))
-        e_pos = (M.translation + r) - self.edge_ref
-        a = self.edge_axis
-        b1 = np.cross(a, [0.0, 0.0, 1.0])
-        b1 = b1 / np.linalg.norm(b1) if np.linalg.norm(b1) > 1e-9 else np.array([1.0, 0.0, 0.0])
-        b2 = np.cross(a, b1)
-        P = np.vstack([b1, b2])
-        rot = pin.log3(M.rotation @ self.stance_ref.oMref.rotation.T)
-        phi, phid = float(rot @ a), float(w @ a)
-        rhs_e = -drift_e - bp.foot_kp_per_s2 * e_pos - bp.foot_kd_per_s * ve
-        rhs_p = P @ (-np.array(acc.angular) - bp.foot_kp_per_s2 * rot - bp.foot_kd_per_s * w)
-        roll_drift = float(a @ np.array(acc.angular))
-        lo_roll = brake_lower(phi, phid, 0.0, bp.joint_brake_rad_s2, self.dt) - roll_drift
-        # ... and at most max_roll_rad (the toes' range), braked like a joint limit
-        hi_roll = -brake_lower(-phi, -phid, -self.params.max_roll_rad, bp.joint_brake_rad_s2, self.dt) - roll_drift
-        hi_roll = max(hi_roll, lo_roll)
-        self.ctx.edge_J = np.vstack([Je, P @ J[3:6], a @ J[3:6]])
-        self.ctx.edge_lb = np.concatenate([rhs_e, rhs_p, [lo_roll]])
-        self.ctx.edge_ub = np.concatenate([rhs_e, rhs_p, [hi_roll]])
-        self.roll, self.roll_rate = phi, phid
+        rows = self.rolled_foot().rows(self.pin, self.model, self.data, q, v, kp=bp.foot_kp_per_s2,
+                                       kd=bp.foot_kd_per_s, brake=bp.joint_brake_rad_s2, dt=self.dt,
+                                       max_roll_rad=self.params.max_roll_rad)
+        self.ctx.edge_J, self.ctx.edge_lb, self.ctx.edge_ub = rows.J, rows.lb, rows.ub
+        self.roll, self.roll_rate = rows.roll_rad, rows.roll_rate_rad_s
 
     def _task_targets(self, t: float, q: np.ndarray, v: np.ndarray, fq) -> tuple[float, float]:
         """Fill the context's task targets at time ``t``; returns the CoM and toe errors [m]."""
@@ -540,6 +520,72 @@ def edge_strip(rig, foot: str, oMsole, edge_point: np.ndarray, axis: np.ndarray,
         t = (pts[:, :2] - edge_point[:2]) @ axis[:2]
         on = np.array([edge_point[:2] + t.min() * axis[:2], edge_point[:2] + t.max() * axis[:2]])
     return np.vstack([on, on + strip_m * n[:2]])
+
+
+@dataclass
+class EdgeRows:
+    """A rolled foot's rows at one step (:class:`~animtool.stepping.upper_body.EdgeRoll`):
+    ``J`` (6, nv) and bounds ``lb``, ``ub`` (edge point 3, across-axis rotation 2, roll 1);
+    the roll [rad] and its rate [rad/s]; ``roll_drift`` the roll's angular acceleration
+    at qdd = 0 [rad/s^2] (the roll row's acceleration is ``J[5] qdd + roll_drift``)."""
+
+    J: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    roll_rad: float
+    roll_rate_rad_s: float
+    roll_drift: float
+
+
+@dataclass
+class RolledFoot:
+    """A foot rolled over a sole edge (heel-off): the edge's floor line through
+    ``edge_ref_m`` (world) along ``axis`` (unit, horizontal, a positive roll lifts the
+    rest of the foot), ``edge_local`` the edge point in the sole frame, ``R_flat`` the
+    sole's orientation at zero roll (flat on the floor, world)."""
+
+    name: str
+    frame_id: int
+    edge_local: np.ndarray
+    edge_ref_m: np.ndarray
+    axis: np.ndarray
+    R_flat: np.ndarray
+
+    def rows(self, pin, model, data, q: np.ndarray, v: np.ndarray, *, kp: float, kd: float, brake: float,
+             dt: float, max_roll_rad: float) -> EdgeRows:
+        """The edge point and the across-axis rotation held (Baumgarte, gains ``kp``
+        [1/s^2], ``kd`` [1/s]), the roll kept in [0, ``max_roll_rad``] (braked at
+        ``brake`` rad/s^2 like a joint limit)."""
+        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        J = pin.getFrameJacobian(model, data, self.frame_id, LWA)
+        acc = pin.getFrameClassicalAcceleration(model, data, self.frame_id, LWA)
+        M = data.oMf[self.frame_id]
+        r = M.rotation @ self.edge_local
+        w = J[3:6] @ v
+        ve = J[0:3] @ v + np.cross(w, r)
+        Je = J[0:3] - _skew(r) @ J[3:6]
+        drift_e = np.array(acc.linear) + np.cross(np.array(acc.angular), r) + np.cross(w, np.cross(w, r))
+        e_pos = (M.translation + r) - self.edge_ref_m
+        a = self.axis
+        b1 = np.cross(a, [0.0, 0.0, 1.0])
+        b1 = b1 / np.linalg.norm(b1) if np.linalg.norm(b1) > 1e-9 else np.array([1.0, 0.0, 0.0])
+        b2 = np.cross(a, b1)
+        P = np.vstack([b1, b2])
+        rot = pin.log3(M.rotation @ self.R_flat.T)
+        phi, phid = float(rot @ a), float(w @ a)
+        rhs_e = -drift_e - kp * e_pos - kd * ve
+        rhs_p = P @ (-np.array(acc.angular) - kp * rot - kd * w)
+        roll_drift = float(a @ np.array(acc.angular))
+        lo_roll = brake_lower(phi, phid, 0.0, brake, dt) - roll_drift
+        # ... and at most max_roll_rad (the toes' range), braked like a joint limit
+        hi_roll = -brake_lower(-phi, -phid, -max_roll_rad, brake, dt) - roll_drift
+        hi_roll = max(hi_roll, lo_roll)
+        return EdgeRows(J=np.vstack([Je, P @ J[3:6], a @ J[3:6]]), lb=np.concatenate([rhs_e, rhs_p, [lo_roll]]),
+                        ub=np.concatenate([rhs_e, rhs_p, [hi_roll]]), roll_rad=phi, roll_rate_rad_s=phid,
+                        roll_drift=roll_drift)
 
 
 def _skew(r: np.ndarray) -> np.ndarray:
