@@ -8,7 +8,8 @@ foot's stance (heel strike + 50 ms, mid-stance, toe-off - 50 ms) and each side t
 pusher stands on, the shipped ``walk-push-behind-120Ns`` preset (300 N) for 0.1 s (30 Ns)
 and 0.4 s (120 Ns): outcome, steps taken, final CoM speed, the fall's reason and the
 independent audit of the frames after the push (``animtool check``'s
-:func:`animtool.audit.audit_clip`). Writes ``walk_pushes.json`` and prints the table with,
+:func:`animtool.audit.audit_clip`), and that audit's ZMP against only the soles' parts on
+the floor (:func:`_on_the_floor_only`). Writes ``walk_pushes.json`` and prints the table with,
 per side and impulse, how many end still and how many of those pass the audit, then the
 README's fig. 16 figures for the shipped preset on CMU 16_15 (step lengths, the opposite
 arm, the second step, the audit after the push), and draws the table as ``walk_pushes.png``
@@ -88,7 +89,50 @@ def _run(job) -> dict:
             "steps": sum(1 for s in rep["steps"] if s.get("touchdown_s") is not None),
             "final_com_speed_mps": round(rep["metrics"]["final_com_speed_mps"], 4),
             "fall_reason": rep["fall_reason"], "check": None if audit is None else audit.violations,
-            "end_foot_tilt_deg": round(tilt, 1), "end_foot_on": on}
+            "end_foot_tilt_deg": round(tilt, 1), "end_foot_on": on,
+            **({} if audit is None else _on_the_floor_only(rig, res.clip.q, audit, i + 1, res.clip.frames - 1))}
+
+
+ON_FLOOR_M = 0.01
+"""Sole outline points lower than this count as touching the floor [m] (the audit's contact height)."""
+
+
+def _on_the_floor_only(rig, Q, audit, lo: int, hi: int) -> dict:
+    """The audit's ZMP (from the frames) against a stricter support than ``check``'s: of
+    each foot in contact only its outline points below :data:`ON_FLOOR_M` and, for a foot
+    tilted more than 2 deg, a 2 cm strip along its lowest edge (the generator's own
+    rolled-foot support); ``check`` takes a contacting foot's whole outline, so a walk's
+    foot held on its heel or toe at the takeover lends support under its lifted part.
+    Returns the worst excursion [mm] and the frames more than 5 mm out."""
+    import math
+
+    import numpy as np
+    import pinocchio as pin
+
+    from animtool.balance.frame import convex_hull_ccw, polygon_edges, signed_distance_inside
+    from animtool.stepping.planner import contact_polygon, sole_points_world
+
+    pf = audit.per_frame
+    d = rig.model.createData()
+    worst, n = 0.0, 0
+    for k in range(lo, hi):
+        z = pf["zmp_xy_m"][k]
+        if not np.all(np.isfinite(z)):
+            continue
+        pin.framesForwardKinematics(rig.model, d, Q[k])
+        parts = []
+        for j, f in enumerate(rig.feet):
+            if not pf["contacts"][k][j]:
+                continue
+            M = d.oMf[rig.sole_frame(f)]
+            P = sole_points_world(rig, f.name, M)
+            parts.append(contact_polygon(rig, f.name, M, flat_roll_rad=math.radians(2.0), strip_m=0.02))
+            if (P[:, 2] < ON_FLOOR_M).any():
+                parts.append(P[P[:, 2] < ON_FLOOR_M][:, :2])
+        if parts:
+            out = -signed_distance_inside(polygon_edges(convex_hull_ccw(np.vstack(parts))), z)
+            worst, n = max(worst, out), n + (out > 0.005)
+    return {"floor_only_zmp_out_mm": round(worst * 1000, 1), "floor_only_frames_out": int(n)}
 
 
 def main(argv=None) -> int:
@@ -139,6 +183,13 @@ def main(argv=None) -> int:
             parts.append(f"{len(t)} on a {on}, {min(t):.0f}-{max(t):.0f} deg")
     print(f"{len(tilted)} of the {len(still)} that end still end on a foot tilted more than {END_TILT_DEG:g} deg"
           + (f" ({'; '.join(parts)})" if parts else ""))
+    off = [r for r in still if r.get("floor_only_frames_out", 0) > 0]
+    if off:
+        n = sorted(r["floor_only_frames_out"] for r in off)
+        print(f"{len(off)} of the {len(still)} that end still ({sum(1 for r in off if r['check'] == [])} of them passing "
+              f"the check) have the ZMP more than 5 mm beyond the soles' parts on the floor on {n[0]}-{n[-1]} frames "
+              f"(worst {max(r['floor_only_zmp_out_mm'] for r in off):.0f} mm): a foot held on its heel or toe lends "
+              f"support under its lifted part")
     fig16 = _fig16(load_rig(), shared / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh", a.sets)
     (out / "walk_pushes.json").write_text(json.dumps({"table": rows, "fig16": fig16}, indent=2) + "\n")
     print(f"fig. 16 (CMU 16_15, left mid-stance, the shipped preset): {fig16['outcome']}, final CoM speed "
