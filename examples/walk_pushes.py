@@ -74,16 +74,11 @@ def _run(job) -> dict:
 
     d = rig.model.createData()
     pin.framesForwardKinematics(rig.model, d, res.clip.q[-1])
-    # the most tilted foot in the last frame [deg], and the edge it stands on: its toe (its
-    # lowest outline points ahead of the sole's middle) or its heel
-    import numpy as np
-
-    from animtool.stepping.planner import sole_points_world
+    # the most tilted foot in the last frame [deg], and the edge it stands on (toe or heel)
+    from animtool.stepping.planner import low_edge_ahead
 
     tilt, foot = max((math.degrees(sole_tilt(d.oMf[rig.sole_frame(f)])), f.name) for f in rig.feet)
-    z = sole_points_world(rig, foot, d.oMf[rig.sole_frame(foot)])[:, 2]
-    sole_x = np.asarray(rig.segment(foot).sole_m)[:, 0]
-    on = "toe" if sole_x[z <= z.min() + 1e-3].mean() > sole_x.mean() else "heel"
+    on = "toe" if low_edge_ahead(rig, foot, d.oMf[rig.sole_frame(foot)]) else "heel"
     return {"clip": stem, "moment": moment, "from": side, "impulse_Ns": round(rep["impulse_Ns"], 3),
             "at_s": round(at, 4), "outcome": rep["outcome"], "feet_down": rep["walk"]["feet_down"],
             "steps": sum(1 for s in rep["steps"] if s.get("touchdown_s") is not None),
@@ -93,28 +88,33 @@ def _run(job) -> dict:
             **({} if audit is None else _on_the_floor_only(rig, res.clip.q, audit, i + 1, res.clip.frames - 1))}
 
 
-ON_FLOOR_M = 0.01
-"""Sole outline points lower than this count as touching the floor [m] (the audit's contact height)."""
+TILTED_DEG = 2.0
+"""In :func:`_on_the_floor_only`, a foot tilted more than this supports along its lowest
+edge only (a strip ``step.edge_strip_m`` deep, the generator's rolled-foot support) [deg]."""
 
 
 def _on_the_floor_only(rig, Q, audit, lo: int, hi: int) -> dict:
     """The audit's ZMP (from the frames) against a stricter support than ``check``'s: of
-    each foot in contact only its outline points below :data:`ON_FLOOR_M` and, for a foot
-    tilted more than 2 deg, a 2 cm strip along its lowest edge (the generator's own
-    rolled-foot support); ``check`` takes a contacting foot's whole outline, so a walk's
-    foot held on its heel or toe at the takeover lends support under its lifted part.
-    Returns the worst excursion [mm] and the frames more than 5 mm out."""
+    each foot in contact only its outline points below the audit's contact height and, for
+    a foot tilted more than :data:`TILTED_DEG`, a strip along its lowest edge; ``check``
+    takes a contacting foot's whole outline, so a walk's foot held on its heel or toe at
+    the takeover lends support under its lifted part. Returns the worst excursion [mm],
+    the frames beyond the audit's ZMP tolerance, and how long after the takeover the last
+    of them is [s]."""
     import math
 
     import numpy as np
     import pinocchio as pin
 
+    from animtool.audit import AuditLimits
     from animtool.balance.frame import convex_hull_ccw, polygon_edges, signed_distance_inside
+    from animtool.stepping.params import StepParams
     from animtool.stepping.planner import contact_polygon, sole_points_world
 
+    limits, strip_m = AuditLimits(), StepParams().edge_strip_m
     pf = audit.per_frame
     d = rig.model.createData()
-    worst, n = 0.0, 0
+    worst, n, last = 0.0, 0, None
     for k in range(lo, hi):
         z = pf["zmp_xy_m"][k]
         if not np.all(np.isfinite(z)):
@@ -126,13 +126,17 @@ def _on_the_floor_only(rig, Q, audit, lo: int, hi: int) -> dict:
                 continue
             M = d.oMf[rig.sole_frame(f)]
             P = sole_points_world(rig, f.name, M)
-            parts.append(contact_polygon(rig, f.name, M, flat_roll_rad=math.radians(2.0), strip_m=0.02))
-            if (P[:, 2] < ON_FLOOR_M).any():
-                parts.append(P[P[:, 2] < ON_FLOOR_M][:, :2])
+            parts.append(contact_polygon(rig, f.name, M, flat_roll_rad=math.radians(TILTED_DEG), strip_m=strip_m))
+            on = P[:, 2] < limits.contact_height_m
+            if on.any():
+                parts.append(P[on][:, :2])
         if parts:
             out = -signed_distance_inside(polygon_edges(convex_hull_ccw(np.vstack(parts))), z)
-            worst, n = max(worst, out), n + (out > 0.005)
-    return {"floor_only_zmp_out_mm": round(worst * 1000, 1), "floor_only_frames_out": int(n)}
+            worst = max(worst, out)
+            if out > limits.zmp_tolerance_m:
+                n, last = n + 1, k
+    return {"floor_only_zmp_out_mm": round(worst * 1000, 1), "floor_only_frames_out": int(n),
+            "floor_only_last_out_s": None if last is None else round((last - lo + 1) / audit.fps, 3)}
 
 
 def main(argv=None) -> int:
@@ -186,10 +190,11 @@ def main(argv=None) -> int:
     off = [r for r in still if r.get("floor_only_frames_out", 0) > 0]
     if off:
         n = sorted(r["floor_only_frames_out"] for r in off)
+        late = max(r["floor_only_last_out_s"] for r in off)
         print(f"{len(off)} of the {len(still)} that end still ({sum(1 for r in off if r['check'] == [])} of them passing "
               f"the check) have the ZMP more than 5 mm beyond the soles' parts on the floor on {n[0]}-{n[-1]} frames "
-              f"(worst {max(r['floor_only_zmp_out_mm'] for r in off):.0f} mm): a foot held on its heel or toe lends "
-              f"support under its lifted part")
+              f"(worst {max(r['floor_only_zmp_out_mm'] for r in off):.0f} mm), the last of them at most {late:.2f} s "
+              f"after the takeover: a foot held on its heel or toe lends support under its lifted part")
     fig16 = _fig16(load_rig(), shared / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh", a.sets)
     (out / "walk_pushes.json").write_text(json.dumps({"table": rows, "fig16": fig16}, indent=2) + "\n")
     print(f"fig. 16 (CMU 16_15, left mid-stance, the shipped preset): {fig16['outcome']}, final CoM speed "

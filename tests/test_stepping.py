@@ -389,8 +389,8 @@ def test_a_stepped_body_ends_upright(rig, clips, name):
 
 def test_a_rolled_foot_rows_match_its_motion(rig, standing):
     """:class:`RolledFoot`'s rows: the edge point's Jacobian gives its velocity and the
-    roll row the roll's rate (finite differences of forward kinematics), the roll is
-    measured from the flat orientation about the edge axis."""
+    roll row the roll's rate (finite differences of forward kinematics); the roll is the
+    turn from ``R_flat`` about the edge axis (here the standing foot taken as 0.3 rad from it)."""
     from animtool.stepping.planner import sole_points_world
     from animtool.stepping.runner import RolledFoot
 
@@ -401,10 +401,10 @@ def test_a_rolled_foot_rows_match_its_motion(rig, standing):
     M = data.oMf[fid].copy()
     sole = np.asarray(rig.segment(foot).sole_m)
     toe = sole_points_world(rig, foot, M)[np.isclose(sole[:, 0], sole[:, 0].max())].mean(axis=0)
-    yaw_axis = M.rotation[:, 1]  # the foot's own y axis, horizontal when flat: toes-down is +
-    axis = yaw_axis / np.linalg.norm(yaw_axis)
+    axis = M.rotation[:, 1] / np.linalg.norm(M.rotation[:, 1])  # the foot's own y: + turns the toes down
+    roll = 0.3
     rf = RolledFoot(name=foot, frame_id=fid, edge_local=np.asarray(M.actInv(toe)), edge_ref_m=toe, axis=axis,
-                    R_flat=np.array(M.rotation))
+                    R_flat=pin.exp3(-axis * roll) @ M.rotation)
     rng = np.random.default_rng(3)
     v = rng.normal(scale=0.5, size=model.nv)
     rows = rf.rows(pin, model, data, standing, v, kp=0.0, kd=0.0, brake=300.0, dt=1 / 240, max_roll_rad=1.2)
@@ -418,8 +418,8 @@ def test_a_rolled_foot_rows_match_its_motion(rig, standing):
     (p1, r1), (p0, r0) = state(pin.integrate(model, standing, v * h)), state(pin.integrate(model, standing, -v * h))
     assert np.allclose(rows.J[0:3] @ v, (p1 - p0) / (2 * h), atol=1e-6)
     assert math.isclose(float(rows.J[5] @ v), (r1 - r0) / (2 * h), abs_tol=1e-6)
-    assert abs(rows.roll_rad) < 1e-9  # flat: no roll
-    assert math.isclose(rows.roll_rate_rad_s, float(rows.J[5] @ v), abs_tol=1e-12)
+    assert math.isclose(rows.roll_rate_rad_s, (r1 - r0) / (2 * h), abs_tol=1e-6)
+    assert math.isclose(rows.roll_rad, roll, abs_tol=1e-9)
 
 
 def test_stepped_clip_passes_the_30fps_check(rig, clips):

@@ -93,12 +93,19 @@ def foot_flat(rig, foot: str, oMsole, flat_roll_rad: float):
     strike, ``check``: "sole 198 mm below the floor")."""
     if not (flat_roll_rad < sole_tilt(oMsole) < HEEL_STRIKE_MAX_RAD):
         return oMsole
-    pts = sole_points_world(rig, foot, oMsole)
-    seg = rig.segment(foot)
-    low = pts[:, 2] <= pts[:, 2].min() + 1e-3
-    if float(np.mean(np.asarray(seg.sole_m)[low, 0])) >= float(np.mean(np.asarray(seg.sole_m)[:, 0])):
+    if low_edge_ahead(rig, foot, oMsole):
         return oMsole  # on the toes or an edge: a roll
     return level_on_the_floor(oMsole)
+
+
+def low_edge_ahead(rig, foot: str, oMsole) -> bool:
+    """Whether a tilted sole's lowest outline points (within 1 mm of the lowest) lie, on
+    average, at or ahead of the outline's middle along the foot: the foot stands on its
+    toe (or a side edge), not on its heel."""
+    pts = sole_points_world(rig, foot, oMsole)
+    x = np.asarray(rig.segment(foot).sole_m)[:, 0]
+    low = pts[:, 2] <= pts[:, 2].min() + 1e-3
+    return float(np.mean(x[low])) >= float(np.mean(x))
 
 
 def sole_tilt(oMsole) -> float:

@@ -294,9 +294,9 @@ class StepRunner:
         """The stance foot's roll as :class:`RolledFoot` (None while it is flat)."""
         if not self.rolling:
             return None
-        return RolledFoot(name=self.plan.stance, frame_id=self.stance_fid, edge_local=np.array(self.edge_local),
-                          edge_ref_m=np.array(self.edge_ref), axis=np.array(self.edge_axis),
-                          R_flat=np.array(self.stance_ref.oMref.rotation))
+        return RolledFoot(name=self.plan.stance, frame_id=self.stance_fid, edge_local=np.asarray(self.edge_local),
+                          edge_ref_m=np.asarray(self.edge_ref), axis=np.asarray(self.edge_axis),
+                          R_flat=np.asarray(self.stance_ref.oMref.rotation))
 
     def _edge_rows(self, q: np.ndarray, v: np.ndarray) -> None:
         """The rolling stance foot's rows for :class:`EdgeRoll` (see there)."""
