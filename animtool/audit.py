@@ -31,6 +31,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from .balance.frame import part_below
 from .conventions import GRAVITY_MPS2
 
 
@@ -55,7 +56,8 @@ class AuditLimits:
     friction_ratio: float = 0.8
     """Largest horizontal / vertical ground force ratio."""
     contact_height_m: float = 0.01
-    """A sole whose lowest point is below this is in contact [m] ..."""
+    """A sole whose lowest point is below this is in contact [m], and only its part below
+    this supports (a foot on its heel or toe bears no weight under its lifted part) ..."""
     contact_speed_mps: float = 0.15
     """... and its lowest point slower than this [m/s] (the lowest point: a foot rolling
     over its toes is in contact)."""
@@ -326,7 +328,11 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
             Fg, Mo = np.array(w.linear), np.array(w.angular)
         fz[i] = Fg[2]
         in_contact = [f.name for f in feet if contact[f.name][i]]
-        window = [sole_pts[f.name][j][:, :2] for f in feet for j in (i - 1, i, i + 1)
+        # the support: of each foot in contact (at this frame or a neighbour, whose
+        # differences the wrench comes from) the part of its sole within the contact
+        # height of the floor: a foot held on its heel or toe bears no weight under the
+        # rest of its outline
+        window = [part_below(sole_pts[f.name][j], limits.contact_height_m) for f in feet for j in (i - 1, i, i + 1)
                   if 0 <= j < F and contact[f.name][j]]
         if Fg[2] <= 1e-6 or not in_contact:
             continue
@@ -395,7 +401,8 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     com_speed = np.linalg.norm(np.gradient(com, 1.0 / fps, axis=0), axis=1) if F > 1 else np.zeros(F)
     n_end = max(1, int(round(0.1 * fps)))
     final_speed = float(np.mean(com_speed[-n_end:]))
-    final_poly = _hull(np.vstack([sole_pts[f.name][-1][:, :2] for f in feet if contact[f.name][-1]])) \
+    final_poly = _hull(np.vstack([part_below(sole_pts[f.name][-1], limits.contact_height_m)
+                                  for f in feet if contact[f.name][-1]])) \
         if any(contact[f.name][-1] for f in feet) else np.zeros((0, 2))
     final_com_out = distance_outside(final_poly, com[-1, :2]) if len(final_poly) >= 3 else math.inf
 

@@ -146,7 +146,7 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     (default ``step.t_step_s``; :func:`animtool.walking.late_swing_time`)."""
     import pinocchio as pin
 
-    from .stepping.planner import plan_step
+    from .stepping.planner import heel_down, plan_step
     from .stepping.runner import StepRunner
 
     clip_cfg = preset.clip
@@ -170,6 +170,8 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
     feet = fc.foot_refs(q_start, list(feet_down) if feet_down is not None else None)
     if not feet:
         raise ValueError("no foot on the floor at the start")
+    # a foot taken over on its heel (a walk just after heel strike) comes down flat
+    feet = [heel_down(rig, f, t0_s) for f in feet]
     airborne = None  # single support: the foot in the air steps at once (mode 2)
     if len(feet) < len(rig.feet):
         airborne = next(f.name for f in rig.feet if f.name not in {r.name for r in feet})

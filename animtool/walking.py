@@ -15,7 +15,10 @@ Strategy
        tries first, and the step it may need is planned for the trailing foot first (the
        one about to swing; the leading foot steps if only its step can stop the body);
        with one foot down the foot in the air steps at once (mode 2), its landing point
-       from the pendulum.
+       from the pendulum. A held foot supports only where it is on the floor
+       (:func:`animtool.balance.frame.supporting_part`): a leading foot on its heel
+       comes down flat about its heel (:func:`animtool.stepping.planner.heel_down`), a
+       trailing foot on its toe supports along its toe.
     4. Push directions (``from: behind`` ...) are relative to the walker's heading at the
        takeover (the pelvis's yaw), so "behind" pushes along the walk.
 

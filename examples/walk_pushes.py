@@ -8,9 +8,9 @@ foot's stance (heel strike + 50 ms, mid-stance, toe-off - 50 ms) and each side t
 pusher stands on, the shipped ``walk-push-behind-120Ns`` preset (300 N) for 0.1 s (30 Ns)
 and 0.4 s (120 Ns): outcome, steps taken, final CoM speed, the fall's reason and the
 independent audit of the frames after the push (``animtool check``'s
-:func:`animtool.audit.audit_clip`), and that audit's ZMP against only the soles' parts on
-the floor (:func:`_on_the_floor_only`). Writes ``walk_pushes.json`` and prints the table with,
-per side and impulse, how many end still and how many of those pass the audit, then the
+:func:`animtool.audit.audit_clip`). Writes ``walk_pushes.json`` and prints the table with,
+per side and impulse, how many end still and how many of those pass the audit and what
+fails the audit in the others, then the
 README's fig. 16 figures for the shipped preset on CMU 16_15 (step lengths, the opposite
 arm, the second step, the audit after the push), and draws the table as ``walk_pushes.png``
 (one cell per push, coloured by the outcome; needs ``animtool[plots]``). About 6 minutes
@@ -84,59 +84,7 @@ def _run(job) -> dict:
             "steps": sum(1 for s in rep["steps"] if s.get("touchdown_s") is not None),
             "final_com_speed_mps": round(rep["metrics"]["final_com_speed_mps"], 4),
             "fall_reason": rep["fall_reason"], "check": None if audit is None else audit.violations,
-            "end_foot_tilt_deg": round(tilt, 1), "end_foot_on": on,
-            **({} if audit is None else _on_the_floor_only(rig, res.clip.q, audit, i + 1, res.clip.frames - 1))}
-
-
-TILTED_DEG = 2.0
-"""In :func:`_on_the_floor_only`, a foot tilted more than this supports along its lowest
-edge only (a strip ``step.edge_strip_m`` deep, the generator's rolled-foot support) [deg]."""
-
-
-def _on_the_floor_only(rig, Q, audit, lo: int, hi: int) -> dict:
-    """The audit's ZMP (from the frames) against a stricter support than ``check``'s: of
-    each foot in contact only its outline points below the audit's contact height and, for
-    a foot tilted more than :data:`TILTED_DEG`, a strip along its lowest edge; ``check``
-    takes a contacting foot's whole outline, so a walk's foot held on its heel or toe at
-    the takeover lends support under its lifted part. Returns the worst excursion [mm],
-    the frames beyond the audit's ZMP tolerance, and how long after the takeover the last
-    of them is [s]."""
-    import math
-
-    import numpy as np
-    import pinocchio as pin
-
-    from animtool.audit import AuditLimits
-    from animtool.balance.frame import convex_hull_ccw, polygon_edges, signed_distance_inside
-    from animtool.stepping.params import StepParams
-    from animtool.stepping.planner import contact_polygon, sole_points_world
-
-    limits, strip_m = AuditLimits(), StepParams().edge_strip_m
-    pf = audit.per_frame
-    d = rig.model.createData()
-    worst, n, last = 0.0, 0, None
-    for k in range(lo, hi):
-        z = pf["zmp_xy_m"][k]
-        if not np.all(np.isfinite(z)):
-            continue
-        pin.framesForwardKinematics(rig.model, d, Q[k])
-        parts = []
-        for j, f in enumerate(rig.feet):
-            if not pf["contacts"][k][j]:
-                continue
-            M = d.oMf[rig.sole_frame(f)]
-            P = sole_points_world(rig, f.name, M)
-            parts.append(contact_polygon(rig, f.name, M, flat_roll_rad=math.radians(TILTED_DEG), strip_m=strip_m))
-            on = P[:, 2] < limits.contact_height_m
-            if on.any():
-                parts.append(P[on][:, :2])
-        if parts:
-            out = -signed_distance_inside(polygon_edges(convex_hull_ccw(np.vstack(parts))), z)
-            worst = max(worst, out)
-            if out > limits.zmp_tolerance_m:
-                n, last = n + 1, k
-    return {"floor_only_zmp_out_mm": round(worst * 1000, 1), "floor_only_frames_out": int(n),
-            "floor_only_last_out_s": None if last is None else round((last - lo + 1) / audit.fps, 3)}
+            "end_foot_tilt_deg": round(tilt, 1), "end_foot_on": on}
 
 
 def main(argv=None) -> int:
@@ -187,14 +135,13 @@ def main(argv=None) -> int:
             parts.append(f"{len(t)} on a {on}, {min(t):.0f}-{max(t):.0f} deg")
     print(f"{len(tilted)} of the {len(still)} that end still end on a foot tilted more than {END_TILT_DEG:g} deg"
           + (f" ({'; '.join(parts)})" if parts else ""))
-    off = [r for r in still if r.get("floor_only_frames_out", 0) > 0]
-    if off:
-        n = sorted(r["floor_only_frames_out"] for r in off)
-        late = max(r["floor_only_last_out_s"] for r in off)
-        print(f"{len(off)} of the {len(still)} that end still ({sum(1 for r in off if r['check'] == [])} of them passing "
-              f"the check) have the ZMP more than 5 mm beyond the soles' parts on the floor on {n[0]}-{n[-1]} frames "
-              f"(worst {max(r['floor_only_zmp_out_mm'] for r in off):.0f} mm), the last of them at most {late:.2f} s "
-              f"after the takeover: a foot held on its heel or toe lends support under its lifted part")
+    kinds = {"ZMP": "ZMP outside", "slide": "slides", "sole under the floor": "below the floor",
+             "swing clearance": "clears the floor", "joint range": "beyond its range", "friction": "friction"}
+    failed = [r for r in still if r["check"]]
+    if failed:
+        n = {k: sum(any(m in v for v in r["check"]) for r in failed) for k, m in kinds.items()}
+        print(f"{len(failed)} of the {len(still)} that end still fail the check: "
+              + ", ".join(f"{k} {c}" for k, c in n.items() if c))
     fig16 = _fig16(load_rig(), shared / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh", a.sets)
     (out / "walk_pushes.json").write_text(json.dumps({"table": rows, "fig16": fig16}, indent=2) + "\n")
     print(f"fig. 16 (CMU 16_15, left mid-stance, the shipped preset): {fig16['outcome']}, final CoM speed "

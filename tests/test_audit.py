@@ -156,3 +156,45 @@ def test_lowpass_keeps_slow_and_removes_fast():
     fast = 0.2 * np.sin(2 * np.pi * 30.0 * t)
     y = lowpass_zero_phase((slow + fast)[:, None], fps, 8.0)[:, 0]
     assert np.abs(y - slow)[60:-60].max() < 0.02
+
+
+def _on_the_floor(rig, q):
+    """``q`` lowered or raised so its lowest sole point is at z = 0."""
+    import pinocchio as pin
+
+    from animtool.stepping.planner import sole_points_world
+
+    d = rig.model.createData()
+    pin.framesForwardKinematics(rig.model, d, q)
+    q = q.copy()
+    q[2] -= min(sole_points_world(rig, f.name, d.oMf[rig.sole_frame(f)])[:, 2].min() for f in rig.feet)
+    return q
+
+
+def test_a_foot_on_its_heel_supports_only_along_its_heel(rig, standing):
+    """Standing still on both heels, toes 15 deg up: the CoM is over the ankles, 6 cm
+    ahead of the heels' edges, under soles 2-5 cm in the air. A foot in contact supports
+    only where it is within the contact height of the floor, so the ZMP is out (taking
+    each contacting foot's whole outline, the old check called this clean). Flat, the
+    same stance is clean."""
+    from animtool.balance.frame import part_below
+
+    q = standing.copy()
+    for f in rig.feet:
+        q[rig.segment(f.name).idx_q] = np.radians(-15.0)  # dorsiflexion: toes up
+    q = _on_the_floor(rig, q)
+    Q = np.repeat(q[None], 31, axis=0)
+    res = audit_clip(rig, Q, 30.0)
+    assert res.per_frame["contacts"][10].all()  # both heels on the floor
+    assert any("ZMP outside" in v for v in res.violations), res.violations
+    assert 0.02 < res.summary["zmp_outside_worst_m"] < 0.15
+    assert audit_clip(rig, np.repeat(_on_the_floor(rig, standing)[None], 31, axis=0), 30.0).clean
+    # the clipped outline: a unit square tilted about its x = 0 edge by 30 deg, cut at
+    # 0.25 m, is the strip 0.25 / sin 30 = 0.5 deep
+    a = np.radians(30.0)
+    sq = np.array([[0, 0, 0], [np.cos(a), 0, np.sin(a)], [np.cos(a), 1, np.sin(a)], [0, 1, 0]])
+    strip = part_below(sq, 0.25)
+    assert strip[:, 0].max() == pytest.approx(0.5 * np.cos(a))
+    assert sorted(map(tuple, np.round(strip, 9))) == sorted(map(tuple, np.round(
+        [[0, 0], [0.5 * np.cos(a), 0], [0.5 * np.cos(a), 1], [0, 1]], 9)))
+    assert len(part_below(sq, -0.1)) == 0 and len(part_below(sq, 1.0)) == 4

@@ -545,3 +545,44 @@ def test_pelvis_turns_the_swing_hip_towards_the_step(rig, standing):
     assert abs(math.atan2(R0[1, 0], R0[0, 0])) < 1e-6
     R_left = step_pelvis_rotation(rig, StepParams(pelvis_step_yaw_rad=0.2), d, np.array([0.6, 0.09, 0.0]), "LeftFoot")
     assert math.atan2(R_left[1, 0], R_left[0, 0]) < -0.15
+
+
+def test_a_foot_on_its_heel_comes_down_about_its_heel(rig, standing):
+    """A held foot taken over on its heel (toes 15 deg up, turned 0.4 rad in yaw and
+    rolled 3 deg) comes down flat about its heel edge: the reference starts where the
+    foot is, ends level with its lowest heel point where it was, and its velocity and
+    acceleration are the finite differences of its placement. A flat foot and a foot on
+    its toe are left held as they are."""
+    from animtool.balance.frame import FootRef
+    from animtool.stepping.planner import FOOT_DOWN_RATE_RAD_S, heel_down, sole_points_world, sole_tilt
+
+    fid = rig.sole_frame(rig.segment("LeftFoot"))
+    R = pin.rpy.rpyToMatrix(math.radians(3.0), math.radians(-15.0), 0.4)
+    M0 = pin.SE3(R, np.array([0.3, 0.1, 0.0]))
+    P0 = sole_points_world(rig, "LeftFoot", M0)
+    M0.translation[2] -= P0[:, 2].min()  # its heel on the floor
+    ref = heel_down(rig, FootRef("LeftFoot", fid, M0.copy()), t0_s=1.0)
+    assert ref.down is not None
+    T = ref.down.duration_s
+    assert T == pytest.approx(sole_tilt(M0) / FOOT_DOWN_RATE_RAD_S)
+    heel = np.argsort(sole_points_world(rig, "LeftFoot", M0)[:, 2])[:2]
+    M_start, v_start, a_start = ref.at(0.5)
+    assert np.allclose(M_start.homogeneous, M0.homogeneous) and not v_start.any() and not a_start.any()
+    M_end = ref.at(1.0 + T + 0.3)[0]
+    assert sole_tilt(M_end) < 1e-9
+    end, start = sole_points_world(rig, "LeftFoot", M_end)[heel], sole_points_world(rig, "LeftFoot", M0)[heel]
+    assert np.allclose(end[0], start[0], atol=1e-9)  # the lowest heel point is the pivot
+    assert np.linalg.norm(end[1, :2] - start[1, :2]) < 1e-3  # the other, 3 mm up (the roll), comes down by it
+    h = 1e-6
+    for t in (1.0 + 0.2 * T, 1.0 + 0.5 * T, 1.0 + 0.9 * T):
+        M, vel, acc = ref.at(t)
+        Mp, vp, _ = ref.at(t + h)
+        Mm, vm, _ = ref.at(t - h)
+        assert np.allclose(vel[:3], (Mp.translation - Mm.translation) / (2 * h), atol=1e-6)
+        assert np.allclose(vel[3:], pin.log3(Mp.rotation @ Mm.rotation.T) / (2 * h), atol=1e-6)
+        assert np.allclose(acc, (vp - vm) / (2 * h), atol=1e-4)
+        assert np.linalg.norm(vel[3:]) > 0.5  # it is turning
+    flat = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, 0.4), np.array([0.3, 0.1, 0.0]))
+    assert heel_down(rig, FootRef("LeftFoot", fid, flat), t0_s=1.0).down is None
+    toe = pin.SE3(pin.rpy.rpyToMatrix(0.0, math.radians(15.0), 0.4), np.array([0.3, 0.1, 0.05]))
+    assert heel_down(rig, FootRef("LeftFoot", fid, toe), t0_s=1.0).down is None

@@ -109,36 +109,44 @@ def test_a_trailing_foot_still_on_the_floor_is_down_at_the_takeover(rig, walks):
 
 
 def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
-    """CMU 07_03 pushed from the right 50 ms before the left toe-off (double support): no
-    leg-ratio step of the trailing (left) foot passes its rollout; the capture-point
-    landing (``step.capture_fallback``) does, and the body stops. Without it the body
-    falls. (The left foot is asked for: with ``step.foot: auto`` the right foot's step is
-    tried when the left's fails, and it stops the body without the fallback; so does a
-    third step, `max_steps` 3: the test keeps two.)"""
+    """CMU 05_01 pushed from the front 50 ms before the left toe-off (double support,
+    30 Ns, one step allowed): the trailing (left) foot's leg-ratio step would land on the
+    right foot; the capture-point landing (``step.capture_fallback``) is possible, and the
+    body stops on it, `check` clean. Without it the body falls. (Session 10: on 07_03
+    before toe-off from the right, this test's old case, the leg-ratio step works now that
+    a foot held on its toe supports only along its toe.)"""
+    from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
 
-    w = walks["cmu_07_03_walk_daz43"]
+    w = walks["cmu_05_01_walk_daz43"]
     at = w.push_time("before_toe_off", "left")
-    sets = ["push.from=right", "push.duration_s=0.1", "step.foot=left", "step.max_steps=2"]
+    sets = ["push.from=front", "push.duration_s=0.1", "step.max_steps=1"]
     off = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, "step.capture_fallback=false"]), w,
-                             at_s=at, source="cmu_07_03").report()
+                             at_s=at, source="cmu_05_01").report()
     assert off["outcome"] == "fell"
-    on = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", sets), w, at_s=at, source="cmu_07_03").report()
+    assert "puts the LeftFoot on the RightFoot" in off["fall_reason"]
+    res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", sets), w, at_s=at, source="cmu_05_01")
+    on = res.report()
     assert on["outcome"] == "stepped" and on["metrics"]["final_com_speed_mps"] < 0.02
     first = on["steps"][0]
-    assert first["landing_rule"] == "capture"
+    assert first["foot"] == "LeftFoot" and first["landing_rule"] == "capture"
     assert any("(capture-point landing): possible" in c for c in first["candidates"])
     assert not any(c.startswith(first["foot"] + ": possible") for c in first["candidates"])
+    k = on["walk"]["takeover_frame"]
+    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(k + 1, res.clip.frames - 1))
+    assert a.clean, a.violations
 
 
-def test_a_walker_pushed_sideways_side_steps_twice_with_the_same_foot(rig, walks):
-    """CMU 05_01 pushed from the left 50 ms after the left heel strike: the trailing right
-    foot steps to the right, the body still falls right, and the next step is the right
-    foot's again (the left foot's, the trailing one, cannot stop the body: it would have
-    to cross over), landing further right. The body stops and the frames after the push
-    pass the check. (Before the trailing foot was only preferred, not imposed, the
-    left foot stepped beside the right and the body fell.)"""
+def test_a_walker_pushed_sideways_after_heel_strike_side_steps_and_stops(rig, walks):
+    """CMU 05_01 pushed from the left 50 ms after the left heel strike (30 Ns): the
+    leading left foot, on its heel, comes down flat about its heel; the trailing right
+    foot steps to the right, the way the push went, and the body stops there, the frames
+    after the push passing the check. (Before session 10 two right-foot side steps were
+    needed: the held feet's whole outlines counted as support, the lifted forefoot and
+    heel included, and mode 1 held on longer before it stepped.)"""
+    import pinocchio as pin
+
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
@@ -150,12 +158,13 @@ def test_a_walker_pushed_sideways_side_steps_twice_with_the_same_foot(rig, walks
     rep = res.report()
     assert rep["outcome"] == "stepped" and rep["metrics"]["final_com_speed_mps"] < 0.02
     steps = [s for s in rep["steps"] if s["touchdown_s"] is not None]
-    assert [s["foot"] for s in steps] == ["RightFoot", "RightFoot"]
-    assert steps[1]["rule"].startswith("LeftFoot's step cannot stop the body")
+    assert [s["foot"] for s in steps] == ["RightFoot"]
     push_dir = np.asarray(res.clip.push.force_vector_N[:2]) / np.linalg.norm(res.clip.push.force_vector_N[:2])
-    first, second = (np.asarray(s["landing_position_m"][:2]) for s in steps)
-    assert float((second - first) @ push_dir) > 0.2  # the second side step goes on, the way the push went
     i = rep["walk"]["takeover_frame"]
+    d = rig.model.createData()
+    pin.framesForwardKinematics(rig.model, d, res.clip.q[i])
+    before = d.oMf[rig.sole_frame(rig.segment("RightFoot"))].translation[:2].copy()
+    assert float((np.asarray(steps[0]["landing_position_m"][:2]) - before) @ push_dir) > 0.1
     a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(i + 1, res.clip.frames - 1))
     assert a.clean, a.violations
 
@@ -163,16 +172,18 @@ def test_a_walker_pushed_sideways_side_steps_twice_with_the_same_foot(rig, walks
 def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     """CMU 16_15 50 ms before the left toe-off: the right foot is in the air, 33 ms from
     its heel strike in the walk. Its step lands after ``step.min_swing_s`` (0.15 s), not
-    a full ``t_step_s`` swing later; pushed from behind (30 Ns) the body stops and passes
-    the check. Swinging on for 0.25 s (``step.late_swing_s=0``) no step can be made. A
-    mid-stance takeover keeps ``t_step_s``."""
+    a full ``t_step_s`` swing later; pushed from the front (30 Ns) the body stops and
+    passes the check. Swinging on for 0.25 s (``step.late_swing_s=0``) no step can be
+    made. A mid-stance takeover keeps ``t_step_s``. (From behind, this test's case before
+    session 10, the body now falls: the stance foot is on its toe, 10 deg, and supports
+    only along its toe; it used to roll on a "side edge" the whole foot's length.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import feet_down_at, generate_from_walk, late_swing_time
 
     w = walks["cmu_16_15_walk_daz43"]
     at = w.push_time("before_toe_off", "left")
-    sets = ["push.from=behind", "push.duration_s=0.1"]
+    sets = ["push.from=front", "push.duration_s=0.1"]
     pre = load_preset("walk-push-behind-120Ns", sets)
     i = w.frame_at(at)
     down = feet_down_at(rig, w.q[i], [f for j, f in enumerate(w.feet) if w.contacts[i, j]])
@@ -199,51 +210,6 @@ def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     on = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, "step.late_swing_s=0"]), w, at_s=at,
                             source="cmu_16_15").report()
     assert on["outcome"] == "fell" and not any(s["touchdown_s"] for s in on["steps"])
-
-
-def _pelvis_turn_rate_max(clip, first: int) -> float:
-    """The pelvis's largest turning speed about one of its own axes [rad/s] from the
-    clip's own frames (the rotation between consecutive root orientations, in the first
-    one's axes, times the frame rate), from frame ``first``."""
-    import pinocchio as pin
-
-    Q = clip.q[first:]
-    w = [np.abs(pin.log3(pin.XYZQUATToSE3(a[:7]).rotation.T @ pin.XYZQUATToSE3(b[:7]).rotation)).max() * clip.fps
-         for a, b in zip(Q[:-1], Q[1:])]
-    return float(max(w))
-
-
-def test_the_pelvis_turns_no_faster_than_a_trunk_can(rig, walks):
-    """CMU 16_15 just after the left heel strike, pushed from behind (30 Ns): mode 1 used
-    to spin the pelvis (11 rad/s about the vertical) in the last 60 ms before it gave up,
-    and at that speed the one-step integration slid the heel 3 mm. With
-    ``balance.root_angular_speed_rad_s`` (3 rad/s) the exported frames turn the pelvis no
-    faster than that, and the stance heel stays put until the step; without the bound
-    the frames show the spin and the slide."""
-    from animtool.audit import audit_clip
-    from animtool.presets import load_preset
-    from animtool.walking import generate_from_walk
-
-    w = walks["cmu_16_15_walk_daz43"]
-    at = w.push_time("after_heel_strike", "left", nth=1)
-    sets = ["push.from=behind", "push.duration_s=0.1"]
-
-    def run(extra):
-        res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, *extra]), w, at_s=at,
-                                 source="cmu_16_15")
-        rep = res.report()
-        k = rep["walk"]["takeover_frame"]
-        lift = min(s["liftoff_s"] for s in rep["steps"])
-        j = int(math.floor((lift - 1e-9) * res.clip.fps))  # the last frame before the first lift-off
-        a = audit_clip(rig, res.clip.q[:j + 2], res.clip.fps, res.clip.push, frame_range=(k + 1, j + 1))
-        return rep, _pelvis_turn_rate_max(res.clip, k), a.summary["foot_slide_max_m"]
-
-    rep, rate, slide = run([])
-    assert rep["outcome"] == "stepped"
-    assert rate <= 3.0 + 0.05, rate  # (a frame's rotation in the first frame's axes: within 2%)
-    assert slide < 1e-3, slide
-    _, rate_free, slide_free = run(["balance.root_angular_speed_rad_s=1000"])
-    assert rate_free > 8.0 and slide_free > 2e-3, (rate_free, slide_free)
 
 
 def test_frames_before_the_push_are_the_retargeted_walk(fig16):

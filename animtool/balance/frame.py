@@ -8,6 +8,7 @@ polygon. The QP never calls Pinocchio itself.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,13 +16,73 @@ import numpy as np
 from ..conventions import GRAVITY_VECTOR
 
 
+SUPPORT_HEIGHT_M = 0.005
+"""A held sole supports where it is within this of its own lowest point [m]: a flat sole
+all over, a foot held on its heel or toe along a strip by that edge (at 10 deg about 3 cm
+deep). Half the audit's contact height (``AuditLimits.contact_height_m``, 1 cm above the
+floor), so what the generator leans on the audit counts as support wherever the foot's
+lowest point is within 5 mm of the floor."""
+
+
+def _rotation(axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    """Rodrigues: the rotation by ``angle_rad`` about the unit ``axis``."""
+    x, y, z = axis
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + math.sin(angle_rad) * K + (1.0 - math.cos(angle_rad)) * (K @ K)
+
+
+@dataclass
+class FootDown:
+    """A held foot turning down flat about its low edge (a foot on its heel at a walk's
+    takeover: foot slap): the sole placement ``oM0`` turned about ``axis`` (unit, world)
+    through ``pivot_m`` (world) by ``angle_rad`` times a minimum-jerk ramp from 0 at
+    ``t0_s`` to 1 at ``t0_s + duration_s``, at rest at both ends. The pivot (the heel
+    edge) does not move."""
+
+    oM0: object
+    pivot_m: np.ndarray
+    axis: np.ndarray
+    angle_rad: float
+    t0_s: float
+    duration_s: float
+
+    def at(self, t_s: float) -> tuple[object, np.ndarray, np.ndarray]:
+        """(placement (pin.SE3), velocity (6,), classical acceleration (6,)) of the sole
+        frame at ``t_s``: linear at its origin then angular, world axes."""
+        import pinocchio as pin
+
+        tau = min(max((t_s - self.t0_s) / self.duration_s, 0.0), 1.0)
+        m = tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        dm = 30.0 * tau ** 2 * (1.0 - tau) ** 2 / self.duration_s
+        ddm = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / self.duration_s ** 2
+        R = _rotation(self.axis, self.angle_rad * m)
+        o = self.pivot_m + R @ (self.oM0.translation - self.pivot_m)
+        w = self.axis * self.angle_rad * dm
+        al = self.axis * self.angle_rad * ddm
+        r = o - self.pivot_m
+        v = np.cross(w, r)
+        a = np.cross(al, r) + np.cross(w, v)
+        return pin.SE3(R @ self.oM0.rotation, o), np.concatenate([v, w]), np.concatenate([a, al])
+
+
 @dataclass
 class FootRef:
-    """Where a planted foot must stay: the sole frame's world placement (pin.SE3)."""
+    """Where a planted foot must stay: the sole frame's world placement (pin.SE3), or,
+    with ``down``, the placement it is turning down to flat (:class:`FootDown`)."""
 
     name: str
     frame_id: int
     oMref: object
+    down: FootDown | None = None
+
+    def at(self, t_s: float) -> tuple[object, np.ndarray, np.ndarray]:
+        """(placement, velocity (6,), classical acceleration (6,)) of the reference at ``t_s``."""
+        if self.down is None:
+            return self.oMref, _ZERO6, _ZERO6
+        return self.down.at(t_s)
+
+
+_ZERO6 = np.zeros(6)
 
 
 @dataclass
@@ -36,7 +97,9 @@ class FrameQuantities:
         foot_J: (6 k, nv) sole-frame Jacobians (LOCAL_WORLD_ALIGNED, linear then angular)
             of the planted feet; foot_drift: (6 k,) their acceleration at qdd = 0;
             foot_err: (6 k,) pose error against the references (position [m], rotation
-            vector [rad], world axes); foot_vel: (6 k,) their velocity.
+            vector [rad], world axes); foot_vel: (6 k,) their velocity relative to the
+            references' (zero for a foot held still); ``foot_drift`` is likewise less the
+            references' acceleration (a foot turning down, :class:`FootDown`).
         push_force_N: (3,) push force; push_point_m: (3,) where it acts;
             push_moment_com_Nm: (3,) its moment about the CoM.
         edges: (n, 3) support polygon half-planes a x + b y + c >= 0 with (a, b) unit
@@ -85,6 +148,34 @@ def convex_hull_ccw(points_xy: np.ndarray) -> np.ndarray:
             upper.pop()
         upper.append(p)
     return np.array(lower[:-1] + upper[:-1])
+
+
+def part_below(outline: np.ndarray, height_m: float) -> np.ndarray:
+    """The part of a planar outline (n, 3) (world, in its order: a sole) that lies below
+    ``height_m``: the polygon clipped by the plane z = height_m, edges crossing it cut
+    where they cross, as (m, 2) floor points. A flat sole on the floor gives its whole
+    outline; a foot tilted onto its heel or toe the strip along that edge (empty if no
+    point is below)."""
+    P = np.asarray(outline, dtype=float)
+    n = len(P)
+    out = []
+    for i in range(n):
+        a, b = P[i], P[(i + 1) % n]
+        a_in, b_in = a[2] <= height_m, b[2] <= height_m
+        if a_in:
+            out.append(a[:2])
+        if a_in != b_in:  # the edge crosses the plane: where it does
+            t = (height_m - a[2]) / (b[2] - a[2])
+            out.append((a + t * (b - a))[:2])
+    return np.array(out).reshape(-1, 2)
+
+
+def supporting_part(rig, foot: str, oMsole) -> np.ndarray:
+    """(m, 2) the part of a sole held at ``oMsole`` that the generator lets support:
+    within :data:`SUPPORT_HEIGHT_M` of its lowest point."""
+    seg = rig.segment(foot)
+    P = np.array([oMsole.act(np.array([p[0], p[1], 0.0])) for p in seg.sole_m])
+    return part_below(P, float(P[:, 2].min()) + SUPPORT_HEIGHT_M)
 
 
 def polygon_edges(hull_ccw: np.ndarray) -> np.ndarray:
@@ -139,22 +230,25 @@ class FrameComputer:
         pin.updateFramePlacements(model, data)
         LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         J_rows, drift, err, vel = [], [], [], []
+        refs = []
         for f in feet:
+            ref, v_ref, a_ref = f.at(t_s)
+            refs.append((f.name, ref))
             J = pin.getFrameJacobian(model, data, f.frame_id, LWA)
             acc = pin.getFrameClassicalAcceleration(model, data, f.frame_id, LWA)
             M = data.oMf[f.frame_id]
-            e_pos = M.translation - f.oMref.translation
-            e_rot = pin.log3(M.rotation @ f.oMref.rotation.T)
+            e_pos = M.translation - ref.translation
+            e_rot = pin.log3(M.rotation @ ref.rotation.T)
             J_rows.append(J)
-            drift.append(np.concatenate([acc.linear, acc.angular]))
+            drift.append(np.concatenate([acc.linear, acc.angular]) - a_ref)
             err.append(np.concatenate([e_pos, e_rot]))
-            vel.append(J @ v)
+            vel.append(J @ v - v_ref)
         nv = model.nv
         foot_J = np.vstack(J_rows) if J_rows else np.zeros((0, nv))
         cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0)  # noqa: E731
         # support polygon of the planted feet: where they are held (their references;
         # the Baumgarte rows keep them there to well below 0.1 mm), computed once per set
-        hull, edges = self._support(feet)
+        hull, edges = self._support(refs)
         # push
         F = np.asarray(push_force_N, dtype=float)
         if push is not None:
@@ -170,17 +264,15 @@ class FrameComputer:
                                foot_vel=cat(vel), push_force_N=F, push_point_m=r, push_moment_com_Nm=mom,
                                edges=edges, support_xy=hull)
 
-    def _support(self, feet: list[FootRef]) -> tuple[np.ndarray, np.ndarray]:
-        key = tuple((f.name, tuple(np.round(f.oMref.translation, 9)), tuple(np.round(f.oMref.rotation.ravel(), 9)))
-                    for f in feet)
+    def _support(self, refs: list[tuple[str, object]]) -> tuple[np.ndarray, np.ndarray]:
+        """The support polygon of feet held at ``refs`` ((name, placement)): of each sole
+        the part within :data:`SUPPORT_HEIGHT_M` of its lowest point (all of a flat sole)."""
+        key = tuple((name, tuple(np.round(M.translation, 9)), tuple(np.round(M.rotation.ravel(), 9)))
+                    for name, M in refs)
         cached = self._support_cache.get(key)
         if cached is None:
-            pts = []
-            for f in feet:
-                seg = self.rig.segment(f.name)
-                for p in seg.sole_m:
-                    pts.append(f.oMref.act(np.array([p[0], p[1], 0.0]))[:2])
-            hull = convex_hull_ccw(np.array(pts)) if pts else np.zeros((0, 2))
+            pts = [supporting_part(self.rig, name, M) for name, M in refs]
+            hull = convex_hull_ccw(np.vstack(pts)) if pts else np.zeros((0, 2))
             edges = polygon_edges(hull) if len(hull) >= 3 else np.zeros((0, 3))
             cached = (hull, edges)
             self._support_cache = {key: cached}

@@ -98,6 +98,49 @@ def foot_flat(rig, foot: str, oMsole, flat_roll_rad: float):
     return level_on_the_floor(oMsole)
 
 
+FOOT_DOWN_RATE_RAD_S = 4.0
+"""A held foot on its heel comes down flat at this mean rate [rad/s] (:func:`heel_down`):
+foot-flat follows heel strike by 50-100 ms in walking, the foot turning about 20 deg."""
+FOOT_DOWN_MIN_S = 0.05
+"""... taking at least this long [s]."""
+HEEL_UP_MAX_RAD = math.radians(6.0)
+"""A held foot on its toe with its heel up less than this [rad] comes down flat too
+(:func:`heel_down`): at mid-stance people stand on a flat foot, and the retargeted
+walks' heels rise early (the rig's rigid plate, see the README's retargeting section:
+CMU 16_15's stance heel is 10 mm up, 2 deg, at mid-stance; 05_01's 5-10 deg). More
+than this it is heel-off: the foot stays on its toe."""
+
+
+def heel_down(rig, ref, t0_s: float):
+    """``ref`` (a :class:`~animtool.balance.frame.FootRef` held where a walk left it) set
+    to come down flat from ``t0_s`` if it is on its heel (:func:`foot_flat`'s test) or
+    on its toe with its heel up less than :data:`HEEL_UP_MAX_RAD`, and not already
+    supporting all over (its sole rises more than ``SUPPORT_HEIGHT_M`` from its lowest
+    point): turning about its low edge (which stays put) by its tilt, over ``tilt /
+    FOOT_DOWN_RATE_RAD_S`` (at least :data:`FOOT_DOWN_MIN_S`) with a minimum-jerk ramp.
+    Held on an edge it would support only along that edge. Returns ``ref``."""
+    from ..balance.frame import FootDown
+
+    M = ref.oMref
+    tilt = sole_tilt(M)
+    pts = sole_points_world(rig, ref.name, M)
+    low = pts[:, 2] <= pts[:, 2].min() + 1e-3
+    if not on_an_edge(rig, ref.name, M) or tilt >= _flat_max(rig, ref.name, M):
+        return ref
+    n = M.rotation[:, 2]
+    axis = np.cross(n, np.array([0.0, 0.0, 1.0]))
+    axis /= np.linalg.norm(axis)
+    ref.down = FootDown(oM0=M.copy(), pivot_m=pts[low].mean(axis=0), axis=axis, angle_rad=tilt, t0_s=float(t0_s),
+                        duration_s=max(FOOT_DOWN_MIN_S, tilt / FOOT_DOWN_RATE_RAD_S))
+    return ref
+
+
+def _flat_max(rig, foot: str, oMsole) -> float:
+    """The tilt [rad] below which a held foot is taken as coming down flat: on its toe
+    :data:`HEEL_UP_MAX_RAD`, on its heel :data:`HEEL_STRIKE_MAX_RAD`."""
+    return HEEL_UP_MAX_RAD if low_edge_ahead(rig, foot, oMsole) else HEEL_STRIKE_MAX_RAD
+
+
 def low_edge_ahead(rig, foot: str, oMsole) -> bool:
     """Whether a tilted sole's lowest outline points (within 1 mm of the lowest) lie, on
     average, at or ahead of the outline's middle along the foot: the foot stands on its
@@ -249,6 +292,37 @@ def roll_edge(hull_ccw: np.ndarray, fall_dir_xy: np.ndarray) -> tuple[np.ndarray
     axis = np.cross(n, [0.0, 0.0, 1.0])
     p0 = hull_ccw[i]
     return np.array([p0[0], p0[1], 0.0]), axis / np.linalg.norm(axis)
+
+
+def on_an_edge(rig, foot: str, oMsole) -> bool:
+    """Whether a sole stands on an edge: it rises more than ``SUPPORT_HEIGHT_M`` from its
+    lowest point (a foot landed 0.4 deg off level, 2 mm, is flat: taken as standing on
+    an edge it rolled about the wrong one and drove its toe 32 mm into the floor)."""
+    from ..balance.frame import SUPPORT_HEIGHT_M
+
+    return float(np.ptp(sole_points_world(rig, foot, oMsole)[:, 2])) > SUPPORT_HEIGHT_M
+
+
+def standing_edge(rig, foot: str, oMsole) -> tuple[np.ndarray, np.ndarray]:
+    """The edge a tilted sole stands on, as :func:`roll_edge` gives it (point on the floor
+    [m], unit axis; positive rotation lifts the rest of the foot): through its lowest
+    outline points (within 1 mm of the lowest), across the way to the outline's middle.
+    A foot taken over on its toe can roll only about its toe: :func:`roll_edge` on its
+    toe strip picked a side of the 2 cm strip for a sideways fall, and the rolled
+    support became the whole side of the foot, heel and all, 5 cm in the air."""
+    pts = sole_points_world(rig, foot, oMsole)
+    low = pts[pts[:, 2] <= pts[:, 2].min() + 1e-3][:, :2]
+    e = low.mean(axis=0)
+    mid = pts[:, :2].mean(axis=0) - e  # towards the foot's middle
+    d = low[-1] - low[0] if len(low) > 1 else np.zeros(2)
+    if np.linalg.norm(d) > 1e-6:  # along the edge line, the foot on its left (n = z x axis inwards)
+        axis = d / np.linalg.norm(d)
+        if axis[0] * mid[1] - axis[1] * mid[0] < 0.0:
+            axis = -axis
+    else:  # a corner: across the way to the middle
+        n = mid / max(float(np.linalg.norm(mid)), 1e-9)
+        axis = np.array([n[1], -n[0]])
+    return np.array([e[0], e[1], 0.0]), np.array([axis[0], axis[1], 0.0])
 
 
 # ------------------------------------------------------------------------------- the plan
@@ -491,7 +565,10 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     f_min = swing_min_vertical_N(params, mass_kg)
     rigid = simulate_ipm(c0, cv0, ankle, t0_s=t_s, duration_s=params.t_step_s, dt_s=dt_s, mass_kg=mass_kg,
                          k_a_Nm_per_rad=params.k_a_Nm_per_rad, push_force_N=force, cop_m=pivot, min_vertical_N=f_min)
-    e0, axis = roll_edge(hull, tilt_direction(rigid.com_m[-1], pivot, fallback=cv0)[:2])
+    if on_an_edge(rig, stance, oMst):  # taken over on its toe (or an edge): it rolls on that edge
+        e0, axis = standing_edge(rig, stance, oMst)
+    else:
+        e0, axis = roll_edge(hull, tilt_direction(rigid.com_m[-1], pivot, fallback=cv0)[:2])
     stance_ref = (StanceRef(oMsole0=oMst, edge_point_m=e0, edge_axis=axis) if params.max_roll_rad > 0
                   else StanceRef(oMsole0=oMst))
     tilt_pivot = tilt_fulcrum(rig, params.tilt_from, stance, oMst, pivot, ankle)

@@ -38,10 +38,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..balance.frame import convex_hull_ccw
+from ..balance.frame import convex_hull_ccw, supporting_part
 from ..conventions import yaw_only
 from ..balance.pieces import brake_lower
-from .planner import StepPlan, contact_polygon, level_on_the_floor
+from .planner import StepPlan, heel_down, level_on_the_floor
 from .swing import swing_path
 from .upper_body import StepContext, StepQP
 
@@ -204,6 +204,7 @@ class StepRunner:
         self.solver = solver
         self.stance_ref = None
         self.landed_ref = None
+        self._t = plan.t_liftoff_s
         self.rolling = False
         self.roll = 0.0
         self.roll_rate = 0.0
@@ -236,9 +237,15 @@ class StepRunner:
         the switch, or where it came back down), the landed sole where it touched down,
         settled flat on the floor."""
         if self.stance_ref is None:
-            # where the plan has the stance sole (a foot on its heel comes down flat: planner.foot_flat)
-            self.stance_ref = self.fc.foot_refs(q, [self.plan.stance])[0]
-            self.stance_ref.oMref = self.plan.stance_ref.oMsole0.copy()
+            # where the plan has the stance sole: a foot on its heel (planner.foot_flat)
+            # comes down flat turning about its heel (planner.heel_down: its heel stays put)
+            ref = self.fc.foot_refs(q, [self.plan.stance])[0]
+            flat = self.plan.stance_ref.oMsole0
+            if not np.allclose(ref.oMref.homogeneous, flat.homogeneous, atol=1e-9):
+                heel_down(self.rig, ref, self._t)
+                if ref.down is None:
+                    ref.oMref = flat.copy()
+            self.stance_ref = ref
         if landed and self.landed_ref is None:
             ref = self.fc.foot_refs(q, [self.plan.swing])[0]
             M = ref.oMref
@@ -261,7 +268,7 @@ class StepRunner:
         w = pin.getFrameVelocity(self.model, self.data, self.stance_fid,
                                  pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).angular
         a = self.edge_axis
-        phi = float(pin.log3(M.rotation @ self.stance_ref.oMref.rotation.T) @ a) if a is not None else 0.0
+        phi = float(pin.log3(M.rotation @ self._stance_flat().rotation.T) @ a) if a is not None else 0.0
         return phi, float(np.asarray(w) @ a) if a is not None else 0.0, float(q[self.ankle_iq])
 
     def roll_at_rest(self, t_s: float) -> bool:
@@ -279,7 +286,7 @@ class StepRunner:
             return
         phi, phid, ankle = self._roll_state(q, v)
         lo = float(self.rig.lower_q[self.ankle_iq])
-        if not self.rolling and ankle <= lo + math.radians(1.0):
+        if not self.rolling and ankle <= lo + math.radians(1.0) and not self._coming_down():
             self.rolling = True
             self.fc.foot_refs(q, [self.plan.stance])  # (placements up to date in fc.data)
             self.pin.framesForwardKinematics(self.model, self.data, q)
@@ -296,7 +303,20 @@ class StepRunner:
             return None
         return RolledFoot(name=self.plan.stance, frame_id=self.stance_fid, edge_local=np.asarray(self.edge_local),
                           edge_ref_m=np.asarray(self.edge_ref), axis=np.asarray(self.edge_axis),
-                          R_flat=np.asarray(self.stance_ref.oMref.rotation))
+                          R_flat=np.asarray(self._stance_flat().rotation))
+
+    def _stance_now(self):
+        """Where the stance sole is held now (pin.SE3; a foot coming down: where it is on its way)."""
+        return self.stance_ref.at(self._t)[0]
+
+    def _stance_flat(self):
+        """Where the stance sole is held once down (pin.SE3)."""
+        d = self.stance_ref.down
+        return self.stance_ref.oMref if d is None else d.at(d.t0_s + d.duration_s)[0]
+
+    def _coming_down(self) -> bool:
+        d = self.stance_ref.down if self.stance_ref is not None else None
+        return d is not None and self._t < d.t0_s + d.duration_s
 
     def _edge_rows(self, q: np.ndarray, v: np.ndarray) -> None:
         """The rolling stance foot's rows for :class:`EdgeRoll` (see there)."""
@@ -406,9 +426,7 @@ class StepRunner:
 
         self.support_done = True
         self.plan.new_support_xy = self.support(q, True)
-        self.plan.landed_sole_xy = convex_hull_ccw(
-            contact_polygon(self.rig, self.plan.swing, self.landed_ref.oMref, flat_roll_rad=1e9,
-                            strip_m=self.params.edge_strip_m))
+        self.plan.landed_sole_xy = convex_hull_ccw(supporting_part(self.rig, self.plan.swing, self.landed_ref.oMref))
         support_phase(self.plan, self.params, fq.com_m, fq.vcom_mps, self.push, fq.mass_kg, self.dt)
 
     def _wait_for_the_floor(self, t1: float, q: np.ndarray) -> None:
@@ -434,12 +452,10 @@ class StepRunner:
         if self.rolling:
             M = self.data.oMf[self.stance_fid]
             pts.append(edge_strip(self.rig, self.plan.stance, M, self.edge_ref, self.edge_axis, p.edge_strip_m))
-        else:
-            pts.append(contact_polygon(self.rig, self.plan.stance, self.stance_ref.oMref, flat_roll_rad=1e9,
-                                       strip_m=p.edge_strip_m))
+        else:  # where it is held (a walk's stance on its toe: the strip by its toe)
+            pts.append(supporting_part(self.rig, self.plan.stance, self._stance_now()))
         if landed:
-            pts.append(contact_polygon(self.rig, self.plan.swing, self.landed_ref.oMref, flat_roll_rad=1e9,
-                                       strip_m=p.edge_strip_m))
+            pts.append(supporting_part(self.rig, self.plan.swing, self.landed_ref.oMref))
         return convex_hull_ccw(np.vstack(pts))
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray):
@@ -451,6 +467,7 @@ class StepRunner:
         pin = self.pin
         dt = self.dt
         landed = self.targets.landed(t)
+        self._t = t
         if self.stance_ref is None:
             self._feet(q, landed)
         self._update_rolling(q, v)
@@ -512,12 +529,15 @@ def edge_strip(rig, foot: str, oMsole, edge_point: np.ndarray, axis: np.ndarray,
     """The support of a foot rolled over an edge: the sole points on the edge line (within
     5 mm of it, on the floor) and a strip ``strip_m`` deep on the foot's side of it (the
     toes and the outsole's rounding stay down), as (n, 2)."""
+    from ..balance.frame import SUPPORT_HEIGHT_M
+
     pts = np.array([oMsole.act(np.array([p[0], p[1], 0.0])) for p in rig.segment(foot).sole_m])
     n = np.cross([0.0, 0.0, 1.0], axis)  # horizontal, across the edge, towards the foot
     d = (pts[:, :2] - edge_point[:2]) @ n[:2]
-    on = pts[np.abs(d) < 0.005][:, :2]
-    if len(on) < 2:
-        t = (pts[:, :2] - edge_point[:2]) @ axis[:2]
+    down = pts[:, 2] <= pts[:, 2].min() + SUPPORT_HEIGHT_M
+    on = pts[(np.abs(d) < 0.005) & down][:, :2]
+    if len(on) < 2:  # the edge line's extent over the sole points that are down
+        t = (pts[down, :2] - edge_point[:2]) @ axis[:2]
         on = np.array([edge_point[:2] + t.min() * axis[:2], edge_point[:2] + t.max() * axis[:2]])
     return np.vstack([on, on + strip_m * n[:2]])
 
