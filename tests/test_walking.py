@@ -169,6 +169,41 @@ def test_a_walker_pushed_sideways_after_heel_strike_side_steps_and_stops(rig, wa
     assert a.clean, a.violations
 
 
+def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(rig, walks):
+    """CMU 07_03 50 ms before the left toe-off, pushed from the right (30 Ns): the right
+    foot struck the floor 33 ms ago and is on its heel, 22 deg toes-up (the retargeted
+    walks' heel strikes are 9-23 deg). It comes down flat about its heel and carries the
+    left foot's step; the body stops and the frames after the push pass the check. With
+    the heel-strike limit at session 10's 20 deg the stance stayed on its heel, with no
+    edge to roll forward over, and no step could be made (a fall)."""
+    import math
+
+    import pinocchio as pin
+
+    from animtool.audit import audit_clip
+    from animtool.presets import load_preset
+    from animtool.stepping.planner import HEEL_STRIKE_MAX_RAD, low_edge_ahead, sole_tilt
+    from animtool.walking import generate_from_walk
+
+    w = walks["cmu_07_03_walk_daz43"]
+    at = w.push_time("before_toe_off", "left")
+    d = rig.model.createData()
+    pin.framesForwardKinematics(rig.model, d, w.q[w.frame_at(at)])
+    M = d.oMf[rig.sole_frame(rig.segment("RightFoot"))]
+    assert math.radians(20.0) < sole_tilt(M) < HEEL_STRIKE_MAX_RAD and not low_edge_ahead(rig, "RightFoot", M)
+    res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.from=right", "push.duration_s=0.1"]),
+                             w, at_s=at, source="cmu_07_03")
+    rep = res.report()
+    assert rep["outcome"] == "stepped" and rep["metrics"]["final_com_speed_mps"] < 0.02, rep["fall_reason"]
+    steps = [s for s in rep["steps"] if s["touchdown_s"] is not None]
+    assert steps and steps[0]["foot"] == "LeftFoot"
+    i = rep["walk"]["takeover_frame"]
+    pin.framesForwardKinematics(rig.model, d, res.clip.q[min(i + 6, res.clip.frames - 1)])  # 0.2 s on: flat
+    assert math.degrees(sole_tilt(d.oMf[rig.sole_frame(rig.segment("RightFoot"))])) < 1.0
+    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(i + 1, res.clip.frames - 1))
+    assert a.clean, a.violations
+
+
 def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     """CMU 16_15 50 ms before the left toe-off: the right foot is in the air, 33 ms from
     its heel strike in the walk. Its step lands after ``step.min_swing_s`` (0.15 s), not

@@ -77,10 +77,14 @@ from .swing import SwingPath, swing_path
 
 
 # ------------------------------------------------------------------------ sole geometry
-HEEL_STRIKE_MAX_RAD = 0.35
-"""A stance foot on its heel, tilted toes-up by less than this [rad] (20 deg), is taken
-as coming down flat (:func:`foot_flat`); tilted more, it is still landing. (The CMU
-walks' feet 50 ms after heel strike are tilted about 5 deg.)"""
+HEEL_STRIKE_MAX_RAD = math.radians(30.0)
+"""A stance foot on its heel, tilted toes-up by less than this [rad] (30 deg), is taken
+as coming down flat (:func:`foot_flat`, :func:`heel_down`); tilted more, it is still
+landing. The retargeted CMU walks' feet at heel strike are tilted 9-23 deg (median 19,
+20 heel strikes on the three clips at 120 fps); at 20 deg (session 10) half of them
+stayed on their heel: "before toe-off - 50 ms" takes over 33 ms after the leading foot's
+heel strike, tilted 20-22 deg, and a step's stance held on its heel has no forward edge
+to roll over (07_03's 30 Ns pushes from behind and the right fell there)."""
 
 
 def foot_flat(rig, foot: str, oMsole, flat_roll_rad: float):
