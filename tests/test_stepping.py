@@ -549,8 +549,10 @@ def test_pelvis_turns_the_swing_hip_towards_the_step(rig, standing):
 
 def test_a_foot_on_its_heel_comes_down_about_its_heel(rig, standing):
     """A held foot taken over on its heel (toes 15 deg up, turned 0.4 rad in yaw and
-    rolled 3 deg) comes down flat about its heel edge: the reference starts where the
-    foot is, ends level with its lowest heel point where it was, and its velocity and
+    rolled 3 deg, its heel 4 mm above the floor, as retargeted walks leave landing feet)
+    comes down flat about its heel edge onto the floor: the reference starts where the
+    foot is, ends level with its lowest heel point where it was along the floor and on
+    the floor, and its velocity and
     acceleration are the finite differences of its placement. A flat foot and a foot on
     its toe are left held as they are."""
     from animtool.balance.frame import FootRef
@@ -560,7 +562,7 @@ def test_a_foot_on_its_heel_comes_down_about_its_heel(rig, standing):
     R = pin.rpy.rpyToMatrix(math.radians(3.0), math.radians(-15.0), 0.4)
     M0 = pin.SE3(R, np.array([0.3, 0.1, 0.0]))
     P0 = sole_points_world(rig, "LeftFoot", M0)
-    M0.translation[2] -= P0[:, 2].min()  # its heel on the floor
+    M0.translation[2] -= P0[:, 2].min() - 0.004  # its heel 4 mm up
     ref = heel_down(rig, FootRef("LeftFoot", fid, M0.copy()), t0_s=1.0)
     assert ref.down is not None
     T = ref.down.duration_s
@@ -571,7 +573,8 @@ def test_a_foot_on_its_heel_comes_down_about_its_heel(rig, standing):
     M_end = ref.at(1.0 + T + 0.3)[0]
     assert sole_tilt(M_end) < 1e-9
     end, start = sole_points_world(rig, "LeftFoot", M_end)[heel], sole_points_world(rig, "LeftFoot", M0)[heel]
-    assert np.allclose(end[0], start[0], atol=1e-9)  # the lowest heel point is the pivot
+    assert np.allclose(end[0, :2], start[0, :2], atol=1e-9)  # the lowest heel point is the pivot ...
+    assert end[0, 2] == pytest.approx(0.0, abs=1e-9) and start[0, 2] == pytest.approx(0.004)  # ... lowered
     assert np.linalg.norm(end[1, :2] - start[1, :2]) < 1e-3  # the other, 3 mm up (the roll), comes down by it
     h = 1e-6
     for t in (1.0 + 0.2 * T, 1.0 + 0.5 * T, 1.0 + 0.9 * T):

@@ -35,9 +35,10 @@ def _rotation(axis: np.ndarray, angle_rad: float) -> np.ndarray:
 class FootDown:
     """A held foot turning down flat about its low edge (a foot on its heel at a walk's
     takeover: foot slap): the sole placement ``oM0`` turned about ``axis`` (unit, world)
-    through ``pivot_m`` (world) by ``angle_rad`` times a minimum-jerk ramp from 0 at
+    through ``pivot_m`` (world) by ``angle_rad`` and lowered by ``drop_m`` (the pivot's
+    height: the edge ends on the floor), both times a minimum-jerk ramp from 0 at
     ``t0_s`` to 1 at ``t0_s + duration_s``, at rest at both ends. The pivot (the heel
-    edge) does not move."""
+    edge) moves only down."""
 
     oM0: object
     pivot_m: np.ndarray
@@ -45,6 +46,7 @@ class FootDown:
     angle_rad: float
     t0_s: float
     duration_s: float
+    drop_m: float = 0.0
 
     def at(self, t_s: float) -> tuple[object, np.ndarray, np.ndarray]:
         """(placement (pin.SE3), velocity (6,), classical acceleration (6,)) of the sole
@@ -56,12 +58,13 @@ class FootDown:
         dm = 30.0 * tau ** 2 * (1.0 - tau) ** 2 / self.duration_s
         ddm = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / self.duration_s ** 2
         R = _rotation(self.axis, self.angle_rad * m)
-        o = self.pivot_m + R @ (self.oM0.translation - self.pivot_m)
+        ez = np.array([0.0, 0.0, 1.0])
+        r = R @ (self.oM0.translation - self.pivot_m)  # pivot -> origin, turned
+        o = self.pivot_m - m * self.drop_m * ez + r
         w = self.axis * self.angle_rad * dm
         al = self.axis * self.angle_rad * ddm
-        r = o - self.pivot_m
-        v = np.cross(w, r)
-        a = np.cross(al, r) + np.cross(w, v)
+        v = np.cross(w, r) - dm * self.drop_m * ez
+        a = np.cross(al, r) + np.cross(w, np.cross(w, r)) - ddm * self.drop_m * ez
         return pin.SE3(R @ self.oM0.rotation, o), np.concatenate([v, w]), np.concatenate([a, al])
 
 

@@ -120,8 +120,10 @@ def heel_down(rig, ref, t0_s: float):
     to come down flat from ``t0_s`` if it is on its heel (:func:`foot_flat`'s test) or
     on its toe with its heel up less than :data:`HEEL_UP_MAX_RAD`, and not already
     supporting all over (its sole rises more than ``SUPPORT_HEIGHT_M`` from its lowest
-    point): turning about its low edge (which stays put) by its tilt, over ``tilt /
-    FOOT_DOWN_RATE_RAD_S`` (at least :data:`FOOT_DOWN_MIN_S`) with a minimum-jerk ramp.
+    point): turning about its low edge by its tilt, the edge only lowered onto the floor
+    (a retargeted landing foot hovers a few mm; on it the foot "came down" 4.5 mm up
+    and its rolled toe slid 1.5 mm in ``check``), over ``tilt / FOOT_DOWN_RATE_RAD_S``
+    (at least :data:`FOOT_DOWN_MIN_S`) with a minimum-jerk ramp.
     Held on an edge it would support only along that edge. Returns ``ref``."""
     from ..balance.frame import FootDown
 
@@ -134,8 +136,9 @@ def heel_down(rig, ref, t0_s: float):
     n = M.rotation[:, 2]
     axis = np.cross(n, np.array([0.0, 0.0, 1.0]))
     axis /= np.linalg.norm(axis)
-    ref.down = FootDown(oM0=M.copy(), pivot_m=pts[low].mean(axis=0), axis=axis, angle_rad=tilt, t0_s=float(t0_s),
-                        duration_s=max(FOOT_DOWN_MIN_S, tilt / FOOT_DOWN_RATE_RAD_S))
+    pivot = pts[low].mean(axis=0)
+    ref.down = FootDown(oM0=M.copy(), pivot_m=pivot, axis=axis, angle_rad=tilt, t0_s=float(t0_s),
+                        duration_s=max(FOOT_DOWN_MIN_S, tilt / FOOT_DOWN_RATE_RAD_S), drop_m=float(pivot[2]))
     return ref
 
 
