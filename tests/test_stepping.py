@@ -589,3 +589,31 @@ def test_a_foot_on_its_heel_comes_down_about_its_heel(rig, standing):
     assert heel_down(rig, FootRef("LeftFoot", fid, flat), t0_s=1.0).down is None
     toe = pin.SE3(pin.rpy.rpyToMatrix(0.0, math.radians(15.0), 0.4), np.array([0.3, 0.1, 0.05]))
     assert heel_down(rig, FootRef("LeftFoot", fid, toe), t0_s=1.0).down is None
+
+
+def test_a_foot_on_its_toe_rolls_about_its_toe_line(rig):
+    """A stance taken over on its toe (15 deg heel up, turned 0.4 rad in yaw) stands on an
+    edge and rolls about the line through its lowest points: the edge point is on the
+    floor at the toe, the axis runs across the foot, and a positive turn about it lifts
+    the heel while the toe stays on the floor (a negative one would push the heel into
+    it). A sole within 5 mm of level is flat, not on an edge."""
+    from animtool.stepping.planner import on_an_edge, sole_points_world, standing_edge
+
+    R = pin.rpy.rpyToMatrix(0.0, math.radians(15.0), 0.4)
+    M = pin.SE3(R, np.array([0.3, 0.1, 0.0]))
+    M.translation[2] -= sole_points_world(rig, "LeftFoot", M)[:, 2].min()
+    P = sole_points_world(rig, "LeftFoot", M)
+    assert on_an_edge(rig, "LeftFoot", M)
+    e, axis = standing_edge(rig, "LeftFoot", M)
+    assert e[2] == 0.0 and axis[2] == 0.0 and np.linalg.norm(axis) == pytest.approx(1.0)
+    heading = R[:2, 0] / np.linalg.norm(R[:2, 0])
+    assert abs(float(axis[:2] @ heading)) < 0.05  # across the foot
+    toe = np.argmin(P[:, 2])
+    assert float((P[toe, :2] - e[:2]) @ heading) == pytest.approx(0.0, abs=0.01)  # at the toe
+    heel = np.argmax(P[:, 2])
+    for angle, rises in ((0.1, True), (-0.1, False)):
+        Q = (pin.exp3(axis * angle) @ (P - e).T).T + e
+        assert (Q[heel, 2] > P[heel, 2]) == rises
+        assert abs(Q[toe, 2]) < 2e-3  # the toe stays on the floor
+    level = pin.SE3(pin.rpy.rpyToMatrix(0.0, math.radians(0.4), 0.4), np.array([0.3, 0.1, 0.0]))
+    assert not on_an_edge(rig, "LeftFoot", level)
