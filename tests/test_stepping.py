@@ -547,7 +547,7 @@ def test_pelvis_turns_the_swing_hip_towards_the_step(rig, standing):
     assert math.atan2(R_left[1, 0], R_left[0, 0]) < -0.15
 
 
-def test_a_foot_on_its_heel_comes_down_about_its_heel(rig, standing):
+def test_a_foot_on_its_heel_comes_down_about_its_heel(rig):
     """A held foot taken over on its heel (toes 15 deg up, turned 0.4 rad in yaw and
     rolled 3 deg, its heel 4 mm above the floor, as retargeted walks leave landing feet)
     comes down flat about its heel edge onto the floor: the reference starts where the

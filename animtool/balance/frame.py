@@ -25,7 +25,10 @@ lowest point is within 5 mm of the floor."""
 
 
 def _rotation(axis: np.ndarray, angle_rad: float) -> np.ndarray:
-    """Rodrigues: the rotation by ``angle_rad`` about the unit ``axis``."""
+    """Rodrigues: the rotation by ``angle_rad`` about the unit ``axis``. (``pin.exp3``
+    is the same rotation; swapped in, its last-bit rounding differences changed 11 of the
+    72 walking-table rows (final speeds, fall reasons) and turned one 30 Ns push from still
+    to moving: the table is that sensitive, so the clips stay as they were.)"""
     x, y, z = axis
     K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     return np.eye(3) + math.sin(angle_rad) * K + (1.0 - math.cos(angle_rad)) * (K @ K)
@@ -173,11 +176,16 @@ def part_below(outline: np.ndarray, height_m: float) -> np.ndarray:
     return np.array(out).reshape(-1, 2)
 
 
+def sole_points_world(rig, foot: str, oMsole) -> np.ndarray:
+    """(n, 3) the foot's sole outline in the world at a sole placement."""
+    seg = rig.segment(foot)
+    return np.array([oMsole.act(np.array([p[0], p[1], 0.0])) for p in seg.sole_m])
+
+
 def supporting_part(rig, foot: str, oMsole) -> np.ndarray:
     """(m, 2) the part of a sole held at ``oMsole`` that the generator lets support:
     within :data:`SUPPORT_HEIGHT_M` of its lowest point."""
-    seg = rig.segment(foot)
-    P = np.array([oMsole.act(np.array([p[0], p[1], 0.0])) for p in seg.sole_m])
+    P = sole_points_world(rig, foot, oMsole)
     return part_below(P, float(P[:, 2].min()) + SUPPORT_HEIGHT_M)
 
 

@@ -68,7 +68,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..balance.frame import convex_hull_ccw, polygon_edges, signed_distance_inside
+from ..balance.frame import (SUPPORT_HEIGHT_M, FootDown, convex_hull_ccw, polygon_edges, signed_distance_inside,
+                             sole_points_world)
 from ..conventions import yaw_only
 from .ik import StanceRef, toe_point
 from .ipm import IpmPath, LegProfile, simulate_ipm, tilt_direction
@@ -125,14 +126,12 @@ def heel_down(rig, ref, t0_s: float):
     and its rolled toe slid 1.5 mm in ``check``), over ``tilt / FOOT_DOWN_RATE_RAD_S``
     (at least :data:`FOOT_DOWN_MIN_S`) with a minimum-jerk ramp.
     Held on an edge it would support only along that edge. Returns ``ref``."""
-    from ..balance.frame import FootDown
-
     M = ref.oMref
     tilt = sole_tilt(M)
-    pts = sole_points_world(rig, ref.name, M)
-    low = pts[:, 2] <= pts[:, 2].min() + 1e-3
     if not on_an_edge(rig, ref.name, M) or tilt >= _flat_max(rig, ref.name, M):
         return ref
+    pts = sole_points_world(rig, ref.name, M)
+    low = pts[:, 2] <= pts[:, 2].min() + 1e-3
     n = M.rotation[:, 2]
     axis = np.cross(n, np.array([0.0, 0.0, 1.0]))
     axis /= np.linalg.norm(axis)
@@ -169,12 +168,6 @@ def level_on_the_floor(oMsole):
 
     t = oMsole.translation
     return pin.SE3(yaw_only(oMsole.rotation), np.array([t[0], t[1], 0.0]))
-
-
-def sole_points_world(rig, foot: str, oMsole) -> np.ndarray:
-    """(n, 3) the foot's sole outline in the world at a sole placement."""
-    seg = rig.segment(foot)
-    return np.array([oMsole.act(np.array([p[0], p[1], 0.0])) for p in seg.sole_m])
 
 
 def contact_polygon(rig, foot: str, oMsole, *, flat_roll_rad: float, strip_m: float) -> np.ndarray:
@@ -305,8 +298,6 @@ def on_an_edge(rig, foot: str, oMsole) -> bool:
     """Whether a sole stands on an edge: it rises more than ``SUPPORT_HEIGHT_M`` from its
     lowest point (a foot landed 0.4 deg off level, 2 mm, is flat: taken as standing on
     an edge it rolled about the wrong one and drove its toe 32 mm into the floor)."""
-    from ..balance.frame import SUPPORT_HEIGHT_M
-
     return float(np.ptp(sole_points_world(rig, foot, oMsole)[:, 2])) > SUPPORT_HEIGHT_M
 
 

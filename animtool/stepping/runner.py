@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..balance.frame import convex_hull_ccw, supporting_part
+from ..balance.frame import SUPPORT_HEIGHT_M, convex_hull_ccw, sole_points_world, supporting_part
 from ..conventions import yaw_only
 from ..balance.pieces import brake_lower
 from .planner import StepPlan, heel_down, level_on_the_floor
@@ -529,9 +529,7 @@ def edge_strip(rig, foot: str, oMsole, edge_point: np.ndarray, axis: np.ndarray,
     """The support of a foot rolled over an edge: the sole points on the edge line (within
     5 mm of it, on the floor) and a strip ``strip_m`` deep on the foot's side of it (the
     toes and the outsole's rounding stay down), as (n, 2)."""
-    from ..balance.frame import SUPPORT_HEIGHT_M
-
-    pts = np.array([oMsole.act(np.array([p[0], p[1], 0.0])) for p in rig.segment(foot).sole_m])
+    pts = sole_points_world(rig, foot, oMsole)
     n = np.cross([0.0, 0.0, 1.0], axis)  # horizontal, across the edge, towards the foot
     d = (pts[:, :2] - edge_point[:2]) @ n[:2]
     down = pts[:, 2] <= pts[:, 2].min() + SUPPORT_HEIGHT_M
