@@ -87,6 +87,11 @@ def test_catches_sliding_sinking_and_joint_ranges(rig, standing):
     sink[:, 2] -= 0.004
     r = audit_clip(rig, sink, fps)
     assert any("below the floor" in v for v in r.violations)
+    # depth is judged per frame: a sunk frame just before the judged ones does not count
+    one = Q.copy()
+    one[10, 2] -= 0.004
+    assert any("below the floor" in v for v in audit_clip(rig, one, fps, frame_range=(10, len(Q) - 1)).violations)
+    assert not any("below the floor" in v for v in audit_clip(rig, one, fps, frame_range=(11, len(Q) - 1)).violations)
     bend = Q.copy()
     knee = rig.segment("LeftLeg")
     bend[:, knee.idx_q] = -0.1  # hyperextended knee
