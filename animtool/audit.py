@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .balance.frame import part_below
+from .balance.frame import part_below, sole_outline_local, sole_points_world
 from .conventions import GRAVITY_MPS2
 
 
@@ -250,7 +250,7 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     lo, hi = max(lo, 1), min(hi, F - 1)
 
     feet = rig.feet
-    sole_local = {f.name: np.array([[p[0], p[1], 0.0] for p in f.sole_m]) for f in feet}
+    sole_local = {f.name: sole_outline_local(f)[0] for f in feet}
     sole_fid = {f.name: rig.sole_frame(f) for f in feet}
     push_fid = rig.frame_id(push.body) if push is not None else None
 
@@ -264,7 +264,7 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
         for f in feet:
             M = data.oMf[sole_fid[f.name]]
             sole_org[f.name][i] = M.translation
-            sole_pts[f.name][i] = (M.rotation @ sole_local[f.name].T).T + M.translation
+            sole_pts[f.name][i] = sole_points_world(rig, f.name, M)  # (the toes bent as the rig bends them)
     contact = {}
     lowest = {}
     for f in feet:

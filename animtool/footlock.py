@@ -3,8 +3,9 @@
 Problem: after bone directions are transferred (:mod:`animtool.retarget`) the rig's
 stance feet slide: the source's own feet skate (2-5 cm per stance in the CMU walks), and
 the rig's other proportions add a little; its soles are neither flat nor on z = 0, and
-the capture floor may be sloped. The rig's foot is one rigid plate (no toe joint) with
-a 20 deg dorsiflexion range: it cannot roll over its toes as the source does at push-off.
+the capture floor may be sloped. The rig's foot has a 20 deg dorsiflexion range and, where
+its toes bend (``Segment.toe_max_rad``), rolls over its ball line at push-off with its
+toes on the floor, as the source's foot does; a rigid plate rolls on its tip.
 
 Strategy (:func:`lock_feet`):
 
@@ -18,13 +19,14 @@ Strategy (:func:`lock_feet`):
    foot is flat (:func:`_calibrate_feet`); its heel / flat / toe phases then follow from
    the sole's pitch (:func:`phases_from_pitch`).
 4. Each stance's planted point is locked (:func:`_plan_feet`): the heel from heel
-   strike, the toe once the heel is off, both (sole flattened) in between.
+   strike, the toe (the ball line's middle where the toes bend, else the tip) once the
+   heel is off, both (sole flattened) in between.
 5. The root takes the supporting foot's drift (:func:`root_correction`); a damped
    least-squares IK per leg (:func:`_solve_leg`) holds the locks while tracking the
    source's thigh and shin directions inside the joint ranges; its corrections fade out
    into the swing (low-passed there); swing soles are turned, then lifted over a smooth
    envelope, clear of the floor; the last toe-only frames that would bend the leg away
-   from the source leave the floor a little early (the rig has no toes).
+   from the source leave the floor a little early.
 6. Gait events (heel strike, foot flat, heel off, toe off), stances (with their slide and
    the middle of single support) and steps (length, width, duration) are read off.
 """
@@ -38,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from .audit import lowpass_zero_phase
+from .balance.frame import hind_outline_local, sole_local_bent, toe_extension_rad
 
 HEEL_TOL_M = 0.006
 """A heel point (the source's ankle) this far above its local lowest height still counts as down [m]."""
@@ -63,11 +66,11 @@ LOCK_TOL_M = 0.004
 """A stance's first / last frames whose lock the leg misses by more than this leave the stance [m]."""
 ROOT_Z_TOE_WEIGHT = 0.05
 """Weight of a foot on its toe, against 1 for a foot with its heel down, in the root's
-height (alone, a foot on its toe still sets it): a foot on its toe is a rigid
-plate whose tip (22 cm ahead of the ankle) is ahead of where the source's foot pivots
-(the ball), so at the source's pitch the tip sits up to 2.4 cm under the floor; lifting
-the root for it lifted the landing heel 1.3 cm too (the landing leg then bent 5-9 deg).
-The toe's height is the ankle's to fix (the sole pitch gives way: :data:`W_ROT_TOE`)."""
+height (alone, a foot on its toe still sets it). Measured on the rigid plate (session 5):
+its tip, 22 cm ahead of the ankle, is ahead of where the source's foot pivots (the ball),
+so at the source's pitch the tip sat up to 2.4 cm under the floor; lifting the root for
+it lifted the landing heel 1.3 cm too (the landing leg then bent 5-9 deg). The toe's
+height is the ankle's to fix (the sole pitch gives way: :data:`W_ROT_TOE`)."""
 SWING_SMOOTH_HZ = 4.0
 """Low-pass of a leg's corrections over its flight [Hz]: the per-frame floor clearance
 (foot turned, then the leg lifted) and the fade of the stance's correction into the swing
@@ -85,8 +88,12 @@ TOE_OFF_EARLY_S = 0.05
 ROOT_CUTOFF_HZ = 8.0
 """Low-pass of the root correction [Hz]."""
 
-W_POS = 1.0
-"""Weight of a planted point's error [1/m^2] (the unit the others are measured against)."""
+W_POS = 2.0
+"""Weight of a planted point's error [1/m^2] (the unit the others are measured against).
+2 since the toes bend (session 12): at 1 the last, truncated stance of CMU 05_01, a pivot
+turn with the ankle's abduction at its 20 deg limit while the source's thigh twists 33
+deg, let the ball slide 10.3 mm (9.2 mm on the rigid plate's tip); at 2 it is 6.3 mm, at
+3 a foot's angle jumped 8.2 deg between 120 Hz frames."""
 W_FLOOR = 1.0
 """Weight of a sole point under the floor [1/m^2] (one-sided: the floor is a hard limit)."""
 W_DIR = 2.5e-3
@@ -97,6 +104,11 @@ W_ROT_TOE = 2.5e-5
 """Sole rotation weight while only the toe is down, and just after toe-off: a rigid foot
 rolls on its tip and cannot point its toes down as a foot with toes does, so its pitch
 gives way before the legs do."""
+W_YAW = W_ROT
+"""Weight of the sole's turn about the vertical [1/rad^2], also while only the toe is down:
+a foot on its ball line rolls over it, it does not swivel (with ``W_ROT_TOE`` on the
+heading as well, a toe-held foot whose ankle sat at its dorsiflexion limit swivelled
+10 deg between 120 Hz frames, CMU 07_03)."""
 TOE_OFF_RELAX_S = 0.12
 """After toe-off the sole rotation weight returns to :data:`W_ROT` over this time [s]."""
 RHO_Q = 1e-6
@@ -204,11 +216,17 @@ class FootLockResult:
 
 
 def sole_points(seg: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Heel and toe points of a foot in its sole frame [m]: the back and front of the sole
-    outline, at the outline's mean width."""
+    """Heel and toe points of a foot in its sole frame [m]: the back of the sole outline and
+    its front (the ball line where the toes bend: the foot pivots there, its toes down),
+    at the outline's mean width."""
     s = np.asarray(seg.sole_m, dtype=float)
     y = float(np.mean(s[:, 1]))
-    return np.array([s[:, 0].min(), y, 0.0]), np.array([s[:, 0].max(), y, 0.0])
+    front = seg.ball_x_m if _toes_bend(seg) else s[:, 0].max()  # toes that bend: the ball
+    return np.array([s[:, 0].min(), y, 0.0]), np.array([front, y, 0.0])
+
+
+def _toes_bend(seg: Any) -> bool:
+    return getattr(seg, "ball_x_m", None) is not None and getattr(seg, "toe_max_rad", 0.0) > 0.0
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -330,7 +348,7 @@ class _Kin:
                                   f_sole=rig.sole_frame(ft), f_thigh=rig.frame_id(thigh.name),
                                   f_shin=rig.frame_id(shin.name), heel=heel, toe=toe,
                                   d_thigh=_unit(shin.offset_m), d_shin=_unit(ft.offset_m),
-                                  sole=np.array([[p[0], p[1], 0.0] for p in ft.sole_m])))
+                                  sole=hind_outline_local(ft)))
 
     def soles(self, Q: np.ndarray) -> list[dict]:
         """Per foot: sole frame R (F,3,3), p (F,3), heel, toe (F,3), lowest sole z (F,)."""
@@ -347,7 +365,7 @@ class _Kin:
                 o = out[k]
                 o["R"][i], o["p"][i] = R, p
                 o["heel"][i], o["toe"][i] = R @ L["heel"] + p, R @ L["toe"] + p
-                o["zmin"][i] = float(np.min(L["sole"] @ R[2] + p[2]))
+                o["zmin"][i] = _zmin(L, R, p)
         return out
 
 
@@ -403,7 +421,12 @@ class _FootPlan:
 
 
 def _zmin(L: dict, R: np.ndarray, p: np.ndarray) -> float:
-    return float(np.min(L["sole"] @ R[2] + p[2]))
+    """The lowest point of the sole (its toes bent as the rig's foot bends them) [m]."""
+    seg = L["foot"]
+    P = sole_local_bent(seg, toe_extension_rad(seg, R))
+    return float(np.min(P @ R[2] + p[2]))
+
+
 
 
 def _sole_rotations(L: dict, R_goal: np.ndarray, heel_c: np.ndarray, toe_c: np.ndarray, fps: float
@@ -556,6 +579,7 @@ def _solve_leg(kin: _Kin, q: np.ndarray, q_ref: np.ndarray, plan: _FootPlan, k: 
         w[r0:r0 + len(floor_pts)] = W_FLOOR
         r0 += len(floor_pts)
         w[r0:r0 + 3] = plan.w_rot[f]
+        w[r0 + 2] = max(plan.w_rot[f], W_YAW)  # (world z: the foot's heading)
         w[r0 + 3:] = W_DIR
         for _ in range(iters):
             pin.computeJointJacobians(model, data, q)
@@ -988,7 +1012,7 @@ def _calibrate_feet(kin: _Kin, Q: np.ndarray, flat: np.ndarray) -> tuple[np.ndar
     average while the source's foot is flat: a source's rest foot need not be flat on the
     floor (the Daz toe end site sits mid-foot). Returns Q, the turn per foot [deg] and
     the turns themselves (3x3, foot frame: the new foot rotation is the old one times it)."""
-    from exporters.bvh import local_rotations
+    from exporters.skeleton import segment_local_rotations as local_rotations
 
     from .bvh import angle_tracks_for_axes
     from .retarget import axis_angle_matrix, rotation_angle

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .balance.frame import FrameComputer, polygon_edges, signed_distance_inside
+from .balance.frame import FrameComputer, polygon_edges, signed_distance_inside, sole_points_world
 from .balance.pieces import Context
 from .balance.qp import BalanceQP, capture_point
 from .clip import Clip, frame_count
@@ -477,12 +477,10 @@ def clip_metrics(rig, Q: np.ndarray, fps: float, com0: np.ndarray, feet, margins
     data = model.createData()
     com = np.array([pin.centerOfMass(model, data, q) for q in Q])
     pts = {f.name: [] for f in rig.feet}
-    local = {f.name: np.array([[p[0], p[1], 0.0] for p in f.sole_m]) for f in rig.feet}
     for q in Q:
         pin.framesForwardKinematics(model, data, q)
         for f in rig.feet:
-            M = data.oMf[rig.sole_frame(f)]
-            pts[f.name].append((M.rotation @ local[f.name].T).T + M.translation)
+            pts[f.name].append(sole_points_world(rig, f.name, data.oMf[rig.sole_frame(f)]))
     slide = 0.0
     for name, P in pts.items():
         P = np.array(P)  # (frames, points, 3)

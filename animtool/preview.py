@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from .balance.frame import sole_outline_local, sole_points_world
 from .errors import AnimtoolError, InputError, OutputError
 
 MODE_COLORS = {"planted": "#43a047", "stepping": "#ff7f0e", "landing": "#f9a825", "falling": "#d62728",
@@ -113,19 +114,25 @@ def check_available(gif: bool = False) -> None:
             raise AnimtoolError("--gif needs Pillow: pip install pillow")
 
 
+@dataclass(frozen=True)
+class _Placement:
+    """A rotation and a translation (what :func:`sole_points_world` reads of a pin.SE3)."""
+
+    rotation: np.ndarray
+    translation: np.ndarray
+
+
 def _sole_points(rig, q_frames: np.ndarray) -> dict[str, np.ndarray]:
     """(F, n, 3) sole outline points of every foot over the clip [m]."""
     import pinocchio as pin
 
     data = rig.model.createData()
-    out = {f.name: np.zeros((len(q_frames), len(f.sole_m), 3)) for f in rig.feet}
-    local = {f.name: np.array([[p[0], p[1], 0.0] for p in f.sole_m]) for f in rig.feet}
+    out = {f.name: np.zeros((len(q_frames), len(sole_outline_local(f)[0]), 3)) for f in rig.feet}
     fids = {f.name: rig.sole_frame(f) for f in rig.feet}
     for i, q in enumerate(q_frames):
         pin.framesForwardKinematics(rig.model, data, q)
         for f in rig.feet:
-            M = data.oMf[fids[f.name]]
-            out[f.name][i] = (M.rotation @ local[f.name].T).T + M.translation
+            out[f.name][i] = sole_points_world(rig, f.name, data.oMf[fids[f.name]])
     return out
 
 
@@ -345,7 +352,9 @@ def _pose_geometry(rig, q: np.ndarray, push=None) -> _Pose:
     soles = []
     for ft in rig.feet:
         M = placements[ft.name]
-        pts = np.array([M.act(np.array([p[0], p[1], ft.sole_z_m])) for p in ft.sole_m])
+        R = np.asarray(M.rotation)
+        # the sole outline at the sole frame (the toes bent as the rig bends them)
+        pts = sole_points_world(rig, ft.name, _Placement(R, np.asarray(M.translation) + R[:, 2] * ft.sole_z_m))
         soles.append((pts, _side_of(ft.name)))
         bones.append((M.translation.copy(), pts.mean(axis=0), _side_of(ft.name)))
     point = None

@@ -75,7 +75,7 @@ class NameMapError(RetargetError):
 # name maps
 
 _MAP_KEYS = {"name", "description", "rest_pose", "joints"}
-_ENTRY_KEYS = {"joint", "end", "end_site", "twist", "note"}
+_ENTRY_KEYS = {"joint", "end", "end_site", "twist", "toes", "note"}
 REQUIRED_SEGMENTS = ("LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot")
 """Rig segments a source must provide (with the root) to be retargeted at all."""
 
@@ -109,6 +109,9 @@ class MapEntry:
     twist: tuple[str, ...] = ()
     note: str = ""
     line: int | None = None
+    toes: str | None = None
+    """A foot's toe joint in the scheme, for exports under its names (``--names``; the
+    source's toes are not read); None: the foot's ``end``, else ``LeftToeBase`` style."""
 
 
 @dataclass(frozen=True)
@@ -366,8 +369,11 @@ def parse_map(data: Any, lines: Lines, rig: Any | None = None) -> NameMap:
         note = raw.get("note", "")
         if not isinstance(note, str):
             raise E(f"joints.{seg}.note must be text", path=lines.path, line=lines.of(*where, "note"))
+        toes = raw.get("toes")
+        if toes is not None and (not isinstance(toes, str) or not toes.strip()):
+            raise E(f"joints.{seg}.toes must be a joint name", path=lines.path, line=lines.of(*where, "toes"))
         entries[seg] = MapEntry(segment=str(seg), joints=_as_names(raw["joint"], lines, *where, "joint"), end=end,
-                                end_site=site, twist=twist, note=note, line=line)
+                                end_site=site, twist=twist, note=note, line=line, toes=toes)
     return NameMap(name=str(data["name"]), description=str(data.get("description", "")), entries=entries,
                    rest_pose=rest, path=lines.path)
 
@@ -386,7 +392,9 @@ def list_maps() -> list[tuple[str, str]]:
 
 def output_names(name_map: NameMap, rig: Any) -> dict[str, str]:
     """Rig segment -> the scheme's joint name (its first alternative), for exporting a
-    clip under a studio's naming (``--names``). Every rig segment must be mapped and the
+    clip under a studio's naming (``--names``), and each toe joint of the exported
+    skeleton (:mod:`exporters.skeleton`) -> the foot entry's ``toes`` (else its ``end``).
+    Every rig segment must be mapped and the
     names distinct; a namespace such as ``mixamorig:`` is kept (the USD exporter
     sanitises path tokens and keeps the originals in ``jointNames``)."""
     out: dict[str, str] = {}
@@ -396,6 +404,11 @@ def output_names(name_map: NameMap, rig: Any) -> dict[str, str]:
                            path=name_map.path)
     for seg in rig.segments:
         out[seg.name] = name_map.entries[seg.name].joints[0]
+    from exporters.skeleton import bending_feet, toe_joint_name
+
+    for foot in bending_feet(rig):  # the exported toe joints: the map's toes, else the foot's end
+        e = name_map.entries[foot.name]
+        out[toe_joint_name(foot.name)] = e.toes or (e.end[0] if e.end else toe_joint_name(foot.name))
     dup = sorted({n for n in out.values() if list(out.values()).count(n) > 1})
     if dup:
         raise NameMapError(f"map {name_map.name!r} gives two rig segments the same name: {', '.join(dup)}",
@@ -957,7 +970,7 @@ def _transfer(rig: Any, src: _Source, bones: dict[str, BoneSource], motion: BvhM
     q[:, 3:7] = continuous_quats(R_root)
 
     # joint angles, parent first, on the rig's own (clamped) parents
-    from exporters.bvh import local_rotations
+    from exporters.skeleton import segment_local_rotations as local_rotations
 
     R_act: dict[str, np.ndarray] = {root.name: quat_to_matrix(q[:, 3:7])}
     clamped: dict[str, float] = {}
@@ -1001,7 +1014,7 @@ def _transfer(rig: Any, src: _Source, bones: dict[str, BoneSource], motion: BvhM
 
 def rig_world_rotations(rig: Any, q: np.ndarray) -> dict[str, np.ndarray]:
     """World rotations (F, 3, 3) of every segment for configurations ``q`` (F, nq)."""
-    from exporters.bvh import local_rotations
+    from exporters.skeleton import segment_local_rotations as local_rotations
 
     out: dict[str, np.ndarray] = {}
     for seg in rig.segments:

@@ -38,7 +38,7 @@ AXIS_VECTORS = {
 SIGNED_AXES = {s + a for a in "xyz" for s in ("", "-")}
 
 _SEGMENT_KEYS = {"parent", "offset_h", "mass_fraction", "com_h", "joint", "shapes", "end_site_h",
-                 "sole_h", "sole_z_h", "ball_x_h", "contact", "mirror_of"}
+                 "sole_h", "sole_z_h", "ball_x_h", "toe_extension_max_deg", "contact", "mirror_of"}
 _JOINT_KEYS = {"axes", "range_deg"}
 _SHAPE_KEYS = {"capsule": {"type", "a_h", "b_h", "radius_h"},
                "ellipsoid": {"type", "center_h", "radii_h"},
@@ -137,6 +137,11 @@ class Segment:
     ball_x_m: float | None = None
     """Contact segments: x of the ball of the foot (the metatarsal heads) in the segment
     frame [m]: the line a foot rolls about at heel-off (the toes bend, they are no lever)."""
+    toe_max_rad: float = 0.0
+    """Contact segments: how far the toes (the sole in front of ``ball_x_m``, massless)
+    extend at the ball [rad]: a foot pitched toe-down keeps them level up to this angle,
+    beyond it they turn with the foot (:func:`animtool.balance.frame.toe_extension_rad`).
+    0: one rigid plate."""
     joint_id: int = -1
     idx_q: int = -1
     idx_v: int = -1
@@ -589,6 +594,7 @@ def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg
         sole = None
         sole_z = 0.0
         ball_x = None
+        toe_max = 0.0
         if contact:
             pts = raw.get("sole_h")
             if not isinstance(pts, list) or len(pts) < 3:
@@ -604,9 +610,15 @@ def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg
                             line=lines.of(*where, "ball_x_h"))
             else:  # no figure given: three quarters of the way from the heel to the toe tip
                 ball_x = float(sole[:, 0].min() + 0.75 * (sole[:, 0].max() - sole[:, 0].min()))
+            toe_max = as_number(raw.get("toe_extension_max_deg", 0.0), lines, *where, "toe_extension_max_deg",
+                                nonneg=True, error=E)
+            if toe_max > 90.0:
+                raise E(f"{n}: toe_extension_max_deg must lie in [0, 90]", path=lines.path,
+                        line=lines.of(*where, "toe_extension_max_deg"))
+            toe_max = math.radians(toe_max)
         protos.append(dict(name=n, parent=parent, offset_m=offset, axes=axes, lower_rad=lo, upper_rad=hi,
                            mass_fraction=mf, com_m=com, shapes=shapes, end_site_m=end_m, sole_m=sole,
-                           sole_z_m=sole_z, contact=contact, ball_x_m=ball_x))
+                           sole_z_m=sole_z, contact=contact, ball_x_m=ball_x, toe_max_rad=toe_max))
     if abs(mass_sum - 1.0) > 0.02:
         raise E(f"mass fractions sum to {mass_sum:.4f}, expected 1 (+-0.02)", path=lines.path,
                 line=lines.of("segments"))

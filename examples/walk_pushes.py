@@ -147,7 +147,8 @@ def main(argv=None) -> int:
     print(f"fig. 16 (CMU 16_15, left mid-stance, the shipped preset): {fig16['outcome']}, final CoM speed "
           f"{fig16['final_com_speed_mps'] * 100:.1f} cm/s; {fig16['stepping_foot']} step "
           f"{fig16['pushed_step_length_m']:.2f} m (walk {fig16['unperturbed_step_length_m']:.2f} m); left arm "
-          f"{fig16['arm_forward_deg']:.0f} deg forward by touchdown (walk {fig16['arm_forward_walk_deg']:.0f} deg)")
+          f"{fig16['arm_forward_deg']:.0f} deg forward by touchdown (walk {fig16['arm_forward_walk_deg']:.0f} deg), "
+          f"{fig16['arm_forward_after_deg']:.0f} deg 0.1 s after it (walk {fig16['arm_forward_after_walk_deg']:.0f} deg)")
     if fig16.get("second_step") is not None:
         s2 = fig16["second_step"]
         print(f"  second step at {s2['liftoff_s']:.3f} s ({s2['why']}): CoM {s2['com_speed_forward_mps']:.2f} m/s "
@@ -241,6 +242,9 @@ def _fig16(rig, path, sets=()) -> dict:
     out = {"outcome": rep["outcome"], "stepping_foot": wk["stepping_foot"],
            "pushed_step_length_m": wk["pushed_step_length_m"], "unperturbed_step_length_m": wk["unperturbed_step_length_m"],
            "arm_forward_deg": arm(r.clip.q, i) - arm(r.clip.q, k), "arm_forward_walk_deg": arm(walk.q, i) - arm(walk.q, k),
+           # ... and 0.1 s after touchdown (the arm's swing peaks in the landing)
+           "arm_forward_after_deg": arm(r.clip.q, i) - arm(r.clip.q, min(k + 3, r.clip.frames - 1)),
+           "arm_forward_after_walk_deg": arm(walk.q, i) - arm(walk.q, min(k + 3, len(walk.q) - 1)),
            "fall_reason": rep["fall_reason"], "second_step": None,
            "final_com_speed_mps": rep["metrics"]["final_com_speed_mps"],
            "check_after_push": audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push,

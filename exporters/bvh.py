@@ -11,7 +11,11 @@ What is written (facts in ``shared/FORMATS.md``):
   channels are ``Zrotation Xrotation Yrotation`` [deg], ``R = Rz @ Rx @ Ry`` being the
   joint's rotation parent -> segment. Angle tracks are continuous over time (no 360 deg
   jumps, no Euler branch flips). ``{`` stands on its own line; no comments.
-* Leaf segments end in an ``End Site``: the rig's end site when it has one, else a stub
+* Under each foot whose toes bend, a toe joint (``LeftToeBase``, ``RightToeBase``) at the
+  ball line on the sole, turning about the foot's lateral axis by the toes' extension
+  (:mod:`exporters.skeleton`); it ends in the foot's end site, the toe tip. Reading a
+  clip back ignores it (the toes follow from the foot).
+* Leaf joints end in an ``End Site``: the rig's end site when it has one, else a stub
   a quarter of the bone's length along the bone. (BVH allows End Sites on leaves only,
   so an end site on a segment that has children is not written.)
 * ``Frame Time`` is ``repr(1 / fps)`` [s] so importers recover the exact rate.
@@ -30,6 +34,8 @@ from animtool.bvh import angle_tracks_for_axes
 from animtool.clip import atomic_write_text
 from animtool.conventions import axis_rotation, rot_to_bvh, vec_to_bvh_cm
 from animtool.errors import OutputError
+
+from .skeleton import ExportJoint, export_joints, joint_local_rotations, segment_local_rotations
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
 JOINT_CHANNELS = ("Zrotation", "Xrotation", "Yrotation")
@@ -78,18 +84,19 @@ class BvhExporter:
         rig = clip.rig
         q = checked_clip_q(clip)
         fps = float(clip.fps)
-        out_names = self._names(rig, names)
+        joints = export_joints(rig)
+        out_names = self._names(joints, names)
 
-        children: dict[str | None, list[Any]] = {}
-        for s in rig.segments:
-            children.setdefault(s.parent, []).append(s)
-        order: list[Any] = []
+        children: dict[str | None, list[ExportJoint]] = {}
+        for j in joints:
+            children.setdefault(j.parent, []).append(j)
+        order: list[ExportJoint] = []
         lines = ["HIERARCHY"]
-        self._joint(rig.root, 0, children, out_names, order, lines)
+        self._joint(joints[0], 0, children, out_names, order, lines)
 
         cols = [self._root_columns(rig, q)]
-        for seg in order[1:]:
-            cols.append(self._joint_columns(rig, q, seg))
+        for j in order[1:]:
+            cols.append(self._joint_columns(rig, q, j))
         data = np.concatenate(cols, axis=1)
         n_pos = 3
         lines += ["MOTION", f"Frames: {q.shape[0]}", f"Frame Time: {1.0 / fps!r}"]
@@ -98,12 +105,12 @@ class BvhExporter:
         return "\n".join(lines) + "\n"
 
     @staticmethod
-    def _names(rig: Any, names: dict[str, str] | None) -> dict[str, str]:
+    def _names(joints: list[ExportJoint], names: dict[str, str] | None) -> dict[str, str]:
         names = dict(names or {})
-        seg_names = [s.name for s in rig.segments]
+        seg_names = [j.name for j in joints]
         unknown = sorted(set(names) - set(seg_names))
         if unknown:
-            raise OutputError(f"joint name map: unknown rig segment(s) {', '.join(unknown)}; segments: "
+            raise OutputError(f"joint name map: unknown rig joint(s) {', '.join(unknown)}; joints: "
                               f"{', '.join(seg_names)}")
         out = {n: str(names.get(n, n)) for n in seg_names}
         seen: dict[str, str] = {}
@@ -127,7 +134,7 @@ class BvhExporter:
                 continue
             order.append(s)
             kids = children.get(s.name, [])
-            if s.is_root:
+            if s.parent is None:
                 lines += [f"ROOT {names[s.name]}", "{", f"{ind}  OFFSET {' '.join(_fmt(np.zeros(3), _CM_FMT))}",
                           f"{ind}  CHANNELS 6 {' '.join(ROOT_CHANNELS)}"]
             else:
@@ -143,7 +150,7 @@ class BvhExporter:
                 stack.append((k, d + 1, False))
 
     @staticmethod
-    def _end_site_m(seg: Any) -> np.ndarray:
+    def _end_site_m(seg: ExportJoint) -> np.ndarray:
         """The leaf's end site [m] in its own frame: the rig's, or a stub along the bone."""
         if seg.end_site_m is not None:
             return np.asarray(seg.end_site_m, dtype=float)
@@ -156,34 +163,12 @@ class BvhExporter:
     def _root_columns(rig: Any, q: np.ndarray) -> np.ndarray:
         """(F, 6): root position [cm] and ZXY angles [deg], BVH axes."""
         pos = vec_to_bvh_cm(q[:, 0:3])
-        R = rot_to_bvh(local_rotations(rig, q, rig.root))
+        R = rot_to_bvh(segment_local_rotations(rig, q, rig.root))
         ang = np.degrees(angle_tracks_for_axes(EULER_ORDER, R))
         return np.concatenate([pos, ang], axis=1)
 
     @staticmethod
-    def _joint_columns(rig: Any, q: np.ndarray, seg: Any) -> np.ndarray:
+    def _joint_columns(rig: Any, q: np.ndarray, joint: ExportJoint) -> np.ndarray:
         """(F, 3): the joint's ZXY angles [deg] in BVH axes."""
-        R = rot_to_bvh(local_rotations(rig, q, seg))
+        R = rot_to_bvh(joint_local_rotations(rig, q, joint))
         return np.degrees(angle_tracks_for_axes(EULER_ORDER, R))
-
-
-def local_rotations(rig: Any, q: np.ndarray, seg: Any) -> np.ndarray:
-    """(F, 3, 3) joint rotations parent -> segment, internal frame, for configurations
-    ``q`` (F, nq): :meth:`animtool.rig.Rig.local_rotation` over all frames at once (the
-    same composition, ``R = R_ax0 @ R_ax1 @ R_ax2`` with ``'-x'`` turning by ``-angle``;
-    the root from its xyzw quaternion, normalised). A test pins the two together."""
-    q = np.asarray(q, dtype=float)
-    if seg.is_root:
-        x, y, z, w = (q[:, 3 + i] for i in range(4))
-        n = np.sqrt(x * x + y * y + z * z + w * w)
-        x, y, z, w = x / n, y / n, z / n, w / n
-        return np.stack([
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ], -2)
-    R = np.broadcast_to(np.eye(3), (q.shape[0], 3, 3))
-    for i, ax in enumerate(seg.axes):
-        a = q[:, seg.idx_q + i]
-        R = R @ (axis_rotation(ax[1], -a) if ax.startswith("-") else axis_rotation(ax, a))
-    return R

@@ -19,7 +19,8 @@ Contract (what a pipeline can rely on; facts behind it in ``shared/FORMATS.md``)
           Push                   BasisCurves arrow + animtool:push:* attributes
           CoM, ZMP               Points (one point each, animated)
 
-* Joints: one per rig segment, parent-first (``rig.segments`` order), as path tokens
+* Joints: one per rig segment, parent-first (``rig.segments`` order), each foot whose
+  toes bend followed by its toe joint (:mod:`exporters.skeleton`), as path tokens
   ``Hips``, ``Hips/Spine``, ``Hips/Spine/Head`` ...; each name is the rig's segment name,
   or its entry in ``names``, made a valid identifier with ``Tf.MakeValidIdentifier``
   (``mixamorig:Hips`` -> ``mixamorig_Hips``; a clash after that gets ``_2``, ``_3``...).
@@ -65,6 +66,8 @@ import numpy as np
 from animtool import __version__
 from animtool.conventions import P_INTERNAL_TO_BVH, rot_to_bvh, vec_to_bvh_cm
 from animtool.errors import OutputError
+
+from .skeleton import export_joints, joint_local_rotations, joint_world_transforms
 
 ROOT_PATH = "/Character"
 SKELETON_NAME = "Skeleton"
@@ -149,10 +152,11 @@ def joint_tokens(rig: Any, names: dict[str, str] | None = None) -> tuple[list[st
     from pxr import Tf
 
     names = dict(names or {})
-    seg_names = [s.name for s in rig.segments]
+    joints = export_joints(rig)
+    seg_names = [j.name for j in joints]
     unknown = sorted(set(names) - set(seg_names))
     if unknown:
-        raise OutputError(f"joint name map: unknown rig segment(s) {', '.join(unknown)}; segments: "
+        raise OutputError(f"joint name map: unknown rig joint(s) {', '.join(unknown)}; joints: "
                           f"{', '.join(seg_names)}")
     out_names: list[str] = []
     seen: dict[str, str] = {}
@@ -176,7 +180,7 @@ def joint_tokens(rig: Any, names: dict[str, str] | None = None) -> tuple[list[st
         used.add(leaf)
         leaf_of[seg] = leaf
     tokens: dict[str, str] = {}
-    for s in rig.segments:
+    for s in joints:
         tokens[s.name] = leaf_of[s.name] if s.parent is None else f"{tokens[s.parent]}/{leaf_of[s.name]}"
     return [tokens[n] for n in seg_names], out_names
 
@@ -219,7 +223,7 @@ class UsdExporter:
         fps = float(clip.fps)
         F = q.shape[0]
         tokens, out_names = joint_tokens(rig, names)
-        segs = list(rig.segments)
+        segs = export_joints(rig)
         J = len(segs)
 
         stage = Usd.Stage.CreateInMemory()
@@ -249,12 +253,12 @@ class UsdExporter:
 
         # --- rest / bind pose (T-pose) ---
         q_rest = np.asarray(rig.tpose_q, dtype=float)
-        rest_R = np.array([rot_to_bvh(rig.local_rotation(q_rest, s)) for s in segs])
+        rest_R = np.array([rot_to_bvh(joint_local_rotations(rig, q_rest[None], s)[0]) for s in segs])
         rest_t = np.array([vec_to_bvh_cm(q_rest[0:3] if s.parent is None else s.offset_m) for s in segs])
         rest_M = row_matrices(rest_R, rest_t)
-        world = rig.world_placements(q_rest)
-        bind_R = np.array([rot_to_bvh(np.asarray(world[s.name].rotation)) for s in segs])
-        bind_t = np.array([vec_to_bvh_cm(np.asarray(world[s.name].translation)) for s in segs])
+        world = joint_world_transforms(rig, q_rest[None], segs)
+        bind_R = np.array([rot_to_bvh(world[s.name][0][0]) for s in segs])
+        bind_t = np.array([vec_to_bvh_cm(world[s.name][1][0]) for s in segs])
         bind_M = row_matrices(bind_R, bind_t)
 
         skel_path = f"{ROOT_PATH}/{SKELETON_NAME}"
@@ -270,7 +274,7 @@ class UsdExporter:
         anim.CreateJointsAttr(Vt.TokenArray(tokens))
         R_local = np.empty((F, J, 3, 3))
         for j, s in enumerate(segs):
-            R_local[:, j] = [rig.local_rotation(qf, s) for qf in q]
+            R_local[:, j] = joint_local_rotations(rig, q, s)
         R_local = rot_to_bvh(R_local)
         quats = unroll_quaternion_signs(quat_wxyz_from_matrix(R_local))  # (F, J, 4) w x y z
         quats_ijkr = np.concatenate([quats[..., 1:], quats[..., :1]], axis=-1).astype(np.float32)
@@ -296,7 +300,7 @@ class UsdExporter:
 
         # --- bounds: the skinned body's extent per frame, on the SkelRoot ---
         extent_attr = root.CreateExtentAttr()
-        for f, box in enumerate(_body_extents_cm(rig, placements)):
+        for f, box in enumerate(_body_extents_cm(rig, q)):
             extent_attr.Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, box[0])), Gf.Vec3f(*map(float, box[1]))]),
                             Usd.TimeCode(f))
 
@@ -326,11 +330,11 @@ class UsdExporter:
         binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
         binding.CreateSkeletonRel().SetTargets([Sdf.Path(skel_path)])
         idx = binding.CreateJointIndicesPrimvar(False, 1)
-        idx.Set(Vt.IntArray.FromNumpy(body.segment_index.astype(np.int32)))
+        idx.Set(Vt.IntArray.FromNumpy(body.joint_index.astype(np.int32)))
         w = binding.CreateJointWeightsPrimvar(False, 1)
         w.Set(Vt.FloatArray.FromNumpy(np.ones(body.vertex_count, dtype=np.float32)))
         binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
-        if body.segment_index.max(initial=-1) >= n_joints:  # pragma: no cover - internal invariant
+        if body.joint_index.max(initial=-1) >= n_joints:  # pragma: no cover - internal invariant
             raise OutputError("body mesh refers to a joint that is not in the skeleton")
 
     @staticmethod
@@ -419,15 +423,16 @@ def _checked_q(clip: Any) -> np.ndarray:
     return checked_clip_q(clip)
 
 
-def _body_extents_cm(rig: Any, placements: list[dict[str, Any]]) -> np.ndarray:
+def _body_extents_cm(rig: Any, q: np.ndarray) -> np.ndarray:
     """(frames, 2, 3) min/max corners [cm], stage axes, of the rigidly skinned body per frame."""
     from .mesh import segment_meshes
 
-    parts = [(seg.name, v) for seg, (v, _) in zip(rig.segments, segment_meshes(rig)) if v.shape[0]]
-    out = np.empty((len(placements), 2, 3))
-    for f, world in enumerate(placements):
-        pts = np.concatenate([v @ np.asarray(world[n].rotation).T + np.asarray(world[n].translation)
-                              for n, v in parts])
+    joints = export_joints(rig)
+    world = joint_world_transforms(rig, q, joints)
+    parts = [(j.name, v) for j, (v, _) in zip(joints, segment_meshes(rig)) if v.shape[0]]
+    out = np.empty((len(q), 2, 3))
+    for f in range(len(q)):
+        pts = np.concatenate([v @ world[n][0][f].T + world[n][1][f] for n, v in parts])
         cm = vec_to_bvh_cm(pts)
         out[f, 0], out[f, 1] = cm.min(axis=0), cm.max(axis=0)
     return out

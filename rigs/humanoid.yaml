@@ -144,10 +144,16 @@ segments:
       - [-0.0304, 0.0200]
     sole_z_h: -0.039
     ball_x_h: 0.0912                     # metatarsal head II: twice the foot CoM's 0.0456 [W]
+    # The toes (the sole in front of the ball, massless) bend at the ball: a foot on its
+    # toes keeps them flat on the floor up to this extension. Bojsen-Moller & Lamoreux
+    # (1979, Acta Orthop Scand 50: 471-479): toe dorsiflexion at push-off peaks at 60 deg
+    # barefoot, 45-50 deg in soft shoes, 25-30 deg in a stiff shoe; this rig is shod.
+    toe_extension_max_deg: 50
     contact: true
     end_site_h: [0.1216, 0.0, -0.039]    # toe tip
-    shapes:
-      - {type: box, center_h: [0.0456, 0.0, -0.0215], size_h: [0.150, 0.050, 0.035]}
+    shapes:  # one box split at the ball line: the front part is the toes' (the toe joint's in exports)
+      - {type: box, center_h: [0.0309, 0.0, -0.0215], size_h: [0.1206, 0.050, 0.035]}
+      - {type: box, center_h: [0.1059, 0.0, -0.0215], size_h: [0.0294, 0.050, 0.035]}
   RightUpLeg: {mirror_of: LeftUpLeg}
   RightLeg: {mirror_of: LeftLeg, parent: RightUpLeg}
   RightFoot: {mirror_of: LeftFoot, parent: RightLeg}

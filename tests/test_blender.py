@@ -43,12 +43,23 @@ def blender_axes_m(v_cm: np.ndarray) -> np.ndarray:
 
 
 def fk_positions_cm(rig, q: np.ndarray) -> np.ndarray:
-    """(F, J, 3) joint world positions [cm], stage/BVH axes, from Pinocchio."""
-    out = np.empty((q.shape[0], len(rig.segments), 3))
+    """(F, J, 3) exported joint world positions [cm], stage/BVH axes, from Pinocchio (a
+    toe joint: its foot's placement applied to the ball line's point on the sole)."""
+    from exporters.skeleton import export_joints
+
+    joints = export_joints(rig)
+    out = np.empty((q.shape[0], len(joints), 3))
     for f, qf in enumerate(q):
         P = rig.world_placements(qf)
-        out[f] = [vec_to_bvh_cm(np.asarray(P[s.name].translation)) for s in rig.segments]
+        out[f] = [vec_to_bvh_cm(np.asarray(P[j.segment.name].act(j.offset_m) if j.toe else P[j.name].translation))
+                  for j in joints]
     return out
+
+
+def joint_names(rig) -> list[str]:
+    from exporters.skeleton import export_joints
+
+    return [j.name for j in export_joints(rig)]
 
 
 @pytest.fixture(scope="module")
@@ -100,9 +111,12 @@ def probe(bpy_python, exported, sample_frames, tmp_path_factory) -> dict:
 
 def _check_armature(found: dict, rig, clip, sample_frames, first_frame: int, what: str) -> None:
     assert found["armature_count"] == 1, what
-    assert found["bone_count"] == 15 == len(rig.segments), what
-    assert found["bones"] == rig.segment_names, what
-    assert found["parents"] == {s.name: s.parent for s in rig.segments}, what
+    from exporters.skeleton import export_joints
+
+    joints = export_joints(rig)
+    assert found["bone_count"] == 17 == len(joints), what  # 15 segments, 2 toe joints
+    assert found["bones"] == [j.name for j in joints], what
+    assert found["parents"] == {j.name: j.parent for j in joints}, what
     start, end = found["frame_range"]
     assert (start, end) == (first_frame, first_frame + clip.frames - 1), f"{what}: frame range {start}..{end}"
     assert found["nonzero_rotation_keys"] > 0, f"{what}: every rotation key is 0 (FORMATS.md silent failure)"
@@ -110,7 +124,7 @@ def _check_armature(found: dict, rig, clip, sample_frames, first_frame: int, wha
     worst = 0.0
     for k, s in enumerate(found["samples"]):
         assert s["clip_frame"] == sample_frames[k] and s["blender_frame"] == first_frame + sample_frames[k]
-        got = np.array([s["heads_m"][n] for n in rig.segment_names])
+        got = np.array([s["heads_m"][n] for n in joint_names(rig)])
         worst = max(worst, float(np.abs(got - want[k]).max()))
     assert worst < BLENDER_TOL_M, f"{what}: bone heads differ from our FK by up to {worst * 1000:.4f} mm"
 
@@ -125,7 +139,7 @@ def test_blender_imports_usd(probe, rig, clip, sample_frames):
     (body,) = [m for m in usd["meshes"] if m["name"] == "Body"]
     arm_mods = [m for m in body["modifiers"] if m["type"] == "ARMATURE"]
     assert arm_mods and arm_mods[0]["object"] == usd["object"], body["modifiers"]
-    assert set(rig.segment_names) <= set(body["vertex_groups"])
+    assert set(joint_names(rig)) <= set(body["vertex_groups"])
     from exporters.mesh import body_mesh
 
     assert body["vertex_count"] == body_mesh(rig, rig.tpose_q).vertex_count
@@ -139,7 +153,7 @@ def test_bvh_and_usd_agree_through_our_readers(exported, clip, rig):
     bvh, usd = exported
     root = bvhio.readAsHierarchy(str(bvh))
     layout = root.layout()
-    assert [j.Name for j, _, _ in layout] == rig.segment_names
+    assert [j.Name for j, _, _ in layout] == joint_names(rig)
     stage = Usd.Stage.Open(str(usd))
     query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Character/Skeleton")))
     assert query

@@ -37,6 +37,7 @@ from conftest import in_range_sinusoids  # noqa: E402
 
 FPS = 30.0
 FRAMES = 24
+from exporters.skeleton import export_joints  # noqa: E402
 
 
 # ---------------------------------------------------------------------------------------
@@ -93,11 +94,16 @@ def wobble_bvh(wobble, tmp_path_factory) -> Path:
 
 
 def _pin_positions_cm(rig, q: np.ndarray, names: list[str]) -> np.ndarray:
-    """(F, J, 3) Pinocchio world joint positions in BVH axes [cm]."""
+    """(F, J, 3) Pinocchio world joint positions in BVH axes [cm] (a toe joint: its foot's
+    placement applied to the ball line's point on the sole)."""
+    from exporters.skeleton import export_joints
+
+    toes = {j.name: j for j in export_joints(rig) if j.toe}
     out = np.empty((q.shape[0], len(names), 3))
     for f, qf in enumerate(q):
         P = rig.world_placements(qf)
-        out[f] = [vec_to_bvh_cm(P[n].translation) for n in names]
+        out[f] = [vec_to_bvh_cm(P[toes[n].segment.name].act(toes[n].offset_m) if n in toes else P[n].translation)
+                  for n in names]
     return out
 
 
@@ -133,7 +139,7 @@ def test_export_reads_in_bvhio(rig, wobble, wobble_bvh):
     assert container.FrameCount == FRAMES
     assert container.FrameTime == 1.0 / FPS  # repr(1/fps) round-trips exactly
     names, got = _bvhio_positions(wobble_bvh, list(range(FRAMES)))
-    assert names == rig.segment_names
+    assert names == [j.name for j in export_joints(rig)]
     want = _pin_positions_cm(rig, wobble.q, names)
     assert np.abs(got - want).max() < 1e-3  # cm; bvhio computes in float32
 
@@ -141,7 +147,7 @@ def test_export_reads_in_bvhio(rig, wobble, wobble_bvh):
 def test_export_rotations_are_the_rigs(rig, wobble):
     """The exporter composes joint rotations for all frames at once: the same as
     Rig.local_rotation frame by frame."""
-    from exporters.bvh import local_rotations
+    from exporters.skeleton import segment_local_rotations as local_rotations
 
     q = wobble.q.copy()
     q[:, 3:7] *= 1.7  # an unnormalised quaternion is normalised by both
@@ -160,23 +166,31 @@ def test_export_text_facts(rig, wobble, wobble_bvh):
     assert f"Frames: {FRAMES}" in lines
     chans = [ln.strip() for ln in lines if ln.strip().startswith("CHANNELS")]
     assert chans[0] == "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
-    assert chans[1:] == ["CHANNELS 3 Zrotation Xrotation Yrotation"] * (len(rig.segments) - 1)
+    assert chans[1:] == ["CHANNELS 3 Zrotation Xrotation Yrotation"] * (len(export_joints(rig)) - 1)
     for ln in lines:
         m = re.match(r"\s*(ROOT|JOINT) (.*)$", ln)
         if m:
             assert re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", m.group(2))
         if re.match(r"\s*(ROOT|JOINT|End Site)", ln):
             assert "{" not in ln
-    n_leaves = sum(1 for s in rig.segments if not any(c.parent == s.name for c in rig.segments))
+    joints = export_joints(rig)
+    n_leaves = sum(1 for s in joints if not any(c.parent == s.name for c in joints))
     assert text.count("End Site") == n_leaves
     m = read_bvh(wobble_bvh)
     assert m.joints[0].offset.tolist() == [0.0, 0.0, 0.0]
-    for j, s in zip(m.joints[1:], rig.segments[1:]):
+    for j, s in zip(m.joints[1:], joints[1:]):
         assert np.allclose(j.offset, vec_to_bvh_cm(s.offset_m), atol=1e-6)
     ends = {j.name: j.end_site for j in m.joints if j.end_site is not None}
     for s in rig.segments:
         if s.end_site_m is not None and s.name in ends:
             assert np.allclose(ends[s.name], vec_to_bvh_cm(s.end_site_m), atol=1e-6)
+    # a foot's toes: a joint at the ball line on the sole, ending at the foot's toe tip
+    by_name = {j.name: j for j in m.joints}
+    for foot in rig.feet:
+        toe = by_name[foot.name.replace("Foot", "ToeBase")]
+        assert m.joints[toe.parent].name == foot.name and foot.name not in ends
+        assert np.allclose(toe.offset, vec_to_bvh_cm(np.array([foot.ball_x_m, 0.0, foot.sole_z_m])), atol=1e-6)
+        assert np.allclose(toe.offset + toe.end_site, vec_to_bvh_cm(foot.end_site_m), atol=1e-6)
 
 
 def test_export_angles_continuous(wobble_bvh):
@@ -222,7 +236,7 @@ def test_export_names_map_and_errors(rig, wobble, tmp_path):
     assert np.abs(q2[:, 7:] - wobble.q[:, 7:]).max() < 1e-6
     with pytest.raises(BvhError, match="lacks rig 'humanoid' joint.*Hips"):
         rig_q_from_bvh(rig, m)
-    for bad, msg in [({"Nope": "X"}, "unknown rig segment"), ({"Hips": "Left Leg"}, "must match"),
+    for bad, msg in [({"Nope": "X"}, "unknown rig joint"), ({"Hips": "Left Leg"}, "must match"),
                      ({"Hips": "Spine"}, "used for both")]:
         with pytest.raises(OutputError, match=msg):
             ex.write(wobble, tmp_path / "bad.bvh", names=bad)
@@ -281,7 +295,7 @@ def test_exporter_registry(monkeypatch):
 
 def test_round_trip_rig_q(rig, wobble, wobble_bvh):
     m = read_bvh(wobble_bvh)
-    assert m.n_frames == FRAMES and m.joint_names == rig.segment_names
+    assert m.n_frames == FRAMES and m.joint_names == [j.name for j in export_joints(rig)]
     assert math.isclose(m.frame_time_s, 1.0 / FPS, rel_tol=0, abs_tol=0)
     # our FK on the file agrees with Pinocchio
     assert np.abs(m.world_positions() - _pin_positions_cm(rig, wobble.q, m.joint_names)).max() < 1e-4

@@ -20,12 +20,15 @@ def test_every_scheme_is_shipped():
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_scheme_round_trips(scheme, rig, default_run, tmp_path):
     clip = default_run.clip
+    from exporters.skeleton import export_joints
+
+    joints = export_joints(rig)
     names = output_names(load_map(scheme, rig), rig)
-    assert len(set(names.values())) == len(rig.segments)
+    assert len(set(names.values())) == len(joints)  # the segments and the toe joints
     bvh_names = _names_for(BvhExporter(), names)
     BvhExporter().write(clip, tmp_path / "c.bvh", names=bvh_names)
     m = read_bvh(tmp_path / "c.bvh")
-    assert m.joint_names == [bvh_names[s.name] for s in rig.segments]
+    assert m.joint_names == [bvh_names[s.name] for s in joints]
     Q = rig_q_from_bvh(rig, m, names=bvh_names)  # map back
     for i in (0, clip.frames // 3, clip.frames - 1):
         A, B = rig.world_placements(clip.q[i]), rig.world_placements(Q[i])
@@ -37,7 +40,7 @@ def test_scheme_round_trips(scheme, rig, default_run, tmp_path):
     UsdExporter().write(clip, tmp_path / "c.usda", names=names)
     stage = Usd.Stage.Open(str(tmp_path / "c.usda"))
     skel = next(UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
-    assert list(skel.GetJointNamesAttr().Get()) == [names[s.name] for s in rig.segments]
+    assert list(skel.GetJointNamesAttr().Get()) == [names[s.name] for s in joints]
     topo = UsdSkel.Topology(skel.GetJointsAttr().Get())
     assert topo.Validate()[0]
     q = UsdSkel.Cache().GetSkelQuery(skel)
@@ -49,8 +52,9 @@ def test_scheme_round_trips(scheme, rig, default_run, tmp_path):
     from animtool.conventions import vec_to_bvh_cm
 
     P = rig.world_placements(clip.q[i])
-    for k, s in enumerate(rig.segments):
-        assert np.allclose(np.array(W[k].ExtractTranslation()), vec_to_bvh_cm(P[s.name].translation), atol=1e-3)
+    for k, s in enumerate(joints):
+        want = P[s.name].translation if not s.toe else P[s.segment.name].act(s.offset_m)
+        assert np.allclose(np.array(W[k].ExtractTranslation()), vec_to_bvh_cm(want), atol=1e-3)
 
 
 def test_a_map_missing_a_segment_is_refused(tmp_path, rig):

@@ -638,11 +638,13 @@ def test_cmu_walk(rig, walks, stem):
         for seg in (f"{side}UpLeg", f"{side}Leg"):
             assert np.median(err[seg]) < 0.5 * DIR_TOL_DEG, seg
             assert np.percentile(err[seg][own], 75) < DIR_TOL_DEG, seg
-            # push-off and swing clearance of a rigid foot plate bend the legs most
-            assert np.percentile(err[seg], 95) < 3 * DIR_TOL_DEG, seg
-            assert phases[seg]["heel_down"]["p95"] < 2 * DIR_TOL_DEG, seg
+            # the toes bend at the ball (session 12): push-off no longer bends the legs
+            # (p95 0.8-2.3 deg, worst 3.5; on the rigid plate p95 2.7-5.2, worst 13.6)
+            assert np.percentile(err[seg], 95) < 1.25 * DIR_TOL_DEG, seg
+            assert err[seg].max() < 2 * DIR_TOL_DEG, (seg, err[seg].max())
+            assert phases[seg]["heel_down"]["p95"] < 1.25 * DIR_TOL_DEG, seg
         # the foot follows the source's rotation (its stance calibration taken out), flat on
-        # the floor in stance and turned clear of it in the swing (a rigid foot, no toes)
+        # the floor in stance and turned clear of it in the swing
         assert np.median(err[f"{side}Foot"]) < 4 * DIR_TOL_DEG
     # no pops: at 120 Hz no leg angle jumps more than 8 deg between frames (measured <= 6.1;
     # the floor clearance in the swing used to snap the knee 20 deg, the hip's twist 35)
@@ -658,7 +660,7 @@ def test_cmu_walk(rig, walks, stem):
     assert len(complete) >= 4
     for s in res.stances:
         assert s.slide_m < 0.01, (s.foot, s.start, s.slide_m)
-    assert d["penetration_max_m"] < 0.01
+    assert d["penetration_max_m"] < 0.006  # (measured 2.2-4.9 mm)
     # gait: alternating heel strikes, plausible cadence and step length, consistent with speed
     strikes = [e for e in res.events if e.kind == "heel_strike"]
     assert all(a.foot != b.foot for a, b in zip(strikes, strikes[1:]))

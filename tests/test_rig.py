@@ -146,6 +146,8 @@ def test_tiny_rig_builds():
     (_rig_text().replace("axes: [y], range_deg: [[-10, 10]]", "axes: [y, -y], range_deg: [[-10, 10], [-5, 5]]"),
      "repeats an axis", 15),
     (_rig_text().replace("height_m: 1.0", "height_m: .nan"), "must be finite", 2),
+    (_rig_text(seg_extra="toe_extension_max_deg: 120"), "toe_extension_max_deg must lie in [0, 90]", 14),
+    (_rig_text(seg_extra="toe_extension_max_deg: -5"), "toe_extension_max_deg", 14),
 ])
 def test_rig_errors_name_the_line(text, needle, line):
     data, lines = parse_yaml(text, "tiny.yaml")

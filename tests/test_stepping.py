@@ -399,7 +399,9 @@ def test_a_rolled_foot_rows_match_its_motion(rig, standing):
     model, data = rig.model, rig.model.createData()
     pin.framesForwardKinematics(model, data, standing)
     M = data.oMf[fid].copy()
-    sole = np.asarray(rig.segment(foot).sole_m)
+    from animtool.balance.frame import sole_outline_local
+
+    sole = sole_outline_local(rig.segment(foot))[0]  # (the order of sole_points_world's points)
     toe = sole_points_world(rig, foot, M)[np.isclose(sole[:, 0], sole[:, 0].max())].mean(axis=0)
     axis = M.rotation[:, 1] / np.linalg.norm(M.rotation[:, 1])  # the foot's own y: + turns the toes down
     roll = 0.3

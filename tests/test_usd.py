@@ -23,7 +23,9 @@ pxr = pytest.importorskip("pxr")
 from pxr import Sdf, Tf, Usd, UsdGeom, UsdSkel, UsdValidation  # noqa: E402
 
 from animtool.conventions import P_INTERNAL_TO_BVH, rot_to_bvh, vec_to_bvh_cm  # noqa: E402
+from animtool.balance.frame import toe_extension_rad  # noqa: E402
 from animtool.errors import OutputError  # noqa: E402
+from exporters.skeleton import export_joints  # noqa: E402
 from exporters.usd import (  # noqa: E402
     ANALYSIS_NAME,
     ROOT_PATH,
@@ -97,11 +99,22 @@ def usd_world(stage, frame: int) -> np.ndarray:
 
 
 def fk_world(rig, qf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(J, 3, 3) rotations and (J, 3) positions [cm] from Pinocchio, stage axes."""
+    """(J, 3, 3) rotations and (J, 3) positions [cm] from Pinocchio, stage axes; a toe
+    joint from its foot's Pinocchio placement: at the ball line on the sole, turned toe up
+    about the foot's y axis by the toes' extension."""
     P = rig.world_placements(qf)
-    R = np.array([rot_to_bvh(np.asarray(P[s.name].rotation)) for s in rig.segments])
-    t = np.array([vec_to_bvh_cm(np.asarray(P[s.name].translation)) for s in rig.segments])
-    return R, t
+    Rs, ts = [], []
+    for j in export_joints(rig):
+        M = P[j.segment.name]
+        R, t = np.asarray(M.rotation), np.asarray(M.translation)
+        if j.toe:
+            phi = toe_extension_rad(j.segment, R)
+            t = t + R @ np.array([j.segment.ball_x_m, 0.0, j.segment.sole_z_m])
+            c, s_ = math.cos(phi), math.sin(phi)
+            R = R @ np.array([[c, 0.0, -s_], [0.0, 1.0, 0.0], [s_, 0.0, c]])
+        Rs.append(rot_to_bvh(R))
+        ts.append(vec_to_bvh_cm(t))
+    return np.array(Rs), np.array(ts)
 
 
 def assert_fk_matches(stage, clip, frames=None) -> None:
@@ -152,11 +165,16 @@ def test_topology_and_skeleton_query(stage, rig):
     q = skel_query(stage)
     assert q
     assert [str(j) for j in q.GetJointOrder()] == joints
-    index = {s.name: i for i, s in enumerate(rig.segments)}
-    want_parents = [-1 if s.parent is None else index[s.parent] for s in rig.segments]
+    exported = export_joints(rig)
+    index = {s.name: i for i, s in enumerate(exported)}
+    want_parents = [-1 if s.parent is None else index[s.parent] for s in exported]
     assert list(q.GetTopology().GetParentIndices()) == want_parents
     assert joints[0] == "Hips" and joints[1] == "Hips/Spine" and joints[2] == "Hips/Spine/Head"
-    assert list(skel.GetJointNamesAttr().Get()) == rig.segment_names
+    # the rig's segments, and a toe joint under each foot
+    assert list(skel.GetJointNamesAttr().Get()) == [j.name for j in exported]
+    assert [j.name for j in exported if not j.toe] == rig.segment_names
+    assert "Hips/LeftUpLeg/LeftLeg/LeftFoot/LeftToeBase" in joints
+    assert "Hips/RightUpLeg/RightLeg/RightFoot/RightToeBase" in joints
     assert len(skel.GetRestTransformsAttr().Get()) == len(joints) == len(skel.GetBindTransformsAttr().Get())
     # the animation drives the skeleton, and has scales (Blender needs them)
     src = UsdSkel.BindingAPI(skel.GetPrim()).GetAnimationSourceRel().GetTargets()
@@ -261,7 +279,7 @@ def test_body_mesh_is_rigidly_skinned(stage, rig, clip):
     assert idx.GetInterpolation() == UsdGeom.Tokens.vertex
     ji = np.array(idx.Get())
     assert ji.shape == (points.shape[0],)
-    assert set(ji.tolist()) == set(range(len(rig.segments)))  # every joint has vertices
+    assert set(ji.tolist()) == set(range(len(export_joints(rig))))  # every joint has vertices
     assert np.all(np.array(w.Get()) == 1.0)
     assert np.array_equal(np.array(binding.GetGeomBindTransformAttr().Get()), np.eye(4))
     counts = np.array(mesh.GetFaceVertexCountsAttr().Get())
@@ -362,7 +380,7 @@ def test_layers_false_and_missing_paths(clip, tmp_path):
 
 
 def test_names_mapping(clip, rig, tmp_path):
-    names = {s.name: f"mixamorig:{s.name}" for s in rig.segments}
+    names = {s.name: f"mixamorig:{s.name}" for s in export_joints(rig)}
     p = tmp_path / "mixamo.usda"
     UsdExporter().write(clip, p, names=names)
     stage = Usd.Stage.Open(str(p))
@@ -371,11 +389,12 @@ def test_names_mapping(clip, rig, tmp_path):
     assert joints[0] == "mixamorig_Hips" and joints[1] == "mixamorig_Hips/mixamorig_Spine"
     for j in joints:
         assert all(Sdf.Path.IsValidIdentifier(part) for part in j.split("/")), j
-    assert list(skel.GetJointNamesAttr().Get()) == [names[s.name] for s in rig.segments]
+    exported = export_joints(rig)
+    assert list(skel.GetJointNamesAttr().Get()) == [names[s.name] for s in exported]
     assert UsdSkel.Topology(joints).Validate()[0]
-    index = {s.name: i for i, s in enumerate(rig.segments)}
+    index = {s.name: i for i, s in enumerate(exported)}
     assert list(skel_query(stage).GetTopology().GetParentIndices()) == [
-        -1 if s.parent is None else index[s.parent] for s in rig.segments]
+        -1 if s.parent is None else index[s.parent] for s in exported]
     assert list(UsdSkel.Animation(stage.GetPrimAtPath(ANIM)).GetJointsAttr().Get()) == joints
     assert not validation_errors(stage)
     assert_fk_matches(stage, clip, frames=[0, clip.frames - 1])
@@ -393,7 +412,7 @@ def test_names_that_clash_after_sanitising_get_suffixes(clip):
 
 
 @pytest.mark.parametrize("names, message", [
-    ({"Tail": "x"}, "unknown rig segment"),
+    ({"Tail": "x"}, "unknown rig joint"),
     ({"Spine": "Hips"}, "used for both"),
     ({"Head": "  "}, "empty"),
 ])

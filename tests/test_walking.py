@@ -110,11 +110,12 @@ def test_a_trailing_foot_still_on_the_floor_is_down_at_the_takeover(rig, walks):
 
 def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
     """CMU 05_01 pushed from the front 50 ms before the left toe-off (double support,
-    30 Ns, one step allowed): the trailing (left) foot's leg-ratio step would land on the
-    right foot; the capture-point landing (``step.capture_fallback``) is possible, and the
-    body stops on it, `check` clean. Without it the body falls. (Session 10: on 07_03
-    before toe-off from the right, this test's old case, the leg-ratio step works now that
-    a foot held on its toe supports only along its toe.)"""
+    30 Ns, one step allowed): the trailing (left) foot's leg-ratio step is not possible;
+    its capture-point landing (``step.capture_fallback``) is, and the body stops on it,
+    `check` clean. Without it the trailing foot cannot step and the leading foot, just
+    landed, steps instead. (Until session 11 the leg-ratio step landed the left foot on
+    the right one and the body fell without the fallback; with the toes bending, session
+    12, the right foot's step is possible.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
@@ -124,8 +125,8 @@ def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
     sets = ["push.from=front", "push.duration_s=0.1", "step.max_steps=1"]
     off = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, "step.capture_fallback=false"]), w,
                              at_s=at, source="cmu_05_01").report()
-    assert off["outcome"] == "fell"
-    assert "puts the LeftFoot on the RightFoot" in off["fall_reason"]
+    assert off["steps"] and off["steps"][0]["foot"] == "RightFoot"
+    assert any(c.startswith("LeftFoot: a step to") and "not possible" in c for c in off["steps"][0]["candidates"])
     res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", sets), w, at_s=at, source="cmu_05_01")
     on = res.report()
     assert on["outcome"] == "stepped" and on["metrics"]["final_com_speed_mps"] < 0.02
@@ -169,58 +170,68 @@ def test_a_walker_pushed_sideways_after_heel_strike_side_steps_and_stops(rig, wa
     assert a.clean, a.violations
 
 
-def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(rig, walks):
-    """CMU 07_03 50 ms before the left toe-off, pushed from the right (30 Ns): the right
-    foot struck the floor 33 ms ago and is on its heel, 22 deg toes-up (the retargeted
-    walks' heel strikes are 9-23 deg). It comes down flat about its heel and carries the
-    left foot's step; the body stops and the frames after the push pass the check. With
-    the heel-strike limit at session 10's 20 deg the stance stayed on its heel, with no
-    edge to roll forward over, and no step could be made (a fall)."""
+def _right_heel_strike(w, after_frame: int) -> int:
+    """The frame of the walk's first right heel strike after ``after_frame``."""
+    return next(e.frame for e in w.events if e.kind == "heel_strike" and e.foot == "RightFoot" and e.frame > after_frame)
+
+
+def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(rig, walks, monkeypatch):
+    """CMU 16_15 one frame before the right heel strike the retarget marks (30 fps),
+    pushed from the front (30 Ns): the right foot is on its heel, 23 deg toes-up, the
+    left on its toes. The right foot comes down flat about its heel and carries the left
+    foot's step; the body stops and the frames after the push pass the check. With the
+    heel-strike limit at session 10's 20 deg the right foot stays on its heel edge and
+    slides on it (the check fails)."""
     import math
 
     import pinocchio as pin
 
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
+    from animtool.stepping import planner
     from animtool.stepping.planner import HEEL_STRIKE_MAX_RAD, low_edge_ahead, sole_tilt
     from animtool.walking import generate_from_walk
 
-    w = walks["cmu_07_03_walk_daz43"]
-    at = w.push_time("before_toe_off", "left")
+    w = walks["cmu_16_15_walk_daz43"]
+    i = _right_heel_strike(w, 10) - 1
+    at = i / w.fps
     d = rig.model.createData()
-    pin.framesForwardKinematics(rig.model, d, w.q[w.frame_at(at)])
+    pin.framesForwardKinematics(rig.model, d, w.q[i])
     M = d.oMf[rig.sole_frame(rig.segment("RightFoot"))]
     assert math.radians(20.0) < sole_tilt(M) < HEEL_STRIKE_MAX_RAD and not low_edge_ahead(rig, "RightFoot", M)
-    res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.from=right", "push.duration_s=0.1"]),
-                             w, at_s=at, source="cmu_07_03")
+    pre = load_preset("walk-push-behind-120Ns", ["push.from=front", "push.duration_s=0.1"])
+    res = generate_from_walk(rig, pre, w, at_s=at, source="cmu_16_15")
     rep = res.report()
+    assert rep["walk"]["feet_down"] == ["LeftFoot", "RightFoot"]
     assert rep["outcome"] == "stepped" and rep["metrics"]["final_com_speed_mps"] < 0.02, rep["fall_reason"]
     steps = [s for s in rep["steps"] if s["touchdown_s"] is not None]
     assert steps and steps[0]["foot"] == "LeftFoot"
-    i = rep["walk"]["takeover_frame"]
-    pin.framesForwardKinematics(rig.model, d, res.clip.q[min(i + 6, res.clip.frames - 1)])  # 0.2 s on: flat
+    k = rep["walk"]["takeover_frame"]
+    pin.framesForwardKinematics(rig.model, d, res.clip.q[min(k + 6, res.clip.frames - 1)])  # 0.2 s on: flat
     assert math.degrees(sole_tilt(d.oMf[rig.sole_frame(rig.segment("RightFoot"))])) < 1.0
-    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(i + 1, res.clip.frames - 1))
+    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(k + 1, res.clip.frames - 1))
     assert a.clean, a.violations
+    monkeypatch.setattr(planner, "HEEL_STRIKE_MAX_RAD", math.radians(20.0))
+    res20 = generate_from_walk(rig, pre, w, at_s=at, source="cmu_16_15")
+    a20 = audit_clip(rig, res20.clip.q, res20.clip.fps, res20.clip.push, frame_range=(k + 1, res20.clip.frames - 1))
+    assert not a20.clean
 
 
 def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
-    """CMU 16_15 50 ms before the left toe-off: the right foot is in the air, 33 ms from
-    its heel strike in the walk. Its step lands after ``step.min_swing_s`` (0.15 s), not
-    a full ``t_step_s`` swing later; pushed from the front (30 Ns) the body stops and
-    passes the check. Swinging on for 0.25 s (``step.late_swing_s=0``) no step can be
-    made. A mid-stance takeover keeps ``t_step_s``. (From behind, this test's case before
-    session 10, the body now falls: the stance foot is on its toe, 10 deg, and supports
-    only along its toe; it used to roll on a "side edge" the whole foot's length.)"""
+    """CMU 16_15 two frames (67 ms) before the right heel strike: the right foot is in the
+    air, the left on its toes. Its step lands after ``step.min_swing_s`` (0.15 s), not a
+    full ``t_step_s`` swing later; pushed from behind (30 Ns) the body stops and passes
+    the check. Swinging on for 0.25 s (``step.late_swing_s=0``) the body falls (the next
+    step is out of reach). A mid-stance takeover keeps ``t_step_s``."""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import feet_down_at, generate_from_walk, late_swing_time
 
     w = walks["cmu_16_15_walk_daz43"]
-    at = w.push_time("before_toe_off", "left")
-    sets = ["push.from=front", "push.duration_s=0.1"]
+    i = _right_heel_strike(w, 10) - 2
+    at = i / w.fps
+    sets = ["push.from=behind", "push.duration_s=0.1"]
     pre = load_preset("walk-push-behind-120Ns", sets)
-    i = w.frame_at(at)
     down = feet_down_at(rig, w.q[i], [f for j, f in enumerate(w.feet) if w.contacts[i, j]])
     assert down == ["LeftFoot"]
     assert late_swing_time(rig, w, i / w.fps, down, pre.step) == pytest.approx(pre.step.min_swing_s)
@@ -244,7 +255,8 @@ def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     assert a.clean, a.violations
     on = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, "step.late_swing_s=0"]), w, at_s=at,
                             source="cmu_16_15").report()
-    assert on["outcome"] == "fell" and not any(s["touchdown_s"] for s in on["steps"])
+    assert on["outcome"] == "fell"
+    assert on["steps"][0]["touchdown_s"] - on["steps"][0]["liftoff_s"] == pytest.approx(pre.step.t_step_s, abs=0.02)
 
 
 def test_frames_before_the_push_are_the_retargeted_walk(fig16):
@@ -276,12 +288,15 @@ def test_single_support_push_continues_the_swing_leg_with_a_longer_step(fig16):
     assert wk["unperturbed_step_length_m"] is not None
     assert wk["pushed_step_length_m"] > wk["unperturbed_step_length_m"] + 0.03
     # fig. 16: the arm opposite the stepping leg comes forward, further than in the walk
-    # (LeftArm's first angle: the swing in the sagittal plane, negative forward)
+    # (LeftArm's first angle: the swing in the sagittal plane, negative forward), by 0.1 s
+    # after the touchdown (since the toes bend, session 12, the arm swings back in the last
+    # 0.1 s of the swing and comes forward in the landing: 0 deg at touchdown, 26 deg 0.1 s
+    # later, the walk 7 and 5 deg; on the rigid plate 21 deg at touchdown)
     i = wk["takeover_frame"]
-    k = i + int(round((st["touchdown_s"] - wk["takeover_s"]) * w.fps))
+    k = i + int(round((st["touchdown_s"] - wk["takeover_s"]) * w.fps)) + 3
     arm = lambda Q, f: math.degrees(r.clip.rig.angles(Q[f], "LeftArm")[0])  # noqa: E731
-    assert arm(r.clip.q, k) < arm(r.clip.q, i) - 5.0
-    assert arm(r.clip.q, k) < arm(w.q, k)
+    assert arm(r.clip.q, k) < arm(r.clip.q, i) - 15.0
+    assert arm(r.clip.q, k) < arm(w.q, k) - 10.0
     assert rep["outcome"] in ("stepped", "fell")
     if rep["outcome"] == "fell":
         assert rep["fall_time_s"] is not None

@@ -176,10 +176,69 @@ def part_below(outline: np.ndarray, height_m: float) -> np.ndarray:
     return np.array(out).reshape(-1, 2)
 
 
+def sole_outline_local(seg) -> tuple[np.ndarray, np.ndarray]:
+    """The sole outline in the sole frame, (n, 3) at z = 0, in its (ccw) order, with the
+    points where it crosses the ball line (x = ``ball_x_m``) inserted when the toes bend
+    (``toe_max_rad`` > 0), and the (n,) mask of the toes' points (in front of that line).
+    Cached on the segment."""
+    cached = getattr(seg, "_outline_cache", None)
+    if cached is not None:
+        return cached
+    P = [np.array([p[0], p[1], 0.0]) for p in seg.sole_m]
+    bend = seg.ball_x_m is not None and getattr(seg, "toe_max_rad", 0.0) > 0.0
+    out, toe = [], []
+    n = len(P)
+    for i in range(n):
+        a, b = P[i], P[(i + 1) % n]
+        out.append(a)
+        toe.append(bool(bend and a[0] > seg.ball_x_m + 1e-9))
+        if bend and (a[0] - seg.ball_x_m) * (b[0] - seg.ball_x_m) < 0.0:
+            t = (seg.ball_x_m - a[0]) / (b[0] - a[0])
+            out.append(a + t * (b - a))
+            toe.append(False)
+    res = (np.array(out), np.array(toe, dtype=bool))
+    object.__setattr__(seg, "_outline_cache", res)
+    return res
+
+
+def hind_outline_local(seg) -> np.ndarray:
+    """(m, 3) the sole points (sole frame, z = 0) that bound how low a foot reaches: the
+    whole outline, or where the toes bend the outline up to the ball (bent toes are never
+    lower than the ball line within their range)."""
+    P, toe = sole_outline_local(seg)
+    return P[~toe]
+
+
+def toe_extension_rad(seg, R: np.ndarray) -> float:
+    """How far the toes of a foot whose sole frame has rotation ``R`` (world) are
+    extended at the ball [rad]: a foot pitched toe-down keeps them level (flat on the
+    floor when the ball is on it), up to ``toe_max_rad``; toe-up, or a rigid sole, 0."""
+    if seg.ball_x_m is None or getattr(seg, "toe_max_rad", 0.0) <= 0.0:
+        return 0.0
+    phi = math.atan2(-float(R[2, 0]), float(R[2, 2]))
+    return min(max(phi, 0.0), seg.toe_max_rad)
+
+
+def sole_local_bent(seg, phi_rad: float) -> np.ndarray:
+    """(n, 3) the outline of :func:`sole_outline_local` in the sole frame with the toes
+    extended by ``phi_rad`` about the ball line (x = ``ball_x_m``, z = 0)."""
+    P, toe = sole_outline_local(seg)
+    if phi_rad == 0.0 or not toe.any():
+        return P
+    Q = P.copy()
+    dx = P[toe, 0] - seg.ball_x_m
+    Q[toe, 0] = seg.ball_x_m + dx * math.cos(phi_rad)
+    Q[toe, 2] = dx * math.sin(phi_rad)
+    return Q
+
+
 def sole_points_world(rig, foot: str, oMsole) -> np.ndarray:
-    """(n, 3) the foot's sole outline in the world at a sole placement."""
+    """(n, 3) the foot's sole outline in the world at a sole placement, the toes bent as
+    :func:`toe_extension_rad` says (the order of :func:`sole_outline_local`)."""
     seg = rig.segment(foot)
-    return np.array([oMsole.act(np.array([p[0], p[1], 0.0])) for p in seg.sole_m])
+    R, p = np.asarray(oMsole.rotation), np.asarray(oMsole.translation)
+    P = sole_local_bent(seg, toe_extension_rad(seg, R))
+    return P @ R.T + p
 
 
 def supporting_part(rig, foot: str, oMsole) -> np.ndarray:

@@ -146,13 +146,16 @@ class StepParams:
     (``edge_strip_m``). 1.2 rad (69 deg): about the foot's pitch at toe-off (the toes
     dorsiflex 60-90 deg). Until session 3 the angle was not enforced: the walking push's
     stance foot rolled to 95 deg, past upright; bounded at the old 0.8 rad, its step is
-    refused (the CoM strays 3.4 cm from the pendulum)."""
+    refused (the CoM strays 3.4 cm from the pendulum). A foot whose toes bend rolls forward
+    about its ball line, no further than the toes' range allows from its pitch at the
+    start (``StepRunner._max_roll``: beyond it the toes would turn into the floor)."""
     flat_roll_rad: float = 0.005
     """A roll below this [rad] (0.3 deg, under 1.5 mm heel lift) still counts as flat
     (the whole sole supports); above it only the edge strip does."""
     edge_strip_m: float = 0.02
-    """Depth of the support strip along a rolled foot's edge [m] (the toes and the
-    shoe's rounded outsole stay on the floor as the heel lifts)."""
+    """Depth of the support strip along a rolled foot's edge [m] (the shoe's rounded
+    outsole stays on the floor as the foot rolls). A foot rolled about its ball line
+    stands on its toes instead (:func:`~animtool.stepping.runner.edge_strip`)."""
     roll_rest_rad_s: float = 0.05
     """EXTENSION: mode 1 takes over from the landing only once the trailing foot is flat
     or its roll (push-off, heel rising) has come to rest, below this rate [rad/s]; at

@@ -69,7 +69,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..balance.frame import (SUPPORT_HEIGHT_M, FootDown, convex_hull_ccw, polygon_edges, signed_distance_inside,
-                             sole_points_world)
+                             sole_outline_local, sole_points_world, toe_extension_rad)
 from ..conventions import yaw_only
 from .ik import StanceRef, toe_point
 from .ipm import IpmPath, LegProfile, simulate_ipm, tilt_direction
@@ -85,7 +85,10 @@ landing. The retargeted CMU walks' feet at heel strike are tilted 9-23 deg (medi
 20 heel strikes on the three clips at 120 fps); at 20 deg (session 10) half of them
 stayed on their heel: "before toe-off - 50 ms" takes over 33 ms after the leading foot's
 heel strike, tilted 20-22 deg, and a step's stance held on its heel has no forward edge
-to roll over (07_03's 30 Ns pushes from behind and the right fell there)."""
+to roll over (07_03's 30 Ns pushes from behind and the right fell there). Since the toes
+bend (session 12) the retargeted feet are tilted 2.5-19.6 deg at the heel-strike frame
+(30 fps) and up to 23 deg the frame before it (CMU 16_15: coming down flat at 20 deg it
+slides on its heel edge and fails ``check``, ``tests/test_walking.py``)."""
 
 
 def foot_flat(rig, foot: str, oMsole, flat_roll_rad: float):
@@ -135,7 +138,7 @@ def heel_down(rig, ref, t0_s: float):
     n = M.rotation[:, 2]
     axis = np.cross(n, np.array([0.0, 0.0, 1.0]))
     axis /= np.linalg.norm(axis)
-    pivot = pts[low].mean(axis=0)
+    pivot = pts[low].mean(axis=0) if not on_its_toes(rig, ref.name, M) else ball_line(rig, ref.name, M).mean(axis=0)
     ref.down = FootDown(oM0=M.copy(), pivot_m=pivot, axis=axis, angle_rad=tilt, t0_s=float(t0_s),
                         duration_s=max(FOOT_DOWN_MIN_S, tilt / FOOT_DOWN_RATE_RAD_S), drop_m=float(pivot[2]))
     return ref
@@ -152,7 +155,7 @@ def low_edge_ahead(rig, foot: str, oMsole) -> bool:
     average, at or ahead of the outline's middle along the foot: the foot stands on its
     toe (or a side edge), not on its heel."""
     pts = sole_points_world(rig, foot, oMsole)
-    x = np.asarray(rig.segment(foot).sole_m)[:, 0]
+    x = sole_outline_local(rig.segment(foot))[0][:, 0]
     low = pts[:, 2] <= pts[:, 2].min() + 1e-3
     return float(np.mean(x[low])) >= float(np.mean(x))
 
@@ -301,6 +304,51 @@ def on_an_edge(rig, foot: str, oMsole) -> bool:
     return float(np.ptp(sole_points_world(rig, foot, oMsole)[:, 2])) > SUPPORT_HEIGHT_M
 
 
+TOES_BENT_RAD = 1e-3
+"""Toes extended more than this [rad] (:func:`~animtool.balance.frame.toe_extension_rad`)
+make the ball line the edge a foot stands and rolls on."""
+
+
+def ball_line(rig, foot: str, oMsole) -> np.ndarray | None:
+    """(2, 3) the ends of a foot's ball line (where its outline crosses x = ``ball_x_m``)
+    in the world, or None for a rigid sole."""
+    seg = rig.segment(foot)
+    P, toe = sole_outline_local(seg)
+    if not toe.any():
+        return None
+    on = np.isclose(P[:, 0], seg.ball_x_m, atol=1e-9)
+    ends = P[on]
+    ends = ends[[int(np.argmin(ends[:, 1])), int(np.argmax(ends[:, 1]))]]
+    R, p = np.asarray(oMsole.rotation), np.asarray(oMsole.translation)
+    return ends @ R.T + p
+
+
+def on_its_toes(rig, foot: str, oMsole) -> bool:
+    """Whether a foot stands on its bent toes (the ball line the lowest of its hind part)."""
+    return toe_extension_rad(rig.segment(foot), np.asarray(oMsole.rotation)) > TOES_BENT_RAD
+
+
+def toe_roll_edge(rig, foot: str, oMsole, e0: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A foot whose toes bend rolls forward about its ball line, not its toe tip: the edge
+    ``(e0, axis)`` :func:`roll_edge` picked moved back to the ball line when it faces
+    forward (its axis within 60 deg of the foot's lateral axis: the front edge or a front
+    corner's) and its point is ahead of the ball, else unchanged. (Rolled about the
+    toes' front-left corner, a foot's toes, bent level by its pitch, rose 10 mm off the
+    floor as it rolled: CMU 05_01 pushed from behind at mid-stance, 120 Ns.)"""
+    ends = ball_line(rig, foot, oMsole)
+    if ends is None:
+        return e0, axis
+    R = np.asarray(oMsole.rotation)
+    y = R[:, 1].copy()
+    y[2] = 0.0
+    y /= max(float(np.linalg.norm(y)), 1e-9)
+    x = np.cross(y, [0.0, 0.0, 1.0])  # forward along the foot, horizontal
+    mid = ends.mean(axis=0)
+    if float(axis @ y) < math.cos(math.radians(60.0)) or float((np.asarray(e0) - mid)[:2] @ x[:2]) <= 0.0:
+        return e0, axis
+    return np.array([mid[0], mid[1], 0.0]), y
+
+
 def standing_edge(rig, foot: str, oMsole) -> tuple[np.ndarray, np.ndarray]:
     """The edge a tilted sole stands on, as :func:`roll_edge` gives it (point on the floor
     [m], unit axis; positive rotation lifts the rest of the foot): through its lowest
@@ -308,6 +356,12 @@ def standing_edge(rig, foot: str, oMsole) -> tuple[np.ndarray, np.ndarray]:
     A foot taken over on its toe can roll only about its toe: :func:`roll_edge` on its
     toe strip picked a side of the 2 cm strip for a sideways fall, and the rolled
     support became the whole side of the foot, heel and all, 5 cm in the air."""
+    if on_its_toes(rig, foot, oMsole):  # on its bent toes: about the ball line, heel up positive
+        ends = ball_line(rig, foot, oMsole)
+        y = np.asarray(oMsole.rotation)[:, 1].copy()
+        y[2] = 0.0
+        mid = ends.mean(axis=0)
+        return np.array([mid[0], mid[1], 0.0]), y / max(float(np.linalg.norm(y)), 1e-9)
     pts = sole_points_world(rig, foot, oMsole)
     low = pts[pts[:, 2] <= pts[:, 2].min() + 1e-3][:, :2]
     e = low.mean(axis=0)
@@ -566,7 +620,8 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     if on_an_edge(rig, stance, oMst):  # taken over on its toe (or an edge): it rolls on that edge
         e0, axis = standing_edge(rig, stance, oMst)
     else:
-        e0, axis = roll_edge(hull, tilt_direction(rigid.com_m[-1], pivot, fallback=cv0)[:2])
+        e0, axis = toe_roll_edge(rig, stance, oMst,
+                                 *roll_edge(hull, tilt_direction(rigid.com_m[-1], pivot, fallback=cv0)[:2]))
     stance_ref = (StanceRef(oMsole0=oMst, edge_point_m=e0, edge_axis=axis) if params.max_roll_rad > 0
                   else StanceRef(oMsole0=oMst))
     tilt_pivot = tilt_fulcrum(rig, params.tilt_from, stance, oMst, pivot, ankle)

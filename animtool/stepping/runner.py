@@ -38,7 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..balance.frame import SUPPORT_HEIGHT_M, convex_hull_ccw, sole_points_world, supporting_part
+from ..balance.frame import (SUPPORT_HEIGHT_M, convex_hull_ccw, hind_outline_local, sole_points_world,
+                             supporting_part, toe_extension_rad)
 from ..conventions import yaw_only
 from ..balance.pieces import brake_lower
 from .planner import StepPlan, heel_down, level_on_the_floor
@@ -222,7 +223,8 @@ class StepRunner:
         knee = rig.segment(rig.segment(plan.swing).parent)
         self.knee_iq, self.knee_iv = knee.idx_q, knee.idx_v
         self.stance = plan.stance_ref
-        self.swing_sole = np.array([[p_[0], p_[1], 0.0] for p_ in rig.segment(plan.swing).sole_m])
+        # (the points that bound how low the swing foot reaches: bent toes stay above the ball line)
+        self.swing_sole = hind_outline_local(rig.segment(plan.swing))
 
     def _qp(self, landed: bool, rolling: bool) -> StepQP:
         key = (landed, rolling)
@@ -250,7 +252,7 @@ class StepRunner:
             ref = self.fc.foot_refs(q, [self.plan.swing])[0]
             M = ref.oMref
             self.landing_miss_m = float(np.linalg.norm(M.translation[:2] - self.plan.oMlanding.translation[:2]))
-            sole = np.array([M.act(np.array([p_[0], p_[1], 0.0])) for p_ in self.rig.segment(self.plan.swing).sole_m])
+            sole = sole_points_world(self.rig, self.plan.swing, M)
             self.landing_gap_m = float(sole[:, 2].max())  # the sole's highest point above the floor
             ref.oMref = level_on_the_floor(M)
             self.landed_ref = ref
@@ -318,12 +320,26 @@ class StepRunner:
         d = self.stance_ref.down if self.stance_ref is not None else None
         return d is not None and self._t < d.t0_s + d.duration_s
 
+    def _max_roll(self, rf: "RolledFoot") -> float:
+        """How far the stance may roll [rad]: ``max_roll_rad``, and about the ball line
+        (toes that bend) no further than the toes' range from the foot's pitch at zero
+        roll (beyond it the toes would turn into the floor)."""
+        seg = self.rig.segment(rf.name)
+        lim = self.params.max_roll_rad
+        if seg.toe_max_rad > 0.0:
+            y = rf.R_flat[:, 1]
+            if abs(float(np.asarray(rf.axis) @ y)) > math.cos(math.radians(60.0)):
+                pitch0 = max(toe_extension_rad(seg, rf.R_flat), 0.0)
+                lim = min(lim, max(seg.toe_max_rad - pitch0, 0.0))
+        return lim
+
     def _edge_rows(self, q: np.ndarray, v: np.ndarray) -> None:
         """The rolling stance foot's rows for :class:`EdgeRoll` (see there)."""
         bp = self.bp
-        rows = self.rolled_foot().rows(self.pin, self.model, self.data, q, v, kp=bp.foot_kp_per_s2,
-                                       kd=bp.foot_kd_per_s, brake=bp.joint_brake_rad_s2, dt=self.dt,
-                                       max_roll_rad=self.params.max_roll_rad)
+        rf = self.rolled_foot()
+        rows = rf.rows(self.pin, self.model, self.data, q, v, kp=bp.foot_kp_per_s2,
+                       kd=bp.foot_kd_per_s, brake=bp.joint_brake_rad_s2, dt=self.dt,
+                       max_roll_rad=self._max_roll(rf))
         self.ctx.edge_J, self.ctx.edge_lb, self.ctx.edge_ub = rows.J, rows.lb, rows.ub
         self.roll, self.roll_rate = rows.roll_rad, rows.roll_rate_rad_s
 
@@ -528,7 +544,10 @@ def swing_floor_heights(z_m: np.ndarray, speed_mps: np.ndarray, s: float, hover_
 def edge_strip(rig, foot: str, oMsole, edge_point: np.ndarray, axis: np.ndarray, strip_m: float) -> np.ndarray:
     """The support of a foot rolled over an edge: the sole points on the edge line (within
     5 mm of it, on the floor) and a strip ``strip_m`` deep on the foot's side of it (the
-    toes and the outsole's rounding stay down), as (n, 2)."""
+    outsole's rounding stays down), as (n, 2); a foot rolled about its ball line with its
+    toes bent: the toes, flat on the floor (:func:`supporting_part`)."""
+    if toe_extension_rad(rig.segment(foot), np.asarray(oMsole.rotation)) > 1e-3:
+        return supporting_part(rig, foot, oMsole)  # rolled about the ball: the toes flat on the floor
     pts = sole_points_world(rig, foot, oMsole)
     n = np.cross([0.0, 0.0, 1.0], axis)  # horizontal, across the edge, towards the foot
     d = (pts[:, :2] - edge_point[:2]) @ n[:2]

@@ -9,6 +9,8 @@
 #   end_site: true = the bone ends at the End Site of `end` (or of `joint`)
 #   twist:    the source joint whose rotation gives the twist about the bone (default:
 #             the last joint before the bone's end)
+#   toes:     (feet) the scheme's toe joint, the name exports give the toes under this
+#             scheme (`generate --names`); default: the foot's `end`
 #   note:     free text, shown in reports
 #
 # Names as in the Daz-friendly BVH conversions of the CMU database (cgspeed), with the
@@ -43,9 +45,11 @@ joints:
   LeftLeg: [lShin]
   LeftFoot:
     joint: [lFoot]
+    toes: lToe
     note: "ankle to the End Site (toe tip) or lToe"
   RightUpLeg: [rThigh, rThighBend]
   RightLeg: [rShin]
   RightFoot:
     joint: [rFoot]
+    toes: rToe
     note: "ankle to the End Site (toe tip) or rToe"
