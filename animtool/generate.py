@@ -334,7 +334,10 @@ def generate(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = N
             elif (mode == "landing" and plan.t_handback_s is not None and t1 >= plan.t_handback_s - 1e-9
                   and runner.roll_at_rest(t1)):
                 # back to mode 1 on the new stance: both soles where they are now
-                new_feet = settled_on_the_floor(fc.foot_refs(q, [plan.stance, plan.swing]), step_params.flat_roll_rad)
+                # (a foot still a few mm up or a degree off level comes down flat onto the
+                # floor about its low edge, planner.heel_down, as at a walk's takeover)
+                new_feet = [heel_down(rig, r, t1) for r in
+                            settled_on_the_floor(fc.foot_refs(q, [plan.stance, plan.swing]), step_params.flat_roll_rad)]
                 q_ref = q.copy()
                 up = _upper_q_indices(rig)
                 q_ref[up] = q_rest[up]

@@ -328,7 +328,7 @@ class StepRunner:
         lim = self.params.max_roll_rad
         if seg.toe_max_rad > 0.0:
             y = rf.R_flat[:, 1]
-            if abs(float(np.asarray(rf.axis) @ y)) > math.cos(math.radians(60.0)):
+            if float(np.asarray(rf.axis) @ y) > math.cos(math.radians(60.0)):  # a forward roll (not the heel's)
                 pitch0 = max(toe_extension_rad(seg, rf.R_flat), 0.0)
                 lim = min(lim, max(seg.toe_max_rad - pitch0, 0.0))
         return lim
