@@ -290,8 +290,8 @@ def test_single_support_push_continues_the_swing_leg_with_a_longer_step(fig16):
     # fig. 16: the arm opposite the stepping leg comes forward, further than in the walk
     # (LeftArm's first angle: the swing in the sagittal plane, negative forward), by 0.1 s
     # after the touchdown (since the toes bend, session 12, the arm swings back in the last
-    # 0.1 s of the swing and comes forward in the landing: 0 deg at touchdown, 26 deg 0.1 s
-    # later, the walk 7 and 5 deg; on the rigid plate 21 deg at touchdown)
+    # 0.1 s of the swing and comes forward in the landing: 0 deg at touchdown, 36 deg 0.1 s
+    # later, the walk 7 and 4 deg; on the rigid plate 21 deg at touchdown)
     i = wk["takeover_frame"]
     k = i + int(round((st["touchdown_s"] - wk["takeover_s"]) * w.fps)) + 3
     arm = lambda Q, f: math.degrees(r.clip.rig.angles(Q[f], "LeftArm")[0])  # noqa: E731
