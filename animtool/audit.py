@@ -250,12 +250,11 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     lo, hi = max(lo, 1), min(hi, F - 1)
 
     feet = rig.feet
-    sole_local = {f.name: sole_outline_local(f)[0] for f in feet}
     sole_fid = {f.name: rig.sole_frame(f) for f in feet}
     push_fid = rig.frame_id(push.body) if push is not None else None
 
     # kinematics of the soles over the whole clip (raw configurations)
-    sole_pts = {f.name: np.zeros((F, len(sole_local[f.name]), 3)) for f in feet}
+    sole_pts = {f.name: np.zeros((F, len(sole_outline_local(f)[0]), 3)) for f in feet}
     sole_org = {f.name: np.zeros((F, 3)) for f in feet}
     com = np.zeros((F, 3))
     for i in range(F):

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from .audit import lowpass_zero_phase
-from .balance.frame import hind_outline_local, sole_local_bent, toe_extension_rad
+from .balance.frame import hind_outline_local, sole_local_bent, toe_extension_rad, toes_bend
 
 HEEL_TOL_M = 0.006
 """A heel point (the source's ankle) this far above its local lowest height still counts as down [m]."""
@@ -221,12 +221,8 @@ def sole_points(seg: Any) -> tuple[np.ndarray, np.ndarray]:
     at the outline's mean width."""
     s = np.asarray(seg.sole_m, dtype=float)
     y = float(np.mean(s[:, 1]))
-    front = seg.ball_x_m if _toes_bend(seg) else s[:, 0].max()  # toes that bend: the ball
+    front = seg.ball_x_m if toes_bend(seg) else s[:, 0].max()  # toes that bend: the ball
     return np.array([s[:, 0].min(), y, 0.0]), np.array([front, y, 0.0])
-
-
-def _toes_bend(seg: Any) -> bool:
-    return getattr(seg, "ball_x_m", None) is not None and getattr(seg, "toe_max_rad", 0.0) > 0.0
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -425,8 +421,6 @@ def _zmin(L: dict, R: np.ndarray, p: np.ndarray) -> float:
     seg = L["foot"]
     P = sole_local_bent(seg, toe_extension_rad(seg, R))
     return float(np.min(P @ R[2] + p[2]))
-
-
 
 
 def _sole_rotations(L: dict, R_goal: np.ndarray, heel_c: np.ndarray, toe_c: np.ndarray, fps: float

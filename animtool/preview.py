@@ -114,14 +114,6 @@ def check_available(gif: bool = False) -> None:
             raise AnimtoolError("--gif needs Pillow: pip install pillow")
 
 
-@dataclass(frozen=True)
-class _Placement:
-    """A rotation and a translation (what :func:`sole_points_world` reads of a pin.SE3)."""
-
-    rotation: np.ndarray
-    translation: np.ndarray
-
-
 def _sole_points(rig, q_frames: np.ndarray) -> dict[str, np.ndarray]:
     """(F, n, 3) sole outline points of every foot over the clip [m]."""
     import pinocchio as pin
@@ -329,6 +321,8 @@ class _Pose:
 
 
 def _pose_geometry(rig, q: np.ndarray, push=None) -> _Pose:
+    import pinocchio as pin
+
     placements = rig.world_placements(q)
     bones = []
     head = None
@@ -352,9 +346,8 @@ def _pose_geometry(rig, q: np.ndarray, push=None) -> _Pose:
     soles = []
     for ft in rig.feet:
         M = placements[ft.name]
-        R = np.asarray(M.rotation)
         # the sole outline at the sole frame (the toes bent as the rig bends them)
-        pts = sole_points_world(rig, ft.name, _Placement(R, np.asarray(M.translation) + R[:, 2] * ft.sole_z_m))
+        pts = sole_points_world(rig, ft.name, M * pin.SE3(np.eye(3), np.array([0.0, 0.0, ft.sole_z_m])))
         soles.append((pts, _side_of(ft.name)))
         bones.append((M.translation.copy(), pts.mean(axis=0), _side_of(ft.name)))
     point = None

@@ -148,7 +148,9 @@ def main(argv=None) -> int:
           f"{fig16['final_com_speed_mps'] * 100:.1f} cm/s; {fig16['stepping_foot']} step "
           f"{fig16['pushed_step_length_m']:.2f} m (walk {fig16['unperturbed_step_length_m']:.2f} m); left arm "
           f"{fig16['arm_forward_deg']:.0f} deg forward by touchdown (walk {fig16['arm_forward_walk_deg']:.0f} deg), "
-          f"{fig16['arm_forward_after_deg']:.0f} deg 0.1 s after it (walk {fig16['arm_forward_after_walk_deg']:.0f} deg)")
+          f"{fig16['arm_forward_after_deg']:.0f} deg 0.1 s after it (walk {fig16['arm_forward_after_walk_deg']:.0f} deg); "
+          f"trunk up to {fig16['trunk_max_deg']:.0f} deg from upright (at {fig16['trunk_max_s']:.2f} s), "
+          f"back within 20 deg by {fig16['trunk_back_s']} s, {fig16['trunk_end_deg']:.0f} deg at the end")
     if fig16.get("second_step") is not None:
         s2 = fig16["second_step"]
         print(f"  second step at {s2['liftoff_s']:.3f} s ({s2['why']}): CoM {s2['com_speed_forward_mps']:.2f} m/s "
@@ -239,12 +241,21 @@ def _fig16(rig, path, sets=()) -> dict:
     i = wk["takeover_frame"]
     k = i + int(round((st[0]["touchdown_s"] - wk["takeover_s"]) * walk.fps))
     arm = lambda Q, f: math.degrees(rig.angles(Q[f], "LeftArm")[0])  # noqa: E731 (negative: forward)
+    from animtool.retarget import rig_world_rotations
+
+    # the trunk's tilt from upright [deg] after the push, its largest and at the end
+    trunk = np.degrees(np.arccos(np.clip(rig_world_rotations(rig, r.clip.q[i:])["Spine"][:, 2, 2], -1.0, 1.0)))
     out = {"outcome": rep["outcome"], "stepping_foot": wk["stepping_foot"],
            "pushed_step_length_m": wk["pushed_step_length_m"], "unperturbed_step_length_m": wk["unperturbed_step_length_m"],
            "arm_forward_deg": arm(r.clip.q, i) - arm(r.clip.q, k), "arm_forward_walk_deg": arm(walk.q, i) - arm(walk.q, k),
            # ... and 0.1 s after touchdown (the arm's swing peaks in the landing)
            "arm_forward_after_deg": arm(r.clip.q, i) - arm(r.clip.q, min(k + 3, r.clip.frames - 1)),
            "arm_forward_after_walk_deg": arm(walk.q, i) - arm(walk.q, min(k + 3, len(walk.q) - 1)),
+           "trunk_max_deg": float(trunk.max()), "trunk_max_s": float(i + int(np.argmax(trunk))) / walk.fps,
+           "trunk_end_deg": float(trunk[-1]),
+           # back within 20 deg of upright after its largest tilt [s] (None: not by the end)
+           "trunk_back_s": next(((i + k) / walk.fps for k in range(int(np.argmax(trunk)), len(trunk))
+                                 if trunk[k] < 20.0), None),
            "fall_reason": rep["fall_reason"], "second_step": None,
            "final_com_speed_mps": rep["metrics"]["final_com_speed_mps"],
            "check_after_push": audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push,

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from animtool.balance.frame import toes_bend
+
 from .skeleton import export_joints, joint_world_transforms
 
 
@@ -40,13 +42,6 @@ class BodyMesh:
         return int(self.points_m.shape[0])
 
 
-def _shape_centre_x(shape: Any) -> float:
-    """The x of a shape's centre in its segment frame [m] (box or ellipsoid centre, a
-    capsule's midpoint)."""
-    m = shape.mesh()
-    return float(np.asarray(m.bounds).mean(axis=0)[0])
-
-
 def segment_meshes(rig: Any) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per exported joint (:func:`exporters.skeleton.export_joints` order): (vertices [m]
     in the joint's frame, faces). A foot whose toes bend gives its shapes centred in front
@@ -56,11 +51,12 @@ def segment_meshes(rig: Any) -> list[tuple[np.ndarray, np.ndarray]]:
         seg = j.segment
         verts, faces, base = [], [], 0
         for shape in seg.shapes:
-            toe_shape = j.segment.toe_max_rad > 0 and seg.ball_x_m is not None and \
-                _shape_centre_x(shape) > seg.ball_x_m
+            m = shape.mesh()
+            # a shape centred in front of the ball line is the toes' (its bounds' middle:
+            # a box's or an ellipsoid's centre, a capsule's midpoint)
+            toe_shape = toes_bend(seg) and float(np.asarray(m.bounds).mean(axis=0)[0]) > seg.ball_x_m
             if toe_shape != j.toe:
                 continue
-            m = shape.mesh()
             v = np.asarray(m.vertices, dtype=float) - (j.offset_m if j.toe else 0.0)
             verts.append(v)
             faces.append(np.asarray(m.faces, dtype=np.int64) + base)

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from animtool.balance.frame import toe_extension_rad
+from animtool.balance.frame import toe_extension_rad, toes_bend
 from animtool.conventions import axis_rotation
 
 
@@ -55,7 +55,7 @@ def toe_joint_name(foot_name: str) -> str:
 
 def bending_feet(rig: Any) -> list[Any]:
     """The contact segments whose toes bend (``toe_max_rad`` > 0 and a ball line)."""
-    return [s for s in rig.segments if s.contact and s.ball_x_m is not None and s.toe_max_rad > 0.0]
+    return [s for s in rig.segments if s.contact and toes_bend(s)]
 
 
 def export_joints(rig: Any) -> list[ExportJoint]:
@@ -99,32 +99,23 @@ def segment_local_rotations(rig: Any, q: np.ndarray, seg: Any) -> np.ndarray:
     return R
 
 
-def world_rotation(rig: Any, q: np.ndarray, seg: Any) -> np.ndarray:
-    """(F, 3, 3) a segment's world rotation over the frames (its chain's local rotations)."""
-    R = segment_local_rotations(rig, q, seg)
-    s = seg
-    while s.parent is not None:
-        s = rig.segment(s.parent)
-        R = segment_local_rotations(rig, q, s) @ R
+def toe_rotations(foot: Any, R_foot_world: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) the toe joint's rotation foot -> toes for the foot's world rotations
+    (F, 3, 3): about the foot's y axis by minus the toes' extension (toe up)."""
+    phi = np.array([toe_extension_rad(foot, R) for R in R_foot_world])
+    c, s = np.cos(-phi), np.sin(-phi)
+    R = np.zeros((len(phi), 3, 3))
+    R[:, 0, 0], R[:, 0, 2], R[:, 1, 1], R[:, 2, 0], R[:, 2, 2] = c, s, 1.0, -s, c
     return R
-
-
-def toe_angles_rad(rig: Any, q: np.ndarray, foot: Any) -> np.ndarray:
-    """(F,) the toes' extension [rad] over the frames (the toe joint turns by minus this
-    about the foot's y axis: toe up)."""
-    Rw = world_rotation(rig, q, foot)
-    return np.array([toe_extension_rad(foot, R) for R in Rw])
 
 
 def joint_local_rotations(rig: Any, q: np.ndarray, joint: ExportJoint) -> np.ndarray:
     """(F, 3, 3) the exported joint's rotation parent -> joint, internal frame."""
     if not joint.toe:
         return segment_local_rotations(rig, q, joint.segment)
-    phi = toe_angles_rad(rig, q, joint.segment)
-    c, s = np.cos(-phi), np.sin(-phi)
-    R = np.zeros((len(phi), 3, 3))
-    R[:, 0, 0], R[:, 0, 2], R[:, 1, 1], R[:, 2, 0], R[:, 2, 2] = c, s, 1.0, -s, c
-    return R
+    from animtool.retarget import rig_world_rotations
+
+    return toe_rotations(joint.segment, rig_world_rotations(rig, np.atleast_2d(q))[joint.segment.name])
 
 
 def joint_world_transforms(rig: Any, q: np.ndarray, joints: list[ExportJoint] | None = None
@@ -136,7 +127,8 @@ def joint_world_transforms(rig: Any, q: np.ndarray, joints: list[ExportJoint] | 
     joints = export_joints(rig) if joints is None else joints
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for j in joints:
-        R_loc = joint_local_rotations(rig, q, j)
+        # (a toe joint's turn follows from its foot's world rotation, computed just before)
+        R_loc = toe_rotations(j.segment, out[j.parent][0]) if j.toe else segment_local_rotations(rig, q, j.segment)
         if j.parent is None:
             out[j.name] = (R_loc, q[:, 0:3].copy())
         else:

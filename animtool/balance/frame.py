@@ -176,6 +176,12 @@ def part_below(outline: np.ndarray, height_m: float) -> np.ndarray:
     return np.array(out).reshape(-1, 2)
 
 
+def toes_bend(seg) -> bool:
+    """Whether a segment's toes bend (a ball line and ``toe_max_rad`` > 0: a contact
+    segment with ``toe_extension_max_deg``); else its sole is one rigid plate."""
+    return seg.ball_x_m is not None and seg.toe_max_rad > 0.0
+
+
 def sole_outline_local(seg) -> tuple[np.ndarray, np.ndarray]:
     """The sole outline in the sole frame, (n, 3) at z = 0, in its (ccw) order, with the
     points where it crosses the ball line (x = ``ball_x_m``) inserted when the toes bend
@@ -185,7 +191,7 @@ def sole_outline_local(seg) -> tuple[np.ndarray, np.ndarray]:
     if cached is not None:
         return cached
     P = [np.array([p[0], p[1], 0.0]) for p in seg.sole_m]
-    bend = seg.ball_x_m is not None and getattr(seg, "toe_max_rad", 0.0) > 0.0
+    bend = toes_bend(seg)
     out, toe = [], []
     n = len(P)
     for i in range(n):
@@ -213,7 +219,7 @@ def toe_extension_rad(seg, R: np.ndarray) -> float:
     """How far the toes of a foot whose sole frame has rotation ``R`` (world) are
     extended at the ball [rad]: a foot pitched toe-down keeps them level (flat on the
     floor when the ball is on it), up to ``toe_max_rad``; toe-up, or a rigid sole, 0."""
-    if seg.ball_x_m is None or getattr(seg, "toe_max_rad", 0.0) <= 0.0:
+    if not toes_bend(seg):
         return 0.0
     phi = math.atan2(-float(R[2, 0]), float(R[2, 2]))
     return min(max(phi, 0.0), seg.toe_max_rad)

@@ -323,6 +323,24 @@ def ball_line(rig, foot: str, oMsole) -> np.ndarray | None:
     return ends @ R.T + p
 
 
+ROLLS_FORWARD_COS = math.cos(math.radians(60.0))
+"""A roll edge whose axis is within 60 deg of the foot's lateral axis (the front edge or
+a front corner's) rolls the foot forward, over its ball line where its toes bend."""
+
+
+def lateral_axis(R: np.ndarray) -> np.ndarray:
+    """The horizontal unit axis along a sole's y (its left) for its world rotation ``R``:
+    a roll about it lifts the heel (the ball line's axis)."""
+    y = np.array([R[0, 1], R[1, 1], 0.0])
+    return y / max(float(np.linalg.norm(y)), 1e-9)
+
+
+def rolls_forward(axis: np.ndarray, R: np.ndarray) -> bool:
+    """Whether a roll about the horizontal ``axis`` lifts the heel of a sole with world
+    rotation ``R`` (see :data:`ROLLS_FORWARD_COS`)."""
+    return float(np.asarray(axis) @ lateral_axis(R)) > ROLLS_FORWARD_COS
+
+
 def on_its_toes(rig, foot: str, oMsole) -> bool:
     """Whether a foot stands on its bent toes (the ball line the lowest of its hind part)."""
     return toe_extension_rad(rig.segment(foot), np.asarray(oMsole.rotation)) > TOES_BENT_RAD
@@ -339,12 +357,10 @@ def toe_roll_edge(rig, foot: str, oMsole, e0: np.ndarray, axis: np.ndarray) -> t
     if ends is None:
         return e0, axis
     R = np.asarray(oMsole.rotation)
-    y = R[:, 1].copy()
-    y[2] = 0.0
-    y /= max(float(np.linalg.norm(y)), 1e-9)
+    y = lateral_axis(R)
     x = np.cross(y, [0.0, 0.0, 1.0])  # forward along the foot, horizontal
     mid = ends.mean(axis=0)
-    if float(axis @ y) < math.cos(math.radians(60.0)) or float((np.asarray(e0) - mid)[:2] @ x[:2]) <= 0.0:
+    if not rolls_forward(axis, R) or float((np.asarray(e0) - mid)[:2] @ x[:2]) <= 0.0:
         return e0, axis
     return np.array([mid[0], mid[1], 0.0]), y
 
@@ -357,11 +373,8 @@ def standing_edge(rig, foot: str, oMsole) -> tuple[np.ndarray, np.ndarray]:
     toe strip picked a side of the 2 cm strip for a sideways fall, and the rolled
     support became the whole side of the foot, heel and all, 5 cm in the air."""
     if on_its_toes(rig, foot, oMsole):  # on its bent toes: about the ball line, heel up positive
-        ends = ball_line(rig, foot, oMsole)
-        y = np.asarray(oMsole.rotation)[:, 1].copy()
-        y[2] = 0.0
-        mid = ends.mean(axis=0)
-        return np.array([mid[0], mid[1], 0.0]), y / max(float(np.linalg.norm(y)), 1e-9)
+        mid = ball_line(rig, foot, oMsole).mean(axis=0)
+        return np.array([mid[0], mid[1], 0.0]), lateral_axis(np.asarray(oMsole.rotation))
     pts = sole_points_world(rig, foot, oMsole)
     low = pts[pts[:, 2] <= pts[:, 2].min() + 1e-3][:, :2]
     e = low.mean(axis=0)

@@ -39,10 +39,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..balance.frame import (SUPPORT_HEIGHT_M, convex_hull_ccw, hind_outline_local, sole_points_world,
-                             supporting_part, toe_extension_rad)
+                             supporting_part, toe_extension_rad, toes_bend)
 from ..conventions import yaw_only
 from ..balance.pieces import brake_lower
-from .planner import StepPlan, heel_down, level_on_the_floor
+from .planner import StepPlan, heel_down, level_on_the_floor, on_its_toes, rolls_forward
 from .swing import swing_path
 from .upper_body import StepContext, StepQP
 
@@ -326,11 +326,8 @@ class StepRunner:
         roll (beyond it the toes would turn into the floor)."""
         seg = self.rig.segment(rf.name)
         lim = self.params.max_roll_rad
-        if seg.toe_max_rad > 0.0:
-            y = rf.R_flat[:, 1]
-            if float(np.asarray(rf.axis) @ y) > math.cos(math.radians(60.0)):  # a forward roll (not the heel's)
-                pitch0 = max(toe_extension_rad(seg, rf.R_flat), 0.0)
-                lim = min(lim, max(seg.toe_max_rad - pitch0, 0.0))
+        if toes_bend(seg) and rolls_forward(rf.axis, rf.R_flat):  # (not about the heel)
+            lim = min(lim, max(seg.toe_max_rad - toe_extension_rad(seg, rf.R_flat), 0.0))
         return lim
 
     def _edge_rows(self, q: np.ndarray, v: np.ndarray) -> None:
@@ -546,7 +543,7 @@ def edge_strip(rig, foot: str, oMsole, edge_point: np.ndarray, axis: np.ndarray,
     5 mm of it, on the floor) and a strip ``strip_m`` deep on the foot's side of it (the
     outsole's rounding stays down), as (n, 2); a foot rolled about its ball line with its
     toes bent: the toes, flat on the floor (:func:`supporting_part`)."""
-    if toe_extension_rad(rig.segment(foot), np.asarray(oMsole.rotation)) > 1e-3:
+    if on_its_toes(rig, foot, oMsole):
         return supporting_part(rig, foot, oMsole)  # rolled about the ball: the toes flat on the floor
     pts = sole_points_world(rig, foot, oMsole)
     n = np.cross([0.0, 0.0, 1.0], axis)  # horizontal, across the edge, towards the foot
