@@ -60,8 +60,12 @@ FLAT_RAMP_S = 0.05
 """Time over which the sole is flattened at foot flat (and the toe lock ramped in) [s]."""
 BLEND_S = 0.1
 """Time over which a leg's stance corrections fade out into the swing (and in before) [s]."""
-LOCK_CHAIN = 0.7
-"""How far a stance's heel lock follows the other foot's correction in the double support (0-1)."""
+LOCK_CHAIN = 1.0
+"""How far a stance's heel lock follows the other foot's correction in the double support
+(0-1). 1 since session 13: the feet chain, each landing where the body carries it once
+the foot it leaves is locked, and the root takes the source's skate (up to 15 cm over the
+CMU walks, their steps 1-3 cm shorter); at 0.7 the legs took up the other 30 %, bent
+from the source's around 07_03's landings: its left leg's p95 2.0-2.3 deg."""
 LOCK_TOL_M = 0.004
 """A stance's first / last frames whose lock the leg misses by more than this leave the stance [m]."""
 ROOT_Z_TOE_WEIGHT = 0.05
@@ -836,7 +840,7 @@ def _ik(kin: _Kin, Q: np.ndarray, plans: list[_FootPlan], targets: FootTargets |
             _smooth_swings(kin, out, base, ck, k, fps)
         for f in np.flatnonzero(~ck):
             out[f] = _clear_floor(kin, out[f], k)
-        _lift_swings(kin, out, plans[k], ck, k, fps)
+        _lift_swings(kin, out, plans[k], ck, k, fps, targets)
     return out, dr, contact
 
 
@@ -861,12 +865,14 @@ def _smooth_swings(kin: _Kin, out: np.ndarray, base: np.ndarray, ck: np.ndarray,
         out[a0:b0 + 1, cl] = np.clip(base[a0:b0 + 1, cl] + Cs, lo, hi)
 
 
-def _lift_swings(kin: _Kin, out: np.ndarray, plan: _FootPlan, ck: np.ndarray, k: int, fps: float) -> None:
+def _lift_swings(kin: _Kin, out: np.ndarray, plan: _FootPlan, ck: np.ndarray, k: int, fps: float,
+                 targets: FootTargets | None = None) -> None:
     """Where turning the foot was not enough to clear the floor (the ankle's range), leg
     ``k`` lifts its sole: the shortfall per frame is wrapped in a smooth upper envelope
     (a sliding maximum over :data:`LIFT_WINDOW_S`, low-passed at :data:`SWING_SMOOTH_HZ`,
     never below the shortfall) and the leg IK raises the sole origin by that much, the
-    foot kept as turned. ``out`` is changed in place."""
+    foot kept as turned, the thigh and shin kept as near the source's directions
+    (``targets``) as the lift lets them. ``out`` is changed in place."""
     F = len(out)
     need = np.zeros(F)
     for f in np.flatnonzero(~ck):
@@ -890,9 +896,12 @@ def _lift_swings(kin: _Kin, out: np.ndarray, plan: _FootPlan, ck: np.ndarray, k:
         plan.origin[f] = M.translation + np.array([0.0, 0.0, env[f]])
         plan.w_origin[f] = 1.0
         plan.w_rot[f] = RHO_LIFT
-        # the smallest change of the leg's angles (each pulled to where it is) that
-        # raises the sole: no direction targets, so neighbouring frames lift alike
-        out[f] = _solve_leg(kin, out[f], out[f], plan, k, int(f), None, rho_all=RHO_LIFT)
+        # a small change of the leg's angles (each pulled to where it is) that raises the
+        # sole, shared between hip and knee so that the thigh and shin stay near the
+        # source's (without the direction targets the hip took half the lift: the thigh
+        # 2.6 deg off just after 07_03's toe-offs, where the rig's sole at the source's
+        # directions is up to 4 cm under the floor, 3-7 mm once the foot is turned)
+        out[f] = _solve_leg(kin, out[f], out[f], plan, k, int(f), targets, rho_all=RHO_LIFT)
         plan.w_origin[f] = 0.0
     plan.w_rot[:] = w_rot
 

@@ -638,9 +638,10 @@ def test_cmu_walk(rig, walks, stem):
         for seg in (f"{side}UpLeg", f"{side}Leg"):
             assert np.median(err[seg]) < 0.5 * DIR_TOL_DEG, seg
             assert np.percentile(err[seg][own], 75) < DIR_TOL_DEG, seg
-            # the toes bend at the ball (session 12): push-off no longer bends the legs
-            # (p95 0.8-2.3 deg, worst 3.5; on the rigid plate p95 2.7-5.2, worst 13.6)
-            assert np.percentile(err[seg], 95) < 1.25 * DIR_TOL_DEG, seg
+            # the issue's "within 2 deg": p95 0.5-1.9 deg, worst 3.5 (session 13: the feet
+            # chain, footlock.LOCK_CHAIN 1, and a swing leg's lift keeps the source's
+            # directions; session 12 p95 0.8-2.3; on the rigid plate 2.7-5.2, worst 13.6)
+            assert np.percentile(err[seg], 95) < DIR_TOL_DEG, (seg, np.percentile(err[seg], 95))
             assert err[seg].max() < 2 * DIR_TOL_DEG, (seg, err[seg].max())
             assert phases[seg]["heel_down"]["p95"] < 1.25 * DIR_TOL_DEG, seg
         # the foot follows the source's rotation (its stance calibration taken out), flat on
@@ -682,6 +683,19 @@ def test_cmu_walk(rig, walks, stem):
     assert res.v.shape == (res.frames, rig.nv) and np.isfinite(res.v).all()
     clip = res.clip()
     assert clip.q.shape == res.q.shape and {e["kind"] for e in clip.events} >= {"heel_strike", "toe_off"}
+
+
+@pytest.mark.parametrize("stem", sorted(WALKS))
+def test_cmu_walk_at_30_fps_keeps_the_leg_directions(rig, stem):
+    """What ``generate --clip`` takes over from: the walk retargeted at 30 fps keeps the
+    thigh and shin within 2 deg of the source's on 95 % of the frames (measured p95
+    0.6-1.9 deg, worst 2.9) and its stance feet still."""
+    res = retarget(rig, read_bvh(_need_mocap(stem)), fps=30.0)
+    err = direction_errors(rig, res.q, res.source_directions, res.source_rotations, res.foot_turns)
+    for seg in ("LeftUpLeg", "LeftLeg", "RightUpLeg", "RightLeg"):
+        assert np.percentile(err[seg], 95) < DIR_TOL_DEG, (seg, np.percentile(err[seg], 95))
+        assert err[seg].max() < 2 * DIR_TOL_DEG, (seg, err[seg].max())
+    assert max(s.slide_m for s in res.stances) < 0.01
 
 
 def test_cmu_walk_summary_is_json(rig, walks):
