@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from .audit import lowpass_zero_phase
-from .balance.frame import hind_outline_local, sole_local_bent, toe_extension_rad, toes_bend
+from .balance.frame import hind_outline_local, sole_points_at, toes_bend
 
 HEEL_TOL_M = 0.006
 """A heel point (the source's ankle) this far above its local lowest height still counts as down [m]."""
@@ -422,9 +422,7 @@ class _FootPlan:
 
 def _zmin(L: dict, R: np.ndarray, p: np.ndarray) -> float:
     """The lowest point of the sole (its toes bent as the rig's foot bends them) [m]."""
-    seg = L["foot"]
-    P = sole_local_bent(seg, toe_extension_rad(seg, R))
-    return float(np.min(P @ R[2] + p[2]))
+    return float(sole_points_at(L["foot"], R, p)[:, 2].min())
 
 
 def _sole_rotations(L: dict, R_goal: np.ndarray, heel_c: np.ndarray, toe_c: np.ndarray, fps: float

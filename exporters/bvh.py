@@ -32,10 +32,10 @@ import numpy as np
 
 from animtool.bvh import angle_tracks_for_axes
 from animtool.clip import atomic_write_text
-from animtool.conventions import axis_rotation, rot_to_bvh, vec_to_bvh_cm
+from animtool.conventions import rot_to_bvh, vec_to_bvh_cm
 from animtool.errors import OutputError
 
-from .skeleton import ExportJoint, export_joints, joint_local_rotations, segment_local_rotations
+from .skeleton import ExportJoint, export_joints, joint_local_rotation_tracks
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
 JOINT_CHANNELS = ("Zrotation", "Xrotation", "Yrotation")
@@ -94,9 +94,10 @@ class BvhExporter:
         lines = ["HIERARCHY"]
         self._joint(joints[0], 0, children, out_names, order, lines)
 
-        cols = [self._root_columns(rig, q)]
+        local = joint_local_rotation_tracks(rig, q, joints)
+        cols = [self._root_columns(q, local[order[0].name])]
         for j in order[1:]:
-            cols.append(self._joint_columns(rig, q, j))
+            cols.append(self._joint_columns(local[j.name]))
         data = np.concatenate(cols, axis=1)
         n_pos = 3
         lines += ["MOTION", f"Frames: {q.shape[0]}", f"Frame Time: {1.0 / fps!r}"]
@@ -159,16 +160,14 @@ class BvhExporter:
             return off * _END_STUB_FRACTION
         return np.array([0.0, 0.0, 0.05])  # a lone root: 5 cm up
 
-    @staticmethod
-    def _root_columns(rig: Any, q: np.ndarray) -> np.ndarray:
-        """(F, 6): root position [cm] and ZXY angles [deg], BVH axes."""
-        pos = vec_to_bvh_cm(q[:, 0:3])
-        R = rot_to_bvh(segment_local_rotations(rig, q, rig.root))
-        ang = np.degrees(angle_tracks_for_axes(EULER_ORDER, R))
-        return np.concatenate([pos, ang], axis=1)
+    @classmethod
+    def _root_columns(cls, q: np.ndarray, R_root: np.ndarray) -> np.ndarray:
+        """(F, 6): root position [cm] and ZXY angles [deg], BVH axes (``R_root``: its
+        rotations, internal frame)."""
+        return np.concatenate([vec_to_bvh_cm(q[:, 0:3]), cls._joint_columns(R_root)], axis=1)
 
     @staticmethod
-    def _joint_columns(rig: Any, q: np.ndarray, joint: ExportJoint) -> np.ndarray:
-        """(F, 3): the joint's ZXY angles [deg] in BVH axes."""
-        R = rot_to_bvh(joint_local_rotations(rig, q, joint))
-        return np.degrees(angle_tracks_for_axes(EULER_ORDER, R))
+    def _joint_columns(R_local: np.ndarray) -> np.ndarray:
+        """(F, 3): a joint's ZXY angles [deg] in BVH axes from its rotations parent ->
+        joint (F, 3, 3), internal frame."""
+        return np.degrees(angle_tracks_for_axes(EULER_ORDER, rot_to_bvh(R_local)))

@@ -109,29 +109,36 @@ def toe_rotations(foot: Any, R_foot_world: np.ndarray) -> np.ndarray:
     return R
 
 
-def joint_local_rotations(rig: Any, q: np.ndarray, joint: ExportJoint) -> np.ndarray:
-    """(F, 3, 3) the exported joint's rotation parent -> joint, internal frame."""
-    if not joint.toe:
-        return segment_local_rotations(rig, q, joint.segment)
-    from animtool.retarget import rig_world_rotations
-
-    return toe_rotations(joint.segment, rig_world_rotations(rig, np.atleast_2d(q))[joint.segment.name])
-
-
-def joint_world_transforms(rig: Any, q: np.ndarray, joints: list[ExportJoint] | None = None
-                           ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per exported joint, its world rotation (F, 3, 3) and position (F, 3) [m] over the
-    frames ``q`` (F, nq), internal frame: the root at ``q[:, 0:3]``, every other joint
-    its parent's placement times (its rest offset, its local rotation)."""
+def joint_local_rotation_tracks(rig: Any, q: np.ndarray, joints: list[ExportJoint] | None = None
+                                ) -> dict[str, np.ndarray]:
+    """Per exported joint, its rotation parent -> joint (F, 3, 3), internal frame, over the
+    frames ``q`` (F, nq): a segment's from its angles, a toe joint's from its foot's world
+    rotation (composed here once, parent first, for every joint)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     joints = export_joints(rig) if joints is None else joints
+    local: dict[str, np.ndarray] = {}
+    world: dict[str, np.ndarray] = {}
+    for j in joints:
+        L = toe_rotations(j.segment, world[j.parent]) if j.toe else segment_local_rotations(rig, q, j.segment)
+        local[j.name] = L
+        world[j.name] = L if j.parent is None else world[j.parent] @ L
+    return local
+
+
+def joint_world_transforms(rig: Any, q: np.ndarray, joints: list[ExportJoint] | None = None,
+                           local: dict[str, np.ndarray] | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per exported joint, its world rotation (F, 3, 3) and position (F, 3) [m] over the
+    frames ``q`` (F, nq), internal frame: the root at ``q[:, 0:3]``, every other joint
+    its parent's placement times (its rest offset, its local rotation). ``local``: the
+    :func:`joint_local_rotation_tracks` of these frames if the caller has them."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    joints = export_joints(rig) if joints is None else joints
+    local = joint_local_rotation_tracks(rig, q, joints) if local is None else local
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for j in joints:
-        # (a toe joint's turn follows from its foot's world rotation, computed just before)
-        R_loc = toe_rotations(j.segment, out[j.parent][0]) if j.toe else segment_local_rotations(rig, q, j.segment)
         if j.parent is None:
-            out[j.name] = (R_loc, q[:, 0:3].copy())
+            out[j.name] = (local[j.name], q[:, 0:3].copy())
         else:
             Rp, tp = out[j.parent]
-            out[j.name] = (Rp @ R_loc, tp + Rp @ j.offset_m)
+            out[j.name] = (Rp @ local[j.name], tp + Rp @ j.offset_m)
     return out

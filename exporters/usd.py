@@ -67,7 +67,7 @@ from animtool import __version__
 from animtool.conventions import P_INTERNAL_TO_BVH, rot_to_bvh, vec_to_bvh_cm
 from animtool.errors import OutputError
 
-from .skeleton import export_joints, joint_local_rotations, joint_world_transforms
+from .skeleton import export_joints, joint_local_rotation_tracks, joint_world_transforms
 
 ROOT_PATH = "/Character"
 SKELETON_NAME = "Skeleton"
@@ -253,10 +253,11 @@ class UsdExporter:
 
         # --- rest / bind pose (T-pose) ---
         q_rest = np.asarray(rig.tpose_q, dtype=float)
-        rest_R = np.array([rot_to_bvh(joint_local_rotations(rig, q_rest[None], s)[0]) for s in segs])
+        rest_local = joint_local_rotation_tracks(rig, q_rest[None], segs)
+        rest_R = np.array([rot_to_bvh(rest_local[s.name][0]) for s in segs])
         rest_t = np.array([vec_to_bvh_cm(q_rest[0:3] if s.parent is None else s.offset_m) for s in segs])
         rest_M = row_matrices(rest_R, rest_t)
-        world = joint_world_transforms(rig, q_rest[None], segs)
+        world = joint_world_transforms(rig, q_rest[None], segs, rest_local)
         bind_R = np.array([rot_to_bvh(world[s.name][0][0]) for s in segs])
         bind_t = np.array([vec_to_bvh_cm(world[s.name][1][0]) for s in segs])
         bind_M = row_matrices(bind_R, bind_t)
@@ -272,10 +273,8 @@ class UsdExporter:
         anim_path = f"{skel_path}/{ANIMATION_NAME}"
         anim = UsdSkel.Animation.Define(stage, anim_path)
         anim.CreateJointsAttr(Vt.TokenArray(tokens))
-        R_local = np.empty((F, J, 3, 3))
-        for j, s in enumerate(segs):
-            R_local[:, j] = joint_local_rotations(rig, q, s)
-        R_local = rot_to_bvh(R_local)
+        local = joint_local_rotation_tracks(rig, q, segs)
+        R_local = rot_to_bvh(np.stack([local[s.name] for s in segs], axis=1))  # (F, J, 3, 3)
         quats = unroll_quaternion_signs(quat_wxyz_from_matrix(R_local))  # (F, J, 4) w x y z
         quats_ijkr = np.concatenate([quats[..., 1:], quats[..., :1]], axis=-1).astype(np.float32)
         trans = np.broadcast_to(rest_t, (F, J, 3)).copy()
@@ -295,18 +294,17 @@ class UsdExporter:
         skel_binding.CreateAnimationSourceRel().SetTargets([Sdf.Path(anim_path)])
 
         # --- skinned body ---
-        placements = [rig.world_placements(qf) for qf in q]
         self._body(stage, rig, q_rest, skel_path, J)
 
         # --- bounds: the skinned body's extent per frame, on the SkelRoot ---
         extent_attr = root.CreateExtentAttr()
-        for f, box in enumerate(_body_extents_cm(rig, q)):
+        for f, box in enumerate(_body_extents_cm(rig, q, segs, local)):
             extent_attr.Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, box[0])), Gf.Vec3f(*map(float, box[1]))]),
                             Usd.TimeCode(f))
 
         # --- analysis layers ---
         if layers:
-            self._analysis(stage, clip, q, placements)
+            self._analysis(stage, clip, q, [rig.world_placements(qf) for qf in q])
         return stage
 
     @staticmethod
@@ -423,12 +421,12 @@ def _checked_q(clip: Any) -> np.ndarray:
     return checked_clip_q(clip)
 
 
-def _body_extents_cm(rig: Any, q: np.ndarray) -> np.ndarray:
-    """(frames, 2, 3) min/max corners [cm], stage axes, of the rigidly skinned body per frame."""
+def _body_extents_cm(rig: Any, q: np.ndarray, joints, local: dict[str, np.ndarray]) -> np.ndarray:
+    """(frames, 2, 3) min/max corners [cm], stage axes, of the rigidly skinned body per
+    frame (``joints``, ``local``: the exported joints and their rotation tracks at ``q``)."""
     from .mesh import segment_meshes
 
-    joints = export_joints(rig)
-    world = joint_world_transforms(rig, q, joints)
+    world = joint_world_transforms(rig, q, joints, local)
     parts = [(j.name, v) for j, (v, _) in zip(joints, segment_meshes(rig)) if v.shape[0]]
     out = np.empty((len(q), 2, 3))
     for f in range(len(q)):

@@ -238,13 +238,16 @@ def sole_local_bent(seg, phi_rad: float) -> np.ndarray:
     return Q
 
 
+def sole_points_at(seg, R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(n, 3) a contact segment's sole outline in the world for its sole frame's world
+    rotation ``R`` and origin ``p``, the toes bent as :func:`toe_extension_rad` says (the
+    order of :func:`sole_outline_local`)."""
+    return sole_local_bent(seg, toe_extension_rad(seg, R)) @ np.asarray(R).T + np.asarray(p)
+
+
 def sole_points_world(rig, foot: str, oMsole) -> np.ndarray:
-    """(n, 3) the foot's sole outline in the world at a sole placement, the toes bent as
-    :func:`toe_extension_rad` says (the order of :func:`sole_outline_local`)."""
-    seg = rig.segment(foot)
-    R, p = np.asarray(oMsole.rotation), np.asarray(oMsole.translation)
-    P = sole_local_bent(seg, toe_extension_rad(seg, R))
-    return P @ R.T + p
+    """(n, 3) the foot's sole outline in the world at a sole placement (:func:`sole_points_at`)."""
+    return sole_points_at(rig.segment(foot), np.asarray(oMsole.rotation), np.asarray(oMsole.translation))
 
 
 def supporting_part(rig, foot: str, oMsole) -> np.ndarray:
