@@ -10,7 +10,8 @@ the 30 fps frames; ``--method rnea`` for the other way of recomputing the wrench
 the stepped clips also the posture: at the switch (trunk flexion, hips behind the CoM,
 arm elevation, fig. 15's planted reaction) and after touchdown (the trunk's largest
 flexion and when, the trunk and the arms at the end). Writes ``step_sweep.json`` and
-prints both tables. About 2 minutes on 2 cores.
+prints both tables. The preset lists the walk preset's strategies: a reaction that falls is
+generated again with each (a fall here is four reactions). About 6 minutes on one core.
 """
 
 from __future__ import annotations
@@ -50,7 +51,9 @@ def run(args) -> dict:
            "steps": [{k: s.get(k) for k in ("foot", "liftoff_s", "touchdown_s", "landing_position_m", "leg_ratio")}
                      for s in rep.get("steps") or []],
            "fall_reason": rep.get("fall_reason"), "final_com_speed_mps": a.summary["final_com_speed_mps"],
-           "check_method": method, "check_clean": a.clean, "check_violations": a.violations}
+           "check_method": method, "check_clean": a.clean, "check_violations": a.violations,
+           "strategy": (rep.get("strategy") or {}).get("used", "step"),
+           "strategies_tried": len((rep.get("strategy") or {}).get("tried", [])) or 1}
     if rep["outcome"] == "stepped":
         Q, fps = r.clip.q, r.clip.fps
         deg = lambda q, n, i=0: math.degrees(rig.angles(q, n)[i] - rig.angles(q0, n)[i])  # noqa: E731
@@ -81,12 +84,13 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     with ProcessPoolExecutor(max(1, a.jobs)) as ex:
         rows = list(ex.map(run, [(j, a.method, tuple(a.sets)) for j in IMPULSES_NS]))
-    print(f"{'impulse':>8}  {'outcome':8} {'steps (foot: landing m, leg ratio)':40} {'final':>9}  check")
+    print(f"{'impulse':>8}  {'outcome':8} {'steps (foot: landing m, leg ratio)':40} {'final':>9}  {'kept (runs)':22} check")
     for r in rows:
         st = ", ".join(f"{s['foot']}: {s['landing_position_m'][0]:.2f}, {s['leg_ratio']:.2f}" for s in r["steps"]
                        if s["touchdown_s"] is not None and s["leg_ratio"] is not None)
         chk = "clean" if r["check_clean"] else "; ".join(r["check_violations"])
-        print(f"{r['impulse_Ns']:7.1f}  {r['outcome']:8} {st:40} {r['final_com_speed_mps'] * 100:6.2f} cm/s  {chk}")
+        kept = f"{r['strategy']} ({r['strategies_tried']})"
+        print(f"{r['impulse_Ns']:7.1f}  {r['outcome']:8} {st:40} {r['final_com_speed_mps'] * 100:6.2f} cm/s  {kept:22} {chk}")
     print(f"\n{'impulse':>8}  at the switch: trunk, hips behind CoM, arm up | after touchdown: trunk max (at), "
           f"trunk at the end, arms at the end (deg, m from the start pose), pelvis from upright at the end (deg)")
     for r in rows:

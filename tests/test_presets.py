@@ -173,4 +173,8 @@ def test_strategies_apply_over_the_step_section(tmp_path):
     assert (b.foot, b.t_step_s, b.first_step_landing, b.max_steps) == ("auto", 0.3, "capture", 2)
     assert pr.resolved_dict()["strategies"] == ["foot=right", "t_step_s=0.3, first_step_landing=capture"]
     assert load_preset(p, ["strategies=[]"]).strategies == ()
-    assert load_preset("push-behind-30Ns").strategies == ()
+    walk = [label for label, _ in load_preset("walk-push-behind-120Ns").strategies]
+    assert len(walk) == 4
+    for name in ("push-behind-30Ns", "push-front-30Ns", "push-behind-120Ns", "push-left-120Ns"):
+        assert [label for label, _ in load_preset(name).strategies] == walk  # every shipped push preset
+    assert load_preset("paper").strategies == ()  # the literal model: no additions

@@ -443,17 +443,24 @@ def test_stepped_clip_passes_the_30fps_check(rig, clips):
     assert a.summary["final_com_speed_mps"] < 0.02
 
 
-@pytest.mark.xfail(strict=True, reason="push-front-30Ns does not settle after its two steps since session 12's "
-                                       "bending toes (README, Stepping): a known defect, not yet fixed")
 def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
-    """30 Ns from the front is within people's stepping range (table 3: 36.7 Ns stepped);
-    the shipped preset stopped with two steps back on the rigid plate (now: still moving
-    at 3 s). Strict: when it stops again this test fails until the marker goes."""
+    """30 Ns from the front is within people's stepping range (table 3: 36.7 Ns stepped).
+    With the step settings alone the two steps back end still moving at 3 s (3.1 cm/s:
+    a short first step, then the other foot, see README, Stepping); the preset's
+    strategies then try a capture-point first step (still moving) and 0.3 s swings, which
+    stop it. The clip kept passes the 30 fps check on its own frames."""
+    from animtool.audit import audit_clip
     from animtool.generate import generate
     from animtool.presets import load_preset
 
     r = generate(rig, load_preset("push-front-30Ns"), standing)
+    tried = {t["strategy"]: t for t in r.strategy["tried"]}
+    assert tried["step"]["outcome"] == "stepped" and tried["step"]["final_com_speed_mps"] >= 0.02
+    assert r.strategy["used"] == "t_step_s=0.3"
     assert r.outcome == "stepped" and r.metrics["final_com_speed_mps"] < 0.02
+    assert all(s["foot"] for s in r.steps) and all(s["landing_position_m"][0] < -0.1 for s in r.steps)  # back
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push)
+    assert a.clean, a.violations
 
 
 def test_the_30fps_audit_follows_the_simulated_motion(rig, clips):
@@ -550,6 +557,10 @@ def test_cli_says_so_plainly(tmp_path):
     rep = json.loads(r.stdout)
     assert rep["outcome"] == "fell"
     assert "FELL at" in r.stderr and "the clip ends there" in r.stderr
+    # the preset's strategies were tried (the leading-foot one needs a walk) and all fell
+    assert [t["strategy"] for t in rep["strategy"]["tried"]] == [
+        "step", "first_step_landing=capture", "t_step_s=0.3", "next_step_landing=leg_ratio"]
+    assert "strategy: step (tried step: fell; first_step_landing=capture: fell" in r.stderr
 
 
 def test_pelvis_turns_the_swing_hip_towards_the_step(rig, standing):
