@@ -295,7 +295,7 @@ def _validate_balance(b: BalanceParams, lines: Lines) -> None:
     for key in ("w1_effort", "w_com_law", "w_com_height", "w_posture", "com_damping_per_s", "com_height_kp_per_s2",
                 "com_height_kd_per_s", "posture_kp_per_s2", "posture_kd_per_s", "foot_kp_per_s2", "foot_kd_per_s",
                 "zmp_margin_m", "root_regularization", "symmetry_lookahead_s", "w2_vertical", "w_trunk_upright",
-                "trunk_upright_kp_per_s2", "trunk_upright_kd_per_s", "trunk_yaw_kd_per_s"):
+                "trunk_upright_kp_per_s2", "trunk_upright_kd_per_s", "trunk_yaw_kd_per_s", "joint_limit_approach_s"):
         if getattr(b, key) < 0:
             bad(key, f"must be >= 0, got {getattr(b, key)}")
     if b.foot_kd_vertical_per_s is not None and b.foot_kd_vertical_per_s < 0:

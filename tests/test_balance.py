@@ -169,6 +169,32 @@ def test_joint_bounds_keep_joints_in_range():
     assert hi[0] - q[0] < 1e-3 and abs(v[0]) <= 60.0 * dt  # it arrives (chatter below one step of braking)
 
 
+def test_a_joint_pressed_against_its_limit_rests_there():
+    """A QP that keeps asking a joint for 50 rad/s^2 towards its limit gets the bound. On
+    the braking law alone (``sqrt(2 brake room)``, infinite slope at the limit) the joint
+    bounces on the limit: its acceleration changes sign at most steps, up to 87 rad/s^2.
+    With ``joint_limit_approach_s`` (the speed towards the limit also at most room / tau)
+    it comes to rest on the limit and its acceleration goes to zero."""
+    dt = 1 / 240
+
+    def press(tau):
+        lo, hi = np.array([-1.0]), np.array([1.0])
+        q, v, acc = np.array([0.9]), np.array([0.0]), []
+        for _ in range(480):
+            _, ub = joint_accel_bounds(q, v, lo, hi, 60.0, dt, approach_s=tau)
+            a = np.minimum(50.0, ub)
+            acc.append(float(a[0]))
+            q, v = q + v * dt + 0.5 * a * dt**2, v + a * dt
+            assert q[0] <= hi[0] + 1e-9
+        last = np.array(acc[240:])
+        return int(np.sum(np.diff(np.sign(last)) != 0)), float(np.abs(last).max()), float(hi[0] - q[0])
+
+    flips, peak, _ = press(0.0)
+    assert flips > 100 and peak > 50.0
+    flips, peak, room = press(BalanceParams().joint_limit_approach_s or 0.02)
+    assert flips == 0 and peak < 1e-6 and room < 1e-6
+
+
 def _one_solve(rig, q, v, F=np.zeros(3), solver="qpoases", params=None, t=0.0):
     params = params or BalanceParams()
     fc = FrameComputer(rig)

@@ -78,6 +78,8 @@ BAD = [
     ("push: {force_N: 300, from: behind, duration_s: 0.1}\nclip: {fps: -3}\n", "clip.fps", 2),
     ("push: {force_N: 300, from: behind, duration_s: 0.1}\nbalance: {k_s: 1}\n", "unknown key 'k_s'", 2),
     ("push: {force_N: 300, from: behind, duration_s: 0.1}\nsolver: gurobi\n", "unknown solver", 2),
+    ("push: {force_N: 300, from: behind, duration_s: 0.1}\nbalance:\n  joint_limit_approach_s: -0.02\n",
+     "balance.joint_limit_approach_s must be >= 0", 3),
     ("push: {force_N: 300, from: behind, duration_s: 0.1\n", "malformed YAML", 2),
     ("pusch: {}\n", "unknown section 'pusch'", 1),
     ("push: {force_N: 300, from: behind, duration_s: 0.1}\nstep:\n  first_foot: middle\n",

@@ -444,23 +444,26 @@ def test_stepped_clip_passes_the_30fps_check(rig, clips):
 
 
 def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
-    """30 Ns from the front is within people's stepping range (table 3: 36.7 Ns stepped).
-    With the step settings alone the two steps back end still moving at 3 s (3.1 cm/s:
-    a short first step, then the other foot, see README, Stepping); the preset's
-    strategies then try a capture-point first step (still moving) and 0.3 s swings, which
-    stop it. The clip kept passes the 30 fps check on its own frames."""
+    """30 Ns from the front is within people's stepping range (table 3: 36.7 Ns stepped):
+    two steps back stop it with the step settings alone, still by 3 s, and the clip passes
+    the 30 fps check. On the braking law alone at the joint limits
+    (``balance.joint_limit_approach_s=0``, sessions 12-16) the swing hip of the second step
+    bounced on its extension limit, the step's vertical ground force flipping between 0.2
+    and 2 body weights from one 240 Hz step to the next: still moving at 3 s (3.1 cm/s),
+    `check` failing on one frame (the ZMP 8.7 mm out)."""
     from animtool.audit import audit_clip
     from animtool.generate import generate
     from animtool.presets import load_preset
 
     r = generate(rig, load_preset("push-front-30Ns"), standing)
-    tried = {t["strategy"]: t for t in r.strategy["tried"]}
-    assert tried["step"]["outcome"] == "stepped" and tried["step"]["final_com_speed_mps"] >= 0.02
-    assert r.strategy["used"] == "t_step_s=0.3"
+    assert r.strategy["used"] == "step" and len(r.strategy["tried"]) == 1
     assert r.outcome == "stepped" and r.metrics["final_com_speed_mps"] < 0.02
-    assert all(s["foot"] for s in r.steps) and all(s["landing_position_m"][0] < -0.1 for s in r.steps)  # back
+    assert len(r.steps) == 2 and all(s["landing_position_m"][0] < -0.1 for s in r.steps)  # back
     a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push)
     assert a.clean, a.violations
+    r0 = generate(rig, load_preset("push-front-30Ns", ["strategies=[]", "balance.joint_limit_approach_s=0"]), standing)
+    a0 = audit_clip(rig, r0.clip.q, r0.clip.fps, r0.clip.push)
+    assert r0.metrics["final_com_speed_mps"] >= 0.02 and not a0.clean
 
 
 def test_the_30fps_audit_follows_the_simulated_motion(rig, clips):

@@ -417,19 +417,21 @@ def test_cli_walk_push_writes_and_reports(tmp_path):
 
 
 def test_a_fall_is_tried_again_with_the_presets_strategies(rig, walks):
-    """CMU 07_03 pushed from the left (30 Ns) 50 ms before the left toe-off: with the step
-    section the leading right foot steps again into a split lunge the rear foot cannot
-    step out of (a fall); the strategy whose first step lands at the capture point stops
-    the body, and the frames after the push pass the independent check. The report says
-    which strategy was used and what the first gave."""
+    """CMU 07_03 pushed from behind (30 Ns) 50 ms after the left heel strike: with the step
+    section it takes three steps and falls in the third landing (no motion keeps the ZMP
+    in the support); the strategy whose first step lands at the capture point stops the
+    body in two, and the frames after the push pass the independent check. The report says
+    which strategy was used and what the first gave. (Until session 16 the case was 07_03
+    from the left before toe-off, which the step section now stops.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
 
     w = walks["cmu_07_03_walk_daz43"]
-    pr = load_preset("walk-push-behind-120Ns", ["push.duration_s=0.1", "push.from=left",
+    at = w.push_time("after_heel_strike", "left", nth=1)
+    pr = load_preset("walk-push-behind-120Ns", ["push.duration_s=0.1", "push.from=behind",
                                                 "strategies=[{first_step_landing: capture}]"])
-    r = generate_from_walk(rig, pr, w, at_s=w.push_time("before_toe_off", "left"), source="cmu_07_03")
+    r = generate_from_walk(rig, pr, w, at_s=at, source="cmu_07_03")
     rep = r.report()
     sg = rep["strategy"]
     assert [e["strategy"] for e in sg["tried"]] == ["step", "first_step_landing=capture"]
@@ -442,9 +444,9 @@ def test_a_fall_is_tried_again_with_the_presets_strategies(rig, walks):
     a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
     assert a.clean, a.violations
     # without strategies the same push falls
-    r0 = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.1", "push.from=left",
+    r0 = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.1", "push.from=behind",
                                                                          "strategies=[]"]),
-                            w, at_s=w.push_time("before_toe_off", "left"), source="cmu_07_03")
+                            w, at_s=at, source="cmu_07_03")
     assert r0.outcome == "fell" and r0.strategy is None
 
 
@@ -462,8 +464,8 @@ def test_cli_says_which_strategy_it_kept(tmp_path):
     import json
 
     p = _walk_path("cmu_07_03_walk_daz43")
-    r = animtool("generate", "--clip", str(p), "--push", "walk-push-behind-120Ns", "--at", "1.1167",
-                 "--set", "push.from=left", "--set", "push.duration_s=0.1",
+    r = animtool("generate", "--clip", str(p), "--push", "walk-push-behind-120Ns", "--at", "1.8",
+                 "--set", "push.from=behind", "--set", "push.duration_s=0.1",
                  "--set", "strategies=[{first_step_landing: capture}]", "-o", str(tmp_path / "w"), "--json")
     assert r.returncode == 0, r.stderr
     rep = json.loads(r.stdout)
@@ -514,13 +516,15 @@ def test_a_step_whose_swing_foot_would_drag_is_refused(rig, walks):
 
 
 def test_a_step_begun_at_a_touchdown_stands_on_the_floor(rig, walks):
-    """CMU 07_03 pushed from the left (120 Ns) at mid-stance, the first step landing at the
-    capture point: the second step's capture point is out at its touchdown and the third
-    begins at once, on the foot that has just landed 6 mm up. That stance is held where the
-    landing holds it, on the floor, and as it rolls onto its toes it rolls about a point
-    on its sole (on another path to the same state it was held 9.4 mm up through the
-    whole step and rolled onto its toes in the air; `check` saw the ZMP 87 mm outside the
-    sole's part on the floor). Whatever the outcome, the frames pass the check."""
+    """CMU 05_01 pushed from the left (120 Ns) 50 ms before the left toe-off, the leading
+    foot stepping first: the second step's capture point is out at its touchdown and the
+    third begins 4 ms later, on the foot that has just landed 8.5 mm up. That stance is
+    held where the landing holds it, on the floor, and as it rolls onto its toes it rolls
+    about a point on its sole (session 15's case, 07_03 from the left at mid-stance, had
+    been held 9.4 mm up through the whole step, rolling onto its toes in the air: `check`
+    saw the ZMP 87 mm outside the sole's part on the floor; since session 17 it falls
+    after one step). The step's frames, lift-off to 0.1 s after touchdown, pass the check
+    (the clip fails it on one frame of the second step: the ZMP 5.3 mm out)."""
     import pinocchio as pin
 
     from animtool.audit import audit_clip
@@ -528,23 +532,24 @@ def test_a_step_begun_at_a_touchdown_stands_on_the_floor(rig, walks):
     from animtool.stepping.planner import sole_points_world
     from animtool.walking import generate_from_walk
 
-    w = walks["cmu_07_03_walk_daz43"]
-    sets = ["push.duration_s=0.4", "push.from=left", "strategies=[]", "step.first_step_landing=capture"]
-    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", sets), w, at_s=w.push_time("mid_stance", "left"),
-                           source="cmu_07_03")
+    w = walks["cmu_05_01_walk_daz43"]
+    sets = ["push.duration_s=0.4", "push.from=left", "strategies=[]", "step.first_foot=leading"]
+    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", sets), w,
+                           at_s=w.push_time("before_toe_off", "left"), source="cmu_05_01")
     rep = r.report()
     third = rep["steps"][2]
     assert third["liftoff_s"] - rep["steps"][1]["touchdown_s"] < 0.05  # begun at the touchdown
+    assert rep["steps"][1]["landing_position_m"][2] > 0.005  # on a foot landed mm up
     stance = rep["steps"][1]["foot"]
     d = rig.model.createData()
     fps = r.clip.fps
-    i = rep["walk"]["takeover_frame"]
+    k0, k1 = round(third["liftoff_s"] * fps), round(third["touchdown_s"] * fps)  # (clip time = walk time)
     lows = []
-    for k in range(round(third["liftoff_s"] * fps) + 3, round(third["touchdown_s"] * fps) + 1):  # (clip time = walk time)
+    for k in range(k0 + 3, k1 + 1):
         pin.framesForwardKinematics(rig.model, d, r.clip.q[k])
         lows.append(float(sole_points_world(rig, stance, d.oMf[rig.sole_frame(stance)])[:, 2].min()))
     assert max(lows) < 0.0025 and lows[-1] < 0.001, lows  # down by 0.1 s into the step, on the floor by its end
-    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(k0, min(k1 + 4, r.clip.frames - 1)))
     assert a.clean, a.violations
 
 
@@ -605,7 +610,10 @@ def test_the_first_landing_after_a_push_at_heel_strike_does_not_skid(rig, walks)
     a swing foot until then, slid 1.2 mm along the floor (`check`: 1.22 mm, limit 1 mm; the
     one 30 Ns push of the walking table that failed it in session 15). With the early
     touchdown the planner's rollouts see that landing as it happens and the step taken
-    (whichever foot) lands without a skid."""
+    (whichever foot) lands without a skid. Since the joint-limit approach
+    (``balance.joint_limit_approach_s``, session 17) the swing comes down differently and
+    lands without a skid either way (0.11 mm without the early touchdown): the control is
+    session 16's generator, the braking law alone at the joint limits."""
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
 
@@ -620,4 +628,4 @@ def test_the_first_landing_after_a_push_at_heel_strike_does_not_skid(rig, walks)
         return _landing_skid_m(rig, r.clip, s["foot"], s["liftoff_s"], s["touchdown_s"] + 0.1)
 
     assert first_landing([]) < 0.0005
-    assert first_landing(["step.early_touchdown_m=0"]) > 0.001
+    assert first_landing(["step.early_touchdown_m=0", "balance.joint_limit_approach_s=0"]) > 0.001

@@ -112,6 +112,16 @@ class BalanceParams:
     joint_brake_rad_s2: float = 60.0
     """Joint deceleration assumed available to stop before a range limit [rad/s^2]: the
     joint-limit bound lets a joint move only as fast as it can still stop in range."""
+    joint_limit_approach_s: float = 0.02
+    """EXTENSION: a joint approaches a range limit no faster than its remaining room
+    divided by this [s] (0: only the braking law above). That law allows
+    ``sqrt(2 brake room)``, whose slope is infinite at the limit: a joint the QP presses
+    against its limit bounces on it, its acceleration flipping between the bounds from one
+    simulation step to the next (seen: the swing hip of a step back at its 30 deg extension
+    limit, -93 to +128 rad/s^2, the vertical ground force between 0.2 and 2 body weights
+    and the 30 fps clip's ZMP 8.7 mm out of the stance foot on one frame). The cap makes
+    the last degrees of the approach an exponential one, as the tissues' rising stiffness
+    near the end of a joint's range does."""
     max_joint_accel_rad_s2: float = math.inf
     """EXTENSION: no joint accelerates faster than this [rad/s^2] (inf: no bound; the
     step sets its own, ``StepParams.max_joint_accel_rad_s2``)."""

@@ -507,13 +507,23 @@ def brake_lower(x: float, xdot: float, x_min: float, brake: float, dt: float) ->
 
 
 def joint_accel_bounds(q: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, brake: float,
-                       dt: float) -> tuple[np.ndarray, np.ndarray]:
+                       dt: float, approach_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Acceleration bounds [rad/s^2] keeping each joint inside [lo, hi] and able to stop
-    with ``brake`` before the limit (vectorised :func:`brake_lower` on both sides)."""
+    with ``brake`` before the limit (vectorised :func:`brake_lower` on both sides).
+
+    ``approach_s`` > 0 (``BalanceParams.joint_limit_approach_s``) also caps the speed
+    towards a limit at ``room / approach_s``: the braking speed ``sqrt(2 brake room)`` has
+    an infinite slope at the limit, so a joint the QP presses against its limit is let
+    through at a speed that one step later must be braked to zero, and its acceleration
+    flips between the two bounds from one simulation step to the next; the linear cap
+    makes the approach an exponential one with this time constant."""
     room_hi = np.maximum(hi - q, 0.0)
     room_lo = np.maximum(q - lo, 0.0)
-    ub = np.minimum((np.sqrt(2 * brake * room_hi) - v) / dt, 2 * (hi - q - v * dt) / dt**2)
-    lb = np.maximum((-np.sqrt(2 * brake * room_lo) - v) / dt, 2 * (lo - q - v * dt) / dt**2)
+    v_hi, v_lo = np.sqrt(2 * brake * room_hi), np.sqrt(2 * brake * room_lo)
+    if approach_s > 0.0:
+        v_hi, v_lo = np.minimum(v_hi, room_hi / approach_s), np.minimum(v_lo, room_lo / approach_s)
+    ub = np.minimum((v_hi - v) / dt, 2 * (hi - q - v * dt) / dt**2)
+    lb = np.maximum((-v_lo - v) / dt, 2 * (lo - q - v * dt) / dt**2)
     # never ask for the impossible from rounding: keep lb <= ub
     bad = lb > ub
     mid = 0.5 * (lb + ub)

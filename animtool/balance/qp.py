@@ -197,7 +197,8 @@ class BalanceQP:
         iq = np.concatenate([np.arange(s.idx_q, s.idx_q + s.nq) for s in rig.joints])
         iv = np.concatenate([np.arange(s.idx_v, s.idx_v + s.nq) for s in rig.joints])
         lb, ub = joint_accel_bounds(fq.q[iq], fq.v[iv], rig.lower_q[iq], rig.upper_q[iq],
-                                    ctx.params.joint_brake_rad_s2, ctx.dt_s)
+                                    ctx.params.joint_brake_rad_s2, ctx.dt_s,
+                                    approach_s=ctx.params.joint_limit_approach_s)
         amax = ctx.params.max_joint_accel_rad_s2
         if math.isfinite(amax):  # human joint accelerations (kept within the range bounds)
             lb2, ub2 = np.maximum(lb, -amax), np.minimum(ub, amax)
