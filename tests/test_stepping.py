@@ -447,9 +447,10 @@ def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
     """30 Ns from the front is within people's stepping range (table 3: 36.7 Ns stepped):
     two steps back stop it with the step settings alone, still by 3 s, and the clip passes
     the 30 fps check. On the braking law alone at the joint limits
-    (``balance.joint_limit_approach_s=0``, sessions 12-16) the swing hip of the second step
-    bounced on its extension limit, the step's vertical ground force flipping between 0.2
-    and 2 body weights from one 240 Hz step to the next: still moving at 3 s (3.1 cm/s),
+    (``balance.joint_limit_approach_s=0``, sessions 12-16) the swings' joints (the hip at
+    its extension limit, the spine, head and shoulders) bounced on their range limits, the
+    step's vertical ground force flipping between 0.2 and 2 body weights from one 240 Hz
+    step to the next: still moving at 3 s (3.1 cm/s),
     `check` failing on one frame (the ZMP 8.7 mm out)."""
     from animtool.audit import audit_clip
     from animtool.generate import generate

@@ -117,9 +117,10 @@ class BalanceParams:
     divided by this [s] (0: only the braking law above). That law allows
     ``sqrt(2 brake room)``, whose slope is infinite at the limit: a joint the QP presses
     against its limit bounces on it, its acceleration flipping between the bounds from one
-    simulation step to the next (seen: the swing hip of a step back at its 30 deg extension
-    limit, -93 to +128 rad/s^2, the vertical ground force between 0.2 and 2 body weights
-    and the 30 fps clip's ZMP 8.7 mm out of the stance foot on one frame). The cap makes
+    simulation step to the next (seen in ``push-front-30Ns``'s steps back: the swing hip at
+    its 30 deg extension limit, -93 to +128 rad/s^2, and the spine, head, shoulders and
+    swing ankle pressed against theirs; the vertical ground force between 0.2 and 2 body
+    weights, the 30 fps clip's ZMP 8.7 mm out of the stance foot on one frame). The cap makes
     the last degrees of the approach an exponential one, as the tissues' rising stiffness
     near the end of a joint's range does."""
     max_joint_accel_rad_s2: float = math.inf
