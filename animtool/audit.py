@@ -215,6 +215,29 @@ def push_force_per_frame(push, F: int, fps: float, samples: int = 64) -> np.ndar
     return out
 
 
+def sole_slide(P: np.ndarray, on: np.ndarray) -> tuple[float, tuple[int, int]]:
+    """The farthest any sole point travels along the floor from where a run of frames on
+    the floor began [m], and that run (first, last frame). ``P`` (F, n, 3) the sole's
+    points per frame (world), ``on`` (F, n) whether each point is on the floor."""
+    F = P.shape[0]
+    best, where = 0.0, (0, 0)
+    for j in range(P.shape[1]):
+        i = 0
+        while i < F:
+            if on[i, j]:
+                e = i
+                while e < F and on[e, j]:
+                    e += 1
+                o = P[i:e, j, :2]
+                d = float(np.max(np.linalg.norm(o - o[0], axis=1)))
+                if d > best:
+                    best, where = d, (i, e - 1)
+                i = e
+            else:
+                i += 1
+    return best, where
+
+
 def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | None = None,
                cutoff_hz: float | None = None, frame_range: tuple[int, int] | None = None,
                method: str = "momentum") -> AuditResult:
@@ -351,21 +374,9 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     slide_where = None  # (foot, first frame, last frame) of the worst slide
     for f in feet:
         P = sole_pts[f.name]
-        for j in range(P.shape[1]):
-            on = (P[:, j, 2] < 0.5 * limits.contact_height_m) & contact[f.name] & span
-            i = 0
-            while i < F:
-                if on[i]:
-                    e = i
-                    while e < F and on[e]:
-                        e += 1
-                    o = P[i:e, j, :2]
-                    d = float(np.max(np.linalg.norm(o - o[0], axis=1)))
-                    if d > slide_max:
-                        slide_max, slide_where = d, (f.name, i, e - 1)
-                    i = e
-                else:
-                    i += 1
+        d, run = sole_slide(P, (P[:, :, 2] < 0.5 * limits.contact_height_m) & (contact[f.name] & span)[:, None])
+        if d > slide_max:
+            slide_max, slide_where = d, (f.name, *run)
     # swing clearance: the lowest sole point over the middle third of each swing
     clearance = math.inf
     for f in feet:

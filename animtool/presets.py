@@ -220,14 +220,27 @@ def preset_from_data(data: Any, lines: Lines, name: str = "preset") -> Preset:
                   clip=clip, balance=balance, solver=solver, lines=lines, step=step, strategies=strategies)
 
 
+STANDARD_STRATEGIES: tuple[dict, ...] = (
+    {"first_foot": "leading"},            # the leading foot steps first (a walk's double support only)
+    {"first_step_landing": "capture"},    # the first step lands at the capture point
+    {"t_step_s": 0.3},                    # slower steps (0.3 s swing instead of 0.25)
+    {"next_step_landing": "leg_ratio"},   # later steps by the paper's leg ratio too
+)
+"""``strategies: standard``: the list every shipped push preset uses, in the order measured
+to stop most of the walking table's falls with the fewest runs (README, "Strategies")."""
+
+
 def _strategies_from(raw: Any, step_raw: dict, lines: Lines) -> tuple[tuple[str, StepParams], ...]:
     """The ``strategies`` section: a list of mappings of ``step`` keys, each applied over
-    the preset's ``step`` section and validated as it is."""
+    the preset's ``step`` section and validated as it is, or ``standard``
+    (:data:`STANDARD_STRATEGIES`)."""
     E = PresetError
     if raw is None:
         return ()
+    if raw == "standard":
+        raw = [dict(item) for item in STANDARD_STRATEGIES]
     if not isinstance(raw, list):
-        raise E(f"strategies must be a list of mappings of step keys, got {raw!r}", path=lines.path,
+        raise E(f"strategies must be a list of mappings of step keys or 'standard', got {raw!r}", path=lines.path,
                 line=lines.of("strategies"))
     out = []
     for i, item in enumerate(raw):

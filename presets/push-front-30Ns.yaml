@@ -7,12 +7,7 @@ push:
 clip:
   duration_s: 3.0
   fps: 30
-# When the reaction with the step settings falls or ends moving (CoM at 2 cm/s or more at
-# the end), it is generated again with each of these (step keys over the step section), in
-# order, and the first that stops the body is kept: the walk preset's four (README,
+# When the reaction with the step settings falls or ends moving, it is generated again with
+# each of the standard strategies in turn (animtool/presets.py STANDARD_STRATEGIES; README,
 # "Strategies"; --set strategies=[] for none). A reaction that ends still never tries them.
-strategies:
-  - {first_foot: leading}            # the leading foot steps first (a walk's double support only)
-  - {first_step_landing: capture}    # the first step lands at the capture point
-  - {t_step_s: 0.3}                  # slower steps (0.3 s swing instead of 0.25)
-  - {next_step_landing: leg_ratio}   # later steps by the paper's leg ratio too
+strategies: standard

@@ -10,11 +10,9 @@ push:
 clip:
   duration_s: 3.0
   fps: 30
-# When the reaction with the step settings falls or ends moving, it is generated again
-# with each of these (step keys over the step section), in order, and the first that
-# stops the body is kept (README, "Pushes during a walk"; --set strategies=[] for none).
-strategies:
-  - {first_foot: leading}            # the leading foot steps first (double support only)
-  - {first_step_landing: capture}    # the first step lands at the capture point
-  - {t_step_s: 0.3}                  # slower steps (0.3 s swing instead of 0.25)
-  - {next_step_landing: leg_ratio}   # later steps by the paper's leg ratio too
+# When the reaction with the step settings falls or ends moving, it is generated again with
+# each of the standard strategies in turn, and the first that stops the body is kept
+# (animtool/presets.py STANDARD_STRATEGIES: the leading foot first, a capture-point first
+# step, 0.3 s swings, later steps by the leg ratio; README, "Pushes during a walk";
+# --set strategies=[] for none).
+strategies: standard

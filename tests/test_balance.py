@@ -191,7 +191,8 @@ def test_a_joint_pressed_against_its_limit_rests_there():
 
     flips, peak, _ = press(0.0)
     assert flips > 100 and peak > 50.0
-    flips, peak, room = press(BalanceParams().joint_limit_approach_s or 0.02)
+    assert BalanceParams().joint_limit_approach_s == 0.02  # on by default
+    flips, peak, room = press(BalanceParams().joint_limit_approach_s)
     assert flips == 0 and peak < 1e-6 and room < 1e-6
 
 

@@ -86,6 +86,8 @@ BAD = [
      "step.first_foot must be one of", 3),
     ("push: {force_N: 300, from: behind, duration_s: 0.1}\nstrategies: {t_step_s: 0.3}\n",
      "strategies must be a list", 2),
+    ("push: {force_N: 300, from: behind, duration_s: 0.1}\nstrategies: standrad\n",
+     "strategies must be a list of mappings of step keys or 'standard', got 'standrad'", 2),
     ("push: {force_N: 300, from: behind, duration_s: 0.1}\nstrategies:\n  - {t_step_s: 0.3}\n  - {t_stp_s: 0.3}\n",
      "strategies[1]: unknown key 't_stp_s'", 4),
     ("push: {force_N: 300, from: behind, duration_s: 0.1}\nstrategies:\n  - {t_step_s: 3}\n",
@@ -175,8 +177,11 @@ def test_strategies_apply_over_the_step_section(tmp_path):
     assert (b.foot, b.t_step_s, b.first_step_landing, b.max_steps) == ("auto", 0.3, "capture", 2)
     assert pr.resolved_dict()["strategies"] == ["foot=right", "t_step_s=0.3, first_step_landing=capture"]
     assert load_preset(p, ["strategies=[]"]).strategies == ()
-    walk = [label for label, _ in load_preset("walk-push-behind-120Ns").strategies]
-    assert len(walk) == 4
-    for name in ("push-behind-30Ns", "push-front-30Ns", "push-behind-120Ns", "push-left-120Ns"):
-        assert [label for label, _ in load_preset(name).strategies] == walk  # every shipped push preset
+    standard = ["first_foot=leading", "first_step_landing=capture", "t_step_s=0.3", "next_step_landing=leg_ratio"]
+    for name in ("walk-push-behind-120Ns", "push-behind-30Ns", "push-front-30Ns", "push-behind-120Ns",
+                 "push-left-120Ns"):
+        assert [label for label, _ in load_preset(name).strategies] == standard  # every shipped push preset
+    assert [label for label, _ in load_preset(p, ["strategies=standard"]).strategies] == standard
+    t03 = dict(load_preset(p, ["strategies=standard"]).strategies)["t_step_s=0.3"]
+    assert (t03.t_step_s, t03.max_steps) == (0.3, 2)  # over the preset's own step section
     assert load_preset("paper").strategies == ()  # the literal model: no additions

@@ -556,9 +556,12 @@ def test_a_step_begun_at_a_touchdown_stands_on_the_floor(rig, walks):
 def _landing_skid_m(rig, clip, foot: str, t0_s: float, t1_s: float, below_m: float = 0.005) -> float:
     """The farthest any point of ``foot``'s sole travels along the floor [m] while it stays
     below ``below_m`` (consecutive frames), over the frames from ``t0_s`` to ``t1_s``:
-    recomputed from the clip's frames, as ``animtool check`` measures a slide."""
+    recomputed from the clip's frames with ``animtool check``'s slide measure
+    (:func:`animtool.audit.sole_slide`), "on the floor" being the height alone over the
+    frames asked for (the check also asks its contact speed)."""
     import pinocchio as pin
 
+    from animtool.audit import sole_slide
     from animtool.stepping.planner import sole_points_world
 
     d = rig.model.createData()
@@ -568,18 +571,7 @@ def _landing_skid_m(rig, clip, foot: str, t0_s: float, t1_s: float, below_m: flo
         pin.framesForwardKinematics(rig.model, d, clip.q[k])
         P.append(sole_points_world(rig, foot, d.oMf[fid]))
     P = np.array(P)  # (frames, points, 3)
-    worst = 0.0
-    for j in range(P.shape[1]):
-        start = None
-        for k in range(len(P) + 1):
-            low = k < len(P) and P[k, j, 2] < below_m
-            if low and start is None:
-                start = k
-            elif not low and start is not None:
-                o = P[start:k, j, :2]
-                worst = max(worst, float(np.max(np.linalg.norm(o - o[0], axis=1))))
-                start = None
-    return worst
+    return sole_slide(P, P[:, :, 2] < below_m)[0]
 
 
 def test_a_swing_foot_that_reaches_the_floor_early_lands_there(rig):
