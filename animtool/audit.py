@@ -48,7 +48,8 @@ class AuditLimits:
     zmp_tolerance_m: float = 0.005
     """ZMP may be this far outside the support before it counts [m]."""
     foot_slide_m: float = 0.001
-    """Largest horizontal sole drift during one contact [m]."""
+    """Farthest apart a sole point's floor positions may be while it bears on the floor in one
+    contact [m] (:func:`sole_slide`, :func:`bearing_points`)."""
     penetration_m: float = 0.002
     """Deepest a sole point may go below the floor [m]."""
     joint_limit_tolerance_deg: float = 0.5
@@ -61,6 +62,11 @@ class AuditLimits:
     contact_speed_mps: float = 0.15
     """... and its lowest point slower than this [m/s] (the lowest point: a foot rolling
     over its toes is in contact)."""
+    bearing_band_m: float = 0.002
+    """For the slide, a sole point is on the floor only within this of the height its sole
+    rests at during the contact [m] (and under half the contact height,
+    :func:`bearing_points`): a point 1 cm from the edge of a foot rolled 23 deg without
+    slip is 3.9 mm up and 0.8 mm along the floor, a toe lifting off 4.2 mm up has left it."""
     swing_clearance_m: float = 0.01
     """A foot in the air (a swing of at least 5 frames) must clear the floor by this much
     over the middle third of its swing [m]."""
@@ -216,9 +222,16 @@ def push_force_per_frame(push, F: int, fps: float, samples: int = 64) -> np.ndar
 
 
 def sole_slide(P: np.ndarray, on: np.ndarray) -> tuple[float, tuple[int, int]]:
-    """The farthest any sole point travels along the floor from where a run of frames on
-    the floor began [m], and that run (first, last frame). ``P`` (F, n, 3) the sole's
-    points per frame (world), ``on`` (F, n) whether each point is on the floor."""
+    """The farthest apart any sole point's floor positions are within one run of frames
+    on the floor [m] (the run's largest pairwise horizontal distance), and that run (first,
+    last frame). ``P`` (F, n, 3) the sole's points per frame (world), ``on`` (F, n) whether
+    each point is on the floor.
+
+    The largest pairwise distance, not the drift from the run's first frame: it does not
+    depend on which frame a run starts at, and a shorter run (fewer frames counted as on
+    the floor) never reads more than the run it is part of. (Measured from the first frame,
+    a point that slid back and forth read half its travel, and dropping a run's first
+    frame could raise the figure.)"""
     F = P.shape[0]
     best, where = 0.0, (0, 0)
     for j in range(P.shape[1]):
@@ -228,14 +241,53 @@ def sole_slide(P: np.ndarray, on: np.ndarray) -> tuple[float, tuple[int, int]]:
                 e = i
                 while e < F and on[e, j]:
                     e += 1
-                o = P[i:e, j, :2]
-                d = float(np.max(np.linalg.norm(o - o[0], axis=1)))
+                d = _diameter(P[i:e, j, :2])
                 if d > best:
                     best, where = d, (i, e - 1)
                 i = e
             else:
                 i += 1
     return best, where
+
+
+def bearing_points(P: np.ndarray, in_contact: np.ndarray, below_m: float, band_m: float) -> np.ndarray:
+    """(F, n) which sole points bear on the floor, for the slide: in a frame of a contact
+    run (``in_contact`` (F,) consecutive frames), under ``below_m`` and within ``band_m`` of
+    the height the sole rests at in that run (the lowest its lowest point gets). ``P``
+    (F, n, 3) the sole's points per frame (world) [m].
+
+    A rigid sole bears on its lowest points; one rolling without slip about an edge lifts
+    the others off the floor as it turns, moving a point at height ``h`` along it by
+    ``h tan(theta / 2)`` (at most 0.93 mm within 2 mm, up to a 50 deg roll), and a foot
+    lifting off (or setting down) moves through the last millimetres above its resting
+    height in the air: at 30 fps, one frame of a toe-off has the toes 4.2 mm up and 1 mm
+    on, the next 15 mm up and 33 mm on."""
+    F = P.shape[0]
+    z = P[:, :, 2]
+    on = np.zeros(z.shape, dtype=bool)
+    i = 0
+    while i < F:
+        if in_contact[i]:
+            e = i
+            while e < F and in_contact[e]:
+                e += 1
+            rest = float(z[i:e].min())
+            on[i:e] = (z[i:e] < below_m) & (z[i:e] < rest + band_m)
+            i = e
+        else:
+            i += 1
+    return on
+
+
+def _diameter(xy: np.ndarray) -> float:
+    """Largest distance between two of the 2-D points ``xy`` (k, 2) [m] (over the hull's
+    vertices: the farthest pair of a set lies on its convex hull)."""
+    if len(xy) < 2:
+        return 0.0
+    h = _hull(xy) if len(xy) > 3 else xy
+    if len(h) < 2:  # all points (nearly) the same
+        h = xy[[0, -1]]
+    return float(np.max(np.linalg.norm(h[:, None, :] - h[None, :, :], axis=2)))
 
 
 def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | None = None,
@@ -364,8 +416,9 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
         poly = _hull(np.vstack(window))
         zmp_out[i] = distance_outside(poly, p)
 
-    # foot slide: each sole point's horizontal drift while it stays on the floor (a foot
-    # rolling over its toes does not slide; its heel points leave the floor), penetration,
+    # foot slide: how far each sole point moves along the floor while it stays on it (a
+    # foot rolling over its toes or an edge does not slide; the points it lifts leave the
+    # bearing band), penetration,
     # joint limits
     # (within the judged frames and their neighbours: the differences reach one frame out)
     span = np.zeros(F, dtype=bool)
@@ -374,7 +427,8 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     slide_where = None  # (foot, first frame, last frame) of the worst slide
     for f in feet:
         P = sole_pts[f.name]
-        d, run = sole_slide(P, (P[:, :, 2] < 0.5 * limits.contact_height_m) & (contact[f.name] & span)[:, None])
+        d, run = sole_slide(P, bearing_points(P, contact[f.name] & span, 0.5 * limits.contact_height_m,
+                                              limits.bearing_band_m))
         if d > slide_max:
             slide_max, slide_where = d, (f.name, *run)
     # swing clearance: the lowest sole point over the middle third of each swing

@@ -151,7 +151,9 @@ def run_strategies(preset: Preset, run_one: Callable[[object], "GenerateResult |
     the same start; None: that strategy does not apply to it), stopping at the first that
     settles (:func:`settled`). Returns that one, else the best tried (the slowest final
     CoM of those that do not fall; if all fall, the step section's), its ``strategy``
-    saying which was used and what each gave.
+    saying which was used and what each gave. A reaction that settles only with the last
+    step the planner allows (``step.max_steps``, more than one) tries them too, and the
+    first that settles in fewer steps is kept instead (none: the step section's).
 
     EXTENSION: the paper's planner commits to one rule-chosen step. A person pushed mid-walk
     has a repertoire (step sooner or later, land at the capture point or farther, which
@@ -185,6 +187,17 @@ def run_strategies(preset: Preset, run_one: Callable[[object], "GenerateResult |
             if rank(r) < rank(best):
                 best, used = r, label
             if settled(r):
+                break
+    elif settled(res) and res.footsteps >= preset.step.max_steps > 1:
+        # stopped only by the last step the planner allows: a strategy that stops the body
+        # in fewer steps is kept instead (people regain balance within two steps, Hof 2010)
+        for label, sp in preset.strategies:
+            r = run_one(sp)
+            if r is None:
+                continue
+            tried.append(entry(label, r))
+            if settled(r) and r.footsteps < best.footsteps:
+                best, used = r, label
                 break
     best.strategy = {"used": used, "tried": tried}
     return best

@@ -1,7 +1,7 @@
 """Pushes during the three CMU walks, at three gait phases, from four sides: the README's table.
 
     python examples/walk_pushes.py [--out examples/out] [--jobs 2] [--from behind,front,left,right]
-                                   [--set step.key=value ...] [--fig16-only]
+                                   [--set step.key=value ...] [--clips DIR] [--fig16-only]
 
 For each clip in ../shared/data/mocap (skipped when absent), each moment of the left
 foot's stance (heel strike + 50 ms, mid-stance, toe-off - 50 ms) and each side the
@@ -14,7 +14,7 @@ fails the audit in the others, then the
 README's fig. 16 figures for the shipped preset on CMU 16_15 (step lengths, the opposite
 arm, the second step, the audit after the push), and draws the table as ``walk_pushes.png``
 (one cell per push, coloured by the outcome, a star where one of the preset's strategies
-stopped the body; needs ``animtool[plots]``). About 30 minutes on 2 cores (170 reactions in session 17,
+stopped the body; needs ``animtool[plots]``). About 30 minutes on 2 cores (174 reactions in session 18,
 the two halves ``--from behind,front`` and ``--from left,right`` side by side with ``--jobs 1``
 14 and 26 minutes: a push that falls is generated again with each strategy;
 ``--set strategies=[]``: 72 reactions, about 7 minutes).
@@ -49,7 +49,7 @@ _WALKS: dict = {}
 
 def _run(job) -> dict:
     """One push: (clip stem, moment, side, duration, preset overrides) -> the table's row."""
-    stem, moment, side, dur, sets = job
+    stem, moment, side, dur, sets, clips = job
     from animtool import paths
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
@@ -68,6 +68,14 @@ def _run(job) -> dict:
                                  walk, at_s=at, source=stem)
     rep = res.report()
     i = rep["walk"]["takeover_frame"]
+    if clips:
+        # the reaction's configurations, for judging the same motion again (``--clips``)
+        import numpy as np
+
+        Path(clips).mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(Path(clips) / f"{stem[4:9]}_{moment}_{side}_{rep['impulse_Ns']:.0f}Ns.npz",
+                            q=res.clip.q, fps=res.clip.fps, takeover_frame=i,
+                            report=json.dumps(rep, default=str))
     audit = (audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(i + 1, res.clip.frames - 1))
              if res.clip.frames > i + 2 else None)
     import math
@@ -101,6 +109,8 @@ def main(argv=None) -> int:
                     help="comma-separated sides the pusher stands on")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                     help="override a preset value for every push (e.g. step.w_yaw_momentum=0)")
+    ap.add_argument("--clips", metavar="DIR", default=None,
+                    help="also keep each push's configurations and report in DIR (one .npz per push)")
     ap.add_argument("--fig16-only", action="store_true", help="only the fig. 16 figures of the shipped preset")
     a = ap.parse_args(argv)
 
@@ -112,7 +122,7 @@ def main(argv=None) -> int:
         print("../shared is absent (set ANIMTOOL_SHARED): no mocap clips", file=sys.stderr)
         return 0
     sides = [x.strip() for x in a.sides.split(",") if x.strip()]
-    jobs = [] if a.fig16_only else [(c, m, s, d, tuple(a.sets)) for c in CLIPS for m in MOMENTS for s in sides
+    jobs = [] if a.fig16_only else [(c, m, s, d, tuple(a.sets), a.clips) for c in CLIPS for m in MOMENTS for s in sides
                                      for d in DURATIONS_S]
     rows = []
     with ProcessPoolExecutor(max(1, a.jobs)) as ex:

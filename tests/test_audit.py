@@ -203,3 +203,53 @@ def test_a_foot_on_its_heel_supports_only_along_its_heel(rig, standing):
     assert sorted(map(tuple, np.round(strip, 9))) == sorted(map(tuple, np.round(
         [[0, 0], [0.5 * np.cos(a), 0], [0.5 * np.cos(a), 1], [0, 1]], 9)))
     assert len(part_below(sq, -0.1)) == 0 and len(part_below(sq, 1.0)) == 4
+
+
+def _rolled_about_sole_edge(rig, standing, foot: str, a: int, b: int, deg: float, frames: int = 31):
+    """The standing body turned rigidly about the line through ``foot``'s sole outline points
+    ``a`` and ``b`` (on the floor), from 0 to ``deg``: that foot rolls about its edge without
+    slipping."""
+    import pinocchio as pin
+
+    from animtool.balance.frame import sole_points_world
+
+    d = rig.model.createData()
+    pin.framesForwardKinematics(rig.model, d, standing)
+    P = sole_points_world(rig, foot, d.oMf[rig.sole_frame(rig.segment(foot))])
+    p0, axis = P[a], (P[b] - P[a]) / np.linalg.norm(P[b] - P[a])
+    root = pin.XYZQUATToSE3(standing[:7])
+    Q = np.repeat(standing[None], frames, axis=0)
+    for i, th in enumerate(np.radians(np.linspace(0.0, deg, frames))):
+        R = pin.AngleAxis(th, axis).matrix()
+        turn = pin.SE3(R, p0 - R @ p0)  # about the line through p0
+        Q[i, :7] = pin.SE3ToXYZQUAT(turn * root)
+    return Q
+
+
+def test_a_foot_rolling_about_its_edge_does_not_slide(rig, standing):
+    """A sole rolling without slip about an edge lifts its other points off the floor and
+    moves them along it, by ``h tan(theta / 2)`` at height ``h``: rolled 35 deg about its
+    lateral edge (heel to the widest point), the left sole's next point, 8 mm from that
+    edge, is 4.5 mm up and 1.4 mm along. Only points within
+    ``bearing_band_m`` (2 mm) of the sole's lowest point count as on the floor, so the roll
+    reads a fraction of a millimetre; the same points sliding 2 mm flat read 2 mm, and a
+    point sliding 0.6 mm forward and back again reads its whole 1.2 mm (the run's largest
+    pairwise distance, not the drift from its first frame)."""
+    from animtool.audit import AuditLimits, sole_slide
+
+    Q = _rolled_about_sole_edge(rig, standing, "LeftFoot", 7, 8, 35.0)  # the lateral edge
+    s = audit_clip(rig, Q, 30.0).summary
+    assert s["foot_slide_max_m"] < 3e-4, s["foot_slide_max_m"]
+    # without the band (a point on the floor anywhere under half the contact height) the
+    # roll reads as a slide, as it did on CMU 07_03 before toe-off, 30 Ns from the front
+    wide = audit_clip(rig, Q, 30.0, limits=AuditLimits(bearing_band_m=1.0)).summary
+    assert wide["foot_slide_max_m"] > 1e-3, wide["foot_slide_max_m"]
+    glide = np.repeat(standing[None], 31, axis=0)
+    glide[:, 0] += np.linspace(0.0, 0.002, 31)
+    assert abs(audit_clip(rig, glide, 30.0).summary["foot_slide_max_m"] - 0.002) < 1e-4
+    # the measure itself: a point that goes 0.6 mm out and back
+    x = np.concatenate([np.linspace(0, 6e-4, 11), np.linspace(6e-4, -6e-4, 21)])
+    P = np.zeros((len(x), 1, 3))
+    P[:, 0, 0] = x
+    d, run = sole_slide(P, np.ones((len(x), 1), dtype=bool))
+    assert abs(d - 1.2e-3) < 1e-9 and run == (0, len(x) - 1)

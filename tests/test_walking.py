@@ -450,6 +450,32 @@ def test_a_fall_is_tried_again_with_the_presets_strategies(rig, walks):
     assert r0.outcome == "fell" and r0.strategy is None
 
 
+def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, walks):
+    """CMU 07_03 pushed from the front (30 Ns) 50 ms before the left toe-off: the step
+    section stops the body only with the planner's third step (the left foot lands beside
+    the right, the CoM drifts out over the right foot's edge and the right foot steps
+    sideways twice, ending in a 0.9 m split stance). The shipped strategies are tried and
+    the first that stops it in fewer steps is kept: the leading (right) foot steps on once,
+    and the frames after the push pass the check. The report lists both."""
+    from animtool.audit import audit_clip
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk
+
+    w = walks["cmu_07_03_walk_daz43"]
+    at = w.push_time("before_toe_off", "left")
+    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.1", "push.from=front"]),
+                           w, at_s=at, source="cmu_07_03")
+    sg = r.report()["strategy"]
+    first = sg["tried"][0]
+    assert first["strategy"] == "step" and first["outcome"] == "stepped" and first["steps"] == 3
+    assert first["final_com_speed_mps"] < 0.02  # it had stopped, with the last step allowed
+    assert sg["used"] == "first_foot=leading" and r.footsteps < 3 and r.metrics["final_com_speed_mps"] < 0.02
+    assert r.steps[0]["foot"] == "RightFoot"
+    i = r.report()["walk"]["takeover_frame"]
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    assert a.clean, a.violations
+
+
 def test_a_reaction_that_settles_tries_no_strategy(fig16):
     """The shipped walk preset lists strategies; the fig. 16 push stops with the step
     section, so no other reaction is generated."""
