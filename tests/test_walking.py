@@ -647,3 +647,27 @@ def test_the_first_landing_after_a_push_at_heel_strike_does_not_skid(rig, walks)
 
     assert first_landing([]) < 0.0005
     assert first_landing(["step.early_touchdown_m=0", "balance.joint_limit_approach_s=0"]) > 0.001
+
+
+def test_the_walking_table_keeps_each_push_to_be_judged_again(tmp_path, rig):
+    """``python examples/walk_pushes.py --clips DIR`` keeps each push's configurations and
+    report: judged again from the file, the motion gets the table row's verdict."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    from animtool.audit import audit_clip, push_from_report
+
+    _walk_path("cmu_16_15_walk_daz43")
+    spec = importlib.util.spec_from_file_location(
+        "walk_pushes", Path(__file__).resolve().parent.parent / "examples" / "walk_pushes.py")
+    wp = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(wp)
+    row = wp._run(("cmu_16_15_walk_daz43", "after_heel_strike", "front", 0.1, (), str(tmp_path)))
+    saved = np.load(tmp_path / "16_15_after_heel_strike_front_30Ns.npz")
+    rep = json.loads(str(saved["report"]))
+    assert rep["outcome"] == row["outcome"] and rep["footsteps"] == row["steps"]
+    Q, i = saved["q"], int(saved["takeover_frame"])
+    assert Q.shape == (rep["frames"], rig.model.nq)
+    a = audit_clip(rig, Q, float(saved["fps"]), push_from_report(rep), frame_range=(i + 1, len(Q) - 1))
+    assert a.violations == row["check"]
