@@ -205,8 +205,8 @@ def run_strategies(preset: Preset, run_one: Callable[[object], "GenerateResult |
 
 def generate(rig, preset: Preset, q_start: np.ndarray, **kw) -> GenerateResult:
     """Run the generator from ``q_start`` (:func:`generate_once`, the same arguments) with
-    the preset's step settings and, if that reaction falls or ends moving, its
-    ``strategies`` (:func:`run_strategies`)."""
+    the preset's step settings and, if that reaction falls, ends moving or stops only with
+    the planner's last step, its ``strategies`` (:func:`run_strategies`)."""
 
     def run_one(sp):
         if sp.first_foot != "rules" and sp is not preset.step:

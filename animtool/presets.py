@@ -89,8 +89,9 @@ class Preset:
     step: StepParams = field(default_factory=StepParams)
     strategies: tuple[tuple[str, StepParams], ...] = ()
     """Other step settings to try, in order, when the reaction with ``step`` falls or ends
-    moving (:func:`animtool.generate.run_strategies`): (label, the step settings with that
-    entry's overrides applied). Empty: ``step`` only."""
+    moving, or stops only with the planner's last step (``step.max_steps``; then one with
+    fewer steps is kept) (:func:`animtool.generate.run_strategies`): (label, the step
+    settings with that entry's overrides applied). Empty: ``step`` only."""
 
     def resolved_dict(self, push: PushSpec | None = None) -> dict:
         """Everything that determines the output, for the report (and its hash)."""

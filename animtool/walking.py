@@ -24,7 +24,8 @@ Strategy
     5. When that reaction falls or ends moving, it is generated again from the same
        takeover with each of the preset's ``strategies`` (other step settings: the
        leading foot first, a capture-point first step, slower steps ...) and the first
-       that stops the body is kept (:func:`animtool.generate.run_strategies`).
+       that stops the body is kept (:func:`animtool.generate.run_strategies`); one that
+       stops only with the planner's last step tries them for one with fewer steps.
 
 Units: SI, world frame (x forward of the rig's rest pose, z up); times in the clip's time
 (frame 0 of the walk is t = 0).
