@@ -232,22 +232,20 @@ def sole_slide(P: np.ndarray, on: np.ndarray) -> tuple[float, tuple[int, int]]:
     the floor) never reads more than the run it is part of. (Measured from the first frame,
     a point that slid back and forth read half its travel, and dropping a run's first
     frame could raise the figure.)"""
-    F = P.shape[0]
     best, where = 0.0, (0, 0)
     for j in range(P.shape[1]):
-        i = 0
-        while i < F:
-            if on[i, j]:
-                e = i
-                while e < F and on[e, j]:
-                    e += 1
-                d = _diameter(P[i:e, j, :2])
-                if d > best:
-                    best, where = d, (i, e - 1)
-                i = e
-            else:
-                i += 1
+        for i, e in _runs(on[:, j]):
+            d = _diameter(P[i:e, j, :2])
+            if d > best:
+                best, where = d, (i, e - 1)
     return best, where
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The runs of consecutive True in the (F,) ``mask``: [(first, one past the last), ...]."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return list(zip(edges[0::2].tolist(), edges[1::2].tolist()))
 
 
 def bearing_points(P: np.ndarray, in_contact: np.ndarray, below_m: float, band_m: float) -> np.ndarray:
@@ -262,31 +260,20 @@ def bearing_points(P: np.ndarray, in_contact: np.ndarray, below_m: float, band_m
     lifting off (or setting down) moves through the last millimetres above its resting
     height in the air: at 30 fps, one frame of a toe-off has the toes 4.2 mm up and 1 mm
     on, the next 15 mm up and 33 mm on."""
-    F = P.shape[0]
     z = P[:, :, 2]
     on = np.zeros(z.shape, dtype=bool)
-    i = 0
-    while i < F:
-        if in_contact[i]:
-            e = i
-            while e < F and in_contact[e]:
-                e += 1
-            rest = float(z[i:e].min())
-            on[i:e] = (z[i:e] < below_m) & (z[i:e] < rest + band_m)
-            i = e
-        else:
-            i += 1
+    for i, e in _runs(in_contact):
+        rest = float(z[i:e].min())
+        on[i:e] = (z[i:e] < below_m) & (z[i:e] < rest + band_m)
     return on
 
 
 def _diameter(xy: np.ndarray) -> float:
     """Largest distance between two of the 2-D points ``xy`` (k, 2) [m] (over the hull's
     vertices: the farthest pair of a set lies on its convex hull)."""
-    if len(xy) < 2:
+    h = _hull(xy)
+    if len(h) < 2:  # one point (or all the same)
         return 0.0
-    h = _hull(xy) if len(xy) > 3 else xy
-    if len(h) < 2:  # all points (nearly) the same
-        h = xy[[0, -1]]
     return float(np.max(np.linalg.norm(h[:, None, :] - h[None, :, :], axis=2)))
 
 
@@ -435,18 +422,10 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     clearance = math.inf
     for f in feet:
         c = contact[f.name] | ~span  # (a swing outside the span is not judged)
-        i = 0
-        while i < F:
-            if not c[i]:
-                e = i
-                while e < F and not c[e]:
-                    e += 1
-                if e - i >= 5 and i > 0 and e < F:
-                    a, b = i + (e - i) // 3, i + 2 * (e - i) // 3 + 1
-                    clearance = min(clearance, float(lowest[f.name][a:b].min()))
-                i = e
-            else:
-                i += 1
+        for i, e in _runs(~c):
+            if e - i >= 5 and i > 0 and e < F:
+                a, b = i + (e - i) // 3, i + 2 * (e - i) // 3 + 1
+                clearance = min(clearance, float(lowest[f.name][a:b].min()))
     # depth and joint ranges are per frame: only the judged frames count (the frame before
     # them is a walk's takeover frame, the retargeted clip's, not the generated motion's)
     own = np.zeros(F, dtype=bool)

@@ -178,26 +178,20 @@ def run_strategies(preset: Preset, run_one: Callable[[object], "GenerateResult |
     tried = [entry("step", res)]
     best, used = res, "step"
     # (no step taken, stepping off, or the clip ended mid-step: not a strategy's matter)
-    if res.outcome in ("fell", "stepped") and not settled(res):
+    unsettled = res.outcome in ("fell", "stepped") and not settled(res)
+    # stopped only by the last step the planner allows: a strategy that stops the body in
+    # fewer steps is kept instead (people regain balance within two steps, Hof 2010)
+    last_step = settled(res) and res.footsteps >= preset.step.max_steps > 1
+    if unsettled or last_step:
         for label, sp in preset.strategies:
             r = run_one(sp)
             if r is None:  # not applicable to this start (StepParams.first_foot)
                 continue
             tried.append(entry(label, r))
-            if rank(r) < rank(best):
+            better = (settled(r) and r.footsteps < best.footsteps) if last_step else rank(r) < rank(best)
+            if better:
                 best, used = r, label
-            if settled(r):
-                break
-    elif settled(res) and res.footsteps >= preset.step.max_steps > 1:
-        # stopped only by the last step the planner allows: a strategy that stops the body
-        # in fewer steps is kept instead (people regain balance within two steps, Hof 2010)
-        for label, sp in preset.strategies:
-            r = run_one(sp)
-            if r is None:
-                continue
-            tried.append(entry(label, r))
-            if settled(r) and r.footsteps < best.footsteps:
-                best, used = r, label
+            if settled(r) and (better or unsettled):
                 break
     best.strategy = {"used": used, "tried": tried}
     return best
