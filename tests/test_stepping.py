@@ -293,27 +293,33 @@ def test_swing_floor_rows_hold_a_sunk_sole_without_a_kick():
 def test_a_sole_pressed_onto_its_hover_settles_instead_of_bouncing():
     """A swing sole point the QP presses down as hard as the floor rows allow, integrated
     as the runner does (1/240 s), arriving at its 5.5 mm hover at 0.46 m/s (CMU 05_01
-    before toe-off, 120 Ns from the front, session 18): by the braking law alone it meets
-    the hover still moving and the position row sends it back up as fast (the sole rose
-    to 1 cm and was loaded in the air); with the approach cap it settles onto the hover
-    without ever moving up (``step.swing_floor_approach_s``, a switch: 0.01 s here)."""
+    before toe-off, 120 Ns from the front, session 18): by the braking law alone
+    (``step.swing_floor_approach_s=0``, up to session 19) it meets the hover still moving
+    and the position row sends it back up as fast (the sole rose to 1 cm and was loaded in
+    the air); with the default approach cap it settles onto the hover within a few steps
+    without ever moving up, and so it does for a longer cap (slower)."""
     from animtool.balance.pieces import brake_lower
     from animtool.stepping.params import StepParams
 
     p, dt = StepParams(), 1 / 240
 
     def press(approach_s):
-        z, zd, lowest, up = 0.009, -0.465, 1.0, 0.0
-        for _ in range(40):
+        z, zd, lowest, up, arrived = 0.009, -0.465, 1.0, 0.0, None
+        for k in range(40):
             a = brake_lower(z, zd, 0.0055, p.swing_floor_brake_mps2, dt, approach_s)
             z, zd = z + (zd + 0.5 * a * dt) * dt, zd + a * dt
             lowest, up = min(lowest, z), max(up, zd)
-        return lowest, up, z
+            if arrived is None and z < 0.0055 + 1e-4:
+                arrived = k + 1
+        return lowest, up, z, arrived
 
-    lowest, up, z = press(0.0)
+    lowest, up, z, _ = press(0.0)
     assert up > 0.25  # the bounce: 0.46 m/s down in, about 0.3 m/s up out
-    lowest, up, z = press(0.01)
-    assert up <= 1e-9 and lowest >= 0.0055 - 1e-6 and z == pytest.approx(0.0055, abs=2e-4)
+    assert p.swing_floor_approach_s > 0.0
+    for approach_s, within in ((p.swing_floor_approach_s, 5), (0.02, 16)):
+        lowest, up, z, arrived = press(approach_s)
+        assert up <= 1e-9 and lowest >= 0.0055 - 1e-6 and z == pytest.approx(0.0055, abs=2e-4)
+        assert arrived <= within, (approach_s, arrived)
 
 
 def test_swing_pendulum_keeps_its_force_floor():
@@ -472,12 +478,13 @@ def test_stepped_clip_passes_the_30fps_check(rig, clips):
 def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
     """30 Ns from the front is within people's stepping range (table 3: 36.7 Ns stepped):
     two steps back stop it with the step settings alone, still by 3 s, and the clip passes
-    the 30 fps check. On the braking law alone at the joint limits
-    (``balance.joint_limit_approach_s=0``, sessions 12-16) the swings' joints (the hip at
-    its extension limit, the spine, head and shoulders) bounced on their range limits, the
-    step's vertical ground force flipping between 0.2 and 2 body weights from one 240 Hz
-    step to the next: still moving at 3 s (3.1 cm/s),
-    `check` failing on one frame (the ZMP 8.7 mm out)."""
+    the 30 fps check. On the braking law alone at the joint limits and at the swing's floor
+    rows (``balance.joint_limit_approach_s=0``, ``step.swing_floor_approach_s=0``,
+    sessions 12-16) the swings' joints (the hip at its extension limit, the spine, head and
+    shoulders) bounced on their range limits, the step's vertical ground force flipping
+    between 0.2 and 2 body weights from one 240 Hz step to the next: still moving at 3 s
+    (3.1 cm/s), `check` failing on one frame (the ZMP 8.7 mm out). (The floor rows' cap
+    alone, session 20, brings that reaction to 1.5 cm/s at 3 s.)"""
     from animtool.audit import audit_clip
     from animtool.generate import generate
     from animtool.presets import load_preset
@@ -488,7 +495,8 @@ def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
     assert len(r.steps) == 2 and all(s["landing_position_m"][0] < -0.1 for s in r.steps)  # back
     a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push)
     assert a.clean, a.violations
-    r0 = generate(rig, load_preset("push-front-30Ns", ["strategies=[]", "balance.joint_limit_approach_s=0"]), standing)
+    r0 = generate(rig, load_preset("push-front-30Ns", ["strategies=[]", "balance.joint_limit_approach_s=0",
+                                                       "step.swing_floor_approach_s=0"]), standing)
     a0 = audit_clip(rig, r0.clip.q, r0.clip.fps, r0.clip.push)
     assert r0.metrics["final_com_speed_mps"] >= 0.02 and not a0.clean
 

@@ -80,6 +80,42 @@ def _walk(fps: float):
         return rig, load_walk(rig, shared / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh", fps=fps)
 
 
+def test_a_foot_on_toes_tilted_sideways_rolls_about_its_ball_line(foot):
+    """A stance taken over on its bent toes with the foot tilted sideways (CMU 07_03 after
+    heel strike: 27 deg heel-up, its toe corners 0.5 mm under and 7.8 mm over the floor)
+    rolls about its ball line (:func:`~animtool.stepping.planner.standing_edge`): as the
+    heel rises a further 20 deg no toe point moves and the lowest stays on the floor.
+    About the horizontal axis through the line's middle at the floor (up to session 19)
+    the low corner swung along the floor by over a millimetre (`check`'s slide limit)."""
+    from animtool.stepping.ik import StanceRef
+    from animtool.stepping.planner import ball_line, lateral_axis, on_its_toes, standing_edge
+
+    rig = load_rig()
+    R = pin.utils.rpyToMatrix(math.radians(6.0), 0.0, 0.0) @ _pitched(foot, math.radians(27.0)).rotation
+    M = pin.SE3(R, np.zeros(3))
+    M = pin.SE3(R, np.array([0.0, 0.0, -sole_points_world(rig, foot.name, M)[:, 2].min()]))
+    _, toe = sole_outline_local(foot)
+    P0 = sole_points_world(rig, foot.name, M)
+    assert on_its_toes(rig, foot.name, M) and np.ptp(P0[toe, 2]) > 0.005  # tilted: one side up
+    low = int(np.argmin(np.where(toe, P0[:, 2], np.inf)))
+
+    def rolled(e, axis):
+        return sole_points_world(rig, foot.name, StanceRef(oMsole0=M, edge_point_m=e, edge_axis=axis)
+                                 .placement(math.radians(20.0)))
+
+    e, axis = standing_edge(rig, foot.name, M)
+    P1 = rolled(e, axis)
+    assert np.abs(P1[toe] - P0[toe]).max() < 1e-9 and P1[~toe, 2].max() > P0[~toe, 2].max() + 0.01  # heel up
+    # a foot taken over with its toes 2 mm up: the line is taken that much lower (the
+    # runner's rows bring the foot down onto it)
+    up = pin.SE3(R, M.translation + np.array([0.0, 0.0, 0.002]))
+    e_up, axis_up = standing_edge(rig, foot.name, up)
+    assert np.allclose(e_up, e) and np.allclose(axis_up, axis)
+    mid = ball_line(rig, foot.name, M).mean(axis=0)
+    P2 = rolled(np.array([mid[0], mid[1], 0.0]), lateral_axis(R))
+    assert np.linalg.norm((P2[low] - P0[low])[:2]) > 0.001
+
+
 def test_the_retargeted_push_off_rolls_over_the_ball_with_the_toes_down():
     """On the retargeted CMU 16_15 walk (120 fps), every frame a foot is down on its toes
     (toe contact, heel up) has its ball line and toes on the floor (within 2.5 mm: the

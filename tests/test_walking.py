@@ -311,15 +311,14 @@ def test_single_support_push_continues_the_swing_leg_with_a_longer_step(fig16):
         assert "cannot stop" in rep["fall_reason"] or "did not stop" in rep["fall_reason"]
 
 
-def test_a_landing_sole_bounced_by_the_floor_rows_settles_with_the_approach_cap(rig, walks, fig16):
+def test_a_landing_sole_settles_onto_its_hover_instead_of_bouncing(rig, walks, fig16):
     """Fig. 16's long step, on the 30 fps frames from the one before its touchdown to
-    three after (the right sole's lowest point). With the defaults it comes down onto the
-    swing's 5.5 mm hover and is bounced back up by the floor rows (session 18 and 19:
-    5.6 mm, then 7.4 mm at the touchdown, loaded in the air; 14 landings of the walking
-    table do so, the ZMP of two 120 Ns pushes out of the support by 5-9 mm on that frame).
-    With the approach cap (``step.swing_floor_approach_s``, a switch) and the early
-    touchdown at the hover's cap it only comes down. Not the defaults yet (README, "Not
-    there yet")."""
+    three after (the right sole's lowest point): with the defaults it only comes down
+    (onto the swing's 5.5 mm hover, then the floor). On the braking law alone
+    (``step.swing_floor_approach_s=0``, the generator up to session 19) the floor rows
+    bounced it back up (5.6 mm, then 7.4 mm at the touchdown, loaded in the air; 14
+    landings of the walking table did so, the ZMP of two 120 Ns pushes out of the support
+    by 5-9 mm on that frame)."""
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
 
@@ -330,13 +329,11 @@ def test_a_landing_sole_bounced_by_the_floor_rows_settles_with_the_approach_cap(
 
     rise = lambda z: float(np.max(np.diff(z)))  # noqa: E731
     w, r = fig16
-    assert rise(landing_lows(r)) > 0.001
-    sets = ["step.swing_floor_approach_s=0.01", "step.early_touchdown_m=0.006"]
-    rc = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", sets), w, at_s=w.push_time("mid_stance", "left"),
-                            source="cmu_16_15")
-    lows = landing_lows(rc)
+    lows = landing_lows(r)
     assert rise(lows) < 0.0003 and lows[-1] < 0.002, lows
-    assert rc.outcome == "stepped" and rc.metrics["final_com_speed_mps"] < 0.02
+    r0 = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["step.swing_floor_approach_s=0"]), w,
+                            at_s=w.push_time("mid_stance", "left"), source="cmu_16_15")
+    assert rise(landing_lows(r0)) > 0.001
 
 
 def test_the_trailing_foot_steps_when_the_capture_point_is_out(fig16):
@@ -484,14 +481,18 @@ def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, 
     the right, the CoM drifts out over the right foot's edge and the right foot steps
     sideways twice, ending in a 0.9 m split stance). The shipped strategies are tried and
     the first that stops it in fewer steps is kept: the leading (right) foot steps on once,
-    and the frames after the push pass the check. The report lists both."""
+    and the frames after the push pass the check. The report lists both. (A scenario of
+    the generator without the swing floor rows' approach cap, ``step.swing_floor_approach_s=0``,
+    up to session 19: with the cap the `step` settings' reaction falls after its first step
+    and the strategies stop it; the rule does not depend on the floor rows.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
 
     w = walks["cmu_07_03_walk_daz43"]
     at = w.push_time("before_toe_off", "left")
-    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.1", "push.from=front"]),
+    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.1", "push.from=front",
+                                                                       "step.swing_floor_approach_s=0"]),
                            w, at_s=at, source="cmu_07_03")
     sg = r.report()["strategy"]
     first = sg["tried"][0]
@@ -615,13 +616,18 @@ def test_a_step_begun_at_a_touchdown_stands_on_the_floor(rig, walks):
     been held 9.4 mm up through the whole step, rolling onto its toes in the air: `check`
     saw the ZMP 87 mm outside the sole's part on the floor; since session 17 it falls
     after one step). The step's frames, lift-off to 0.1 s after touchdown, pass the check
-    (the clip fails it on one frame of the second step: the ZMP 5.3 mm out)."""
+    (the clip fails it on one frame of the second step: the ZMP 5.3 mm out). A scenario
+    of the generator without the swing floor rows' approach cap
+    (``step.swing_floor_approach_s=0``, up to session 19; with the cap this push falls
+    after its first step, the second's swing foot dragging); the stance's hold does not
+    depend on the floor rows."""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
 
     w = walks["cmu_05_01_walk_daz43"]
-    sets = ["push.duration_s=0.4", "push.from=left", "strategies=[]", "step.first_foot=leading"]
+    sets = ["push.duration_s=0.4", "push.from=left", "strategies=[]", "step.first_foot=leading",
+            "step.swing_floor_approach_s=0"]
     r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", sets), w,
                            at_s=w.push_time("before_toe_off", "left"), source="cmu_05_01")
     rep = r.report()
@@ -695,8 +701,10 @@ def test_the_first_landing_after_a_push_at_heel_strike_does_not_skid(rig, walks)
     touchdown the planner's rollouts see that landing as it happens and the step taken
     (whichever foot) lands without a skid. Since the joint-limit approach
     (``balance.joint_limit_approach_s``, session 17) the swing comes down differently and
-    lands without a skid either way (0.11 mm without the early touchdown): the control is
-    session 16's generator, the braking law alone at the joint limits."""
+    lands without a skid either way (0.11 mm without the early touchdown), and so does the
+    swing floor rows' approach cap (session 20: 0.006 mm with the early touchdown and the
+    joint limits' cap off): the control is session 16's generator, the braking law alone
+    at the joint limits and at the floor rows."""
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
 
@@ -711,7 +719,8 @@ def test_the_first_landing_after_a_push_at_heel_strike_does_not_skid(rig, walks)
         return _landing_skid_m(rig, r.clip, s["foot"], s["liftoff_s"], s["touchdown_s"] + 0.1)
 
     assert first_landing([]) < 0.0005
-    assert first_landing(["step.early_touchdown_m=0", "balance.joint_limit_approach_s=0"]) > 0.001
+    assert first_landing(["step.early_touchdown_m=0", "balance.joint_limit_approach_s=0",
+                          "step.swing_floor_approach_s=0"]) > 0.001
 
 
 def test_the_walking_table_keeps_each_push_to_be_judged_again(tmp_path, rig):

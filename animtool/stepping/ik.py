@@ -184,8 +184,10 @@ def toe_point(rig, foot: str) -> np.ndarray:
 @dataclass(frozen=True)
 class StanceRef:
     """Where the stance sole is: ``oMsole0`` (pin.SE3) rolled by ``roll_rad`` about the
-    floor line through ``edge_point_m`` along ``edge_axis`` (unit, horizontal, oriented
-    so a positive roll lifts the rest of the foot); no edge: the foot stays flat."""
+    floor line through ``edge_point_m`` along ``edge_axis`` (unit, oriented so a positive
+    roll lifts the rest of the foot; horizontal, or for a foot on its bent toes its ball
+    line, tilted with the foot: :func:`~animtool.stepping.planner.toe_roll_line`); no
+    edge: the foot stays flat."""
 
     oMsole0: object
     edge_point_m: np.ndarray | None = None

@@ -184,25 +184,23 @@ class StepParams:
     in the step's QP, :class:`~animtool.stepping.upper_body.SwingAboveFloor`; measured
     without: the foot sank up to 3.7 mm before touchdown on 80-100 Ns steps); 0 disables
     them."""
-    swing_floor_approach_s: float = 0.0
-    """A switch (EXTENSION, off): a swing sole point approaches its lowest height (the
-    floor, or the hover over it, :attr:`swing_hover_s`) no faster than the room it has
-    left divided by this [s] (:func:`~animtool.balance.pieces.brake_lower`; 0: the
-    braking law alone). The braking law allows ``sqrt(2 brake room)``, still 0.3 m/s
-    1.5 mm above the hover, so a sole comes onto the hover's cap moving, and the rows'
-    position bound then sends it back up as fast: an elastic bounce (session 19, logged
-    per simulation step: CMU 05_01 before toe-off, 120 Ns from the front, down onto the
-    5.5 mm cap at 0.30 m/s, up again at 0.30 m/s, 9-10 mm up at its touchdown and loaded
-    there while ``animtool check`` saw it in the air, the ZMP 8.9 mm outside the other
-    foot on one frame; 14 landings of the walking table rise so around their touchdown).
-    With 0.01 s it settles onto the hover (5.7 mm, 0.07 m/s down, 12 ms before the
-    touchdown; 0.02 s, the joint limits' figure, left it 7 mm up at the touchdown).
-    Not the default yet: with it and ``early_touchdown_m`` 6 mm no landing of the walking
-    table rises and every still ending passes ``check`` (49 still / 49 clean / 23 falls
-    against 50 / 47 / 21; alone 47 / 47 / 24, one moving), but the standing 140 Ns push
-    falls (both ways) and the shipped 30 Ns front push needs a strategy (README, "Not
-    there yet"; the suites' figures there are with the defaults edited, no switch runs
-    them)."""
+    swing_floor_approach_s: float = 0.005
+    """EXTENSION: a swing sole point approaches its lowest height (the floor, or the hover
+    over it, :attr:`swing_hover_s`) no faster than the room it has left divided by this
+    [s] (:func:`~animtool.balance.pieces.brake_lower`; 0: the braking law alone, the
+    generator up to session 19). The braking law allows ``sqrt(2 brake room)``, still
+    0.3 m/s 1.5 mm above the hover, so a sole came onto the hover's cap moving, and the
+    rows' position bound then sent it back up as fast: an elastic bounce (session 19,
+    logged per simulation step: CMU 05_01 before toe-off, 120 Ns from the front, down onto
+    the 5.5 mm cap at 0.30 m/s, up again at 0.30 m/s, 9-10 mm up at its touchdown and
+    loaded there while ``animtool check`` saw it in the air, the ZMP 8.9 mm outside the
+    other foot on one frame; 14 landings of the walking table rose so around their
+    touchdown). Solved implicitly in the step, the cap cannot overshoot for any value
+    above half a step: a sole arriving at 0.46 m/s settles onto the hover within 5
+    simulation steps at 0.005 s (9 at 0.01 s, 16 at 0.02 s, the joint limits' figure).
+    Session 20 made it the default at 0.005 s: at 0.01 s (session 19) the slower approach
+    made the standing 140 Ns step land a simulation step late and fall, and the walking
+    table lost more 120 Ns recoveries (README, "Not there yet", has both tables)."""
     swing_hover_s: float = 0.03
     """EXTENSION: in the second half of the swing, a sole point moving along the floor at
     speed ``u`` keeps at least ``swing_hover_s * u`` above it (at most

@@ -69,7 +69,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..balance.frame import (SUPPORT_HEIGHT_M, FootDown, convex_hull_ccw, polygon_edges, signed_distance_inside,
-                             sole_outline_local, sole_points_world, toe_extension_rad)
+                             sole_outline_local, sole_points_at, sole_points_world, toe_extension_rad)
 from ..conventions import yaw_only
 from .ik import StanceRef, toe_point
 from .ipm import IpmPath, LegProfile, simulate_ipm, tilt_direction
@@ -365,16 +365,37 @@ def toe_roll_edge(rig, foot: str, oMsole, e0: np.ndarray, axis: np.ndarray) -> t
     return np.array([mid[0], mid[1], 0.0]), y
 
 
+def toe_roll_line(rig, foot: str, oMsole) -> tuple[np.ndarray, np.ndarray]:
+    """The line a foot on its bent toes rolls about [m, world]: its ball line itself, along
+    the sole's own lateral axis (tilted with the foot, not its horizontal projection),
+    through the line's middle raised or lowered so the lowest toe point comes onto the
+    floor; the axis oriented so a positive roll lifts the heel. The toes are bent level
+    along the foot (:func:`~animtool.balance.frame.toe_extension_rad`), so a roll about the
+    ball line leaves every toe point where it is. About the horizontal axis through the
+    line's middle at the floor (up to session 19), a foot taken over on its toes tilted
+    sideways (the mocap's, CMU 07_03 after heel strike: its toe corners 0.5 mm under and
+    7.8 mm over the floor) swung its low corner along the floor as it rolled, 2.85 mm from
+    27 to 48 deg, and pushed it 2.4 mm under."""
+    seg = rig.segment(foot)
+    P, toe = sole_outline_local(seg)
+    R, p = np.asarray(oMsole.rotation), np.asarray(oMsole.translation)
+    on = toe | np.isclose(P[:, 0], seg.ball_x_m, atol=1e-9)
+    z_low = float(sole_points_at(seg, R, p)[on, 2].min())
+    mid = ball_line(rig, foot, oMsole).mean(axis=0) - np.array([0.0, 0.0, z_low])
+    axis = R[:, 1] / np.linalg.norm(R[:, 1])
+    return mid, axis
+
+
 def standing_edge(rig, foot: str, oMsole) -> tuple[np.ndarray, np.ndarray]:
     """The edge a tilted sole stands on, as :func:`roll_edge` gives it (point on the floor
     [m], unit axis; positive rotation lifts the rest of the foot): through its lowest
     outline points (within 1 mm of the lowest), across the way to the outline's middle.
     A foot taken over on its toe can roll only about its toe: :func:`roll_edge` on its
     toe strip picked a side of the 2 cm strip for a sideways fall, and the rolled
-    support became the whole side of the foot, heel and all, 5 cm in the air."""
-    if on_its_toes(rig, foot, oMsole):  # on its bent toes: about the ball line, heel up positive
-        mid = ball_line(rig, foot, oMsole).mean(axis=0)
-        return np.array([mid[0], mid[1], 0.0]), lateral_axis(np.asarray(oMsole.rotation))
+    support became the whole side of the foot, heel and all, 5 cm in the air.
+    On its bent toes it rolls about its ball line (:func:`toe_roll_line`)."""
+    if on_its_toes(rig, foot, oMsole):
+        return toe_roll_line(rig, foot, oMsole)
     pts = sole_points_world(rig, foot, oMsole)
     low = pts[pts[:, 2] <= pts[:, 2].min() + 1e-3][:, :2]
     e = low.mean(axis=0)

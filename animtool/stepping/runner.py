@@ -301,7 +301,8 @@ class StepRunner:
             self.pin.framesForwardKinematics(self.model, self.data, q)
             M = self.data.oMf[self.stance_fid]
             # the edge point on the sole (its plane, z = 0 in the sole frame), held at the
-            # edge's floor point: a sole a few mm up comes down as it rolls (taken where
+            # edge's floor point (a ball line: where its lowest toe is on the floor): a
+            # sole a few mm up comes down as it rolls (taken where
             # it was, the point under a sole 2.7-4.5 mm up held it there and the roll about
             # a point under the sole slid the toes 2.3-3.7 mm)
             self.edge_local = np.array(M.actInv(self.edge_point), dtype=float)
@@ -612,8 +613,8 @@ class EdgeRows:
 @dataclass
 class RolledFoot:
     """A foot rolled over a sole edge (heel-off): the edge's floor line through
-    ``edge_ref_m`` (world) along ``axis`` (unit, horizontal, a positive roll lifts the
-    rest of the foot), ``edge_local`` the edge point in the sole frame, ``R_flat`` the
+    ``edge_ref_m`` (world) along ``axis`` (unit, a positive roll lifts the rest of the
+    foot; horizontal, or a foot on its bent toes: its ball line), ``edge_local`` the edge point in the sole frame, ``R_flat`` the
     sole's orientation at zero roll (flat on the floor, world)."""
 
     name: str
