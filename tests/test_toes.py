@@ -114,6 +114,11 @@ def test_a_foot_on_toes_tilted_sideways_rolls_about_its_ball_line(foot):
     mid = ball_line(rig, foot.name, M).mean(axis=0)
     P2 = rolled(np.array([mid[0], mid[1], 0.0]), lateral_axis(R))
     assert np.linalg.norm((P2[low] - P0[low])[:2]) > 0.001
+    # level across (no tilt): the horizontal axis through the line's middle on the floor
+    L = _pitched(foot, math.radians(27.0))
+    e_l, axis_l = standing_edge(rig, foot.name, L)
+    mid_l = ball_line(rig, foot.name, L).mean(axis=0)
+    assert np.allclose(e_l, [mid_l[0], mid_l[1], 0.0]) and np.allclose(axis_l, [0.0, 1.0, 0.0])
 
 
 def test_the_retargeted_push_off_rolls_over_the_ball_with_the_toes_down():

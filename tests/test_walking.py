@@ -483,8 +483,9 @@ def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, 
     the first that stops it in fewer steps is kept: the leading (right) foot steps on once,
     and the frames after the push pass the check. The report lists both. (A scenario of
     the generator without the swing floor rows' approach cap, ``step.swing_floor_approach_s=0``,
-    up to session 19: with the cap the `step` settings' reaction falls after its first step
-    and the strategies stop it; the rule does not depend on the floor rows.)"""
+    up to session 19: with the cap the `step` settings' reaction falls in its third step,
+    and the leading foot's strategy stops it in one; the rule does not depend on the floor
+    rows.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk

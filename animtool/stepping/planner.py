@@ -375,15 +375,29 @@ def toe_roll_line(rig, foot: str, oMsole) -> tuple[np.ndarray, np.ndarray]:
     line's middle at the floor (up to session 19), a foot taken over on its toes tilted
     sideways (the mocap's, CMU 07_03 after heel strike: its toe corners 0.5 mm under and
     7.8 mm over the floor) swung its low corner along the floor as it rolled, 2.85 mm from
-    27 to 48 deg, and pushed it 2.4 mm under."""
+    27 to 48 deg, and pushed it 2.4 mm under.
+
+    A ball line level across within :data:`TOE_LINE_LEVEL_M` keeps that horizontal axis
+    through its middle at the floor: its error there is under 0.2 mm, and on the walking
+    table's one level case that differs at all (CMU 16_15 mid-stance, 30 Ns from behind:
+    the line 0.03 mm up, its axis 0.06 deg off horizontal) that much turned a recovery by
+    a strategy into a fall (README, "Not there yet")."""
+    ends = ball_line(rig, foot, oMsole)
+    R = np.asarray(oMsole.rotation)
+    mid = ends.mean(axis=0)
+    if abs(float(ends[1, 2] - ends[0, 2])) < TOE_LINE_LEVEL_M:
+        return np.array([mid[0], mid[1], 0.0]), lateral_axis(R)
     seg = rig.segment(foot)
     P, toe = sole_outline_local(seg)
-    R, p = np.asarray(oMsole.rotation), np.asarray(oMsole.translation)
     on = toe | np.isclose(P[:, 0], seg.ball_x_m, atol=1e-9)
-    z_low = float(sole_points_at(seg, R, p)[on, 2].min())
-    mid = ball_line(rig, foot, oMsole).mean(axis=0) - np.array([0.0, 0.0, z_low])
-    axis = R[:, 1] / np.linalg.norm(R[:, 1])
-    return mid, axis
+    z_low = float(sole_points_at(seg, R, np.asarray(oMsole.translation))[on, 2].min())
+    return mid - np.array([0.0, 0.0, z_low]), R[:, 1] / np.linalg.norm(R[:, 1])
+
+
+TOE_LINE_LEVEL_M = 0.001
+"""A foot on its toes whose ball line's ends are within this of the same height [m]
+(0.6 deg across this rig's 9 cm ball line) rolls about the horizontal axis through the
+line's middle (:func:`toe_roll_line`)."""
 
 
 def standing_edge(rig, foot: str, oMsole) -> tuple[np.ndarray, np.ndarray]:
