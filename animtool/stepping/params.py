@@ -200,7 +200,7 @@ class StepParams:
     simulation steps at 0.005 s (9 at 0.01 s, 16 at 0.02 s, the joint limits' figure).
     Session 20 made it the default at 0.005 s: at 0.01 s (session 19) the slower approach
     made the standing 140 Ns step land a simulation step late and fall, and the walking
-    table lost more 120 Ns recoveries (README, "Not there yet", has both tables)."""
+    table lost more 120 Ns recoveries (README, "Landings that bounced")."""
     swing_hover_s: float = 0.03
     """EXTENSION: in the second half of the swing, a sole point moving along the floor at
     speed ``u`` keeps at least ``swing_hover_s * u`` above it (at most

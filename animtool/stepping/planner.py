@@ -378,10 +378,11 @@ def toe_roll_line(rig, foot: str, oMsole) -> tuple[np.ndarray, np.ndarray]:
     27 to 48 deg, and pushed it 2.4 mm under.
 
     A ball line level across within :data:`TOE_LINE_LEVEL_M` keeps that horizontal axis
-    through its middle at the floor: its error there is under 0.2 mm, and on the walking
-    table's one level case that differs at all (CMU 16_15 mid-stance, 30 Ns from behind:
-    the line 0.03 mm up, its axis 0.06 deg off horizontal) that much turned a recovery by
-    a strategy into a fall (README, "Not there yet")."""
+    through its middle at the floor: its error there is under 0.4 mm over a 50 deg roll
+    (`check` allows 1 mm of slide), and on the one level case of the walking table whose
+    outcome the tilted line changed (CMU 16_15 mid-stance, 30 Ns from behind: the line
+    0.03 mm up, its axis 0.06 deg off horizontal) that much turned a recovery by a
+    strategy into a fall (README, "Landings that bounced")."""
     ends = ball_line(rig, foot, oMsole)
     R = np.asarray(oMsole.rotation)
     mid = ends.mean(axis=0)
