@@ -608,6 +608,32 @@ def test_a_step_whose_swing_foot_would_drag_is_refused(rig, walks):
     assert a.summary["swing_clearance_min_m"] < 0.01
 
 
+def test_a_stance_on_its_toes_tilted_across_rolls_without_sliding(rig, walks):
+    """CMU 07_03 pushed from the front (120 Ns) 50 ms after the left heel strike: the right
+    foot, the first step's stance, is taken over on its toes 27 deg heel-up and tilted 6
+    deg across. Rolled about its own ball line (``planner.toe_roll_line``) its sole stays
+    put as the heel rises to 48 deg, and the frames after the push pass the check (session
+    18's generator rolled it about the line's horizontal projection: the toe corner slid
+    2.83 mm and went 2.5 mm under the floor). The slide is recomputed from the frames."""
+    from animtool.audit import audit_clip
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk
+
+    w = walks["cmu_07_03_walk_daz43"]
+    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.4", "push.from=front",
+                                                                       "strategies=[]"]),
+                           w, at_s=w.push_time("after_heel_strike", "left", nth=1), source="cmu_07_03")
+    rep = r.report()
+    assert r.outcome == "stepped" and r.metrics["final_com_speed_mps"] < 0.02
+    assert rep["steps"][0]["foot"] == "LeftFoot"  # the right foot stands
+    i = rep["walk"]["takeover_frame"]
+    t0 = rep["steps"][0]["liftoff_s"]
+    slide = _landing_skid_m(rig, r.clip, "RightFoot", t0, rep["steps"][0]["touchdown_s"] + 0.2)
+    assert slide < 0.0005, slide
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    assert a.clean, a.violations
+
+
 def test_a_step_begun_at_a_touchdown_stands_on_the_floor(rig, walks):
     """CMU 05_01 pushed from the left (120 Ns) 50 ms before the left toe-off, the leading
     foot stepping first: the second step's capture point is out at its touchdown and the

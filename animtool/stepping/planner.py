@@ -403,7 +403,8 @@ line's middle (:func:`toe_roll_line`)."""
 
 def standing_edge(rig, foot: str, oMsole) -> tuple[np.ndarray, np.ndarray]:
     """The edge a tilted sole stands on, as :func:`roll_edge` gives it (point on the floor
-    [m], unit axis; positive rotation lifts the rest of the foot): through its lowest
+    [m], or a toe line's, :func:`toe_roll_line`; unit axis; positive rotation lifts the
+    rest of the foot): through its lowest
     outline points (within 1 mm of the lowest), across the way to the outline's middle.
     A foot taken over on its toe can roll only about its toe: :func:`roll_edge` on its
     toe strip picked a side of the 2 cm strip for a sideways fall, and the rolled
