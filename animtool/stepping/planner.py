@@ -69,7 +69,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..balance.frame import (SUPPORT_HEIGHT_M, FootDown, convex_hull_ccw, polygon_edges, signed_distance_inside,
-                             sole_outline_local, sole_points_at, sole_points_world, toe_extension_rad)
+                             sole_outline_local, sole_points_world, toe_extension_rad)
 from ..conventions import yaw_only
 from .ik import StanceRef, toe_point
 from .ipm import IpmPath, LegProfile, simulate_ipm, tilt_direction
@@ -391,7 +391,7 @@ def toe_roll_line(rig, foot: str, oMsole) -> tuple[np.ndarray, np.ndarray]:
     seg = rig.segment(foot)
     P, toe = sole_outline_local(seg)
     on = toe | np.isclose(P[:, 0], seg.ball_x_m, atol=1e-9)
-    z_low = float(sole_points_at(seg, R, np.asarray(oMsole.translation))[on, 2].min())
+    z_low = float(sole_points_world(rig, foot, oMsole)[on, 2].min())
     return mid - np.array([0.0, 0.0, z_low]), R[:, 1] / np.linalg.norm(R[:, 1])
 
 

@@ -614,8 +614,9 @@ class EdgeRows:
 class RolledFoot:
     """A foot rolled over a sole edge (heel-off): the edge's floor line through
     ``edge_ref_m`` (world) along ``axis`` (unit, a positive roll lifts the rest of the
-    foot; horizontal, or a foot on its bent toes: its ball line), ``edge_local`` the edge point in the sole frame, ``R_flat`` the
-    sole's orientation at zero roll (flat on the floor, world)."""
+    foot; horizontal, or a foot on its bent toes: its ball line), ``edge_local`` the edge
+    point in the sole frame, ``R_flat`` the sole's orientation at zero roll (flat on the
+    floor, world)."""
 
     name: str
     frame_id: int
