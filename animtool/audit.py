@@ -345,6 +345,11 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
             fwd[:-1] = np.linalg.norm(P[idx[:-1] + 1, k[:-1]] - P[idx[:-1], k[:-1]], axis=1) * fps
             bwd[1:] = np.linalg.norm(P[idx[1:], k[1:]] - P[idx[1:] - 1, k[1:]], axis=1) * fps
             spd = np.minimum(fwd, bwd)
+            # the clip's first and last frames have one neighbour: a foot landing on the
+            # last frame (or lifting off on the first) moves straight down onto (up off) the
+            # floor there, one skimming it moves along it: only the horizontal part counts
+            spd[0] = np.linalg.norm(P[1, k[0], :2] - P[0, k[0], :2]) * fps
+            spd[-1] = np.linalg.norm(P[-1, k[-1], :2] - P[-2, k[-1], :2]) * fps
         contact[f.name] = (low < limits.contact_height_m) & (spd < limits.contact_speed_mps)
 
     zmp = np.full((F, 2), np.nan)

@@ -253,3 +253,26 @@ def test_a_foot_rolling_about_its_edge_does_not_slide(rig, standing):
     P[:, 0, 0] = x
     d, run = sole_slide(P, np.ones((len(x), 1), dtype=bool))
     assert abs(d - 1.2e-3) < 1e-9 and run == (0, len(x) - 1)
+
+
+def test_a_foot_landing_on_the_last_frame_is_in_contact(rig, standing):
+    """The first and last frames have one neighbour, so the contact speed there is the
+    horizontal part of the one difference: a body set straight down onto the floor on the
+    last frame (0.6 m/s down) is on it there, and lifted straight off it from the first;
+    one gliding along the floor at 0.6 m/s is not. A walk's fall clip ended on the frame
+    after a touchdown (CMU 07_03 after heel strike from behind, 120 Ns): the landed foot was
+    out of the support, and the frame before read its landing impact as a ZMP 35 cm off the
+    stance foot."""
+    q0 = _on_the_floor(rig, standing)
+    n, fps = 11, 30.0
+    down = np.repeat(q0[None], n, axis=0)
+    down[:-1, 2] += 0.02  # 2 cm up, then on the floor at the last frame
+    c = audit_clip(rig, down, fps).per_frame["contacts"]
+    assert c[-1].all() and not c[-2].any()
+    up = down[::-1].copy()  # on the floor at the first frame, then 2 cm up
+    c = audit_clip(rig, up, fps).per_frame["contacts"]
+    assert c[0].all() and not c[1].any()
+    glide = np.repeat(q0[None], n, axis=0)
+    glide[-1, 0] += 0.02  # the last frame 2 cm along the floor
+    c = audit_clip(rig, glide, fps).per_frame["contacts"]
+    assert not c[-1].any() and c[-2].all()
