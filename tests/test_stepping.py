@@ -290,6 +290,49 @@ def test_swing_floor_rows_hold_a_sunk_sole_without_a_kick():
     assert kick > 400.0 and held == pytest.approx(0.0, abs=1e-9)
 
 
+def test_a_sole_landing_fast_settles_onto_the_floor_instead_of_through_it():
+    """A landed sole's vertical rows are a PD on its height above the floor (kp 1600, kd
+    80, integrated as the runner does at 1/240 s). Touching down 3.3 mm up at 0.5 m/s
+    (CMU 07_03 mid-stance pushed from the front, 120 Ns) that PD pulls it 1.8 mm through
+    the floor (2.1 mm in that clip, past the audit's 2 mm depth limit); tracking :class:`~animtool.balance.frame.FootSettle` (the reference coming
+    down from the touchdown height at the touchdown speed) it comes to rest on the floor
+    without going under it. A slow landing (0.1 m/s) needs no settle: the PD alone stops
+    it above the floor."""
+    import pinocchio as pin
+
+    from animtool.balance.frame import settle_onto_floor
+    from animtool.stepping.params import StepParams
+
+    p, dt = StepParams(), 1 / 240
+    kp, kd = p.foot_kp_per_s2, p.foot_kd_vertical_per_s
+    assert kd == pytest.approx(2.0 * np.sqrt(kp))  # critically damped: omega = sqrt(kp)
+
+    def land(h0, u0, settle):
+        z, zd, lowest = h0, -u0, h0
+        for k in range(120):
+            zr, vr, ar = 0.0, 0.0, 0.0
+            if settle is not None:
+                M, v6, a6 = settle.at(k * dt)
+                zr, vr, ar = M.translation[2], v6[2], a6[2]
+            a = ar - kp * (z - zr) - kd * (zd - vr)
+            z, zd = z + (zd + 0.5 * a * dt) * dt, zd + a * dt
+            lowest = min(lowest, z)
+        return lowest, z
+
+    floor = pin.SE3.Identity()
+    lowest, _ = land(0.0033, 0.5, None)
+    assert lowest < -0.0015  # through the floor
+    s = settle_onto_floor(floor, 0.0033, 0.5, 0.0, np.sqrt(kp))
+    assert s is not None and s.duration_s == pytest.approx(3 * 0.0033 / 0.5)
+    M, v6, _ = s.at(0.0)
+    assert M.translation[2] == pytest.approx(0.0033) and v6[2] == pytest.approx(-0.5)
+    lowest, z = land(0.0033, 0.5, s)
+    assert lowest > -1e-4 and abs(z) < 1e-5
+    assert settle_onto_floor(floor, 0.0033, 0.1, 0.0, np.sqrt(kp)) is None
+    lowest, _ = land(0.0033, 0.1, None)
+    assert lowest >= 0.0
+
+
 def test_a_sole_pressed_onto_its_hover_settles_instead_of_bouncing():
     """A swing sole point the QP presses down as hard as the floor rows allow, integrated
     as the runner does (1/240 s), arriving at its 5.5 mm hover at 0.46 m/s (CMU 05_01

@@ -634,6 +634,29 @@ def test_a_stance_on_its_toes_tilted_across_rolls_without_sliding(rig, walks):
     assert a.clean, a.violations
 
 
+def test_a_fast_landing_settles_onto_the_floor_and_the_fall_clip_passes_the_check(rig, walks):
+    """CMU 07_03 pushed from the front (120 Ns) at mid-stance: the right foot's step lands
+    3.3 mm up still coming down at 0.5 m/s, and the body falls after it (the next step is
+    out of reach). The landed sole settles onto the floor (``balance.frame.FootSettle``)
+    instead of being pulled 2.1 mm through it by the held foot's rows (session 20's clip,
+    past the audit's 2 mm), so the fall's clip passes the check from the takeover to its
+    end. The depth is recomputed from the frames."""
+    from animtool.audit import audit_clip
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk
+
+    w = walks["cmu_07_03_walk_daz43"]
+    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.4", "push.from=front",
+                                                                       "strategies=[]"]),
+                           w, at_s=w.push_time("mid_stance", "left"), source="cmu_07_03")
+    rep = r.report()
+    assert r.outcome == "fell" and rep["steps"][0]["foot"] == "RightFoot"
+    i = rep["walk"]["takeover_frame"]
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    assert a.clean, a.violations
+    assert a.summary["penetration_max_m"] < 0.0005, a.summary["penetration_max_m"]
+
+
 def test_a_step_begun_at_a_touchdown_stands_on_the_floor(rig, walks):
     """CMU 05_01 pushed from the left (120 Ns) 50 ms before the left toe-off, the leading
     foot stepping first: the second step's capture point is out at its touchdown and the

@@ -72,14 +72,59 @@ class FootDown:
 
 
 @dataclass
+class FootSettle:
+    """A landed sole coming down onto the floor: the placement ``oM0`` (on the floor)
+    raised by ``height_m`` x (1 - s)^3, s = (t - ``t0_s``) / ``duration_s`` in [0, 1]:
+    from the touchdown height at the touchdown's downward speed ``3 height_m /
+    duration_s`` to rest on the floor, never below it (the cubic's velocity and
+    acceleration are zero at the floor)."""
+
+    oM0: object
+    height_m: float
+    t0_s: float
+    duration_s: float
+
+    def at(self, t_s: float) -> tuple[object, np.ndarray, np.ndarray]:
+        """(placement (pin.SE3), velocity (6,), classical acceleration (6,)) at ``t_s``."""
+        import pinocchio as pin
+
+        s = min(max((t_s - self.t0_s) / self.duration_s, 0.0), 1.0)
+        h, T = self.height_m, self.duration_s
+        o = self.oM0.translation + np.array([0.0, 0.0, h * (1.0 - s) ** 3])
+        v = np.zeros(6)
+        a = np.zeros(6)
+        v[2] = -3.0 * h * (1.0 - s) ** 2 / T
+        a[2] = 6.0 * h * (1.0 - s) / T ** 2
+        return pin.SE3(self.oM0.rotation, o), v, a
+
+
+def settle_onto_floor(oMfloor, height_m: float, down_speed_mps: float, t0_s: float,
+                      omega_per_s: float) -> FootSettle | None:
+    """The :class:`FootSettle` of a sole landing ``height_m`` above its place on the floor
+    at ``down_speed_mps`` (> 0 downwards), or None when the held foot's vertical rows,
+    critically damped at ``omega_per_s``, stop it above the floor on their own
+    (``down_speed_mps <= omega_per_s * height_m``). Faster, those rows (a PD on the
+    distance to the floor) overshoot it: a sole touching down 3.3 mm up at 0.5 m/s under
+    kp 1600 / kd 80 went 2.1 mm under the floor (the audit's depth limit is 2 mm; CMU 07_03
+    mid-stance pushed from the front, 120 Ns). The cubic takes 3 height / speed (at most
+    3 / omega, 75 ms at the default gains) and decelerates at 2/3 speed^2 / height at
+    first (50 m/s^2 there)."""
+    if not (height_m > 0.0 and down_speed_mps > omega_per_s * height_m):
+        return None
+    return FootSettle(oM0=oMfloor, height_m=float(height_m), t0_s=float(t0_s),
+                      duration_s=3.0 * float(height_m) / float(down_speed_mps))
+
+
+@dataclass
 class FootRef:
     """Where a planted foot must stay: the sole frame's world placement (pin.SE3), or,
-    with ``down``, the placement it is turning down to flat (:class:`FootDown`)."""
+    with ``down``, the placement it is turning down to flat (:class:`FootDown`) or
+    settling onto the floor by (:class:`FootSettle`)."""
 
     name: str
     frame_id: int
     oMref: object
-    down: FootDown | None = None
+    down: FootDown | FootSettle | None = None
 
     def at(self, t_s: float) -> tuple[object, np.ndarray, np.ndarray]:
         """(placement, velocity (6,), classical acceleration (6,)) of the reference at ``t_s``."""

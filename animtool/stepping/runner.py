@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..balance.frame import (SUPPORT_HEIGHT_M, convex_hull_ccw, hind_outline_local, sole_points_world,
-                             supporting_part, toe_extension_rad, toes_bend)
+from ..balance.frame import (SUPPORT_HEIGHT_M, convex_hull_ccw, hind_outline_local, settle_onto_floor,
+                             sole_points_world, supporting_part, toe_extension_rad, toes_bend)
 from ..conventions import yaw_only
 from ..balance.pieces import brake_lower
 from .planner import StepPlan, heel_down, level_on_the_floor, on_its_toes, rolls_forward
@@ -206,6 +206,7 @@ class StepRunner:
         self.stance_ref = None
         self.landed_ref = None
         self._t = plan.t_liftoff_s
+        self._v = None  # the velocity at the step being taken (the landing's settle reads it)
         self.rolling = False
         self.roll = 0.0
         self.roll_rate = 0.0
@@ -266,6 +267,15 @@ class StepRunner:
         sole = sole_points_world(self.rig, self.plan.swing, M)
         self.landing_gap_m = float(sole[:, 2].max())  # the sole's highest point above the floor
         ref.oMref = level_on_the_floor(M)
+        if self._v is not None:
+            # a sole still coming down fast settles onto the floor instead of being pulled
+            # through it by the held foot's vertical rows (balance.frame.settle_onto_floor)
+            pin = self.pin
+            pin.forwardKinematics(self.model, self.data, q, self._v)
+            vz = float(pin.getFrameVelocity(self.model, self.data, ref.frame_id,
+                                            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear[2])
+            ref.down = settle_onto_floor(ref.oMref, float(M.translation[2] - ref.oMref.translation[2]), -vz,
+                                         self._t, math.sqrt(self.bp.foot_kp_per_s2))
         self.landed_ref = ref
 
     def _roll_state(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
@@ -518,6 +528,7 @@ class StepRunner:
         dt = self.dt
         landed = self.targets.landed(t)
         self._t = t
+        self._v = v
         if self.stance_ref is None:
             self._feet(q, landed)
         self._update_rolling(q, v)
