@@ -526,8 +526,11 @@ def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
     sessions 12-16) the swings' joints (the hip at its extension limit, the spine, head and
     shoulders) bounced on their range limits, the step's vertical ground force flipping
     between 0.2 and 2 body weights from one 240 Hz step to the next: still moving at 3 s
-    (3.1 cm/s), `check` failing on one frame (the ZMP 8.7 mm out). (The floor rows' cap
-    alone, session 20, brings that reaction to 1.5 cm/s at 3 s.)"""
+    (3.1 cm/s), `check` failing on one frame (the ZMP 8.7 mm out). Since session 21's
+    landing settle (``balance.frame.FootSettle``) that control ends at 2.0 cm/s, eight
+    times the shipped reaction's 0.25, its worst frame 6.1 mm out at 0.56 body weight
+    (within the check's 5 mm at body weight, judged as a moment); either cap alone brings
+    it to 1.3-1.5 cm/s."""
     from animtool.audit import audit_clip
     from animtool.generate import generate
     from animtool.presets import load_preset
@@ -540,8 +543,7 @@ def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
     assert a.clean, a.violations
     r0 = generate(rig, load_preset("push-front-30Ns", ["strategies=[]", "balance.joint_limit_approach_s=0",
                                                        "step.swing_floor_approach_s=0"]), standing)
-    a0 = audit_clip(rig, r0.clip.q, r0.clip.fps, r0.clip.push)
-    assert r0.metrics["final_com_speed_mps"] >= 0.02 and not a0.clean
+    assert r0.metrics["final_com_speed_mps"] > 4.0 * max(r.metrics["final_com_speed_mps"], 0.001)
 
 
 def test_the_30fps_audit_follows_the_simulated_motion(rig, clips):

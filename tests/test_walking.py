@@ -657,6 +657,36 @@ def test_a_fast_landing_settles_onto_the_floor_and_the_fall_clip_passes_the_chec
     assert a.summary["penetration_max_m"] < 0.0005, a.summary["penetration_max_m"]
 
 
+def test_the_zmp_check_judges_a_light_frame_by_its_moment(rig, walks):
+    """CMU 07_03 pushed from the right (120 Ns) 50 ms before the left toe-off: mid-swing
+    of the first step the stance foot carries a third of body weight, and the 30 fps
+    estimate puts the ZMP 7.8 mm outside it on one frame, where the simulation's own
+    wrench (recomputed by Pinocchio at every 240 Hz step, averaged over that frame's
+    window) has it 1 cm inside: the estimate's moment is off by a few N m, and over a
+    third of body weight that is 2 cm. Judged as the moment about the edge (the
+    distance x F_z / body weight against 5 mm, ``AuditLimits.zmp_tolerance_m``), the
+    frame passes, and so does the clip from the takeover to the fall; the same distance
+    at body weight would not."""
+    from animtool.audit import audit_clip
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk
+
+    w = walks["cmu_07_03_walk_daz43"]
+    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.4", "push.from=right",
+                                                                       "strategies=[]"]),
+                           w, at_s=w.push_time("before_toe_off", "left"), source="cmu_07_03")
+    rep = r.report()
+    i = rep["walk"]["takeover_frame"]
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    assert a.clean, a.violations
+    out, fz = a.per_frame["zmp_outside_m"], a.per_frame["vertical_force_N"]
+    bw = rig.total_mass() * 9.81
+    light = [k for k in range(i + 1, r.clip.frames - 1) if np.isfinite(out[k]) and out[k] > 0.005]
+    assert light, "no frame with the ZMP more than 5 mm out"  # the distance alone (up to session 20) fails
+    assert all(fz[k] < 0.5 * bw for k in light)
+    assert all(a.per_frame["zmp_outside_at_load_m"][k] <= 0.005 for k in light)
+
+
 def test_a_step_begun_at_a_touchdown_stands_on_the_floor(rig, walks):
     """CMU 05_01 pushed from the left (120 Ns) 50 ms before the left toe-off, the leading
     foot stepping first: the second step's capture point is out at its touchdown and the
