@@ -53,8 +53,9 @@ class AuditLimits:
     from the CoM's second difference), and the ZMP is that moment over F_z. On a 120 Ns
     fall (CMU 07_03 before toe-off from the right) the 30 fps estimate's moment differed
     from the simulation's own wrench, recomputed by Pinocchio step by step and averaged
-    over the frame's window, by 1.5-22 N m; on its one flagged frame (F_z = 0.33 body
-    weight) the estimate put the ZMP 7.8 mm out, the simulation's 1 cm inside."""
+    over the frame's window, by 0.3-22 N m (median 5); on its one flagged frame (F_z =
+    0.33 body weight) the estimate put the ZMP 7.8 mm out, the simulation's 10.8 mm
+    inside."""
     foot_slide_m: float = 0.001
     """Farthest apart a sole point's floor positions may be while it bears on the floor in one
     contact [m] (:func:`sole_slide`, :func:`bearing_points`)."""

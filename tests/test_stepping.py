@@ -294,9 +294,10 @@ def test_a_sole_landing_fast_settles_onto_the_floor_instead_of_through_it():
     """A landed sole's vertical rows are a PD on its height above the floor (kp 1600, kd
     80, integrated as the runner does at 1/240 s). Touching down 3.3 mm up at 0.5 m/s
     (CMU 07_03 mid-stance pushed from the front, 120 Ns) that PD pulls it 1.8 mm through
-    the floor (2.1 mm in that clip, past the audit's 2 mm depth limit); tracking :class:`~animtool.balance.frame.FootSettle` (the reference coming
-    down from the touchdown height at the touchdown speed) it comes to rest on the floor
-    without going under it. A slow landing (0.1 m/s) needs no settle: the PD alone stops
+    the floor (2.1 mm in that clip, past the audit's 2 mm depth limit); tracking
+    :class:`~animtool.balance.frame.FootSettle` (the reference coming down from the
+    touchdown height at the touchdown speed) it comes to rest on the floor without going
+    under it. A slow landing (0.1 m/s) needs no settle: the PD alone stops
     it above the floor."""
     import pinocchio as pin
 
