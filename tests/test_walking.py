@@ -483,9 +483,9 @@ def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, 
     the first that stops it in fewer steps is kept: the leading (right) foot steps on once,
     and the frames after the push pass the check. The report lists both. (A scenario of
     the generator without the swing floor rows' approach cap, ``step.swing_floor_approach_s=0``,
-    up to session 19: with the cap the `step` settings' reaction falls in its third step,
-    and the leading foot's strategy stops it in one; the rule does not depend on the floor
-    rows.)"""
+    up to session 19, and without the landing settle, ``step.landing_settle=false``, up to
+    session 20: with either the `step` settings' reaction falls in its third step, and the
+    leading foot's strategy stops it in one; the rule depends on neither.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
@@ -493,7 +493,8 @@ def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, 
     w = walks["cmu_07_03_walk_daz43"]
     at = w.push_time("before_toe_off", "left")
     r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.1", "push.from=front",
-                                                                       "step.swing_floor_approach_s=0"]),
+                                                                       "step.swing_floor_approach_s=0",
+                                                                       "step.landing_settle=false"]),
                            w, at_s=at, source="cmu_07_03")
     sg = r.report()["strategy"]
     first = sg["tried"][0]

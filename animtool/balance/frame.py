@@ -101,10 +101,10 @@ class FootSettle:
 def settle_onto_floor(oMfloor, height_m: float, down_speed_mps: float, t0_s: float,
                       omega_per_s: float) -> FootSettle | None:
     """The :class:`FootSettle` of a sole landing ``height_m`` above its place on the floor
-    at ``down_speed_mps`` (> 0 downwards), or None when the held foot's vertical rows,
-    critically damped at ``omega_per_s``, stop it above the floor on their own
-    (``down_speed_mps <= omega_per_s * height_m``). Faster, those rows (a PD on the
-    distance to the floor) overshoot it: a sole touching down 3.3 mm up at 0.5 m/s under
+    at ``down_speed_mps`` (> 0 downwards), or None when the held foot's vertical rows, a
+    PD whose fastest decay rate is ``omega_per_s`` (``sqrt(kp)`` critically damped), stop
+    it above the floor on their own (``down_speed_mps <= omega_per_s * height_m``). Faster,
+    those rows overshoot it: a sole touching down 3.3 mm up at 0.5 m/s under
     kp 1600 / kd 80 went 2.1 mm under the floor (the audit's depth limit is 2 mm; CMU 07_03
     mid-stance pushed from the front, 120 Ns). The cubic takes 3 height / speed (at most
     3 / omega, 75 ms at the default gains) and decelerates at 2/3 speed^2 / height at

@@ -148,6 +148,15 @@ class StepParams:
     keeps a moving sole 5.5 mm up), and at three times critical its landed sole came down
     with a 0.14 s time constant: 2.5 mm up 30 ms after touchdown, 1.2 mm 0.13 s after
     (the 55 Ns step). The impact's inelastic stop is along the floor."""
+    landing_settle: bool = True
+    """EXTENSION: a landed sole still coming down faster than its vertical rows can stop it
+    above the floor (the PD on its height overshoots from ``h0`` at speed ``u`` when ``u``
+    exceeds the PD's fastest decay rate x ``h0``, ``sqrt(foot_kp_per_s2)`` when critically
+    damped) settles along :class:`~animtool.balance.frame.FootSettle` instead: its height
+    falls as ``h0 (1 - s)^3`` over ``3 h0 / u``, from the touchdown speed to rest on the
+    floor. Without it (the generator up to session 20) a sole landing 3.3 mm up at 0.5 m/s
+    went 2.1 mm under the floor (CMU 07_03 mid-stance, 120 Ns from the front; README,
+    "Fall clips that failed check")."""
     max_joint_accel_rad_s2: float = float("inf")
     """EXTENSION: joint acceleration bound in the step's QP [rad/s^2] (inf: none)."""
     max_roll_rad: float = 1.2

@@ -267,7 +267,7 @@ class StepRunner:
         sole = sole_points_world(self.rig, self.plan.swing, M)
         self.landing_gap_m = float(sole[:, 2].max())  # the sole's highest point above the floor
         ref.oMref = level_on_the_floor(M)
-        if self._v is not None:
+        if self._v is not None and self.params.landing_settle:
             # a sole still coming down fast settles onto the floor instead of being pulled
             # through it by the held foot's vertical rows (balance.frame.settle_onto_floor)
             pin = self.pin
@@ -275,8 +275,18 @@ class StepRunner:
             vz = float(pin.getFrameVelocity(self.model, self.data, ref.frame_id,
                                             pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear[2])
             ref.down = settle_onto_floor(ref.oMref, float(M.translation[2] - ref.oMref.translation[2]), -vz,
-                                         self._t, math.sqrt(self.bp.foot_kp_per_s2))
+                                         self._t, self._vertical_rate())
         self.landed_ref = ref
+
+    def _vertical_rate(self) -> float:
+        """The fastest decay rate [1/s] of a held foot's vertical rows (a PD, kp and kd):
+        ``sqrt(kp)`` when critically damped, the fast root when overdamped, 0 when
+        underdamped (it overshoots from any height)."""
+        kp = float(self.bp.foot_kp_per_s2)
+        kd = self.bp.foot_kd_vertical_per_s
+        kd = float(self.bp.foot_kd_per_s if kd is None else kd)
+        disc = kd * kd - 4.0 * kp
+        return 0.5 * (kd + math.sqrt(disc)) if disc >= 0.0 else 0.0
 
     def _roll_state(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
         """(roll about the edge axis [rad], its rate [rad/s], the stance ankle pitch [rad])."""
