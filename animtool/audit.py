@@ -444,7 +444,7 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     # them is a walk's takeover frame, the retargeted clip's, not the generated motion's)
     own = np.zeros(F, dtype=bool)
     own[lo:hi] = True
-    pen = max(0.0, float(-min(sole_pts[f.name][own, :, 2].min() for f in feet)))
+    pen = max(0.0, float(-min(sole_pts[f.name][own, :, 2].min() for f in feet))) if own.any() else 0.0
     over = np.maximum(Q[own, 7:] - rig.upper_q[7:], rig.lower_q[7:] - Q[own, 7:])
     jl_worst = float(np.degrees(max(0.0, over.max()))) if over.size else 0.0
     worst_joint = None

@@ -92,6 +92,9 @@ def test_catches_sliding_sinking_and_joint_ranges(rig, standing):
     one[10, 2] -= 0.004
     assert any("below the floor" in v for v in audit_clip(rig, one, fps, frame_range=(10, len(Q) - 1)).violations)
     assert not any("below the floor" in v for v in audit_clip(rig, one, fps, frame_range=(11, len(Q) - 1)).violations)
+    # an empty range judges nothing (a walk's fall declared at its takeover has no generated frame)
+    empty = audit_clip(rig, one, fps, frame_range=(10, 10))
+    assert empty.clean and empty.summary["frames_judged"] == [10, 10]
     bend = Q.copy()
     knee = rig.segment("LeftLeg")
     bend[:, knee.idx_q] = -0.1  # hyperextended knee
