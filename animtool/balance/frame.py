@@ -119,7 +119,7 @@ def settle_onto_floor(oMfloor, height_m: float, down_speed_mps: float, t0_s: flo
 class FootRef:
     """Where a planted foot must stay: the sole frame's world placement (pin.SE3), or,
     with ``down``, the placement it is turning down to flat (:class:`FootDown`) or
-    settling onto the floor by (:class:`FootSettle`)."""
+    coming down onto the floor along (:class:`FootSettle`)."""
 
     name: str
     frame_id: int
