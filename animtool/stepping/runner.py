@@ -41,7 +41,7 @@ import numpy as np
 from ..balance.frame import (SUPPORT_HEIGHT_M, convex_hull_ccw, hind_outline_local, settle_onto_floor,
                              sole_points_world, supporting_part, toe_extension_rad, toes_bend)
 from ..conventions import yaw_only
-from ..balance.pieces import brake_lower
+from ..balance.pieces import brake_lower, foot_damping
 from .planner import StepPlan, heel_down, level_on_the_floor, on_its_toes, rolls_forward
 from .swing import swing_path
 from .upper_body import StepContext, StepQP
@@ -283,8 +283,7 @@ class StepRunner:
         ``sqrt(kp)`` when critically damped, the fast root when overdamped, 0 when
         underdamped (it overshoots from any height)."""
         kp = float(self.bp.foot_kp_per_s2)
-        kd = self.bp.foot_kd_vertical_per_s
-        kd = float(self.bp.foot_kd_per_s if kd is None else kd)
+        kd = float(foot_damping(self.bp, 6)[2])  # the vertical row's
         disc = kd * kd - 4.0 * kp
         return 0.5 * (kd + math.sqrt(disc)) if disc >= 0.0 else 0.0
 
