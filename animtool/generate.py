@@ -282,6 +282,7 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
     mode = "planted"
     plan = runner = None
     last_zmp = zmp_path[0]
+    retry = None  # {"from_s", "at_s"}: the first step was impossible; mode 1 holds, the step is retried
     def begin_step(t_s: float, q_s: np.ndarray, v_s: np.ndarray, sp, prefer: str | None = None,
                    held: dict | None = None) -> bool:
         """Plan and start a step at ``t_s`` (mode 2); False (the fall recorded) if none is possible."""
@@ -336,29 +337,47 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
             if airborne is not None and runner is None:
                 res = None  # single support: no planted phase to try
             else:
-                # no step before the reaction time: until then only the QP's own rows count
-                planted.ctx.capture_check = runner is not None or t >= push.start_s + step_params.reaction_time_s
+                # no step before the reaction time: until then only the QP's own rows count;
+                # nor while a first step that was impossible waits for its retry
+                planted.ctx.capture_check = ((runner is not None or t >= push.start_s + step_params.reaction_time_s)
+                                             and (retry is None or t >= retry["at_s"] - 1e-9))
                 res, q_new, v_new = planted.step(t, q, v, push, adv * dt)
                 solve_times.append(res.solve_time_s)
             if res is not None and res.success:
                 margins.append(res.zmp_margin_m)
                 last_zmp = res.zmp_m.copy()
                 q, v = q_new, v_new
-            elif runner is None and switch_t is None:
-                switch_t, switch_f = t, k // sub
-                reason = "single_support" if res is None else (res.violated or res.solver_status)
-                events.append({"kind": "planted_infeasible" if res is not None else "single_support", "time_s": t,
-                               "frame": switch_f, "constraint": reason})
-                if not do_step:
-                    outcome, done = "needs_step", True
-                    continue
+            elif runner is None and (switch_t is None or retry is not None):
+                why_planted = "single_support" if res is None else (res.violated or res.solver_status)
+                if switch_t is None:
+                    switch_t, switch_f, reason = t, k // sub, why_planted
+                    events.append({"kind": "planted_infeasible" if res is not None else "single_support",
+                                   "time_s": t, "frame": switch_f, "constraint": reason})
+                    if not do_step:
+                        outcome, done = "needs_step", True
+                        continue
                 sp = step_params
                 if airborne is not None:  # the leg in the air is the one that steps
                     sp = replace(step_params, foot=foot_side(airborne))
                     if first_swing_s is not None:
                         sp = replace(sp, t_step_s=float(first_swing_s))
-                if not begin_step(t, q, v, sp, prefer=prefer_foot if airborne is None else None):
-                    done = True
+                if begin_step(t, q, v, sp, prefer=prefer_foot if airborne is None else None):
+                    continue
+                if why_planted == "capture_point_in_support" and step_params.retry_step_s > 0.0:
+                    # no step is possible yet, but mode 1 on both feet still has a solution (only
+                    # the capture point is out): it goes on, and the step is planned again soon
+                    events.pop()  # (the fall begin_step recorded)
+                    steps.pop()
+                    events.append({"kind": "step_impossible", "time_s": t, "reason": fall_reason})
+                    outcome, fall_t, fall_reason = "planted", None, None
+                    retry = retry or {"from_s": t}
+                    retry["at_s"] = t + step_params.retry_step_s
+                    continue  # (this simulation step again, without the capture check)
+                if retry is not None:
+                    fall_reason = (f"{fall_reason} (no step was possible from {retry['from_s']:.3f} s; planted "
+                                   f"balance held until {t:.3f} s, then {why_planted})")
+                    events[-1]["reason"] = fall_reason
+                done = True
                 continue
             else:
                 why = res.violated or res.solver_status

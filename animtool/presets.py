@@ -346,6 +346,8 @@ def _validate_step(st: StepParams, lines: Lines) -> None:
         bad("rollout_slack", f"must be in [1, 5], got {st.rollout_slack}")
     if not 0.0 <= st.double_support_s <= 1.0:
         bad("double_support_s", f"must be in [0, 1] s, got {st.double_support_s}")
+    if not 0.0 <= st.retry_step_s <= 1.0:
+        bad("retry_step_s", f"must be in [0, 1] s (0: no retry), got {st.retry_step_s}")
     for key in ("leg_ratio", "edge_strip_m", "ik_delta_m", "max_support_s", "leg_fraction_step", "max_sink_mps2",
                 "landing_tolerance_m", "com_tolerance_m", "landing_miss_m", "handback_speed_mps"):
         if getattr(st, key) <= 0:

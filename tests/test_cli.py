@@ -90,6 +90,7 @@ def test_needs_step_is_reported(tmp_path):
     (["generate", "--set", "balance.root_angular_speed_rad_s=.inf"], ["root_angular_speed_rad_s must be finite"]),
     (["generate", "--set", "step.late_swing_s=2"], ["late_swing_s must be in [0, 1] s"]),
     (["generate", "--set", "step.min_swing_s=0.01"], ["min_swing_s must be in [0.05, 1] s"]),
+    (["generate", "--set", "step.retry_step_s=-0.1"], ["retry_step_s must be in [0, 1] s"]),
     (["check", "nope.bvh", "--from", "1"], ["nope.bvh", "not found"]),
     (["generate", "--set", "colour=red"], ["unknown key"]),
     (["generate", "--set", "force_N=nan"], ["must be finite"]),

@@ -688,6 +688,45 @@ def test_the_zmp_check_judges_a_light_frame_by_its_moment(rig, walks):
     assert all(a.per_frame["zmp_outside_at_load_m"][k] <= 0.005 for k in light)
 
 
+def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balance_holds(rig, walks):
+    """CMU 16_15 pushed from the right (120 Ns) 50 ms after the left heel strike: at the
+    takeover (double support) the capture point is past the soles and no step is
+    possible (the right foot's crossover and capture-point steps fail on the stance foot
+    within 0.25 s of lift-off, the left foot carries the body). Mode 1 still has a
+    solution, so the body keeps balancing on both feet and the step is planned again a
+    frame later (``step.retry_step_s``): the right foot steps, and the clip has the
+    reaction up to its fall, which passes the check. With ``retry_step_s: 0`` it falls at
+    the takeover, a clip without a generated frame (session 21)."""
+    from animtool.audit import audit_clip
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk
+
+    w = walks["cmu_16_15_walk_daz43"]
+    at = w.push_time("after_heel_strike", "left", nth=1)
+    sets = ["push.duration_s=0.4", "push.from=right", "strategies=[]"]
+
+    def run(*more):
+        return generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, *more]), w, at_s=at,
+                                  source="cmu_16_15")
+
+    r = run()
+    rep = r.report()
+    kinds = [e["kind"] for e in rep["events"]]
+    i = rep["walk"]["takeover_frame"]
+    assert rep["walk"]["feet_down"] == ["LeftFoot", "RightFoot"]
+    assert kinds.index("planted_infeasible") < kinds.index("step_impossible") < kinds.index("liftoff")
+    t_imp = next(e["time_s"] for e in rep["events"] if e["kind"] == "step_impossible")
+    assert rep["steps"][0]["foot"] == "RightFoot" and rep["steps"][0]["liftoff_s"] > t_imp
+    assert rep["steps"][0]["touchdown_s"] is not None
+    assert r.clip.frames - 1 - i >= 8  # a reaction to look at: the wait, the step, its landing
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    assert a.clean, a.violations
+    # the control: no retry, the fall at the takeover
+    r0 = run("step.retry_step_s=0")
+    assert r0.outcome == "fell" and r0.footsteps == 0
+    assert r0.clip.frames - 1 - r0.report()["walk"]["takeover_frame"] == 0  # the takeover pose, no more
+
+
 def test_a_step_begun_at_a_touchdown_stands_on_the_floor(rig, walks):
     """CMU 05_01 pushed from the left (120 Ns) 50 ms before the left toe-off, the leading
     foot stepping first: the second step's capture point is out at its touchdown and the
