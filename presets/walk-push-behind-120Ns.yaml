@@ -18,3 +18,8 @@ clip:
 # only when it took the planner's last step (step.max_steps), keeping the first with
 # fewer steps.
 strategies: standard
+# A first step that is impossible at the push is planned again a frame later while both
+# feet still hold the body (a walker's double support moves the load onto the leading
+# foot; step.retry_step_s, README "A first step that cannot be made yet").
+step:
+  retry_step_s: 0.033333333333333333

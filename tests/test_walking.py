@@ -694,7 +694,7 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
     possible (the right foot's crossover and capture-point steps fail on the stance foot
     within 0.25 s of lift-off, the left foot carries the body). Mode 1 still has a
     solution, so the body keeps balancing on both feet and the step is planned again a
-    frame later (``step.retry_step_s``): the right foot steps, and the clip has the
+    frame later (``step.retry_step_s``, the walk preset's): the right foot steps, and the clip has the
     reaction up to its fall, which passes the check. With ``retry_step_s: 0`` it falls at
     the takeover, a clip without a generated frame (session 21)."""
     from animtool.audit import audit_clip

@@ -402,14 +402,20 @@ class StepParams:
     35 deg up at lift-off; with 0 s the step started 0.18 s after the onset with the
     posture barely changed). Pushes during a walk take over a step already under way:
     there it is 0."""
-    retry_step_s: float = 1.0 / 30.0
+    retry_step_s: float = 0.0
     """EXTENSION: when the first step is impossible (every candidate fails, :func:`~animtool.
     stepping.planner.plan_step`) but mode 1 on both feet still has a solution (only the
     capture point is past the soles), the body keeps balancing on both feet and the step
     is planned again this often [s]; the fall comes when mode 1 itself has no solution and
-    no step is possible then either. 0: the body falls at the first impossible step (as
-    before session 22, when CMU 16_15 pushed from the right just after heel strike at
-    120 Ns fell at the takeover: a clip with no generated frame)."""
+    no step is possible then either. 0 (standing): the body falls at the first impossible
+    step. The walk preset sets one frame (1/30 s): a walker's double support is a weight
+    transfer under way (the leading foot takes the load within about 0.1 s), so a trailing
+    foot that cannot lift off yet may a frame later. CMU 16_15 pushed from the right 50 ms
+    after the left heel strike (120 Ns) fell at the takeover without it, a clip with no
+    generated frame; with it the right foot steps 33 ms later. Standing, where no weight
+    transfer is under way, the side and front pushes at 120 Ns stayed impossible at every
+    retry (``push-left-120Ns``: four retries, 0.11 s more of mode 1 before the same fall)
+    and each retry is a full plan (that push took 10 min instead of 1)."""
     max_steps: int = 3
     """EXTENSION: steps the body may take [-]. 1 is the paper's single step; when it
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
