@@ -415,7 +415,7 @@ class StepParams:
     generated frame; with it the right foot steps 33 ms later. Standing, where no weight
     transfer is under way, the side and front pushes at 120 Ns stayed impossible at every
     retry (``push-left-120Ns``: four retries, 0.11 s more of mode 1 before the same fall)
-    and each retry is a full plan (that push took 10 min instead of 1)."""
+    and each retry is a full plan (608 s with other runs beside it, against 30-60 s)."""
     max_steps: int = 3
     """EXTENSION: steps the body may take [-]. 1 is the paper's single step; when it
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
