@@ -283,9 +283,13 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
     plan = runner = None
     last_zmp = zmp_path[0]
     retry = None  # {"from_s", "at_s"}: the first step was impossible; mode 1 holds, the step is retried
+    failed: list = []  # [until when [s], why]: an impossible step shown as far as it goes (show_failed)
+
     def begin_step(t_s: float, q_s: np.ndarray, v_s: np.ndarray, sp, prefer: str | None = None,
-                   held: dict | None = None) -> bool:
-        """Plan and start a step at ``t_s`` (mode 2); False (the fall recorded) if none is possible."""
+                   held: dict | None = None, show_failed: bool = False) -> bool:
+        """Plan and start a step at ``t_s`` (mode 2); False (the fall recorded) if none is possible.
+        ``show_failed``: an impossible step whose rollout kept the ZMP in the stance foot for
+        a while runs that far, and the fall comes there (``StepParams.show_failed_swing``)."""
         nonlocal plan, runner, mode, outcome, fall_t, fall_reason
         plan = plan_step(rig, sp, t_s=t_s, q=q_s, v=v_s, zmp_m=last_zmp, push=push, mass_kg=mass, dt_s=dt,
                          q_ref=q_rest, balance=params, solver=solver,
@@ -301,6 +305,19 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
         if plan.swing_path is None:  # the step itself is impossible: the body falls now
             why = plan.reason if len(steps) == 1 else \
                 f"{_steps_word(len(steps) - 1)} did not stop the body, and the next is impossible: {plan.reason}"
+            if show_failed and plan.failed_swing is not None:
+                # a swing under way at a single-support takeover: it carries on as far as
+                # the stance foot can hold the body (StepParams.show_failed_swing)
+                lost_s, shown = plan.failed_swing_lost_s, plan.failed_swing
+                runner = StepRunner(rig, shown, step_params, params, q_ref=q_rest, com_ref_m=com0,
+                                    push=push, dt_s=dt, solver=solver, frame_computer=fc)
+                runner.ctx.qdd_prev = planted.ctx.qdd_prev
+                plan, mode = shown, "stepping"
+                # (to the loss, or up to its touchdown: the step is impossible, it does not land)
+                failed[:] = [min(float(lost_s), shown.t_touchdown_s - dt), why]
+                events.append({"kind": "failed_swing", "time_s": t_s, "foot": shown.swing,
+                               "until_s": round(float(lost_s), 6)})
+                return True
             outcome, fall_t, fall_reason = "fell", t_s, why
             events.append({"kind": "fall", "time_s": t_s, "reason": why})
             return False
@@ -361,7 +378,8 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
                     sp = replace(step_params, foot=foot_side(airborne))
                     if first_swing_s is not None:
                         sp = replace(sp, t_step_s=float(first_swing_s))
-                if begin_step(t, q, v, sp, prefer=prefer_foot if airborne is None else None):
+                if begin_step(t, q, v, sp, prefer=prefer_foot if airborne is None else None,
+                              show_failed=airborne is not None and step_params.show_failed_swing):
                     continue
                 if why_planted == "capture_point_in_support" and step_params.retry_step_s > 0.0:
                     # no step is possible yet, but mode 1 on both feet still has a solution (only
@@ -394,11 +412,18 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
                 events.append({"kind": "fall", "time_s": t, "reason": fall_reason})
                 continue
         else:
+            if failed and t >= failed[0] - 1e-9:  # an impossible step shown as far as its rollout went
+                outcome, fall_t, done = "fell", t, True
+                fall_reason = f"{failed[1]} (the swing under way shown to {t:.3f} s)"
+                events.append({"kind": "fall", "time_s": t, "reason": fall_reason})
+                continue
             q, v, st, sres = runner.step(t, q, v)
             solve_times.append(sres.solve_time_s)
             if not sres.success:
                 why = (f"during the {st.phase} no motion keeps the ZMP in the support "
                        f"({st.violated or sres.solver_status})")
+                if failed:
+                    why = f"{failed[1]} (the swing under way shown to {t:.3f} s)"
                 if (st.phase == "landing" and step_params.step_when_landing_fails
                         and len(steps) < step_params.max_steps):
                     # both feet down and no motion holds the ZMP in their support: the

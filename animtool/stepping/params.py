@@ -416,6 +416,15 @@ class StepParams:
     transfer is under way, the side and front pushes at 120 Ns stayed impossible at every
     retry (``push-left-120Ns``: four retries, 0.11 s more of mode 1 before the same fall)
     and each retry is a full plan (608 s with other runs beside it, against 30-60 s)."""
+    show_failed_swing: bool = True
+    """EXTENSION: a walk taken over in single support whose leg in the air can make no step
+    (every candidate impossible) falls at the takeover; the clip would be the walk up to
+    the push, with no reaction. With this, the rigid leg's step is run as far as its
+    rollout's QP kept the ZMP in the stance foot, and the fall comes there (the report's
+    reason is the planner's, the event ``failed_swing``): the swing carried on into the
+    push until the stance foot cannot hold the body. CMU 16_15 pushed from the right
+    (120 Ns) 0.167 s into the walk, the right leg in the air: no generated frame without
+    it (session 22)."""
     max_steps: int = 3
     """EXTENSION: steps the body may take [-]. 1 is the paper's single step; when it
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new

@@ -493,6 +493,11 @@ class StepPlan:
     set down at the planned time; ``StepParams.max_late_touchdown_s`` when no candidate
     could land on time)."""
     tolerance_note: str | None = None
+    failed_swing: "StepPlan | None" = None
+    """An impossible step (``outcome`` ``fell`` at the switch): the rigid leg's candidate as
+    planned, runnable, when its rollout's QP lost the ZMP before touchdown (else None)."""
+    failed_swing_lost_s: float | None = None
+    """When that rollout's QP found no motion [s] (the start of its failing simulation step)."""
     """Set when no candidate met every rollout tolerance and the nearest miss was taken
     (``StepParams.rollout_slack``): which tolerance and by how much."""
     reach_m: float | None = None
@@ -709,6 +714,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     v_toe0 = airborne_toe_velocity(rig, swing, q, v, toe)
 
     severity = [math.inf]
+    lost_at = [None]  # the start of the simulation step at which the last rollout's QP failed [s]
 
     def rollout(trial: StepPlan) -> str | None:
         """Run the step (the generator's own mode 2) from the switch to touchdown: does the
@@ -725,6 +731,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
         while t < trial.t_touchdown_s + 0.5 * dt_s:  # up to and including the first step on the ground
             qq, vv, st, res = runner.step(t, qq, vv)
             if not res.success:
+                lost_at[0] = t
                 return f"no motion keeps the ZMP in the stance foot {t - t_s:.3f} s after lift-off ({res.violated})"
             if st.phase == "swing" and t < runner.t_touchdown_planned - 1e-9:  # (not a late touchdown's wait)
                 worst_com = max(worst_com, st.com_error_m)
@@ -808,9 +815,11 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
         near = None
         for frac in np.arange(1.0, params.min_leg_fraction - 1e-9, -params.leg_fraction_step):
             severity[0] = math.inf
+            lost_at[0] = None
             initial, rolled, why = attempt(float(frac), late_s)
             attempts.append((round(float(frac), 3), f"{why} (late touchdown allowed)" if why and late_s else why))
-            first = first or (initial, why)
+            if first is None:
+                first = (initial, why, copy.copy(initial) if lost_at[0] is not None else None, lost_at[0])
             if why is None:
                 return (initial, rolled), near
             if rolled is not None and severity[0] <= params.rollout_slack and (near is None or severity[0] < near[0]):
@@ -836,6 +845,9 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
                        f"shortened down to {params.min_leg_fraction:.2f}: {attempts[-1][1]})")
         plan.swing_path = None  # nothing to run
         plan.attempts = attempts
+        # the rigid leg's step as far as its QP kept the ZMP in the stance foot (its rollout
+        # ran it; the generator may show it: StepParams.show_failed_swing)
+        plan.failed_swing, plan.failed_swing_lost_s = first[2], first[3]
         return plan
     plan, rolled = found
     # the generator re-runs the step from the initial plan (it is deterministic); the
