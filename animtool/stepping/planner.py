@@ -493,13 +493,13 @@ class StepPlan:
     set down at the planned time; ``StepParams.max_late_touchdown_s`` when no candidate
     could land on time)."""
     tolerance_note: str | None = None
-    failed_swing: "StepPlan | None" = None
-    """An impossible step (``outcome`` ``fell`` at the switch): the rigid leg's candidate as
-    planned, runnable, when its rollout's QP lost the ZMP before touchdown (else None)."""
-    failed_swing_lost_s: float | None = None
-    """When that rollout's QP found no motion [s] (the start of its failing simulation step)."""
     """Set when no candidate met every rollout tolerance and the nearest miss was taken
     (``StepParams.rollout_slack``): which tolerance and by how much."""
+    failed_swing: "StepPlan | None" = None
+    """An impossible step (``outcome`` ``fell`` at the switch): the rigid leg's candidate as
+    planned, runnable, when its rollout's QP lost the ZMP before or at touchdown (else None)."""
+    failed_swing_lost_s: float | None = None
+    """When that rollout's QP found no motion [s] (the start of its failing simulation step)."""
     reach_m: float | None = None
     """The farthest the landing point may lie from the CoM's floor point at touchdown [m],
     which the in-flight correction keeps to: set when the rule's point was out of the
