@@ -438,6 +438,11 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
             last_zmp = st.zmp_m
             step_margins.append(st.zmp_margin_m)
             t1 = t + dt
+            if failed and t1 >= plan.t_touchdown_s - 1e-9:  # an impossible step does not land
+                outcome, fall_t, done = "fell", t1, True
+                fall_reason = f"{failed[1]} (the swing under way shown to {t1:.3f} s)"
+                events.append({"kind": "fall", "time_s": t1, "reason": fall_reason})
+                continue
             if mode == "stepping" and t1 >= plan.t_touchdown_s - 1e-9:
                 mode = "landing"
                 steps[-1]["touchdown_s"] = round(t1, 6)

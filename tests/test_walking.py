@@ -727,11 +727,16 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
     assert r0.clip.frames - 1 - r0.report()["walk"]["takeover_frame"] == 0  # the takeover pose, no more
 
 
-def test_a_swing_that_can_make_no_step_is_shown_as_far_as_the_stance_foot_holds(rig, walks):
-    """CMU 16_15 pushed from the right (120 Ns) 5 frames into the walk: single support on
-    the left foot, the right leg in the air. No step of the right leg is possible (the
-    stance foot loses the ZMP 0.25 s after the takeover, at the planned touchdown), so
-    the body falls; the swing under way is run as far as its rollout held
+@pytest.mark.parametrize("stem,side,stance,why", [
+    ("cmu_16_15_walk_daz43", "right", "LeftFoot", "no motion keeps the ZMP"),
+    ("cmu_07_03_walk_daz43", "left", "RightFoot", "the foot touches down"),
+])
+def test_a_swing_that_can_make_no_step_is_shown_as_far_as_the_stance_foot_holds(rig, walks, stem, side, stance, why):
+    """A walk pushed (120 Ns) 5 frames in, in single support, the other leg in the air:
+    CMU 16_15 from the right (the stance foot loses the ZMP 0.25 s after the takeover, at
+    the planned touchdown) and CMU 07_03 from the left (the swing runs to its touchdown but
+    lands 6 cm up, out of reach). No step of the leg in the air is possible, so the body
+    falls; the swing under way is run as far as its rollout's QP ran
     (``step.show_failed_swing``): the clip has the reaction up to just before the
     touchdown, no step lands, and it passes the check. Without it the clip ends at the
     takeover, no generated frame."""
@@ -739,19 +744,20 @@ def test_a_swing_that_can_make_no_step_is_shown_as_far_as_the_stance_foot_holds(
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
 
-    w = walks["cmu_16_15_walk_daz43"]
+    w = walks[stem]
 
     def run(*more):
-        pre = load_preset("walk-push-behind-120Ns", ["push.duration_s=0.4", "push.from=right", "strategies=[]", *more])
-        return generate_from_walk(rig, pre, w, at_s=5 / 30, source="cmu_16_15")
+        pre = load_preset("walk-push-behind-120Ns", ["push.duration_s=0.4", f"push.from={side}", "strategies=[]", *more])
+        return generate_from_walk(rig, pre, w, at_s=5 / 30, source=stem)
 
     r = run()
     rep = r.report()
     i = rep["walk"]["takeover_frame"]
-    assert rep["walk"]["feet_down"] == ["LeftFoot"]
+    assert rep["walk"]["feet_down"] == [stance]
     assert r.outcome == "fell" and r.footsteps == 0 and "is not possible" in rep["fall_reason"]
+    assert why in rep["fall_reason"]
     shown = next(e for e in rep["events"] if e["kind"] == "failed_swing")
-    assert shown["foot"] == "RightFoot" and shown["time_s"] == pytest.approx(i / 30, abs=1e-6)
+    assert shown["foot"] != stance and shown["time_s"] == pytest.approx(i / 30, abs=1e-6)
     assert not any(e["kind"] in ("touchdown", "liftoff") for e in rep["events"])
     assert rep["fall_time_s"] <= shown["until_s"] + 1e-6
     assert r.clip.frames - 1 - i >= 5  # the swing carried on into the push

@@ -420,11 +420,14 @@ class StepParams:
     """EXTENSION: a walk taken over in single support whose leg in the air can make no step
     (every candidate impossible) falls at the takeover; the clip would be the walk up to
     the push, with no reaction. With this, the rigid leg's step is run as far as its
-    rollout's QP kept the ZMP in the stance foot, and the fall comes there (the report's
+    rollout's QP kept the ZMP in the stance foot, at most to just before its touchdown
+    (a step that fails only at its landing, out of reach, runs that far; one whose swing
+    foot drags is not shown), and the fall comes there (the report's
     reason is the planner's, the event ``failed_swing``): the swing carried on into the
     push until the stance foot cannot hold the body. CMU 16_15 pushed from the right
     (120 Ns) 0.167 s into the walk, the right leg in the air: no generated frame without
-    it (session 22)."""
+    it, 7 with it; CMU 07_03 from the left 0.167 s in (its step lands 6 cm up, out of
+    reach): none, then 7 (session 22)."""
     max_steps: int = 3
     """EXTENSION: steps the body may take [-]. 1 is the paper's single step; when it
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new

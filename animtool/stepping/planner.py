@@ -497,9 +497,11 @@ class StepPlan:
     (``StepParams.rollout_slack``): which tolerance and by how much."""
     failed_swing: "StepPlan | None" = None
     """An impossible step (``outcome`` ``fell`` at the switch): the rigid leg's candidate as
-    planned, runnable, when its rollout's QP lost the ZMP before or at touchdown (else None)."""
+    planned, runnable, when its rollout's QP ran (it lost the ZMP, or the swing reached
+    its touchdown and the landing failed a tolerance; not a swing that drags), else None."""
     failed_swing_lost_s: float | None = None
-    """When that rollout's QP found no motion [s] (the start of its failing simulation step)."""
+    """How far that rollout's QP ran [s] (the start of its failing simulation step, or the end
+    of the rollout)."""
     reach_m: float | None = None
     """The farthest the landing point may lie from the CoM's floor point at touchdown [m],
     which the in-flight correction keeps to: set when the rule's point was out of the
@@ -714,7 +716,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     v_toe0 = airborne_toe_velocity(rig, swing, q, v, toe)
 
     severity = [math.inf]
-    lost_at = [None]  # the start of the simulation step at which the last rollout's QP failed [s]
+    lost_at = [None]  # how far the last rollout's QP ran [s]: the start of its failing step, or its end
 
     def rollout(trial: StepPlan) -> str | None:
         """Run the step (the generator's own mode 2) from the switch to touchdown: does the
@@ -744,6 +746,7 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
             severity[0] = math.inf  # (not a near miss: the foot would be on the floor)
             return (f"the swing foot drags: {lowest * 1000:.1f} mm above the floor mid-swing (the leg cannot "
                     f"swing it clear that fast)")
+        lost_at[0] = t  # the QP ran the swing to its touchdown (the landing is judged next)
         miss, gap = runner.landing_miss_m, runner.landing_gap_m
         # how far past its tolerance the worst criterion is (1: at the tolerance)
         severity[0] = max(gap / params.landing_tolerance_m if math.isfinite(gap) else math.inf,
