@@ -747,7 +747,8 @@ def test_a_swing_that_can_make_no_step_is_shown_as_far_as_the_stance_foot_holds(
     w = walks[stem]
 
     def run(*more):
-        pre = load_preset("walk-push-behind-120Ns", ["push.duration_s=0.4", f"push.from={side}", "strategies=[]", *more])
+        pre = load_preset("walk-push-behind-120Ns",
+                          ["push.duration_s=0.4", f"push.from={side}", "strategies=[]", *more])
         return generate_from_walk(rig, pre, w, at_s=5 / 30, source=stem)
 
     r = run()
