@@ -306,8 +306,8 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
             why = plan.reason if len(steps) == 1 else \
                 f"{_steps_word(len(steps) - 1)} did not stop the body, and the next is impossible: {plan.reason}"
             if show_failed and plan.failed_swing is not None:
-                # a swing under way at a single-support takeover: it carries on as far as
-                # the stance foot can hold the body (StepParams.show_failed_swing)
+                # the first step, impossible: its swing runs as far as the stance foot can
+                # hold the body (StepParams.show_failed_swing)
                 lost_s, shown = plan.failed_swing_lost_s, plan.failed_swing
                 runner = StepRunner(rig, shown, step_params, params, q_ref=q_rest, com_ref_m=com0,
                                     push=push, dt_s=dt, solver=solver, frame_computer=fc)
@@ -378,10 +378,12 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
                     sp = replace(step_params, foot=foot_side(airborne))
                     if first_swing_s is not None:
                         sp = replace(sp, t_step_s=float(first_swing_s))
+                # (a step that waits for its retry is not shown failing: mode 1 goes on instead)
+                retry_ok = why_planted == "capture_point_in_support" and step_params.retry_step_s > 0.0
                 if begin_step(t, q, v, sp, prefer=prefer_foot if airborne is None else None,
-                              show_failed=airborne is not None and step_params.show_failed_swing):
+                              show_failed=step_params.show_failed_swing and not retry_ok):
                     continue
-                if why_planted == "capture_point_in_support" and step_params.retry_step_s > 0.0:
+                if retry_ok:
                     # no step is possible yet, but mode 1 on both feet still has a solution (only
                     # the capture point is out): it goes on, and the step is planned again soon
                     events.pop()  # (the fall begin_step recorded)

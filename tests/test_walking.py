@@ -695,8 +695,9 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
     within 0.25 s of lift-off, the left foot carries the body). Mode 1 still has a
     solution, so the body keeps balancing on both feet and the step is planned again a
     frame later (``step.retry_step_s``, the walk preset's): the right foot steps, and the clip has the
-    reaction up to its fall, which passes the check. With ``retry_step_s: 0`` it falls at
-    the takeover, a clip without a generated frame (session 21)."""
+    reaction up to its fall, which passes the check. With ``retry_step_s: 0`` no step is
+    taken, and without the failed swing shown either the clip has no generated frame
+    (session 21)."""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
@@ -721,10 +722,13 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
     assert r.clip.frames - 1 - i >= 8  # a reaction to look at: the wait, the step, its landing
     a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
     assert a.clean, a.violations
-    # the control: no retry, the fall at the takeover
+    # the controls: no retry, no step (the impossible swing shown, step.show_failed_swing);
+    # neither, the fall at the takeover (session 21)
     r0 = run("step.retry_step_s=0")
     assert r0.outcome == "fell" and r0.footsteps == 0
-    assert r0.clip.frames - 1 - r0.report()["walk"]["takeover_frame"] == 0  # the takeover pose, no more
+    assert any(e["kind"] == "failed_swing" for e in r0.report()["events"])
+    r00 = run("step.retry_step_s=0", "step.show_failed_swing=false")
+    assert r00.outcome == "fell" and r00.clip.frames - 1 - r00.report()["walk"]["takeover_frame"] == 0
 
 
 @pytest.mark.parametrize("stem,side,stance,why", [

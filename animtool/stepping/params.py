@@ -417,17 +417,20 @@ class StepParams:
     retry (``push-left-120Ns``: four retries, 0.11 s more of mode 1 before the same fall)
     and each retry is a full plan (608 s with other runs beside it, against 30-60 s)."""
     show_failed_swing: bool = True
-    """EXTENSION: a walk taken over in single support whose leg in the air can make no step
-    (every candidate impossible) falls at the takeover; the clip would be the walk up to
-    the push, with no reaction. With this, the rigid leg's step is run as far as its
-    rollout's QP kept the ZMP in the stance foot, at most to just before its touchdown
-    (a step that fails only at its landing, out of reach, runs that far; one whose swing
-    foot drags is not shown), and the fall comes there (the report's
-    reason is the planner's, the event ``failed_swing``): the swing carried on into the
-    push until the stance foot cannot hold the body. CMU 16_15 pushed from the right
-    (120 Ns) 0.167 s into the walk, the right leg in the air: no generated frame without
-    it, 7 with it; CMU 07_03 from the left 0.167 s in (its step lands 6 cm up, out of
-    reach): none, then 7 (session 22)."""
+    """EXTENSION: when the first step is impossible (every candidate fails) the body falls
+    at the switch; at a walk's single-support takeover the clip was then the walk up to
+    the push, with no reaction. With this, the rigid leg's candidate is run as far as its
+    rollout's QP kept the ZMP in the stance foot, at most to just before its touchdown (a
+    step that fails only at its landing, out of reach, runs that far; one whose swing foot
+    drags is not shown), and the fall comes there (the report's reason is the planner's,
+    the event ``failed_swing``). Not while a first step waits for its retry
+    (``retry_step_s``): mode 1 goes on then. Later impossible steps end the clip at once,
+    as before. Session 22: CMU 16_15 pushed from the right (120 Ns) 0.167 s into the walk,
+    the right leg in the air: 7 generated frames instead of none; CMU 07_03 from the left
+    0.167 s in (the step lands 6 cm up): 7 instead of none; the same walk at 1.233 s in
+    double support (a frame's wait, then mode 1 fails too): 5 instead of none; standing
+    ``push-left-120Ns`` (``strategies=[]``): the side step shown for 0.21 s, the clip to
+    0.61 s instead of 0.4 s, ``check`` clean."""
     max_steps: int = 3
     """EXTENSION: steps the body may take [-]. 1 is the paper's single step; when it
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
