@@ -285,12 +285,23 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
     retry = None  # {"from_s", "at_s"}: the first step was impossible; mode 1 holds, the step is retried
     failed: list = []  # [until when [s], why]: an impossible step shown as far as it goes (show_failed)
 
+    def fall_now(t_s: float, why: str) -> None:
+        nonlocal outcome, fall_t, fall_reason
+        outcome, fall_t, fall_reason = "fell", t_s, why
+        events.append({"kind": "fall", "time_s": t_s, "reason": why})
+
+    def shown_to(t_s: float) -> str:
+        """The fall's reason at ``t_s`` for an impossible step shown as far as it went."""
+        return f"{failed[1]} (the swing under way shown to {t_s:.3f} s)"
+
     def begin_step(t_s: float, q_s: np.ndarray, v_s: np.ndarray, sp, prefer: str | None = None,
-                   held: dict | None = None, show_failed: bool = False) -> bool:
+                   held: dict | None = None, show_failed: bool = False, wait: bool = False) -> bool:
         """Plan and start a step at ``t_s`` (mode 2); False (the fall recorded) if none is possible.
         ``show_failed``: an impossible step whose rollout kept the ZMP in the stance foot for
-        a while runs that far, and the fall comes there (``StepParams.show_failed_swing``)."""
-        nonlocal plan, runner, mode, outcome, fall_t, fall_reason
+        a while runs that far, and the fall comes there (``StepParams.show_failed_swing``).
+        ``wait``: an impossible step is recorded as ``step_impossible`` instead of a fall
+        (the caller goes on in mode 1 and plans it again, ``StepParams.retry_step_s``)."""
+        nonlocal plan, runner, mode
         plan = plan_step(rig, sp, t_s=t_s, q=q_s, v=v_s, zmp_m=last_zmp, push=push, mass_kg=mass, dt_s=dt,
                          q_ref=q_rest, balance=params, solver=solver,
                          landing_rule=sp.first_step_landing if not steps else sp.next_step_landing, prefer=prefer,
@@ -305,6 +316,10 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
         if plan.swing_path is None:  # the step itself is impossible: the body falls now
             why = plan.reason if len(steps) == 1 else \
                 f"{_steps_word(len(steps) - 1)} did not stop the body, and the next is impossible: {plan.reason}"
+            if wait:
+                steps.pop()
+                events.append({"kind": "step_impossible", "time_s": t_s, "reason": why})
+                return False
             if show_failed and plan.failed_swing is not None:
                 # the first step, impossible: its swing runs as far as the stance foot can
                 # hold the body (StepParams.show_failed_swing)
@@ -318,8 +333,7 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
                 events.append({"kind": "failed_swing", "time_s": t_s, "foot": shown.swing,
                                "until_s": round(float(lost_s), 6)})
                 return True
-            outcome, fall_t, fall_reason = "fell", t_s, why
-            events.append({"kind": "fall", "time_s": t_s, "reason": why})
+            fall_now(t_s, why)
             return False
         runner = StepRunner(rig, plan, step_params, params, q_ref=q_rest, com_ref_m=com0, push=push, dt_s=dt,
                             solver=solver, frame_computer=fc)
@@ -378,18 +392,14 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
                     sp = replace(step_params, foot=foot_side(airborne))
                     if first_swing_s is not None:
                         sp = replace(sp, t_step_s=float(first_swing_s))
-                # (a step that waits for its retry is not shown failing: mode 1 goes on instead)
+                # no step possible yet, but mode 1 on both feet still has a solution (only the
+                # capture point is out): it goes on, and the step is planned again soon (a step
+                # that waits is not shown failing)
                 retry_ok = why_planted == "capture_point_in_support" and step_params.retry_step_s > 0.0
                 if begin_step(t, q, v, sp, prefer=prefer_foot if airborne is None else None,
-                              show_failed=step_params.show_failed_swing and not retry_ok):
+                              show_failed=step_params.show_failed_swing, wait=retry_ok):
                     continue
                 if retry_ok:
-                    # no step is possible yet, but mode 1 on both feet still has a solution (only
-                    # the capture point is out): it goes on, and the step is planned again soon
-                    events.pop()  # (the fall begin_step recorded)
-                    steps.pop()
-                    events.append({"kind": "step_impossible", "time_s": t, "reason": fall_reason})
-                    outcome, fall_t, fall_reason = "planted", None, None
                     retry = retry or {"from_s": t}
                     retry["at_s"] = t + step_params.retry_step_s
                     continue  # (this simulation step again, without the capture check)
@@ -415,9 +425,8 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
                 continue
         else:
             if failed and t >= failed[0] - 1e-9:  # an impossible step shown as far as its rollout went
-                outcome, fall_t, done = "fell", t, True
-                fall_reason = f"{failed[1]} (the swing under way shown to {t:.3f} s)"
-                events.append({"kind": "fall", "time_s": t, "reason": fall_reason})
+                fall_now(t, shown_to(t))
+                done = True
                 continue
             q, v, st, sres = runner.step(t, q, v)
             solve_times.append(sres.solve_time_s)
@@ -425,7 +434,7 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
                 why = (f"during the {st.phase} no motion keeps the ZMP in the support "
                        f"({st.violated or sres.solver_status})")
                 if failed:
-                    why = f"{failed[1]} (the swing under way shown to {t:.3f} s)"
+                    why = shown_to(t)
                 if (st.phase == "landing" and step_params.step_when_landing_fails
                         and len(steps) < step_params.max_steps):
                     # both feet down and no motion holds the ZMP in their support: the
@@ -441,9 +450,8 @@ def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | Non
             step_margins.append(st.zmp_margin_m)
             t1 = t + dt
             if failed and t1 >= plan.t_touchdown_s - 1e-9:  # an impossible step does not land
-                outcome, fall_t, done = "fell", t1, True
-                fall_reason = f"{failed[1]} (the swing under way shown to {t1:.3f} s)"
-                events.append({"kind": "fall", "time_s": t1, "reason": fall_reason})
+                fall_now(t1, shown_to(t1))
+                done = True
                 continue
             if mode == "stepping" and t1 >= plan.t_touchdown_s - 1e-9:
                 mode = "landing"
