@@ -24,7 +24,7 @@ pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 
 def start(*args, cwd=None):
     env = dict(os.environ, NO_COLOR="1", PYTHONPATH=str(ROOT))
-    # a session of its own, so that the whole process group can be signalled like a terminal does
+    # its own process group (setsid), so that the whole group can be signalled like a terminal does
     return subprocess.Popen([sys.executable, "-m", "animtool", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=cwd, env=env, start_new_session=True)
 

@@ -337,8 +337,8 @@ def test_a_sole_landing_fast_settles_onto_the_floor_instead_of_through_it():
 def test_a_sole_pressed_onto_its_hover_settles_instead_of_bouncing():
     """A swing sole point the QP presses down as hard as the floor rows allow, integrated
     as the runner does (1/240 s), arriving at its 5.5 mm hover at 0.46 m/s (CMU 05_01
-    before toe-off, 120 Ns from the front, session 18): by the braking law alone
-    (``step.swing_floor_approach_s=0``, up to session 19) it meets the hover still moving
+    before toe-off, 120 Ns from the front): by the braking law alone
+    (``step.swing_floor_approach_s=0``, the generator before the cap) it meets the hover still moving
     and the position row sends it back up as fast (the sole rose to 1 cm and was loaded in
     the air); with the default approach cap it settles onto the hover within a few steps
     without ever moving up, and so it does for a longer cap (slower)."""
@@ -524,10 +524,10 @@ def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
     two steps back stop it with the step settings alone, still by 3 s, and the clip passes
     the 30 fps check. On the braking law alone at the joint limits and at the swing's floor
     rows (``balance.joint_limit_approach_s=0``, ``step.swing_floor_approach_s=0``,
-    sessions 12-16) the swings' joints (the hip at its extension limit, the spine, head and
+    the generator before both caps) the swings' joints (the hip at its extension limit, the spine, head and
     shoulders) bounced on their range limits, the step's vertical ground force flipping
     between 0.2 and 2 body weights from one 240 Hz step to the next: still moving at 3 s
-    (3.1 cm/s), `check` failing on one frame (the ZMP 8.7 mm out). Since session 21's
+    (3.1 cm/s), `check` failing on one frame (the ZMP 8.7 mm out). Since the
     landing settle (``balance.frame.FootSettle``) that control ends at 2.0 cm/s, eight
     times the shipped reaction's 0.25, its worst frame 6.1 mm out at 0.56 body weight
     (within the check's 5 mm at body weight, judged as a moment); either cap alone brings

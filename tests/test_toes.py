@@ -85,7 +85,7 @@ def test_a_foot_on_toes_tilted_sideways_rolls_about_its_ball_line(foot):
     heel strike: 27 deg heel-up, its toe corners 0.5 mm under and 7.8 mm over the floor)
     rolls about its ball line (:func:`~animtool.stepping.planner.standing_edge`): as the
     heel rises a further 20 deg no toe point moves and the lowest stays on the floor.
-    About the horizontal axis through the line's middle at the floor (up to session 19)
+    About the horizontal axis through the line's middle at the floor (the earlier rule)
     the low corner swung along the floor by over a millimetre (`check`'s slide limit)."""
     from animtool.stepping.ik import StanceRef
     from animtool.stepping.planner import ball_line, lateral_axis, on_its_toes, standing_edge

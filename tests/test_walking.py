@@ -114,9 +114,9 @@ def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
     30 Ns, one step allowed): the trailing (left) foot's leg-ratio step is not possible;
     its capture-point landing (``step.capture_fallback``) is, and the body stops on it,
     `check` clean. Without it the trailing foot cannot step and the leading foot, just
-    landed, steps instead. (Until session 11 the leg-ratio step landed the left foot on
-    the right one and the body fell without the fallback; with the toes bending, session
-    12, the right foot's step is possible.)"""
+    landed, steps instead. (On the rigid foot plate the leg-ratio step landed the left foot on
+    the right one and the body fell without the fallback; with the toes bending at the
+    ball, the right foot's step is possible.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
@@ -145,7 +145,7 @@ def test_a_walker_pushed_sideways_after_heel_strike_side_steps_and_stops(rig, wa
     """CMU 05_01 pushed from the left 50 ms after the left heel strike (30 Ns): the
     leading left foot, on its heel, comes down flat about its heel; the trailing right
     foot steps to the right, the way the push went, and the body stops there, the frames
-    after the push passing the check. (Before session 10 two right-foot side steps were
+    after the push passing the check. (With the old support rule two right-foot side steps were
     needed: the held feet's whole outlines counted as support, the lifted forefoot and
     heel included, and mode 1 held on longer before it stepped.)"""
     import pinocchio as pin
@@ -182,9 +182,9 @@ def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(
     pushed from the front (30 Ns): the right foot is on its heel, 23 deg toes-up, the
     left on its toes. The right foot comes down flat about its heel and carries the left
     foot's step; the body stops and the frames after the push pass the check (but for
-    the left foot's landing skid, at most 1.5 mm). With the heel-strike limit at session
-    10's 20 deg the right foot stays on its heel edge (36 deg toes-up 0.2 s on; until
-    session 15 it also slid on it, the rolled foot's pivot a point under its sole)."""
+    the left foot's landing skid, at most 1.5 mm). With the heel-strike limit at the old
+    20 deg the right foot stays on its heel edge (36 deg toes-up 0.2 s on; and, with
+    the rolled foot's pivot a point under its sole, it also slid on it)."""
     import math
 
     import pinocchio as pin
@@ -213,8 +213,8 @@ def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(
     pin.framesForwardKinematics(rig.model, d, res.clip.q[min(k + 6, res.clip.frames - 1)])  # 0.2 s on: flat
     assert math.degrees(sole_tilt(d.oMf[rig.sole_frame(rig.segment("RightFoot"))])) < 1.0
     a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(k + 1, res.clip.frames - 1))
-    # the check passes but for the stepping (left) foot's landing skid: since session 13's
-    # retarget it finishes its last 1.0 mm along the floor 4.8 mm up, the 30 fps frame
+    # the check passes but for the stepping (left) foot's landing skid: with the chained feet
+    # of the retarget it finishes its last 1.0 mm along the floor 4.8 mm up, the 30 fps frame
     # before touchdown, which the check counts as down (a point under 5 mm of a slow
     # foot); the right foot, which came down flat, does not slide
     skid = [v for v in a.violations if re.match(r"foot slides (0\.\d+|1\.[0-4]\d*) mm during contact \(LeftFoot", v)]
@@ -297,7 +297,7 @@ def test_single_support_push_continues_the_swing_leg_with_a_longer_step(fig16):
     assert wk["pushed_step_length_m"] > wk["unperturbed_step_length_m"] + 0.03
     # fig. 16: the arm opposite the stepping leg comes forward, further than in the walk
     # (LeftArm's first angle: the swing in the sagittal plane, negative forward), by 0.1 s
-    # after the touchdown (since the toes bend, session 12, the arm swings back in the last
+    # after the touchdown (with the toes bending, the arm swings back in the last
     # 0.1 s of the swing and comes forward in the landing: 0 deg at touchdown, 36 deg 0.1 s
     # later, the walk 7 and 4 deg; on the rigid plate 21 deg at touchdown)
     i = wk["takeover_frame"]
@@ -315,7 +315,7 @@ def test_a_landing_sole_settles_onto_its_hover_instead_of_bouncing(rig, walks, f
     """Fig. 16's long step, on the 30 fps frames from the one before its touchdown to
     three after (the right sole's lowest point): with the defaults it only comes down
     (onto the swing's 5.5 mm hover, then the floor). On the braking law alone
-    (``step.swing_floor_approach_s=0``, the generator up to session 19) the floor rows
+    (``step.swing_floor_approach_s=0``, the generator before the cap) the floor rows
     bounced it back up (5.6 mm, then 7.4 mm at the touchdown, loaded in the air; 14
     landings of the walking table did so, the ZMP of two 120 Ns pushes out of the support
     by 5-9 mm on that frame)."""
@@ -446,7 +446,7 @@ def test_a_fall_is_tried_again_with_the_presets_strategies(rig, walks):
     section it takes three steps and falls in the third landing (no motion keeps the ZMP
     in the support); the strategy whose first step lands at the capture point stops the
     body in two, and the frames after the push pass the independent check. The report says
-    which strategy was used and what the first gave. (Until session 16 the case was 07_03
+    which strategy was used and what the first gave. (An earlier generator's case was 07_03
     from the left before toe-off, which the step section now stops.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
@@ -483,8 +483,8 @@ def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, 
     the first that stops it in fewer steps is kept: the leading (right) foot steps on once,
     and the frames after the push pass the check. The report lists both. (A scenario of
     the generator without the swing floor rows' approach cap, ``step.swing_floor_approach_s=0``,
-    up to session 19, and without the landing settle, ``step.landing_settle=false``, up to
-    session 20: with either the `step` settings' reaction falls in its third step, and the
+    and without the landing settle, ``step.landing_settle=false``: with either the
+    `step` settings' reaction falls in its third step, and the
     leading foot's strategy stops it in one; the rule depends on neither.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
@@ -510,7 +510,7 @@ def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, 
 def test_a_clip_that_ends_in_the_middle_of_a_step_tries_the_strategies():
     """The rule alone (``generate.run_strategies``), on stand-in outcomes: a reaction whose
     clip ends while a step is under way (``stepping``: CMU 16_15 mid-stance, 30 Ns from the
-    front, session 19: stood after one step, drifted off its support over 2.5 s and began
+    front, on an earlier generator: stood after one step, drifted off its support over 2.5 s and began
     a second step 30 ms before the clip's end) has not settled, so the strategies are tried
     and the first that settles is kept; a push that needs no step (``planted``) or whose
     reaction settles tries none."""
@@ -613,8 +613,8 @@ def test_a_stance_on_its_toes_tilted_across_rolls_without_sliding(rig, walks):
     """CMU 07_03 pushed from the front (120 Ns) 50 ms after the left heel strike: the right
     foot, the first step's stance, is taken over on its toes 27 deg heel-up and tilted 6
     deg across. Rolled about its own ball line (``planner.toe_roll_line``) its sole stays
-    put as the heel rises to 48 deg, and the frames after the push pass the check (session
-    18's generator rolled it about the line's horizontal projection: the toe corner slid
+    put as the heel rises to 48 deg, and the frames after the push pass the check (rolled
+    about the line's horizontal projection instead, the toe corner slid
     2.83 mm and went 2.5 mm under the floor). The slide is recomputed from the frames."""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
@@ -639,7 +639,7 @@ def test_a_fast_landing_settles_onto_the_floor_and_the_fall_clip_passes_the_chec
     """CMU 07_03 pushed from the front (120 Ns) at mid-stance: the right foot's step lands
     3.3 mm up still coming down at 0.5 m/s, and the body falls after it (the next step is
     out of reach). The landed sole settles onto the floor (``balance.frame.FootSettle``)
-    instead of being pulled 2.1 mm through it by the held foot's rows (session 20's clip,
+    instead of being pulled 2.1 mm through it by the held foot's rows (without the settle,
     past the audit's 2 mm), so the fall's clip passes the check from the takeover to its
     end. The depth is recomputed from the frames."""
     from animtool.audit import audit_clip
@@ -683,7 +683,7 @@ def test_the_zmp_check_judges_a_light_frame_by_its_moment(rig, walks):
     out, fz = a.per_frame["zmp_outside_m"], a.per_frame["vertical_force_N"]
     bw = rig.total_mass() * 9.81
     light = [k for k in range(i + 1, r.clip.frames - 1) if np.isfinite(out[k]) and out[k] > 0.005]
-    assert light, "no frame with the ZMP more than 5 mm out"  # the distance alone (up to session 20) fails
+    assert light, "no frame with the ZMP more than 5 mm out"  # the distance rule alone fails
     assert all(fz[k] < 0.5 * bw for k in light)
     assert all(a.per_frame["zmp_outside_at_load_m"][k] <= 0.005 for k in light)
 
@@ -697,7 +697,7 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
     frame later (``step.retry_step_s``, the walk preset's): the right foot steps, and the clip has the
     reaction up to its fall, which passes the check. With ``retry_step_s: 0`` no step is
     taken, and without the failed swing shown either the clip has no generated frame
-    (session 21)."""
+    (the fall at the takeover)."""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
@@ -723,7 +723,7 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
     a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
     assert a.clean, a.violations
     # the controls: no retry, no step (the impossible swing shown, step.show_failed_swing);
-    # neither, the fall at the takeover (session 21)
+    # neither, the fall at the takeover with no generated frame
     r0 = run("step.retry_step_s=0")
     assert r0.outcome == "fell" and r0.footsteps == 0
     assert any(e["kind"] == "failed_swing" for e in r0.report()["events"])
@@ -777,13 +777,13 @@ def test_a_step_begun_at_a_touchdown_stands_on_the_floor(rig, walks):
     foot stepping first: the second step's capture point is out at its touchdown and the
     third begins 4 ms later, on the foot that has just landed 8.5 mm up. That stance is
     held where the landing holds it, on the floor, and as it rolls onto its toes it rolls
-    about a point on its sole (session 15's case, 07_03 from the left at mid-stance, had
+    about a point on its sole (an earlier case, 07_03 from the left at mid-stance, had
     been held 9.4 mm up through the whole step, rolling onto its toes in the air: `check`
-    saw the ZMP 87 mm outside the sole's part on the floor; since session 17 it falls
+    saw the ZMP 87 mm outside the sole's part on the floor; it now falls
     after one step). The step's frames, lift-off to 0.1 s after touchdown, pass the check
     (the clip fails it on one frame of the second step: the ZMP 5.3 mm out). A scenario
     of the generator without the swing floor rows' approach cap
-    (``step.swing_floor_approach_s=0``, up to session 19; with the cap this push falls
+    (``step.swing_floor_approach_s=0``; with the cap this push falls
     after its first step, the second's swing foot dragging); the stance's hold does not
     depend on the floor rows."""
     from animtool.audit import audit_clip
@@ -862,13 +862,13 @@ def test_the_first_landing_after_a_push_at_heel_strike_does_not_skid(rig, walks)
     """CMU 16_15 pushed from the front (30 Ns) 50 ms after the left heel strike: the right
     foot came down to 4-5 mm 17 ms before its planned touchdown still moving 7-8 cm/s and,
     a swing foot until then, slid 1.2 mm along the floor (`check`: 1.22 mm, limit 1 mm; the
-    one 30 Ns push of the walking table that failed it in session 15). With the early
+    one 30 Ns push of the walking table that failed it before the early touchdown). With the early
     touchdown the planner's rollouts see that landing as it happens and the step taken
     (whichever foot) lands without a skid. Since the joint-limit approach
-    (``balance.joint_limit_approach_s``, session 17) the swing comes down differently and
+    (``balance.joint_limit_approach_s``) the swing comes down differently and
     lands without a skid either way (0.11 mm without the early touchdown), and so does the
-    swing floor rows' approach cap (session 20: 0.006 mm with the early touchdown and the
-    joint limits' cap off): the control is session 16's generator, the braking law alone
+    swing floor rows' approach cap (0.006 mm with the early touchdown and the
+    joint limits' cap off): the control is the generator before both caps, the braking law alone
     at the joint limits and at the floor rows."""
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
