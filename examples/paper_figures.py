@@ -2,7 +2,7 @@
 
     python examples/paper_figures.py [--out examples/out] [--jobs 2] [--set balance.key=value ...]
 
-Writes ``paper_figures.json`` (every figure quoted in the README) and ``paper_figures.png``
+Writes ``paper_figures.json`` (every figure quoted in docs/validation.md) and ``paper_figures.png``
 (limits against the humans' trials; CoM paths and shoulder motion for three shoulder
 weights), and prints a table. About 2-3 minutes on 2 cores.
 """
@@ -53,7 +53,7 @@ def _style(args):
     sh = rig.segment("LeftArm")
     sp = rig.segment("Spine")
     dq_sh = np.degrees(res.clip.q[:, sh.idx_q] - q0[sh.idx_q])
-    # fig. 14's features on this clip (README "The paper's figures")
+    # fig. 14's features on this clip (docs/validation.md, "The paper's figures 12-14")
     from animtool.audit import audit_clip
 
     Q = res.clip.q

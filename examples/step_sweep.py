@@ -1,4 +1,4 @@
-"""Pushes from behind of growing impulse: the README's planted / stepped / fell sweep.
+"""Pushes from behind of growing impulse: the planted / stepped / fell sweep of docs/validation.md.
 
     python examples/step_sweep.py [--out examples/out] [--jobs 2]
 

@@ -1,4 +1,4 @@
-"""Pushes during the three CMU walks, at three gait phases, from four sides: the README's table.
+"""Pushes during the three CMU walks, at three gait phases, from four sides: docs/validation.md's table.
 
     python examples/walk_pushes.py [--out examples/out] [--jobs 2] [--from behind,front,left,right]
                                    [--set step.key=value ...] [--clips DIR] [--fig16-only]
@@ -11,7 +11,7 @@ independent audit of the frames after the push (``animtool check``'s
 :func:`animtool.audit.audit_clip`). Writes ``walk_pushes.json`` and prints the table with,
 per side and impulse, how many end still and how many of those pass the audit and what
 fails the audit in the others, then the
-README's fig. 16 figures for the shipped preset on CMU 16_15 (step lengths, the opposite
+fig. 16 figures for the shipped preset on CMU 16_15 (step lengths, the opposite
 arm, the second step, the audit after the push), and draws the table as ``walk_pushes.png``
 (one cell per push, coloured by the outcome, a star where one of the preset's strategies
 stopped the body; needs ``animtool[plots]``). About 30 minutes on 2 cores (174 reactions,
