@@ -1,0 +1,234 @@
+"""The rig written as MJCF: one body for Pinocchio and MuJoCo.
+
+Everything comes from the :class:`~animtool.rig.Rig` itself:
+
+* bodies: one MuJoCo body per segment, nested as the segments' parents are, placed at the
+  segment's joint offset with no rotation (the rig's joint placements carry none), so the
+  MuJoCo body frame is the Pinocchio segment frame;
+* joints: the root gets a free joint; every other segment one ``hinge`` per axis of its
+  composite joint, in the rig's order (MuJoCo applies the joints of a body in order,
+  ``R = R0 R1 R2``, the rig's convention), with the axis's sign and the segment's range;
+* inertia: an ``inertial`` element with the segment's mass, CoM and full inertia tensor
+  about the CoM copied from the Pinocchio model (``inertiafromgeom="false"``: the geoms
+  carry no mass), so the total mass, the CoM and the joint-space mass matrix agree with
+  ``pinocchio.crba`` to rounding (tests/test_falling.py);
+* collision shapes (:func:`collision_shapes`): the rig's own capsules, ellipsoids and boxes,
+  except for the contact segments (the feet), whose shapes are replaced by one box: the
+  sole outline's bounding rectangle in x-y, from the sole plane (``sole_z_m``) up to the top
+  of the foot's shapes. MuJoCo collides a box with a plane at up to its four corners, a
+  stable flat support; the box is at most the outline's corner cut-outs wider than the
+  sole (the rig's heel is 1.1 cm narrower than the ball on each side);
+* the floor: a plane at z = 0; only body-floor pairs collide (``contype``/``conaffinity``),
+  a segment never collides with another (the rig has no self-collision shapes and its
+  ball joints' ranges keep the limbs out of the trunk).
+
+Parameters and their physical reasons (:class:`MjcfParams`):
+
+* ``timestep_s`` = 1 ms: a 3 m/s impact (the fastest body in Choi et al. 2015) moves a
+  shape 3 mm per step, well inside the 1 cm penetration budget, and the contact time
+  constant below needs at least two steps (MuJoCo's stability rule ``solref[0] >= 2 dt``).
+* contact ``solref = (5 ms, 1)``: the floor contact is a critically damped spring-damper
+  with time constant 5 ms. A critically damped contact struck at speed v penetrates at most
+  ``v tc / e`` (the maximum of ``v t exp(-t / tc)``): 0.55 cm at 3 m/s, inside 1 cm. Under
+  the body's weight alone it sinks ``g tc^2`` = 0.25 mm. Human tissue over the hip is
+  softer (about 20 ms for the pelvis's effective mass on the trochanter's soft tissue),
+  so impact peak forces here are those of a harder landing: the penetration bound wins.
+* contact ``solimp = (0.95, 0.99, 1 mm)``: the constraint's impedance rises from 0.95 to
+  0.99 over the first millimetre of penetration, so a resting shape is held nearly rigidly
+  (MuJoCo's default 0.9-0.95 lets a resting body creep more).
+* ``friction`` = the balance model's ``BalanceParams.friction`` (0.8: a rubber sole, skin or
+  clothing on a dry floor, 0.8-1.0), ``condim = 3`` (sliding friction; no torsion or rolling
+  resistance: those are tissue effects the rig does not model).
+* integrator ``implicitfast``: velocity-dependent forces (the controller's damping applied
+  through ``qfrc_applied`` is explicit, but MuJoCo's own damping terms are implicit) stay
+  stable at the 1 ms step.
+* ``gravity``: the rig's Pinocchio gravity (9.81 m/s^2 down).
+* ``armature_kgm2`` = 1e-9 on every hinge: the rig's shoulder joints (``y, x, y``) are
+  gimbal-singular in the zero configuration (the T-pose, MuJoCo's ``qpos0``, where the first
+  and third hinges align; outside their range, so never reached in motion), and MuJoCo
+  factors the mass matrix there when it compiles the model. 1e-9 kg m^2 is 4e-6 of the
+  hand's smallest principal inertia (2.7e-4 kg m^2), so it changes no motion; tests compare
+  the mass matrices with it subtracted.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..rig import Rig, Segment, signed_axis
+
+FLOOR_NAME = "floor"
+ROOT_JOINT = "root"
+
+
+@dataclass(frozen=True)
+class MjcfParams:
+    """The simulation settings written into the MJCF (reasons in the module docstring)."""
+
+    timestep_s: float = 0.001
+    contact_timeconst_s: float = 0.003
+    contact_dampratio: float = 1.0
+    solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
+    friction: float = 0.8
+    integrator: str = "implicitfast"
+    armature_kgm2: float = 1e-9
+
+
+@dataclass(frozen=True)
+class CollisionShape:
+    """One collision primitive of a segment, in the segment frame [m].
+
+    ``kind``: ``capsule`` (``a_m``, ``b_m`` the axis ends, ``size_m[0]`` the radius),
+    ``ellipsoid`` (``center_m``, ``size_m`` the semi-axes along the segment axes) or ``box``
+    (``center_m``, ``size_m`` the half extents along the segment axes)."""
+
+    body: str
+    name: str
+    kind: str
+    center_m: np.ndarray
+    size_m: np.ndarray
+    a_m: np.ndarray | None = None
+    b_m: np.ndarray | None = None
+
+
+def joint_names(seg: Segment) -> list[str]:
+    """MuJoCo joint names of a segment: ``root`` for the free flyer, ``<seg>_<i>`` per hinge."""
+    if seg.is_root:
+        return [ROOT_JOINT]
+    return [f"{seg.name}_{i}" for i in range(seg.nq)]
+
+
+def foot_box(seg: Segment) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and half extents [m] of a contact segment's collision box: the sole outline's
+    bounding rectangle from the sole plane up to the top of the segment's shapes."""
+    sole = np.asarray(seg.sole_m, dtype=float)
+    top = max(float(s.mesh().bounds[1][2]) for s in seg.shapes)
+    bottom = float(seg.sole_z_m)
+    if not top > bottom:
+        raise InputError(f"{seg.name}: its shapes lie below its sole; cannot build a foot box")
+    lo = np.array([sole[:, 0].min(), sole[:, 1].min(), bottom])
+    hi = np.array([sole[:, 0].max(), sole[:, 1].max(), top])
+    return (lo + hi) / 2, (hi - lo) / 2
+
+
+def collision_shapes(rig: Rig) -> tuple[CollisionShape, ...]:
+    """Every segment's collision primitives (the MJCF geoms and the contact judge's shapes)."""
+    out: list[CollisionShape] = []
+    for seg in rig.segments:
+        if seg.contact:
+            c, h = foot_box(seg)
+            out.append(CollisionShape(seg.name, f"{seg.name}_sole", "box", c, h))
+            continue
+        for k, sh in enumerate(seg.shapes):
+            name = f"{seg.name}_{k}"
+            p = sh.params
+            if sh.kind == "capsule":
+                a, b = np.asarray(p["a"], float), np.asarray(p["b"], float)
+                out.append(CollisionShape(seg.name, name, "capsule", (a + b) / 2, np.array([float(p["radius"])]),
+                                          a_m=a, b_m=b))
+            elif sh.kind == "ellipsoid":
+                out.append(CollisionShape(seg.name, name, "ellipsoid", np.asarray(p["center"], float),
+                                          np.asarray(p["radii"], float)))
+            elif sh.kind == "box":
+                out.append(CollisionShape(seg.name, name, "box", np.asarray(p["center"], float),
+                                          np.asarray(p["size"], float) / 2))
+            else:
+                raise InputError(f"{seg.name}: shape {sh.kind!r} has no MuJoCo geom here")
+    return tuple(out)
+
+
+def _num(x) -> str:
+    """Numbers written with 17 significant digits: the model round-trips exactly."""
+    return " ".join(f"{float(v):.17g}" for v in np.atleast_1d(np.asarray(x, dtype=float)))
+
+
+def _inertia(rig: Rig, seg: Segment) -> tuple[float, np.ndarray, np.ndarray]:
+    """Mass [kg], CoM [m] and inertia about the CoM [kg m^2] as the Pinocchio model holds them."""
+    I = rig.model.inertias[seg.joint_id]
+    return float(I.mass), np.array(I.lever), np.array(I.inertia)
+
+
+def build_mjcf(rig: Rig, params: MjcfParams = MjcfParams()) -> str:
+    """The MJCF text of ``rig`` (see the module docstring for what it holds)."""
+    if params.contact_timeconst_s < 2 * params.timestep_s:
+        raise InputError(f"contact time constant {params.contact_timeconst_s} s is below two time steps "
+                         f"({2 * params.timestep_s} s): MuJoCo would stiffen it silently")
+    g = np.array(rig.model.gravity.linear)
+    root = ET.Element("mujoco", model=rig.name)
+    ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", autolimits="true")
+    opt = ET.SubElement(root, "option", timestep=_num(params.timestep_s), gravity=_num(g),
+                        integrator=params.integrator)
+    ET.SubElement(opt, "flag", energy="enable")
+    default = ET.SubElement(root, "default")
+    ET.SubElement(default, "geom", contype="1", conaffinity="0", condim="3",
+                  friction=f"{_num(params.friction)} 0.005 0.0001",
+                  solref=f"{_num(params.contact_timeconst_s)} {_num(params.contact_dampratio)}",
+                  solimp=_num(params.solimp), rgba="0.8 0.6 0.5 1")
+    world = ET.SubElement(root, "worldbody")
+    ET.SubElement(world, "geom", name=FLOOR_NAME, type="plane", size="0 0 0.05", contype="0",
+                  conaffinity="1", rgba="0.5 0.55 0.6 1")
+    ET.SubElement(world, "light", pos="0 0 4", dir="0 0 -1", directional="true")
+    shapes: dict[str, list[CollisionShape]] = {}
+    for sh in collision_shapes(rig):
+        shapes.setdefault(sh.body, []).append(sh)
+    elements: dict[str, ET.Element] = {}
+    for seg in rig.segments:
+        parent = world if seg.is_root else elements[seg.parent]
+        pos = rig.tpose_q[:3] if seg.is_root else seg.offset_m
+        body = ET.SubElement(parent, "body", name=seg.name, pos=_num(pos))
+        elements[seg.name] = body
+        mass, com, I = _inertia(rig, seg)
+        ET.SubElement(body, "inertial", pos=_num(com), mass=_num(mass),
+                      fullinertia=_num([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]))
+        if seg.is_root:
+            ET.SubElement(body, "freejoint", name=ROOT_JOINT)
+        else:
+            for name, ax, lo, hi in zip(joint_names(seg), seg.axes, seg.lower_rad, seg.upper_rad):
+                ET.SubElement(body, "joint", name=name, type="hinge", pos="0 0 0", axis=_num(signed_axis(ax)),
+                              range=_num([lo, hi]), armature=_num(params.armature_kgm2))
+        for sh in shapes.get(seg.name, []):
+            if sh.kind == "capsule":
+                ET.SubElement(body, "geom", name=sh.name, type="capsule", size=_num(sh.size_m),
+                              fromto=_num(np.concatenate([sh.a_m, sh.b_m])))
+            else:
+                ET.SubElement(body, "geom", name=sh.name, type=sh.kind, pos=_num(sh.center_m), size=_num(sh.size_m))
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode") + "\n"
+
+
+def load_model(rig: Rig, params: MjcfParams = MjcfParams()):
+    """The compiled ``mujoco.MjModel`` of ``rig``."""
+    import mujoco
+
+    return mujoco.MjModel.from_xml_string(build_mjcf(rig, params))
+
+
+def write_mjcf(rig: Rig, path: str | Path, params: MjcfParams = MjcfParams()) -> Path:
+    """Write the rig's MJCF to ``path`` (atomically: a temporary file renamed into place),
+    after checking that MuJoCo compiles it. Returns the path."""
+    import os
+    import tempfile
+
+    import mujoco
+
+    text = build_mjcf(rig, params)
+    mujoco.MjModel.from_xml_string(text)  # refuse to write a model MuJoCo would reject
+    path = Path(path)
+    if path.suffix.lower() != ".xml":
+        raise InputError(f"an MJCF file ends in .xml, got {str(path)!r}")
+    if not path.parent.exists():
+        raise InputError(f"directory {str(path.parent)!r} does not exist")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".xml.tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
