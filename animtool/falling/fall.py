@@ -438,6 +438,7 @@ class _Controller:
         segs = [s for s in rig.joints for _ in range(s.nq)]
         roles = joint_roles(rig, limbs)
         self.cap = np.array([STRENGTH_NM_PER_KG[roles[s.name]] * rig.total_mass() for s in segs])
+        self.is_neck = np.array([roles[s.name] == "neck" for s in segs])
         self.targets = _Targets(rig, limbs, params, q, u)
         self.q_star = self.targets.update(q)[sm.pin_q]
         self.next_update = params.control_period_s
@@ -448,8 +449,12 @@ class _Controller:
         self.body_id = body_id
         self._mujoco = mujoco
 
-    def timeconst(self) -> float:
-        return self.p.yield_timeconst_s if self.phase == "yield" else self.p.reach_timeconst_s
+    def timeconst(self) -> np.ndarray:
+        """Each hinge's time constant [s]: the yield's in that phase, except the neck's, which
+        keeps holding the head off the floor."""
+        if self.phase != "yield":
+            return np.full(len(self.hv), self.p.reach_timeconst_s)
+        return np.where(self.is_neck, self.p.reach_timeconst_s, self.p.yield_timeconst_s)
 
     def inertia(self, d) -> np.ndarray:
         """The inertia each hinge moves [kg m^2]: ``M_jj`` at the current pose."""
@@ -473,7 +478,7 @@ class _Controller:
         T = self.timeconst()
         I = self.inertia(d)
         qd = d.qvel[self.hv]
-        kd = 2.0 * I / T
+        kd = 2.0 * I / self.p.reach_timeconst_s  # the yield lowers the stiffness, not the damping
         self.kd = np.minimum(kd, self.cap / np.maximum(np.abs(qd), 1e-9))
         damp = self.kd * qd
         tau_s = np.clip((I / (T * T)) * (self.q_star - d.qpos[self.hq]), -self.cap + damp, self.cap + damp)

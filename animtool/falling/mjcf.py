@@ -27,21 +27,37 @@ Parameters and their physical reasons (:class:`MjcfParams`):
 * ``timestep_s`` = 1 ms: a 3 m/s impact (the fastest body in Choi et al. 2015) moves a
   shape 3 mm per step, well inside the 1 cm penetration budget, and the contact time
   constant below needs at least two steps (MuJoCo's stability rule ``solref[0] >= 2 dt``).
-* contact ``solref = (5 ms, 1)``: the floor contact is a critically damped spring-damper
-  with time constant 5 ms. A critically damped contact struck at speed v penetrates at most
-  ``v tc / e`` (the maximum of ``v t exp(-t / tc)``): 0.55 cm at 3 m/s, inside 1 cm. Under
-  the body's weight alone it sinks ``g tc^2`` = 0.25 mm. Human tissue over the hip is
-  softer (about 20 ms for the pelvis's effective mass on the trochanter's soft tissue),
-  so impact peak forces here are those of a harder landing: the penetration bound wins.
+* contact ``solref = (3 ms, 1)``: the floor contact is a critically damped spring-damper
+  with time constant 3 ms. A critically damped contact struck at speed v penetrates at most
+  ``v tc / e`` (the maximum of ``v t exp(-t / tc)``): 3.3 mm at 3 m/s and under 1 cm up to
+  9 m/s (a hand swung down while the body tips: the fastest contact point seen in falls of
+  this rig). Under the body's weight alone it sinks ``g tc^2`` = 0.09 mm. Human tissue over
+  the hip is softer (about 20 ms for the pelvis's effective mass on the trochanter's soft
+  tissue), and a contact that stops a body within 1 cm must push harder than tissue that
+  gives 2-4 cm (the work ``F x`` is the same): the peak forces MuJoCo reports are those of
+  this harder landing, several times a person's.
 * contact ``solimp = (0.95, 0.99, 1 mm)``: the constraint's impedance rises from 0.95 to
   0.99 over the first millimetre of penetration, so a resting shape is held nearly rigidly
   (MuJoCo's default 0.9-0.95 lets a resting body creep more).
+* joint ranges: the same ``solref``/``solimp`` as the floor (``solreflimit``): a joint's end
+  of range is a stiff stop (ligament and bone); MuJoCo's default 20 ms stop let a limp limb
+  swing 10-20 deg past its range and give the stored energy back (a limp collapse gained
+  6 J between frames with it, under 1 J with the stiff stop).
 * ``friction`` = the balance model's ``BalanceParams.friction`` (0.8: a rubber sole, skin or
-  clothing on a dry floor, 0.8-1.0), ``condim = 3`` (sliding friction; no torsion or rolling
-  resistance: those are tissue effects the rig does not model).
-* integrator ``implicitfast``: velocity-dependent forces (the controller's damping applied
-  through ``qfrc_applied`` is explicit, but MuJoCo's own damping terms are implicit) stay
-  stable at the 1 ms step.
+  clothing on a dry floor, 0.8-1.0) with ``condim = 6``: besides sliding, the contact resists
+  spinning and rolling with lever arms ``spin_m = roll_m`` = 5 mm: a segment resting on the
+  floor flattens its tissue over a patch of a few centimetres, within which the centre of
+  the normal force can shift, so a lying body does not rock on its rounded shapes the way
+  rigid ellipsoids would. (2 cm levers stiffened the rotational constraints enough for the
+  1 ms step to gain energy; 5 mm keeps the limp collapse under 1 J per frame.)
+* ``cone = elliptic``: the friction cone itself rather than MuJoCo's default pyramid, whose
+  soft rows let a resting body creep at about 1 cm/s; on the elliptic cone it rests below
+  1-3 mm/s.
+* integrator ``implicitfast``: joint damping (the fall controller puts its PD's damping in
+  ``dof_damping``) is integrated implicitly, so it stays stable at the 1 ms step however
+  light the segment (:mod:`animtool.falling.fall`).
+* ``noslip_iterations = 0``: MuJoCo's no-slip pass did not shorten the time to rest here
+  (the elliptic cone already removes the creep) and costs time.
 * ``gravity``: the rig's Pinocchio gravity (9.81 m/s^2 down).
 * ``armature_kgm2`` = 1e-9 on every hinge: the rig's shoulder joints (``y, x, y``) are
   gimbal-singular in the zero configuration (the T-pose, MuJoCo's ``qpos0``, where the first
@@ -77,6 +93,12 @@ class MjcfParams:
     friction: float = 0.8
     integrator: str = "implicitfast"
     armature_kgm2: float = 1e-9
+    noslip_iterations: int = 0
+    condim: int = 6
+    cone: str = "elliptic"
+    impratio: float = 1.0
+    spin_m: float = 0.005
+    roll_m: float = 0.005
 
 
 @dataclass(frozen=True)
@@ -162,11 +184,14 @@ def build_mjcf(rig: Rig, params: MjcfParams = MjcfParams()) -> str:
     root = ET.Element("mujoco", model=rig.name)
     ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", autolimits="true")
     opt = ET.SubElement(root, "option", timestep=_num(params.timestep_s), gravity=_num(g),
-                        integrator=params.integrator)
+                        integrator=params.integrator, noslip_iterations=str(params.noslip_iterations),
+                        cone=params.cone, impratio=_num(params.impratio))
     ET.SubElement(opt, "flag", energy="enable")
     default = ET.SubElement(root, "default")
-    ET.SubElement(default, "geom", contype="1", conaffinity="0", condim="3",
-                  friction=f"{_num(params.friction)} 0.005 0.0001",
+    ET.SubElement(default, "joint", solreflimit=f"{_num(params.contact_timeconst_s)} {_num(params.contact_dampratio)}",
+                  solimplimit=_num(params.solimp))
+    ET.SubElement(default, "geom", contype="1", conaffinity="0", condim=str(params.condim),
+                  friction=f"{_num(params.friction)} {_num(params.spin_m)} {_num(params.roll_m)}",
                   solref=f"{_num(params.contact_timeconst_s)} {_num(params.contact_dampratio)}",
                   solimp=_num(params.solimp), rgba="0.8 0.6 0.5 1")
     world = ET.SubElement(root, "worldbody")

@@ -1,0 +1,331 @@
+"""The fall on MuJoCo: one body for Pinocchio and MuJoCo, the state conventions, the simulated
+fall judged by physics, and the geometric contact judge checked against closed forms and
+against MuJoCo's own collision distances."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+pin = pytest.importorskip("pinocchio")
+
+from animtool.errors import InputError  # noqa: E402
+from animtool.falling.contacts import judge_contacts, lowest_point  # noqa: E402
+from animtool.falling.convert import StateMap  # noqa: E402
+from animtool.falling.fall import find_limbs, frame_times_after, simulate_fall  # noqa: E402
+from animtool.falling.mjcf import MjcfParams, build_mjcf, collision_shapes, load_model, write_mjcf  # noqa: E402
+from animtool.presets import load_preset, resolve_push  # noqa: E402
+from animtool.rig import load_rig  # noqa: E402
+
+TOL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return load_rig("humanoid")
+
+
+@pytest.fixture(scope="module")
+def model(rig):
+    return load_model(rig)
+
+
+def _poses(rig, n_random: int = 6, seed: int = 7):
+    """The rest and standing poses, then random ones: joints uniform in their ranges, the root
+    anywhere within a metre with a uniformly random orientation."""
+    rng = np.random.default_rng(seed)
+    out = [rig.tpose_q, rig.pose_q("standing")]
+    for _ in range(n_random):
+        q = rig.q_from_angles({})
+        q[7:] = rng.uniform(rig.lower_q[7:], rig.upper_q[7:])
+        q[0:3] = rng.uniform(-1, 1, 3)
+        quat = rng.normal(size=4)
+        q[3:7] = quat / np.linalg.norm(quat)
+        out.append(q)
+    return out
+
+
+def _mj(model, sm, q, v=None):
+    d = mujoco.MjData(model)
+    d.qpos[:] = sm.qpos(q)
+    if v is not None:
+        d.qvel[:] = sm.qvel(q, v)
+    mujoco.mj_forward(model, d)
+    return d
+
+
+# ----- one body ------------------------------------------------------------------------
+
+
+def test_mass_com_and_mass_matrix_agree_with_pinocchio(rig, model):
+    sm = StateMap.build(rig, model)
+    data = rig.model.createData()
+    armature = np.zeros(rig.nv)
+    armature[sm.mj_v] = MjcfParams().armature_kgm2
+    assert abs(mujoco.mj_getTotalmass(model) - rig.total_mass()) < TOL
+    for q in _poses(rig):
+        d = _mj(model, sm, q)
+        root = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, rig.root.name)
+        assert np.abs(d.subtree_com[root] - pin.centerOfMass(rig.model, data, q)).max() < TOL
+        M_mj = np.zeros((rig.nv, rig.nv))
+        mujoco.mj_fullM(model, d, M_mj)
+        M_mj -= np.diag(armature)
+        M_pin = pin.crba(rig.model, data, q)
+        M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
+        assert np.abs(sm.mass_matrix_to_pinocchio(q, M_mj) - M_pin).max() < TOL
+
+
+def test_body_placements_and_joint_ranges_agree(rig, model):
+    sm = StateMap.build(rig, model)
+    data = rig.model.createData()
+    for q in _poses(rig, n_random=3, seed=3):
+        d = _mj(model, sm, q)
+        pin.framesForwardKinematics(rig.model, data, q)
+        for s in rig.segments:
+            b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, s.name)
+            M = data.oMf[rig.frame_id(s.name)]
+            assert np.abs(d.xpos[b] - M.translation).max() < 1e-9
+            assert np.abs(d.xmat[b].reshape(3, 3) - M.rotation).max() < 1e-9
+    lo = model.jnt_range[:, 0]
+    hi = model.jnt_range[:, 1]
+    for s in rig.joints:
+        for i in range(s.nq):
+            j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{s.name}_{i}")
+            assert model.jnt_limited[j]
+            assert lo[j] == pytest.approx(s.lower_rad[i], abs=1e-12)
+            assert hi[j] == pytest.approx(s.upper_rad[i], abs=1e-12)
+
+
+def test_state_round_trip_and_the_velocity_convention(rig, model):
+    """(q, v) -> (qpos, qvel) -> (q, v) is exact; the converted velocity moves every body the
+    same in both (frame velocities) and carries the same kinetic energy."""
+    sm = StateMap.build(rig, model)
+    rng = np.random.default_rng(11)
+    data = rig.model.createData()
+    for q in _poses(rig, n_random=4, seed=5):
+        v = rng.normal(size=rig.nv)
+        q2, v2 = sm.to_pinocchio(*sm.to_mujoco(q, v))
+        assert np.abs(q2 - q).max() < 1e-12 and np.abs(v2 - v).max() < 1e-12
+        d = _mj(model, sm, q, v)
+        pin.forwardKinematics(rig.model, data, q, v)
+        pin.updateFramePlacements(rig.model, data)
+        res = np.zeros(6)
+        for s in rig.segments:
+            b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, s.name)
+            mujoco.mj_objectVelocity(model, d, mujoco.mjtObj.mjOBJ_XBODY, b, res, 0)  # at the body origin, world
+            vf = pin.getFrameVelocity(rig.model, data, rig.frame_id(s.name), pin.LOCAL_WORLD_ALIGNED)
+            assert np.abs(res[3:] - vf.linear).max() < 1e-9
+            assert np.abs(res[:3] - vf.angular).max() < 1e-9
+        M = pin.crba(rig.model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        arm = MjcfParams().armature_kgm2 * float(np.sum(d.qvel[sm.mj_v] ** 2))
+        assert d.energy[1] - 0.5 * arm == pytest.approx(0.5 * v @ M @ v, rel=1e-9)
+
+
+def test_feet_stand_on_the_floor_as_in_the_rig(rig, model):
+    """The foot boxes span each sole outline and their lowest points sit at z = 0 in the
+    standing pose (the rig puts the soles on the floor there)."""
+    shapes = {s.body: s for s in collision_shapes(rig) if s.body in {f.name for f in rig.feet}}
+    data = rig.model.createData()
+    q = rig.pose_q("standing")
+    pin.framesForwardKinematics(rig.model, data, q)
+    for f in rig.feet:
+        box = shapes[f.name]
+        lo, hi = box.center_m - box.size_m, box.center_m + box.size_m
+        assert lo[2] == pytest.approx(f.sole_z_m, abs=1e-12)
+        assert np.all(f.sole_m >= lo[:2] - 1e-12) and np.all(f.sole_m <= hi[:2] + 1e-12)
+        M = data.oMf[rig.frame_id(f.name)]
+        assert lowest_point(box, M.rotation, M.translation)[2] == pytest.approx(0.0, abs=1e-6)
+    sm = StateMap.build(rig, model)
+    d = _mj(model, sm, q)
+    assert d.ncon >= 8  # four corners per foot box
+    assert float(np.min(d.contact.dist[:d.ncon])) > -1e-6
+
+
+def test_write_mjcf_is_read_back_by_mujoco(rig, tmp_path):
+    out = write_mjcf(rig, tmp_path / "humanoid.xml")
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert m.nq == rig.nq and m.nv == rig.nv and m.nbody == len(rig.segments) + 1
+    assert list(tmp_path.iterdir()) == [out]  # nothing half-written left behind
+    with pytest.raises(InputError):
+        write_mjcf(rig, tmp_path / "humanoid.txt")
+    with pytest.raises(InputError):
+        write_mjcf(rig, tmp_path / "missing" / "humanoid.xml")
+    with pytest.raises(InputError):
+        build_mjcf(rig, MjcfParams(timestep_s=0.002, contact_timeconst_s=0.003))
+
+
+def test_limbs_are_found_from_the_tree(rig):
+    limbs = find_limbs(rig)
+    assert limbs.head.name == "Head"
+    assert sorted(a.hand.name for a in limbs.arms) == ["LeftHand", "RightHand"]
+    assert sorted(k.name for k in limbs.knees) == ["LeftLeg", "RightLeg"]
+    for a in limbs.arms:
+        assert [s.name for s in a.chain] == [a.hand.name.replace("Hand", "Arm"), a.hand.name.replace("Hand", "ForeArm")]
+
+
+# ----- the contact judge ---------------------------------------------------------------
+
+
+def test_lowest_points_match_dense_samples_of_the_shapes(rig):
+    """The closed-form lowest point of every shape against the lowest vertex of its mesh
+    (trimesh, dense), at random orientations."""
+    import trimesh
+
+    rng = np.random.default_rng(2)
+    for sh in collision_shapes(rig):
+        if sh.kind == "capsule":
+            mesh = trimesh.creation.capsule(height=float(np.linalg.norm(sh.b_m - sh.a_m)), radius=float(sh.size_m[0]),
+                                            count=[64, 64])
+            ax = (sh.b_m - sh.a_m) / np.linalg.norm(sh.b_m - sh.a_m)
+            T = np.eye(4)
+            T[:3, :3] = trimesh.geometry.align_vectors([0, 0, 1], ax)[:3, :3]
+            T[:3, 3] = (sh.a_m + sh.b_m) / 2
+            mesh.apply_transform(T)
+        elif sh.kind == "ellipsoid":
+            mesh = trimesh.creation.icosphere(subdivisions=5)
+            mesh.apply_scale(sh.size_m)
+            mesh.apply_translation(sh.center_m)
+        else:
+            mesh = trimesh.creation.box(extents=2 * sh.size_m)
+            mesh.apply_translation(sh.center_m)
+        for _ in range(3):
+            R = pin.Quaternion(*rng.normal(size=4)).normalized().toRotationMatrix()
+            p = rng.normal(size=3)
+            z_mesh = float((mesh.vertices @ R.T + p)[:, 2].min())
+            z = lowest_point(sh, R, p)[2]
+            assert z <= z_mesh + 1e-9 and z == pytest.approx(z_mesh, abs=2e-4)
+
+
+def test_judge_reports_penetration_and_sliding(rig):
+    q = rig.pose_q("standing")
+    frames = np.repeat(q[None, :], 9, axis=0)
+    frames[:, 2] -= 0.02  # 2 cm into the floor
+    frames[:, 0] += np.arange(9) * 0.01  # sliding 1 cm per frame: 0.3 m/s at 30 fps
+    j = judge_contacts(rig, frames, 30.0)
+    for f in rig.feet:
+        b = j.body(f.name)
+        assert b.max_penetration_m == pytest.approx(0.02, abs=1e-6)
+        assert b.touching.all()
+        assert b.max_slip_mps == pytest.approx(0.3, abs=1e-6)
+        assert b.sliding_frames == 7  # loaded: the two end frames lack a neighbour
+    assert j.body("Head").max_penetration_m == 0 and not j.body("Head").touching.any()
+    still = judge_contacts(rig, np.repeat(q[None, :], 5, axis=0), 30.0)
+    assert still.max_penetration_m < 1e-6 and still.max_slip_mps < 1e-9
+    assert set(still.touch_order()) == {f.name for f in rig.feet}
+
+
+# ----- the fall --------------------------------------------------------------------------
+
+
+def _pushed_fall(rig, preset="push-right-120Ns", controller=True, until_s=3.0):
+    """A standing body pushed by the preset's push from t = 0 (no step: it falls; the hands
+    land at 0.5 s, and the clip gives it 2.5 s more)."""
+    q = rig.pose_q("standing")
+    push = resolve_push(load_preset(preset), rig, q, start_s=0.0)
+    return simulate_fall(rig, 0.0, q, np.zeros(rig.nv), push=push, until_s=until_s, fps=30.0,
+                         controller=controller)
+
+
+@pytest.fixture(scope="module")
+def side_fall(rig):
+    return _pushed_fall(rig)
+
+
+def test_frame_times_follow_the_clip_convention():
+    t = frame_times_after(0.6458, 1.0, 30.0)
+    assert t[0] == pytest.approx(20 / 30) and t[-1] == pytest.approx(1.0) and len(t) == 11
+    assert frame_times_after(20 / 30, 1.0, 30.0)[0] == pytest.approx(21 / 30)  # the frame at t_s is not repeated
+
+
+def test_a_pushed_body_falls_protects_itself_and_comes_to_rest(rig, side_fall):
+    seg = side_fall
+    assert seg.frames == len(frame_times_after(0.0, 3.0, 30.0)) and seg.q.shape == (seg.frames, rig.nq)
+    assert np.all(np.isfinite(seg.q))
+    json.dumps(seg.report(), allow_nan=False)
+    assert seg.fall_time_s is not None and seg.status == "at_rest"
+    first = {i.body: i for i in seg.first_impacts()}
+    hands = [first[b].time_s for b in first if "Hand" in b or "ForeArm" in b]
+    assert "Hips" in first and hands and min(hands) < first["Hips"].time_s
+    if "Head" in first:
+        assert first["Head"].speed_mps < 3.0
+    assert seg.max_speed_mps[-1] < 0.01
+    assert seg.max_penetration_m < 0.01
+    # the independent judge on the frames: no body 1 cm into the floor
+    assert judge_contacts(rig, seg.q, 30.0).max_penetration_m < 0.01
+    for name, tau in seg.peak_torque_Nm.items():
+        assert tau <= 3.0 * rig.total_mass() + 1e-6, name
+
+
+def test_the_judge_agrees_with_mujoco_collision_distances(rig, side_fall):
+    """Each body's lowest point from the frames' geometry against MuJoCo's distance to the
+    floor (mj_geomDistance) at the same frames."""
+    m = load_model(rig)
+    sm = StateMap.build(rig, m)
+    j = judge_contacts(rig, side_fall.q, 30.0)
+    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    fromto = np.zeros(6)
+    for k in range(0, side_fall.frames, 7):
+        d = _mj(m, sm, side_fall.q[k])
+        for b in j.bodies:
+            bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b.body)
+            geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == bid]
+            dist = min(mujoco.mj_geomDistance(m, d, g, floor, 1.0, fromto) for g in geoms)
+            if dist < 0.5:
+                assert dist == pytest.approx(b.lowest_z_m[k], abs=1e-3), (b.body, k)
+
+
+def test_no_energy_is_gained_without_actuation(rig):
+    """Controller off, no push. In the air (tumbling, limbs swinging) kinetic plus potential
+    energy never rises; a standing body that topples and collapses on the floor never gains
+    more than 1 J between frames (0.16 % of its 620 J above the floor: the soft contacts and
+    joint stops hold a little elastic energy the sum does not count, and give it back)."""
+    q = rig.pose_q("standing")
+    q[2] += 3.0
+    rng = np.random.default_rng(1)
+    v = np.zeros(rig.nv)
+    v[:6] = [0.5, 0.2, 2.0, 1.0, -2.0, 0.5]
+    v[6:] = rng.normal(scale=0.3, size=rig.nv - 6)
+    air = simulate_fall(rig, 0.0, q, v, push=None, until_s=0.5, fps=60.0, controller=False)
+    assert air.fall_time_s is None and not air.impacts
+    assert np.max(np.diff(air.kinetic_J + air.potential_J)) <= 1e-9
+    q = rig.pose_q("standing")
+    v = np.zeros(rig.nv)
+    v[0] = 0.3  # a small forward sway so it topples
+    seg = simulate_fall(rig, 0.0, q, v, push=None, until_s=1.5, fps=60.0, controller=False)
+    E = seg.kinetic_J + seg.potential_J
+    assert np.max(np.diff(E)) < 1.0
+    assert E[-1] < E[0] - 100.0  # the collapse dissipates most of the ~0.5 m drop of a 65 kg CoM
+
+
+def test_the_controller_lowers_the_head_impact(rig, side_fall):
+    limp = _pushed_fall(rig, controller=False)
+    ctl = {i.body: i.speed_mps for i in side_fall.first_impacts()}
+    off = {i.body: i.speed_mps for i in limp.first_impacts()}
+    assert "Head" in off
+    assert ctl.get("Head", 0.0) < off["Head"]
+
+
+def test_mirrored_pushes_fall_mirrored(rig, side_fall):
+    left = _pushed_fall(rig, "push-left-120Ns")
+    swap = {n: n.replace("Left", "#").replace("Right", "Left").replace("#", "Right") for n in rig.segment_names}
+    a = [(swap[i.body], i.time_s) for i in side_fall.first_impacts()[:4]]
+    b = [(i.body, i.time_s) for i in left.first_impacts()[:4]]
+    assert [x for x, _ in a] == [x for x, _ in b]
+    assert np.allclose([t for _, t in a], [t for _, t in b], atol=0.01)
+
+
+def test_bad_fall_input_is_one_clear_error(rig):
+    q = rig.pose_q("standing")
+    with pytest.raises(InputError):
+        simulate_fall(rig, 0.0, q[:-1], np.zeros(rig.nv), push=None, until_s=1.0, fps=30.0)
+    with pytest.raises(InputError):
+        simulate_fall(rig, 1.0, q, np.zeros(rig.nv), push=None, until_s=1.0, fps=30.0)
+    with pytest.raises(InputError):
+        simulate_fall(rig, 0.0, q, np.full(rig.nv, math.nan), push=None, until_s=1.0, fps=30.0)
+    with pytest.raises(InputError):
+        simulate_fall(rig, 0.0, q, np.zeros(rig.nv), push=None, until_s=1.0, fps=30.0, direction_xy=(0, 0))
