@@ -159,6 +159,19 @@ def test_write_mjcf_is_read_back_by_mujoco(rig, tmp_path):
         build_mjcf(rig, MjcfParams(timestep_s=0.002, contact_timeconst_s=0.003))
 
 
+def test_mjcf_command_writes_the_model_or_says_why_not(tmp_path, capsys):
+    from animtool.falling.__main__ import main
+
+    out = tmp_path / "tall.xml"
+    assert main(["-o", str(out), "--height", "1.9"]) == 0
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert mujoco.mj_getTotalmass(m) == pytest.approx(65.0)
+    assert main(["-o", str(tmp_path / "x.xml"), "--rig", "nosuch"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("animtool: error: unknown rig") and "Traceback" not in "".join(err)
+    assert not (tmp_path / "x.xml").exists()
+
+
 def test_limbs_are_found_from_the_tree(rig):
     limbs = find_limbs(rig)
     assert limbs.head.name == "Head"

@@ -13,61 +13,77 @@ catchFall; ragdolls blended toward a pose): joint torques ``tau_j = kp_j (q*_j -
 on every hinge (the root is unactuated), each joint a critically damped second-order system
 of time constant ``T``: ``kp_j = M_jj / T^2``, ``kd_j = 2 M_jj / T``, with ``M_jj`` the
 joint-space mass matrix's diagonal at the current pose (the inertia of everything beyond
-the joint about its axis), so gains follow the segment masses and the pose. The targets
-``q*`` (recomputed every ``control_period_s``):
+the joint about its axis), so gains follow the segment masses and the pose. Every torque
+stays within the joint's strength (:data:`STRENGTH_NM_PER_KG`, times the body mass): where
+``kd |qd|`` alone would exceed it the damping coefficient is lowered to the strength over
+``|qd|``, and the stiffness torque is clipped so the sum stays within it. The damping half
+goes into MuJoCo's joint damping (``dof_damping``, set every step), which the
+``implicitfast`` integrator integrates implicitly: an explicit ``kd`` is unstable where a
+joint's effective inertia (``1 / (M^-1)_jj``) is far below ``M_jj``, as near a ball joint's
+gimbal alignment. The stiffness half is a joint torque (``qfrc_applied``).
+
+The targets ``q*`` (recomputed every ``control_period_s``), from the fall direction ``u``:
 
 * arms: each wrist reaches along the line from its shoulder to the floor point where that
-  shoulder would land if the body fell as a rigid stick about the feet (the point the fall
-  radius away from the feet in the fall direction), a ``reach_fraction`` of the arm's
-  length out: hands forward and down in a forward fall, sideways and down in a sideways
-  one, the direction steepening as the body tips so the arm meets the floor roughly
-  perpendicular to the trunk. Solved by damped least squares on the shoulder and elbow
-  hinges, within their ranges;
+  shoulder would land if the body fell as a rigid stick about the feet (the fall radius
+  away from the feet along ``u``), ``reach_fraction`` of the arm's length out: hands forward
+  and down in a forward fall, sideways and down in a sideways one, the direction steepening
+  as the body tips so the arm meets the floor roughly perpendicular to the trunk. Solved by
+  damped least squares on the shoulder and elbow hinges, within their ranges;
+* trunk: tilted ``trunk_tilt_deg`` away from the fall relative to the pelvis (flexed forward
+  in a backward fall, as in the squat response of Robinovitch et al. 2004), so the pelvis,
+  not the back, lands first;
 * head: tilted ``head_tilt_deg`` away from the fall relative to the trunk (chin tucked in a
   backward fall, face lifted in a forward fall, bent away in a sideways one), so the head
   is the last body to come down;
-* knees: flexed to ``knee_flex_deg``, so the pelvis comes down over the feet instead of
-  falling from the standing height;
+* legs: knees flexed to ``knee_flex_deg`` and hips to ``hip_flex_deg`` (the side of each
+  hinge's larger range): a squat, so the pelvis comes down over the feet instead of falling
+  from the standing height;
 * every other joint holds its angle at the fall.
 
-Three phases: ``reach`` from the fall's start; ``yield`` from the first impact of any body
-but a foot (``fall_time_s``): the targets freeze and the time constant becomes
-``yield_timeconst_s``, so the joints give under the landing (stiffness ``(T / T_y)^2`` of the
-reach's) and its energy goes into the joints' damping and the floor's friction; ``hold`` once
-the landing is absorbed (the fastest segment CoM slower than ``settle_speed_mps``, or
-``settle_after_yield_s`` after the impact): the targets become the pose the body lies in and
-the reach's time constant returns (the person stops moving), so the body comes to rest
-instead of a relaxed limb slowly toppling over.
+Three phases:
 
-The damping half of each joint's PD goes into MuJoCo's joint damping (``dof_damping``, set
-every step from the current ``M_jj``), which the ``implicitfast`` integrator integrates
-implicitly: an explicit ``kd`` is unstable where a joint's effective inertia (the inverse of
-``(M^-1)_jj``) is far below ``M_jj``, as near a ball joint's gimbal alignment. The
-stiffness half is a joint torque (``qfrc_applied``).
+* ``reach`` from the fall's start;
+* ``yield`` from the first landing of any body but a foot (``fall_time_s``): the targets
+  freeze and the stiffness of the legs and trunk drops to ``(T / T_y)^2`` of the reach's
+  (``yield_timeconst_s``), their damping kept: they give under the landing and its energy
+  goes into the damping and the floor's friction. The arms and the neck (``braced_roles``)
+  keep the reach's gains: they brace, giving only where the load exceeds their strength
+  (the cap above), as muscles stretched under load do, so the arms slow the trunk and the
+  neck keeps the head off the floor;
+* ``hold`` once the landing is absorbed (the fastest segment CoM slower than
+  ``settle_speed_mps``, or ``settle_after_yield_s`` after the landing): the targets become
+  the pose the body lies in and the reach's gains return (the person stops moving), so the
+  body comes to rest instead of a relaxed limb slowly toppling over.
 
 Parameters (:class:`FallParams`) and their reasons:
 
 * ``reach_timeconst_s`` = 0.08 s: a critically damped joint reaches 95 % of a step in its
   target in 4.74 T = 0.38 s, two thirds of the 583 ms from the start of the descent to the
   pelvis impact in Choi et al. 2015, so the arms are out before the body lands.
-* ``yield_timeconst_s`` = 0.25 s: after impact the stiffness drops by (0.25 / 0.08)^2 = 10x
-  (the joints give under the landing); a critically damped joint's remaining motion
-  ``(1 + t / T) exp(-t / T)`` falls below 1 % in 6.6 T = 1.65 s, inside the 2 s after the
-  fall a clip gives the body to come to rest.
+* ``yield_timeconst_s`` = 0.25 s: the yielding joints' stiffness drops by
+  (0.25 / 0.08)^2 = 10x at the landing; with the damping kept (damping ratio 3.1) they give
+  way slowly instead of springing back.
 * ``control_period_s`` = 10 ms: targets follow the body's tipping (a fall takes about
   0.6 s) at a rate well above the 0.08 s time constant.
 * ``head_tilt_deg`` = 40: within the rig's 45 deg neck flexion/extension and lateral bend.
-* ``knee_flex_deg`` = 60: a deep squat's start, well inside the knee's 0-140 deg.
-* ``reach_fraction`` = 0.95: the elbow stays slightly bent (18 deg for equal upper and lower
+* ``trunk_tilt_deg`` = 30: within the lumbar range (25 deg extension, 35 deg lateral bend,
+  80 deg flexion), a clear lean without reaching a stop.
+* ``knee_flex_deg`` = ``hip_flex_deg`` = 60: a squat's start with the trunk over the feet
+  (equal hip and knee flexion keep the thigh's and shank's tilts balanced), well inside the
+  knee's 0-140 and the hip's 0-120 deg of flexion.
+* ``reach_fraction`` = 0.95: the elbow stays slightly bent (36 deg for equal upper and lower
   arm lengths), so the arm can give at the landing instead of locking straight.
 * ``rest_speed_mps`` = 0.01: the body is still when no segment's CoM moves faster than 1 cm/s.
 * ``settle_speed_mps`` = 0.1: the landing is over when no segment moves faster than
   10 cm/s, a tenth of the slowest impact speed in Choi et al. 2015's figures (about 1 m/s and
-  more); ``settle_after_yield_s`` = 1 s (4 T_y: a critically damped joint has done 91 % of its
-  motion) bounds the yield when a limb keeps sliding.
+  more); ``settle_after_yield_s`` = 1 s (4 T_y) bounds the yield when a limb keeps sliding.
 * ``separation_s`` = 0.05 s: a body counts as landing again (a new impact) only after 50 ms
   off the floor; shorter gaps are the contact solver's chatter while a shape rolls or
-  settles (a 5 ms contact time constant, ten of them).
+  settles (more than ten contact time constants of 3 ms).
+* ``ik_iterations`` = 3 per control period, ``ik_damping_m`` = 2 cm: the targets are refined
+  a little every 10 ms (warm-started from the last), and a step near a straight arm stays
+  bounded.
 * ``direction_xy`` (argument): the fall direction; default the horizontal CoM velocity at
   the fall (the direction the body is going), else the push's direction, else the rig's
   forward axis.
@@ -107,6 +123,7 @@ class FallParams:
     reach_fraction: float = 0.95
     rest_speed_mps: float = 0.01
     settle_speed_mps: float = 0.1
+    braced_roles: tuple[str, ...] = ("neck", "shoulder", "elbow", "wrist")
     settle_after_yield_s: float = 1.0
     separation_s: float = 0.05
     ik_iterations: int = 3
@@ -118,12 +135,15 @@ class FallParams:
 @dataclass(frozen=True)
 class Impact:
     """A body landing on the floor: ``speed_mps`` its contact point's downward speed just
-    before, ``peak_force_N`` the largest normal force on it until it leaves the floor."""
+    before, ``peak_force_N`` the largest normal force on it until it leaves the floor (summed
+    over its contact points, per step)."""
 
     body: str
     time_s: float
     speed_mps: float
     peak_force_N: float
+    point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Where it first touched, in the body's frame [m]."""
 
 
 @dataclass(frozen=True)
@@ -195,7 +215,7 @@ class FallSegment:
             "direction_xy": [float(x) for x in self.direction_xy],
             "controller": self.controller,
             "impacts": [{"body": i.body, "time_s": i.time_s, "speed_mps": i.speed_mps,
-                         "peak_force_N": i.peak_force_N} for i in self.impacts],
+                         "peak_force_N": i.peak_force_N, "point_m": list(i.point_m)} for i in self.impacts],
             "peak_torque_Nm": dict(self.peak_torque_Nm),
         }
 
@@ -438,7 +458,7 @@ class _Controller:
         segs = [s for s in rig.joints for _ in range(s.nq)]
         roles = joint_roles(rig, limbs)
         self.cap = np.array([STRENGTH_NM_PER_KG[roles[s.name]] * rig.total_mass() for s in segs])
-        self.is_neck = np.array([roles[s.name] == "neck" for s in segs])
+        self.braced = np.array([roles[s.name] in params.braced_roles for s in segs])
         self.targets = _Targets(rig, limbs, params, q, u)
         self.q_star = self.targets.update(q)[sm.pin_q]
         self.next_update = params.control_period_s
@@ -450,11 +470,11 @@ class _Controller:
         self._mujoco = mujoco
 
     def timeconst(self) -> np.ndarray:
-        """Each hinge's time constant [s]: the yield's in that phase, except the neck's, which
-        keeps holding the head off the floor."""
+        """Each hinge's time constant [s]: the yield's in that phase, except the braced joints'
+        (``braced_roles``), which keep the reach's."""
         if self.phase != "yield":
             return np.full(len(self.hv), self.p.reach_timeconst_s)
-        return np.where(self.is_neck, self.p.reach_timeconst_s, self.p.yield_timeconst_s)
+        return np.where(self.braced, self.p.reach_timeconst_s, self.p.yield_timeconst_s)
 
     def inertia(self, d) -> np.ndarray:
         """The inertia each hinge moves [kg m^2]: ``M_jj`` at the current pose."""
@@ -605,8 +625,10 @@ def simulate_fall(rig: Rig, t_s: float, q: np.ndarray, v: np.ndarray, *, push, u
                     mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, int(body_id[c]), tmp6, 0)
                     r = d.contact.pos[i] - d.xipos[body_id[c]]
                     vp = tmp6[3:] + np.cross(tmp6[:3], r)
+                    R = d.xmat[body_id[c]].reshape(3, 3)
+                    local = R.T @ (d.contact.pos[i] - d.xpos[body_id[c]])
                     open_impact[c] = {"body": names[c], "time_s": float(t), "speed_mps": max(0.0, float(-vp[2])),
-                                      "peak_force_N": 0.0}
+                                      "peak_force_N": 0.0, "point_m": tuple(float(x) for x in local)}
                     if fall_time is None and c not in foot_cols:
                         fall_time = float(t)
                 last_touch[touching] = t

@@ -147,7 +147,7 @@ def collision_shapes(rig: Rig) -> tuple[CollisionShape, ...]:
             out.append(CollisionShape(seg.name, f"{seg.name}_sole", "box", c, h))
             continue
         for k, sh in enumerate(seg.shapes):
-            name = f"{seg.name}_{k}"
+            name = f"{seg.name}_shape{k}"
             p = sh.params
             if sh.kind == "capsule":
                 a, b = np.asarray(p["a"], float), np.asarray(p["b"], float)
@@ -165,8 +165,8 @@ def collision_shapes(rig: Rig) -> tuple[CollisionShape, ...]:
 
 
 def _num(x) -> str:
-    """Numbers written with 17 significant digits: the model round-trips exactly."""
-    return " ".join(f"{float(v):.17g}" for v in np.atleast_1d(np.asarray(x, dtype=float)))
+    """Numbers written as Python's shortest round-trip repr: the model reads back exactly."""
+    return " ".join(repr(float(v)) for v in np.atleast_1d(np.asarray(x, dtype=float)))
 
 
 def _inertia(rig: Rig, seg: Segment) -> tuple[float, np.ndarray, np.ndarray]:
