@@ -255,15 +255,22 @@ def test_frame_times_follow_the_clip_convention():
     assert frame_times_after(20 / 30, 1.0, 30.0)[0] == pytest.approx(21 / 30)  # the frame at t_s is not repeated
 
 
-def test_a_pushed_body_falls_protects_itself_and_comes_to_rest(rig, side_fall):
-    seg = side_fall
+@pytest.fixture(scope="module")
+def forward_fall(rig):
+    return _pushed_fall(rig, "push-behind-120Ns")
+
+
+@pytest.mark.parametrize("which", ["side_fall", "forward_fall"])
+def test_a_pushed_body_falls_protects_itself_and_comes_to_rest(rig, which, request):
+    seg = request.getfixturevalue(which)
     assert seg.frames == len(frame_times_after(0.0, 3.0, 30.0)) and seg.q.shape == (seg.frames, rig.nq)
     assert np.all(np.isfinite(seg.q))
     json.dumps(seg.report(), allow_nan=False)
     assert seg.fall_time_s is not None and seg.status == "at_rest"
-    first = {i.body: i for i in seg.first_impacts()}
-    hands = [first[b].time_s for b in first if "Hand" in b or "ForeArm" in b]
-    assert "Hips" in first and hands and min(hands) < first["Hips"].time_s
+    feet = {f.name for f in rig.feet}
+    landings = [i for i in seg.first_impacts() if i.body not in feet]
+    assert "Hand" in landings[0].body or "ForeArm" in landings[0].body  # an arm stops the fall first
+    first = {i.body: i for i in landings}
     if "Head" in first:
         assert first["Head"].speed_mps < 3.0
     assert seg.max_speed_mps[-1] < 0.01
@@ -332,8 +339,23 @@ def test_mirrored_pushes_fall_mirrored(rig, side_fall):
     assert np.allclose([t for _, t in a], [t for _, t in b], atol=0.01)
 
 
+def test_the_floor_has_the_balance_model_friction(rig):
+    from animtool.balance.params import BalanceParams
+
+    m = load_model(rig)
+    floor_pairs = m.geom_friction[[g for g in range(m.ngeom) if m.geom_bodyid[g] > 0], 0]
+    assert np.all(floor_pairs == BalanceParams().friction)
+    m2 = load_model(rig, MjcfParams(friction=0.5))
+    assert np.all(m2.geom_friction[[g for g in range(m2.ngeom) if m2.geom_bodyid[g] > 0], 0] == 0.5)
+
+
 def test_bad_fall_input_is_one_clear_error(rig):
     q = rig.pose_q("standing")
+    push = resolve_push(load_preset("push-right-120Ns"), rig, q, start_s=0.0)
+    from dataclasses import replace
+
+    with pytest.raises(InputError, match="not a body"):
+        simulate_fall(rig, 0.0, q, np.zeros(rig.nv), push=replace(push, body="Tail"), until_s=1.0, fps=30.0)
     with pytest.raises(InputError):
         simulate_fall(rig, 0.0, q[:-1], np.zeros(rig.nv), push=None, until_s=1.0, fps=30.0)
     with pytest.raises(InputError):

@@ -550,6 +550,11 @@ def simulate_fall(rig: Rig, t_s: float, q: np.ndarray, v: np.ndarray, *, push, u
         raise InputError(f"fall state must have q ({rig.nq},) and v ({rig.nv},), got {q.shape} and {v.shape}")
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
         raise InputError("fall state holds NaN or inf")
+    if push is not None and push.body not in rig.segment_names:
+        raise InputError(f"push.body {push.body!r} is not a body of rig {rig.name!r}; bodies: "
+                         f"{', '.join(rig.segment_names)}")
+    if not (math.isfinite(fps) and fps > 0):
+        raise InputError(f"fps must be a positive number, got {fps}")
     if not until_s > t_s:
         raise InputError(f"until_s ({until_s}) must be after the fall's start t_s ({t_s})")
     if direction_xy is None:

@@ -75,8 +75,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..balance.params import BalanceParams
 from ..errors import InputError
 from ..rig import Rig, Segment, signed_axis
+
+_BALANCE_FRICTION = BalanceParams().friction
+"""The balance model's floor friction coefficient (the default; a preset's own goes in
+``MjcfParams(friction=preset.balance.friction)``)."""
 
 FLOOR_NAME = "floor"
 ROOT_JOINT = "root"
@@ -90,7 +95,7 @@ class MjcfParams:
     contact_timeconst_s: float = 0.003
     contact_dampratio: float = 1.0
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
-    friction: float = 0.8
+    friction: float = _BALANCE_FRICTION
     integrator: str = "implicitfast"
     armature_kgm2: float = 1e-9
     noslip_iterations: int = 0
