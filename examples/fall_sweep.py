@@ -164,17 +164,27 @@ def run_fall(name: str, cache: Path) -> dict | None:
 
 
 def table(rows: list[dict]) -> str:
-    out = [f"{'push':>11} {'kind':>8} {'t0 s':>5} {'rest-t0':>7} {'pen mm':>11} {'wall s':>6}  first impacts (body t s / v m/s)"]
+    out = [f"{'push':>11} {'kind':>8} {'t0 s':>5} {'rest-t0':>7} {'rest-land':>9} {'pen mm':>11} {'wall s':>6}  "
+           "first impacts (body t s / v m/s)"]
     for r in rows:
         if r["outcome"] != "fell":
             out.append(f"{r['direction_deg']:>4} deg {r['force_N']:>4.0f}N  {r['outcome']} (no fall)")
             continue
         rest = "moving" if r["rest_after_start_s"] is None else f"{r['rest_after_start_s']:.2f}"
+        land = "moving" if r["rest_time_s"] is None else f"{r['rest_time_s'] - r['fall_time_s']:.2f}"
         hits = ", ".join(f"{b} {t:.2f}/{s:.1f}" for b, t, s, _ in r["order"][:6])
         out.append(f"{r['direction_deg']:>4} deg {r['force_N']:>4.0f}N {r['kind']:>8} {r['t_start_s']:5.2f} {rest:>7} "
-                   f"{1000 * r['max_penetration_mujoco_m']:5.1f}/{1000 * r['max_penetration_frames_m']:4.1f} "
+                   f"{land:>9} {1000 * r['max_penetration_mujoco_m']:5.1f}/{1000 * r['max_penetration_frames_m']:4.1f} "
                    f"{r['sim_wall_s']:6.2f}  {hits}")
     return "\n".join(out)
+
+
+def rest_within(r: dict, since: str, s: float) -> bool:
+    """At rest within ``s`` seconds of the fall's start (``start``) or of the first landing."""
+    if r["rest_time_s"] is None:
+        return False
+    t0 = r["t_start_s"] if since == "start" else r["fall_time_s"]
+    return r["rest_time_s"] - t0 <= s
 
 
 def summary(rows: list[dict]) -> dict:
@@ -198,7 +208,8 @@ def summary(rows: list[dict]) -> dict:
                                       "head": mean("head_speed_mps")},
         "mean_descent_to_pelvis_s": mean("descent_to_pelvis_s"),
         "choi_2015": CHOI_2015,
-        "at_rest_within_2s_of_start": f"{sum(1 for r in fell if r['rest_after_start_s'] is not None and r['rest_after_start_s'] <= 2.0)}/{len(fell)}",
+        "at_rest_within_2s_of_start": f"{sum(rest_within(r, 'start', 2.0) for r in fell)}/{len(fell)}",
+        "at_rest_within_2s_of_landing": f"{sum(rest_within(r, 'landing', 2.0) for r in fell)}/{len(fell)}",
         "at_rest_by_the_end": f"{sum(r['status'] == 'at_rest' for r in fell)}/{len(fell)}",
         "max_penetration_mm": round(1000 * max((r["max_penetration_mujoco_m"] for r in fell), default=0.0), 2),
         "sim_wall_s_per_s": round(float(np.mean([r["sim_wall_s"] / r["sim_s"] for r in fell])), 3) if fell else None,

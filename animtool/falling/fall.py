@@ -225,7 +225,9 @@ class FallSegment:
 
 
 @dataclass(frozen=True)
-class _Arm:
+class Arm:
+    """One arm: its reaching chain (shoulder to elbow), the hand it places, its reach [m]."""
+
     shoulder: Segment  # the first segment of the chain (its joint origin is the shoulder)
     chain: tuple[Segment, ...]  # segments whose hinges reach (shoulder .. elbow)
     hand: Segment  # its frame origin (the wrist) is placed
@@ -233,8 +235,10 @@ class _Arm:
 
 
 @dataclass(frozen=True)
-class _Limbs:
-    arms: tuple[_Arm, ...]
+class Limbs:
+    """The rig's limbs as the controller uses them (:func:`find_limbs`); lengths in metres."""
+
+    arms: tuple[Arm, ...]
     head: Segment | None
     head_base: Segment | None  # the segment the head hangs from (its trunk)
     head_length_m: float
@@ -260,7 +264,7 @@ def _ancestors(rig: Rig, name: str) -> list[str]:
     return out
 
 
-def find_limbs(rig: Rig) -> _Limbs:
+def find_limbs(rig: Rig) -> Limbs:
     """Arms, head, knees and feet from the rig's tree: the feet are its contact segments and
     the knees their parents; of the other leaves (segments without children) the head is the
     one whose end is highest in the rest pose, the others end the arms, whose reaching chain
@@ -295,7 +299,7 @@ def find_limbs(rig: Rig) -> _Limbs:
             continue
         sh = data.oMf[rig.frame_id(chain[0].name)].translation
         wr = data.oMf[rig.frame_id(leaf.name)].translation
-        arms.append(_Arm(shoulder=chain[0], chain=chain, hand=leaf, reach_m=float(np.linalg.norm(wr - sh))))
+        arms.append(Arm(shoulder=chain[0], chain=chain, hand=leaf, reach_m=float(np.linalg.norm(wr - sh))))
     head_len = 0.0
     base = None
     if head is not None:
@@ -303,7 +307,7 @@ def find_limbs(rig: Rig) -> _Limbs:
         head_len = float(np.linalg.norm(head.end_site_m)) if head.end_site_m is not None else float(
             np.linalg.norm(head.com_m))
     trunk_len = float(np.linalg.norm(head.offset_m)) if head is not None else 0.0
-    return _Limbs(arms=tuple(arms), head=head, head_base=base, head_length_m=head_len, trunk_length_m=trunk_len,
+    return Limbs(arms=tuple(arms), head=head, head_base=base, head_length_m=head_len, trunk_length_m=trunk_len,
                   knees=knees, feet=feet)
 
 
@@ -314,7 +318,7 @@ def find_limbs(rig: Rig) -> _Limbs:
 class _Targets:
     """Computes the protective joint targets (Pinocchio hinge angles) from a Pinocchio state."""
 
-    def __init__(self, rig: Rig, limbs: _Limbs, params: FallParams, q_fall: np.ndarray, u_xy: np.ndarray):
+    def __init__(self, rig: Rig, limbs: Limbs, params: FallParams, q_fall: np.ndarray, u_xy: np.ndarray):
         self.rig, self.limbs, self.p = rig, limbs, params
         self.model = rig.model
         self.data = rig.model.createData()
@@ -416,7 +420,7 @@ elbow 50-80 N m, wrist about 10 N m, neck about 30 N m for 65-80 kg). Each hinge
 joint gets the joint's figure."""
 
 
-def joint_roles(rig: Rig, limbs: _Limbs) -> dict[str, str]:
+def joint_roles(rig: Rig, limbs: Limbs) -> dict[str, str]:
     """Each segment's joint role (a key of :data:`STRENGTH_NM_PER_KG`) from the rig's limbs."""
     roles = {s.name: "other" for s in rig.joints}
     for f in limbs.feet:
@@ -446,7 +450,7 @@ class _Controller:
     lowered where ``kd |qd|`` alone would exceed it, and the stiffness torque is clipped so
     the sum does not."""
 
-    def __init__(self, rig: Rig, m, sm: StateMap, limbs: _Limbs, params: FallParams, q: np.ndarray,
+    def __init__(self, rig: Rig, m, sm: StateMap, limbs: Limbs, params: FallParams, q: np.ndarray,
                  u: np.ndarray, body_id: np.ndarray):
         import mujoco
 
