@@ -76,7 +76,7 @@ from pathlib import Path
 import numpy as np
 
 from ..balance.params import BalanceParams
-from ..errors import InputError
+from ..errors import InputError, OutputError
 from ..rig import Rig, Segment, signed_axis
 
 _BALANCE_FRICTION = BalanceParams().friction
@@ -239,26 +239,21 @@ def load_model(rig: Rig, params: MjcfParams = MjcfParams()):
 
 
 def write_mjcf(rig: Rig, path: str | Path, params: MjcfParams = MjcfParams()) -> Path:
-    """Write the rig's MJCF to ``path`` (atomically: a temporary file renamed into place),
+    """Write the rig's MJCF to ``path`` (atomically: :func:`animtool.clip.atomic_write_text`),
     after checking that MuJoCo compiles it. Returns the path."""
-    import os
-    import tempfile
-
     import mujoco
 
-    text = build_mjcf(rig, params)
-    mujoco.MjModel.from_xml_string(text)  # refuse to write a model MuJoCo would reject
+    from ..clip import atomic_write_text
+
     path = Path(path)
     if path.suffix.lower() != ".xml":
         raise InputError(f"an MJCF file ends in .xml, got {str(path)!r}")
     if not path.parent.exists():
         raise InputError(f"directory {str(path.parent)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".xml.tmp")
+    text = build_mjcf(rig, params)
+    mujoco.MjModel.from_xml_string(text)  # refuse to write a model MuJoCo would reject
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        atomic_write_text(path, text)
+    except OSError as exc:
+        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
     return path
