@@ -1,0 +1,670 @@
+"""A footstep planner from the capture point that plans again at every touchdown.
+
+Problem
+    After a push the body's capture point (DCM, :mod:`animtool.recovery.capturability`) may
+    lie outside its support. Which foot should step, where and when, and how many steps
+    will it take, so that the DCM ends inside the support and the body can stop, then bring
+    the feet together? The answer must stay within what a person can do: a swing of at
+    least a quarter second, a step no longer than the legs reach, legs that do not pass
+    through each other.
+
+Strategy (the linear inverted pendulum, DCM step adjustment after Englsberger et al. 2015,
+IEEE T-RO 31:355; Khadiv et al. 2016, Humanoids; Griffin et al. 2017, IROS)
+    * The LIPM (``omega = sqrt(g / z)``, ``z`` the CoM's height now) is rolled forward in
+      closed form: with the CoP held at ``p`` the DCM runs as ``p + (xi - p) e^(omega t)``
+      and the convergent component settles as ``p + (s - p) e^(-omega t)``, so the CoM is
+      known at every instant (the hips ride over it, for the leg check).
+    * Timing: a swing lasts ``min_step_time_s`` (a later touchdown only lets the DCM run
+      further); a swing already under way touches down no sooner than that after its
+      lift-off; between two steps both feet stay down ``double_support_s``.
+    * While a foot swings, the stance CoP is held at the point of its sole (inset by
+      ``cop_inset_m``) that brings the DCM at touchdown nearest the stance foot: the
+      shortest step (Koolen et al. 2012's optimal CoP, the estimate's own).
+    * Location: every sole centre within the rig's reach of the stance foot's centre, on a
+      grid of ``grid_m``, plus the point itself under the predicted DCM, is a candidate.
+      A candidate *captures* when the DCM at touchdown is inside its sole (inset); its cost
+      is the distance from the sole's centre to that DCM (the ideal: the foot set down under
+      the DCM, so the new CoP can hold it with room every way). The landing heading is the
+      swinging foot's own (no turn).
+    * Sides: a landing on the swinging foot's own side of the stance foot is a side or
+      forward/backward step (``recovery``); one on the other side crosses over, in front of
+      or behind the stance leg (``crossover_front`` / ``crossover_back``). Each leg is three
+      capsules (thigh, shank, foot) with the rig's radii; at touchdown and along the swing
+      (straight, or around the stance foot's toe or heel) the swinging leg's shank and foot
+      keep ``clearance_m`` from the stance leg's shank, foot and thigh, and its thigh from
+      the stance shank. The two thighs may touch (soft tissue: people cross their legs
+      thigh against thigh).
+    * Sequence: iterative deepening over the steps still allowed (``max_steps`` in all):
+      at each step the best capturing candidate ends the search (on its own side if one
+      captures, else crossing over); otherwise the best own-side and the best crossover
+      candidates are each followed, the feet alternating. The plan with the fewest steps
+      wins, then the fewest crossovers, then the shortest total step. So a crossover is
+      planned only where no same-side sequence as short captures the body.
+    * Ending: once captured, the trailing foot closes to a natural stance beside the
+      last foot (``StepBody.stance_width_m`` between the centres, the same heading), in
+      a walking swing of ``closing_step_time_s``, unless it is there already (within half a
+      sole's width). Not captured within ``max_steps``: the plan says ``fall`` and keeps
+      the greedy sequence (each step as close to the DCM as it can land).
+
+Parameters (:class:`RecoveryParams`), each with its reason
+    ``min_step_time_s`` 0.25 s: the paper's subjects' swing, young adults' rapid steps.
+    ``double_support_s`` 0.1 s: the weight transfer before the trailing foot can lift (a
+    walker's double support at 1.2 m/s, about 0.1 s; in a recovery the trailing foot cannot
+    leave before the landed leg carries the body).
+    ``closing_step_time_s`` 0.4 s: a walking swing (about 40 % of a 1.1 s stride at 1.2 m/s,
+    Winter 2009); the closing step is no longer urgent.
+    ``max_steps`` 6: young adults recover lateral pushes within two steps (Hof et al. 2010)
+    and most forward losses of balance within three (Maki et al. 2000 report multi-step
+    responses among young and old); a body not captured in six steps is falling or
+    running.
+    ``cop_inset_m`` 0.01 m: the CoP the LIPM uses stays this far inside a sole, leaving the
+    whole-body ZMP room to move both ways (the step planner's pivot inset).
+    ``clearance_m`` 0.01 m: the swing foot's 1 cm tracking error in the whole-body step
+    (the check's 1 cm swing clearance too).
+    ``grid_m`` 0.03 m: the search's resolution, not a body figure (the DCM's own point is
+    always a candidate too).
+    People side-step more often than they cross over, and cross behind among those who do
+    not fall (Maki et al. 2000; Bair et al. 2016; Borrelli et al. 2020): here a crossover is
+    taken only when no same-side sequence is as short; front or behind follows where the
+    DCM needs the foot.
+
+Units: metres, seconds, radians; world frame (x forward, y left, z up), the floor at z = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .body import FootShape, StepBody
+from .capturability import MIN_STEP_TIME_S, Capturability, capturability, lipm_omega
+from .geometry import convex_hull, inset, nearest_point, rot2, segment_distance, signed_distance
+
+STEP_KINDS = ("recovery", "crossover_front", "crossover_back", "closing")
+PLAN_STATUSES = ("captured", "fall")
+PATH_SAMPLES = 8
+"""Instants checked along a swing for leg collisions (besides the touchdown)."""
+BRANCHED_STEPS = 3
+"""Steps over which the search follows every option (the estimate's horizon); later steps
+follow the one nearest the DCM."""
+CANDIDATES_PATH_CHECKED = 12
+"""Of each kind of landing, the lowest-cost candidates whose swing path is checked, in turn,
+until one is clear (the touchdown check has passed them all)."""
+
+
+@dataclass(frozen=True)
+class RecoveryParams:
+    """The planner's few parameters (reasons in the module docstring)."""
+
+    min_step_time_s: float = MIN_STEP_TIME_S
+    double_support_s: float = 0.1
+    closing_step_time_s: float = 0.4
+    max_steps: int = 6
+    cop_inset_m: float = 0.01
+    clearance_m: float = 0.01
+    grid_m: float = 0.03
+
+
+@dataclass(frozen=True)
+class FootPose:
+    """A foot flat on the floor: its sole origin (under the ankle) [m] and heading [rad]."""
+
+    foot: str
+    position_m: np.ndarray
+    yaw_rad: float = 0.0
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.asarray(self.position_m, dtype=float)[:2]
+
+
+@dataclass(frozen=True)
+class Footstep:
+    """One planned step.
+
+    Attributes:
+        foot: the foot that swings.
+        position_m: its sole origin at touchdown (x, y, 0) [m]; yaw_rad: its heading [rad]
+            (the sole flat on the floor).
+        t_liftoff_s, t_touchdown_s: the swing's start and end [s].
+        kind: ``recovery`` | ``crossover_front`` | ``crossover_back`` | ``closing``.
+        start_m: the sole origin at lift-off (x, y, 0) [m].
+        via_m: a floor point the sole origin passes between (around the stance foot's toe or
+            heel), or None for a straight swing [m].
+        stance: the foot that stays down; stance_cop_m: the CoP the LIPM holds on it during
+            the swing (x, y) [m].
+        dcm_touchdown_m: the predicted DCM at touchdown (x, y) [m].
+        captures: whether that DCM lies inside the landed sole (inset): the body can stop.
+    """
+
+    foot: str
+    position_m: np.ndarray
+    yaw_rad: float
+    t_liftoff_s: float
+    t_touchdown_s: float
+    kind: str
+    start_m: np.ndarray
+    via_m: np.ndarray | None
+    stance: str
+    stance_cop_m: np.ndarray
+    dcm_touchdown_m: np.ndarray
+    captures: bool
+
+    @property
+    def swing_time_s(self) -> float:
+        return self.t_touchdown_s - self.t_liftoff_s
+
+    @property
+    def length_m(self) -> float:
+        """Distance the sole origin moves, lift-off to touchdown, on the floor [m]."""
+        return float(np.linalg.norm(np.asarray(self.position_m)[:2] - np.asarray(self.start_m)[:2]))
+
+    @property
+    def landing(self) -> FootPose:
+        return FootPose(self.foot, np.asarray(self.position_m, dtype=float), self.yaw_rad)
+
+    def as_dict(self) -> dict:
+        f = lambda v: None if v is None else [round(float(x), 6) for x in v]  # noqa: E731
+        return {"foot": self.foot, "position_m": f(self.position_m), "yaw_rad": float(self.yaw_rad),
+                "t_liftoff_s": float(self.t_liftoff_s), "t_touchdown_s": float(self.t_touchdown_s),
+                "kind": self.kind, "start_m": f(self.start_m), "via_m": f(self.via_m), "stance": self.stance,
+                "stance_cop_m": f(self.stance_cop_m), "dcm_touchdown_m": f(self.dcm_touchdown_m),
+                "captures": bool(self.captures)}
+
+
+@dataclass(frozen=True)
+class RecoveryPlan:
+    """The planned sequence from now: the next step first, then the predicted ones.
+
+    Attributes:
+        status: ``captured`` (the sequence ends with the DCM inside the support, a closing
+            step after it where needed) or ``fall`` (not within ``max_steps``).
+        steps: the steps, in order (empty: nothing to do, the body stops where it stands).
+        t_s: when the plan was made [s]; steps_taken: recovery steps already taken before.
+        estimate: the N-step capturability estimate of the state (the LIPM, up to three
+            steps, the stance the plan keeps first).
+        reason: why it falls, or a short description.
+    """
+
+    status: str
+    steps: tuple[Footstep, ...]
+    t_s: float
+    steps_taken: int
+    estimate: Capturability
+    reason: str = ""
+
+    @property
+    def next_step(self) -> Footstep | None:
+        return self.steps[0] if self.steps else None
+
+    @property
+    def recovery_steps(self) -> int:
+        """Steps before the closing one (the ones that stop the body)."""
+        return sum(1 for s in self.steps if s.kind != "closing")
+
+    @property
+    def crossovers(self) -> int:
+        return sum(1 for s in self.steps if s.kind.startswith("crossover"))
+
+    def as_dict(self) -> dict:
+        return {"status": self.status, "t_s": float(self.t_s), "steps_taken": self.steps_taken,
+                "steps": [s.as_dict() for s in self.steps], "estimate": self.estimate.as_dict(),
+                "reason": self.reason}
+
+
+# ------------------------------------------------------------------------------ the LIPM
+@dataclass(frozen=True)
+class _Lipm:
+    """DCM ``xi`` and convergent component ``s`` (floor points [m]) at time ``t_s``."""
+
+    t_s: float
+    xi: np.ndarray
+    s: np.ndarray
+    omega: float
+    z: float
+    """The LIPM's height [m]."""
+
+    @property
+    def com(self) -> np.ndarray:
+        return 0.5 * (self.xi + self.s)
+
+    def hold(self, cop: np.ndarray, dt: float) -> _Lipm:
+        """The state ``dt`` later with the CoP held at ``cop``."""
+        e = math.exp(self.omega * dt)
+        return _Lipm(self.t_s + dt, cop + (self.xi - cop) * e, cop + (self.s - cop) / e, self.omega, self.z)
+
+    def com_at(self, cop: np.ndarray, dts: np.ndarray) -> np.ndarray:
+        """(k, 2) CoM floor points at ``dts`` later with the CoP held at ``cop``."""
+        e = np.exp(self.omega * np.asarray(dts))[:, None]
+        return cop + 0.5 * ((self.xi - cop) * e + (self.s - cop) / e)
+
+
+@dataclass
+class _Node:
+    """A search state: the LIPM when the swing foot lifts, the stance and swing feet, the
+    swing's touchdown time, and (once computed) its candidate steps."""
+
+    lipm: _Lipm
+    stance: FootPose
+    swing: FootPose
+    t_liftoff: float
+    t_touchdown: float
+    options: list | None = field(default=None)
+
+
+@dataclass
+class _Option:
+    """A candidate step, the LIPM at its touchdown, its cost (sole centre to the DCM) [m]
+    and (once computed) the search node after it."""
+
+    step: Footstep
+    td: _Lipm
+    cost: float
+    child: _Node | None = None
+
+
+class FootstepPlanner:
+    """Plans recovery footsteps on a :class:`~animtool.recovery.body.StepBody`.
+
+    At the switch from planted balance call :meth:`plan_at_switch` (both feet down, it
+    chooses the foot); at every touchdown call :meth:`plan_at_touchdown` with the foot
+    just landed and the trailing one. Each returns a :class:`RecoveryPlan` whose
+    ``next_step`` is what the whole body does now; the rest is the prediction.
+    """
+
+    def __init__(self, body: StepBody, params: RecoveryParams | None = None):
+        self.body = body
+        self.params = params or RecoveryParams()
+        p = self.params
+        if p.min_step_time_s <= 0 or p.closing_step_time_s <= 0 or p.double_support_s < 0:
+            raise ValueError("step times must be > 0 and the double support >= 0")
+        if p.max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1, got {p.max_steps}")
+        self._inset_local = {f.name: inset(f.sole_local_m, p.cop_inset_m) for f in body.feet}
+        R = body.reach_m
+        n = int(math.ceil(R / p.grid_m))
+        g = np.arange(-n, n + 1) * p.grid_m
+        X, Y = np.meshgrid(g, g, indexing="ij")
+        pts = np.stack([X.ravel(), Y.ravel()], axis=1)
+        self._grid = pts[np.linalg.norm(pts, axis=1) <= R]
+
+    # ----------------------------------------------------------------------- entry points
+    def plan_at_switch(self, t_s: float, com_m: np.ndarray, com_vel_mps: np.ndarray,
+                       feet: dict[str, FootPose] | tuple[FootPose, FootPose], *, must_step: bool = True,
+                       steps_taken: int = 0, earliest_liftoff_s: float | None = None) -> RecoveryPlan:
+        """Both feet down: plan with each foot swinging and keep the better plan (captured,
+        then fewer steps, fewer crossovers, a shorter total step). ``must_step`` False: a
+        DCM already inside the support (inset) needs no step (an empty captured plan).
+        ``earliest_liftoff_s``: no foot lifts before (a reaction time still to come)."""
+        poses = list(feet.values()) if isinstance(feet, dict) else list(feet)
+        if len(poses) != 2:
+            raise ValueError("plan_at_switch needs both feet")
+        lipm = self._lipm(t_s, com_m, com_vel_mps)
+        hull = convex_hull(np.vstack([self._sole(f) for f in poses]))
+        if not must_step and signed_distance(lipm.xi, hull) >= self.params.cop_inset_m:
+            return RecoveryPlan("captured", (), t_s, steps_taken, self._estimate(lipm, poses[0], poses[1]),
+                                "the capture point is inside the support")
+        plans = [self.plan(t_s, com_m, com_vel_mps, stance=poses[1 - i], swing=poses[i], steps_taken=steps_taken,
+                           earliest_liftoff_s=earliest_liftoff_s, support_hull=hull) for i in range(2)]
+        return min(plans, key=_plan_key)
+
+    def plan_at_touchdown(self, t_s: float, com_m: np.ndarray, com_vel_mps: np.ndarray, landed: FootPose,
+                          trailing: FootPose, steps_taken: int) -> RecoveryPlan:
+        """A foot has just landed (``landed``); the trailing foot steps next, after the
+        double support: a recovery step, or the closing step when the DCM is inside the
+        landed sole already (none when the feet are at a natural stance)."""
+        lipm = self._lipm(t_s, com_m, com_vel_mps)
+        inner = self._sole(landed, inset_=True)
+        if signed_distance(lipm.xi, inner) >= 0.0:
+            steps = self._closing(lipm, landed, trailing, t_s + self.params.double_support_s)
+            return RecoveryPlan("captured", steps, t_s, steps_taken, self._estimate(lipm, landed, trailing),
+                                "the capture point is inside the landed sole")
+        hull = convex_hull(np.vstack([self._sole(landed), self._sole(trailing)]))
+        return self.plan(t_s, com_m, com_vel_mps, stance=landed, swing=trailing, steps_taken=steps_taken,
+                         earliest_liftoff_s=t_s + self.params.double_support_s, support_hull=hull)
+
+    def plan(self, t_s: float, com_m: np.ndarray, com_vel_mps: np.ndarray, *, stance: FootPose, swing: FootPose,
+             steps_taken: int = 0, earliest_liftoff_s: float | None = None, swing_liftoff_s: float | None = None,
+             support_hull: np.ndarray | None = None) -> RecoveryPlan:
+        """Plan with ``stance`` down and ``swing`` stepping first.
+
+        ``earliest_liftoff_s``: the swing may not lift before (default ``t_s``; until then
+        the CoP moves within ``support_hull``, both soles). ``swing_liftoff_s``: the swing
+        foot is in the air already, lifted then (``swing`` is where it is now, over the
+        floor); it touches down no sooner than ``min_step_time_s`` after that."""
+        p = self.params
+        lipm = self._lipm(t_s, com_m, com_vel_mps)
+        est = self._estimate(lipm, stance, swing)
+        budget = p.max_steps - steps_taken
+        if budget <= 0:
+            return RecoveryPlan("fall", (), t_s, steps_taken, est, f"{p.max_steps} steps taken already")
+        if swing_liftoff_s is not None:
+            t_lo = float(swing_liftoff_s)
+            t_td = max(float(t_s), t_lo + p.min_step_time_s)
+        else:
+            t_lo = max(float(t_s), float(earliest_liftoff_s) if earliest_liftoff_s is not None else float(t_s))
+            if t_lo > t_s:
+                hull = support_hull if support_hull is not None else convex_hull(
+                    np.vstack([self._sole(stance), self._sole(swing)]))
+                lipm = lipm.hold(nearest_point(lipm.xi, inset(hull, p.cop_inset_m)), t_lo - t_s)
+            t_td = t_lo + p.min_step_time_s
+        root = _Node(lipm, stance, swing, t_lo, t_td)
+        for limit in range(1, budget + 1):
+            best = self._dfs(root, limit)
+            if best is None:
+                continue
+            key, opts = best
+            steps = [o.step for o in opts]
+            last = steps[-1]
+            trailing = _pose_of(steps, last.stance, stance, swing)
+            steps += self._closing(opts[-1].td, last.landing, trailing, last.t_touchdown_s + p.double_support_s)
+            return RecoveryPlan("captured", tuple(steps), t_s, steps_taken, est,
+                                f"captured in {key[0]} step(s), {key[1]} crossing over")
+        greedy = [o.step for o in self._greedy(root, budget)]
+        why = (f"no sequence of {budget} step(s) brings the capture point inside a sole"
+               if greedy else "no step is possible (reach or legs)")
+        return RecoveryPlan("fall", tuple(greedy), t_s, steps_taken, est, why)
+
+    # ----------------------------------------------------------------------- the search
+    def _dfs(self, node: _Node, limit: int, depth: int = 0):
+        """The best ((steps, crossovers, length), [_Option...]) that captures within
+        ``limit`` steps, or None. Every option is followed for the first
+        ``BRANCHED_STEPS`` steps, only the nearest to the DCM after them."""
+        opts = self._options(node)
+        caps = [o for o in opts if o.step.captures]
+        if caps:
+            o = caps[0]  # own side first (_prune's order)
+            return (1, int(o.step.kind != "recovery"), o.step.length_m), [o]
+        if limit <= 1 or not opts:
+            return None
+        best = None
+        follow = opts if depth < BRANCHED_STEPS else [min(opts, key=lambda o: o.cost)]
+        for o in follow:
+            r = self._dfs(self._child(node, o), limit - 1, depth + 1)
+            if r is None:
+                continue
+            key = (r[0][0] + 1, r[0][1] + int(o.step.kind != "recovery"), r[0][2] + o.step.length_m)
+            if best is None or key < best[0]:
+                best = (key, [o] + r[1])
+        return best
+
+    def _greedy(self, node: _Node, budget: int) -> list[_Option]:
+        """Each step as close to the DCM as it can land (a falling body's steps)."""
+        out: list[_Option] = []
+        for _ in range(budget):
+            opts = self._options(node)
+            if not opts:
+                break
+            o = min(opts, key=lambda o: o.cost)
+            out.append(o)
+            node = self._child(node, o)
+        return out
+
+    def _child(self, node: _Node, o: _Option) -> _Node:
+        """The node after ``o``'s touchdown and the double support (the CoP in both soles)."""
+        if o.child is None:
+            st = o.step
+            hull = convex_hull(np.vstack([self._sole(st.landing), self._sole(node.stance)]))
+            cop = nearest_point(o.td.xi, inset(hull, self.params.cop_inset_m))
+            t_lo = st.t_touchdown_s + self.params.double_support_s
+            lipm = o.td.hold(cop, t_lo - o.td.t_s)
+            o.child = _Node(lipm, st.landing, node.stance, t_lo, t_lo + self.params.min_step_time_s)
+        return o.child
+
+    # --------------------------------------------------------------- one step's candidates
+    def _options(self, node: _Node) -> list[_Option]:
+        """The best capturing and the best non-capturing candidate on the own side and
+        crossing over (the better of front and behind), each clear of the stance leg;
+        computed once per node."""
+        if node.options is not None:
+            return node.options
+        body = self.body
+        st_pose, sw_pose = node.stance, node.swing
+        st_foot, sw_foot = body.foot(st_pose.foot), body.foot(sw_pose.foot)
+        lipm = node.lipm
+        T = node.t_touchdown - node.t_liftoff
+        f = self._centre(st_pose)
+        g = self._reach_centre(st_pose, sw_foot)
+        inner_st = self._sole(st_pose, inset_=True)
+        e = math.exp(lipm.omega * T)
+        # the stance CoP that brings the DCM at touchdown nearest the reach disk's centre
+        cop = nearest_point((e * lipm.xi - g) / (e - 1.0) if e - 1.0 > 1e-9 else lipm.xi, inner_st)
+        td = lipm.hold(cop, T)
+        xi_td = td.xi
+        R_st = rot2(st_pose.yaw_rad)
+        off = xi_td - g
+        dist = float(np.linalg.norm(off))
+        edge = g + off * (min(dist, body.reach_m) / dist) if dist > 1e-12 else g  # as far towards the DCM as it reaches
+        centres = np.vstack([g + self._grid @ R_st.T, xi_td[None], edge[None]])
+        centres = centres[np.linalg.norm(centres - g, axis=1) <= body.reach_m + 1e-9]
+        rel = (centres - f) @ R_st  # in the stance foot's frame
+        yaw = sw_pose.yaw_rad
+        R_sw = rot2(yaw)
+        origins = centres - R_sw @ sw_foot.centre_local_m
+        captures = signed_distance((xi_td - origins) @ R_sw, self._inset_local[sw_foot.name]) >= 0.0
+        cost = np.linalg.norm(centres - xi_td, axis=1)
+        kinds = np.where(rel[:, 1] * sw_foot.side >= 0.0, 0, np.where(rel[:, 0] >= 0.0, 1, 2))
+        hip_z = self._hip_z(lipm)
+        ok = self._touchdown_clear(td.com, hip_z, st_pose, st_foot, origins, yaw, sw_foot)
+        # across the landed foot: how far the DCM is from its sole's centre line (the part a
+        # same-side step cannot make up later: the feet alternate sides)
+        across = np.abs(((xi_td - centres) @ R_sw)[:, 1])
+        half = 0.5 * float(np.ptp(self._inset_local[sw_foot.name][:, 1]))
+        found: list[_Option] = []
+        for want in (True, False):
+            for k in (0, 1, 2):
+                sel = np.flatnonzero(ok & (kinds == k) & (captures == want))
+                if sel.size == 0:
+                    continue
+                ranks = [np.argsort(cost[sel], kind="stable")]
+                if not want and k == 0:  # also the one that brings the DCM over the sole's width
+                    ranks.append(np.lexsort((cost[sel], np.maximum(across[sel] - half, 0.0))))
+                for rank in ranks:
+                    order = sel[rank][:CANDIDATES_PATH_CHECKED]
+                    vias = self._swing_vias(lipm, cop, T, hip_z, st_pose, st_foot, sw_pose, sw_foot, origins[order])
+                    for i, via in zip(order, vias):
+                        if via is False:
+                            continue
+                        stp = Footstep(foot=sw_pose.foot, position_m=np.array([*origins[i], 0.0]), yaw_rad=yaw,
+                                       t_liftoff_s=node.t_liftoff, t_touchdown_s=node.t_touchdown,
+                                       kind=STEP_KINDS[k], start_m=np.array([*sw_pose.xy, 0.0]),
+                                       via_m=None if via is None else np.array([*via, 0.0]), stance=st_pose.foot,
+                                       stance_cop_m=cop, dcm_touchdown_m=xi_td, captures=bool(captures[i]))
+                        if not any(np.allclose(o.step.position_m, stp.position_m) for o in found):
+                            found.append(_Option(stp, td, float(cost[i])))
+                        break
+        node.options = _prune(found)
+        return node.options
+
+    # ------------------------------------------------------------------------ the legs
+    def _hip_z(self, lipm: _Lipm) -> float:
+        """The hip joints' height over the floor with the CoM at the LIPM's height [m]."""
+        return lipm.z - self.body.hip_below_com_m
+
+    def _legs(self, hip: np.ndarray, ankle_xy: np.ndarray, yaw: float, foot: FootShape) -> dict[str, tuple]:
+        """Capsules (a, b, radius) of a leg: hip (..., 3), its sole origin (..., 2), heading."""
+        b = self.body
+        ankle = np.concatenate([ankle_xy, np.full(ankle_xy.shape[:-1] + (1,), b.ankle_height_m)], axis=-1)
+        fwd = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        knee = _knee(hip, ankle, fwd, b.thigh_m, b.shank_m)
+        R = rot2(yaw)
+        heel = np.concatenate([ankle_xy + R @ foot.heel_local_m, np.full(ankle_xy.shape[:-1] + (1,), foot.radius_m)],
+                              axis=-1)
+        toe = np.concatenate([ankle_xy + R @ foot.toe_local_m, np.full(ankle_xy.shape[:-1] + (1,), foot.radius_m)],
+                             axis=-1)
+        return {"thigh": (hip, knee, b.thigh_radius_m), "shank": (knee, ankle, b.shank_radius_m),
+                "foot": (heel, toe, foot.radius_m)}
+
+    def _hip(self, com_xy: np.ndarray, hip_z: float, pelvis_yaw: float, foot: FootShape) -> np.ndarray:
+        off = rot2(pelvis_yaw) @ foot.hip_local_m[:2]
+        xy = np.asarray(com_xy, dtype=float) + off
+        return np.concatenate([xy, np.full(xy.shape[:-1] + (1,), hip_z)], axis=-1)
+
+    def _clear(self, sw: dict, st: dict) -> np.ndarray:
+        """Whether the swinging leg keeps its clearance from the stance leg (broadcast)."""
+        c = self.params.clearance_m
+        ok = None
+        for a, bname in (("shank", "shank"), ("shank", "foot"), ("foot", "shank"), ("foot", "foot"),
+                         ("shank", "thigh"), ("thigh", "shank"), ("foot", "thigh")):
+            p0, p1, ra = sw[a]
+            q0, q1, rb = st[bname]
+            d = segment_distance(p0, p1, q0, q1)
+            good = d >= ra + rb + c
+            ok = good if ok is None else ok & good
+        return ok
+
+    def _touchdown_clear(self, com_td, hip_z, st_pose, st_foot, origins, yaw, sw_foot) -> np.ndarray:
+        pelvis_yaw = st_pose.yaw_rad
+        hip_st = self._hip(com_td, hip_z, pelvis_yaw, st_foot)
+        hip_sw = self._hip(com_td, hip_z, pelvis_yaw, sw_foot)
+        n = len(origins)
+        st = self._legs(hip_st, st_pose.xy, st_pose.yaw_rad, st_foot)
+        sw = self._legs(np.broadcast_to(hip_sw, (n, 3)), origins, yaw, sw_foot)
+        return self._clear(sw, st)
+
+    def _swing_vias(self, lipm, cop, T, hip_z, st_pose, st_foot, sw_pose, sw_foot, lands: np.ndarray) -> list:
+        """For each landing (k, 2): None when a straight swing is clear of the stance leg, a
+        floor point when the swing is clear going around the stance foot through it (the
+        toe side first when landing ahead, else the heel side), False when neither is."""
+        lands = np.atleast_2d(np.asarray(lands, dtype=float))
+        k = len(lands)
+        s = (np.arange(1, PATH_SAMPLES + 1) - 0.5) / PATH_SAMPLES
+        com = lipm.com_at(cop, s * T)
+        hip = self._hip(com, hip_z, st_pose.yaw_rad, sw_foot)  # (S, 3)
+        hip_st = self._hip(com, hip_z, st_pose.yaw_rad, st_foot)
+        st = self._legs(hip_st, np.broadcast_to(st_pose.xy, (len(s), 2)), st_pose.yaw_rad, st_foot)
+        R = rot2(st_pose.yaw_rad)
+        r2 = 2.0 * sw_foot.radius_m + self.params.clearance_m
+        front = st_foot.toe_local_m[0] + r2 - sw_foot.heel_local_m[0]
+        back = st_foot.heel_local_m[0] - r2 - sw_foot.toe_local_m[0]
+        lat = st_foot.centre_local_m[1]
+        v_front = st_pose.xy + R @ np.array([front, lat])
+        v_back = st_pose.xy + R @ np.array([back, lat])
+        ahead = ((lands - st_pose.xy) @ R)[:, 0] >= 0.0
+        first = np.where(ahead[:, None], v_front, v_back)
+        second = np.where(ahead[:, None], v_back, v_front)
+        a0 = sw_pose.xy
+        paths = [a0 + s[None, :, None] * (lands[:, None, :] - a0)]  # (k, S, 2)
+        for via in (first, second):
+            l0 = np.linalg.norm(via - a0, axis=1)[:, None]
+            l1 = np.linalg.norm(lands - via, axis=1)[:, None]
+            u = s[None, :] * (l0 + l1)
+            w0 = np.clip(u / np.maximum(l0, 1e-9), 0.0, 1.0)[..., None]
+            w1 = np.clip((u - l0) / np.maximum(l1, 1e-9), 0.0, 1.0)[..., None]
+            paths.append(np.where((u <= l0)[..., None], a0 + w0 * (via[:, None, :] - a0),
+                                  via[:, None, :] + w1 * (lands[:, None, :] - via[:, None, :])))
+        P = np.stack(paths, axis=1)  # (k, 3, S, 2)
+        sw = self._legs(np.broadcast_to(hip, P.shape[:-1] + (3,)), P, sw_pose.yaw_rad, sw_foot)
+        stb = {n: tuple(np.broadcast_to(x, P.shape[:-1] + (3,)) if isinstance(x, np.ndarray) else x for x in v)
+               for n, v in st.items()}
+        clear = self._clear(sw, stb).all(axis=2)  # (k, 3)
+        out: list = []
+        for i in range(k):
+            j = int(np.argmax(clear[i])) if clear[i].any() else -1
+            out.append(False if j < 0 else (None if j == 0 else (first[i] if j == 1 else second[i])))
+        return out
+
+    # ------------------------------------------------------------------------ closing
+    def _closing(self, lipm: _Lipm, landed: FootPose, trailing: FootPose, t_lo: float) -> list[Footstep]:
+        """The trailing foot set beside the landed one at the natural stance width."""
+        body, p = self.body, self.params
+        lf, tf = body.foot(landed.foot), body.foot(trailing.foot)
+        R = rot2(landed.yaw_rad)
+        target_c = self._centre(landed) + R @ np.array([0.0, tf.side * body.stance_width_m])
+        if tf.side == lf.side:
+            return []
+        if np.linalg.norm(self._centre(trailing) - target_c) <= tf.radius_m:
+            return []
+        origin = tf.origin_for_centre(target_c, landed.yaw_rad)
+        inner = self._sole(landed, inset_=True)
+        cop = nearest_point(lipm.xi, inner)
+        lipm_lo = lipm.hold(cop, max(0.0, t_lo - lipm.t_s))
+        cop = nearest_point(lipm_lo.xi, inner)
+        T = p.closing_step_time_s
+        hip_z = self._hip_z(lipm)
+        sw_pose = FootPose(trailing.foot, trailing.position_m, landed.yaw_rad)
+        via = self._swing_vias(lipm_lo, cop, T, hip_z, landed, lf, sw_pose, tf, origin)[0]
+        td = lipm_lo.hold(cop, T)
+        st = Footstep(foot=trailing.foot, position_m=np.array([*origin, 0.0]), yaw_rad=landed.yaw_rad,
+                      t_liftoff_s=t_lo, t_touchdown_s=t_lo + T, kind="closing",
+                      start_m=np.array([*trailing.xy, 0.0]),
+                      via_m=None if via is None or via is False else np.array([*via, 0.0]),
+                      stance=landed.foot, stance_cop_m=cop, dcm_touchdown_m=td.xi,
+                      captures=bool(signed_distance(td.xi, inner) >= -1e-9))
+        return [st]
+
+    # ------------------------------------------------------------------------ helpers
+    def _lipm(self, t_s, com_m, com_vel_mps) -> _Lipm:
+        c = np.asarray(com_m, dtype=float)
+        v = np.asarray(com_vel_mps, dtype=float)
+        z = float(c[2]) if c.size >= 3 else self.body.com_height_m
+        w = lipm_omega(z, self.body.gravity_mps2)
+        return _Lipm(float(t_s), c[:2] + v[:2] / w, c[:2] - v[:2] / w, w, z)
+
+    def _sole(self, pose: FootPose, inset_: bool = False) -> np.ndarray:
+        f = self.body.foot(pose.foot)
+        local = self._inset_local[f.name] if inset_ else f.sole_local_m
+        return pose.xy + local @ rot2(pose.yaw_rad).T
+
+    def _centre(self, pose: FootPose) -> np.ndarray:
+        return self.body.foot(pose.foot).centre_world(pose.xy, pose.yaw_rad)
+
+    def _reach_centre(self, stance: FootPose, swing: FootShape) -> np.ndarray:
+        """The centre of the swinging foot's landing disk: its natural place beside the stance."""
+        return self._centre(stance) + rot2(stance.yaw_rad) @ np.array([0.0, swing.side * self.body.stance_width_m])
+
+    def _estimate(self, lipm: _Lipm, stance: FootPose, swing: FootPose) -> Capturability:
+        """The N-step estimate with this stance kept and this foot stepping first, on the
+        planner's own figures (CoP inset, double support)."""
+        b, p = self.body, self.params
+        hull = convex_hull(np.vstack([self._sole(stance), self._sole(swing)]))
+        v = (lipm.xi - lipm.s) * lipm.omega / 2.0
+        return capturability(lipm.com, v, com_height_m=lipm.z, support_m=inset(hull, p.cop_inset_m),
+                             stance_sole_m=self._sole(stance, inset_=True), stance_centre_m=self._centre(stance),
+                             reach_centre_m=self._reach_centre(stance, b.foot(swing.foot)), reach_m=b.reach_m,
+                             later_reach_m=b.reach_m - b.stance_width_m, foot_radius_m=b.foot_radius_m - p.cop_inset_m,
+                             step_time_s=p.min_step_time_s, double_support_s=p.double_support_s,
+                             gravity_mps2=b.gravity_mps2, stance=stance.foot)
+
+
+def _prune(opts: list[_Option]) -> list[_Option]:
+    """The capturing candidates (own side first, then the better crossover), else the
+    non-capturing ones: own side (nearest the DCM, then over its width), then the better of
+    the two crossovers."""
+    out = []
+    for cap in (True, False):
+        group = [o for o in opts if o.step.captures == cap]
+        out += [o for o in group if o.step.kind == "recovery"][: 1 if cap else 2]
+        cross = [o for o in group if o.step.kind != "recovery"]
+        if cross:
+            out.append(min(cross, key=lambda o: o.cost))
+    return out
+
+
+def _pose_of(steps: list[Footstep], foot: str, stance: FootPose, swing: FootPose) -> FootPose:
+    """Where ``foot`` stands after ``steps`` (its last landing, else where it started)."""
+    for s in reversed(steps):
+        if s.foot == foot:
+            return s.landing
+    return stance if stance.foot == foot else swing
+
+
+def _plan_key(plan: RecoveryPlan):
+    length = sum(s.length_m for s in plan.steps if s.kind != "closing")
+    return (plan.status != "captured", plan.recovery_steps if plan.status == "captured" else -plan.recovery_steps,
+            plan.crossovers, length)
+
+
+def _knee(hip: np.ndarray, ankle: np.ndarray, fwd: np.ndarray, L1: float, L2: float) -> np.ndarray:
+    """The knee of a leg from ``hip`` to ``ankle`` (..., 3), bent forward (towards ``fwd``,
+    the foot's heading) in the plane of the leg; on the line when the leg is stretched."""
+    u = ankle - hip
+    d = np.linalg.norm(u, axis=-1, keepdims=True)
+    uh = u / np.maximum(d, 1e-9)
+    a = np.clip((L1 * L1 - L2 * L2 + d * d) / (2.0 * np.maximum(d, 1e-9)), -L1, L1)
+    b = np.sqrt(np.maximum(L1 * L1 - a * a, 0.0))
+    n = fwd - np.einsum("...i,i->...", uh, fwd)[..., None] * uh
+    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-9)
+    return hip + a * uh + b * n
