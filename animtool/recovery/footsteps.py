@@ -61,8 +61,8 @@ Parameters (:class:`RecoveryParams`), each with its reason
     whole-body ZMP room to move both ways (the step planner's pivot inset).
     ``clearance_m`` 0.01 m: the swing foot's 1 cm tracking error in the whole-body step
     (the check's 1 cm swing clearance too).
-    ``grid_m`` 0.03 m: the search's resolution, not a body figure (the DCM's own point is
-    always a candidate too).
+    ``grid_m`` 0.05 m: the search's resolution, not a body figure (about the DCM's own
+    point and the reach's edge towards it a grid four times finer, within two cells).
     People side-step more often than they cross over, and cross behind among those who do
     not fall (Maki et al. 2000; Bair et al. 2016; Borrelli et al. 2020): here a crossover is
     taken only when no same-side sequence is as short; front or behind follows where the
@@ -89,9 +89,11 @@ PATH_SAMPLES = 8
 BRANCHED_STEPS = 3
 """Steps over which the search follows every option (the estimate's horizon); later steps
 follow the one nearest the DCM."""
+TOUCHDOWN_BATCH = 64
+"""Candidates whose legs at touchdown are checked at once, in order of cost."""
 CANDIDATES_PATH_CHECKED = 12
-"""Of each kind of landing, the lowest-cost candidates whose swing path is checked, in turn,
-until one is clear (the touchdown check has passed them all)."""
+"""Of each kind of landing, at most this many of the lowest-cost candidates clear at
+touchdown have their swing path checked (the first clear one is taken)."""
 
 
 @dataclass(frozen=True)
@@ -104,7 +106,7 @@ class RecoveryParams:
     max_steps: int = 6
     cop_inset_m: float = 0.01
     clearance_m: float = 0.01
-    grid_m: float = 0.03
+    grid_m: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -252,6 +254,7 @@ class _Node:
     t_liftoff: float
     t_touchdown: float
     options: list | None = field(default=None)
+    estimate: Capturability | None = None
 
 
 @dataclass
@@ -289,6 +292,13 @@ class FootstepPlanner:
         X, Y = np.meshgrid(g, g, indexing="ij")
         pts = np.stack([X.ravel(), Y.ravel()], axis=1)
         self._grid = pts[np.linalg.norm(pts, axis=1) <= R]
+        h = p.grid_m / 4.0  # a finer grid about the DCM's own point and the reach's edge towards it
+        m = 8
+        gf = np.arange(-m, m + 1) * h
+        X, Y = np.meshgrid(gf, gf, indexing="ij")
+        fine = np.stack([X.ravel(), Y.ravel()], axis=1)
+        fine = fine[np.linalg.norm(fine, axis=1) <= m * h]
+        self._fine = fine[np.argsort(np.linalg.norm(fine, axis=1), kind="stable")]
 
     # ----------------------------------------------------------------------- entry points
     def plan_at_switch(self, t_s: float, com_m: np.ndarray, com_vel_mps: np.ndarray,
@@ -306,9 +316,8 @@ class FootstepPlanner:
         if not must_step and signed_distance(lipm.xi, hull) >= self.params.cop_inset_m:
             return RecoveryPlan("captured", (), t_s, steps_taken, self._estimate(lipm, poses[0], poses[1]),
                                 "the capture point is inside the support")
-        plans = [self.plan(t_s, com_m, com_vel_mps, stance=poses[1 - i], swing=poses[i], steps_taken=steps_taken,
-                           earliest_liftoff_s=earliest_liftoff_s, support_hull=hull) for i in range(2)]
-        return min(plans, key=_plan_key)
+        roots = [self._root(t_s, lipm, poses[1 - i], poses[i], earliest_liftoff_s, None, hull) for i in range(2)]
+        return self._search(t_s, roots, steps_taken)
 
     def plan_at_touchdown(self, t_s: float, com_m: np.ndarray, com_vel_mps: np.ndarray, landed: FootPose,
                           trailing: FootPose, steps_taken: int) -> RecoveryPlan:
@@ -334,12 +343,16 @@ class FootstepPlanner:
         the CoP moves within ``support_hull``, both soles). ``swing_liftoff_s``: the swing
         foot is in the air already, lifted then (``swing`` is where it is now, over the
         floor); it touches down no sooner than ``min_step_time_s`` after that."""
-        p = self.params
         lipm = self._lipm(t_s, com_m, com_vel_mps)
-        est = self._estimate(lipm, stance, swing)
-        budget = p.max_steps - steps_taken
-        if budget <= 0:
-            return RecoveryPlan("fall", (), t_s, steps_taken, est, f"{p.max_steps} steps taken already")
+        root = self._root(t_s, lipm, stance, swing, earliest_liftoff_s, swing_liftoff_s, support_hull)
+        return self._search(t_s, [root], steps_taken)
+
+    # ----------------------------------------------------------------------- the search
+    def _root(self, t_s, lipm: _Lipm, stance: FootPose, swing: FootPose, earliest_liftoff_s, swing_liftoff_s,
+              support_hull) -> _Node:
+        """The search's first node: the LIPM carried to the lift-off (the CoP in both soles,
+        nearest the DCM, while the swing waits) and the first touchdown time."""
+        p = self.params
         if swing_liftoff_s is not None:
             t_lo = float(swing_liftoff_s)
             t_td = max(float(t_s), t_lo + p.min_step_time_s)
@@ -350,22 +363,36 @@ class FootstepPlanner:
                     np.vstack([self._sole(stance), self._sole(swing)]))
                 lipm = lipm.hold(nearest_point(lipm.xi, inset(hull, p.cop_inset_m)), t_lo - t_s)
             t_td = t_lo + p.min_step_time_s
-        root = _Node(lipm, stance, swing, t_lo, t_td)
-        for limit in range(1, budget + 1):
-            best = self._dfs(root, limit)
-            if best is None:
+        node = _Node(lipm, stance, swing, t_lo, t_td)
+        node.estimate = self._estimate(lipm, stance, swing, first_step_time_s=t_td - t_lo, wait_s=0.0)
+        return node
+
+    def _search(self, t_s: float, roots: list[_Node], steps_taken: int) -> RecoveryPlan:
+        """Iterative deepening over the roots together (each a choice of the first swing
+        foot): the first step count at which any captures, the best plan there."""
+        p = self.params
+        budget = p.max_steps - steps_taken
+        if budget <= 0:
+            return RecoveryPlan("fall", (), t_s, steps_taken, roots[0].estimate, f"{p.max_steps} steps taken already")
+        hopeful = [r for r in roots if self._outer_capturable(r, budget)]
+        for limit in range(1, budget + 1 if hopeful else 1):
+            found = [(r, self._dfs(r, limit)) for r in hopeful]
+            found = [(r, b) for r, b in found if b is not None]
+            if not found:
                 continue
-            key, opts = best
+            root, (key, opts) = min(found, key=lambda rb: rb[1][0])
             steps = [o.step for o in opts]
             last = steps[-1]
-            trailing = _pose_of(steps, last.stance, stance, swing)
+            trailing = _pose_of(steps, last.stance, root.stance, root.swing)
             steps += self._closing(opts[-1].td, last.landing, trailing, last.t_touchdown_s + p.double_support_s)
-            return RecoveryPlan("captured", tuple(steps), t_s, steps_taken, est,
+            return RecoveryPlan("captured", tuple(steps), t_s, steps_taken, root.estimate,
                                 f"captured in {key[0]} step(s), {key[1]} crossing over")
-        greedy = [o.step for o in self._greedy(root, budget)]
+        falls = [(r, [o.step for o in self._greedy(r, budget)]) for r in roots]
+        root, greedy = min(falls, key=lambda rg: (-len(rg[1]), float(np.linalg.norm(
+            rg[1][-1].dcm_touchdown_m - self._centre(rg[1][-1].landing))) if rg[1] else 0.0))
         why = (f"no sequence of {budget} step(s) brings the capture point inside a sole"
                if greedy else "no step is possible (reach or legs)")
-        return RecoveryPlan("fall", tuple(greedy), t_s, steps_taken, est, why)
+        return RecoveryPlan("fall", tuple(greedy), t_s, steps_taken, root.estimate, why)
 
     # ----------------------------------------------------------------------- the search
     def _dfs(self, node: _Node, limit: int, depth: int = 0):
@@ -437,7 +464,7 @@ class FootstepPlanner:
         off = xi_td - g
         dist = float(np.linalg.norm(off))
         edge = g + off * (min(dist, body.reach_m) / dist) if dist > 1e-12 else g  # as far towards the DCM as it reaches
-        centres = np.vstack([g + self._grid @ R_st.T, xi_td[None], edge[None]])
+        centres = np.vstack([g + self._grid @ R_st.T, xi_td + self._fine @ R_st.T, edge + self._fine @ R_st.T])
         centres = centres[np.linalg.norm(centres - g, axis=1) <= body.reach_m + 1e-9]
         rel = (centres - f) @ R_st  # in the stance foot's frame
         yaw = sw_pose.yaw_rad
@@ -447,7 +474,13 @@ class FootstepPlanner:
         cost = np.linalg.norm(centres - xi_td, axis=1)
         kinds = np.where(rel[:, 1] * sw_foot.side >= 0.0, 0, np.where(rel[:, 0] >= 0.0, 1, 2))
         hip_z = self._hip_z(lipm)
-        ok = self._touchdown_clear(td.com, hip_z, st_pose, st_foot, origins, yaw, sw_foot)
+        clear = np.full(len(centres), -1, dtype=np.int8)  # the legs at touchdown: unknown / no / yes
+
+        def clear_at(idx: np.ndarray) -> np.ndarray:
+            todo = idx[clear[idx] < 0]
+            if todo.size:
+                clear[todo] = self._touchdown_clear(td.com, hip_z, st_pose, st_foot, origins[todo], yaw, sw_foot)
+            return clear[idx] == 1
         # across the landed foot: how far the DCM is from its sole's centre line (the part a
         # same-side step cannot make up later: the feet alternate sides)
         across = np.abs(((xi_td - centres) @ R_sw)[:, 1])
@@ -455,18 +488,16 @@ class FootstepPlanner:
         found: list[_Option] = []
         for want in (True, False):
             for k in (0, 1, 2):
-                sel = np.flatnonzero(ok & (kinds == k) & (captures == want))
+                sel = np.flatnonzero((kinds == k) & (captures == want))
                 if sel.size == 0:
                     continue
                 ranks = [np.argsort(cost[sel], kind="stable")]
                 if not want and k == 0:  # also the one that brings the DCM over the sole's width
                     ranks.append(np.lexsort((cost[sel], np.maximum(across[sel] - half, 0.0))))
                 for rank in ranks:
-                    order = sel[rank][:CANDIDATES_PATH_CHECKED]
-                    vias = self._swing_vias(lipm, cop, T, hip_z, st_pose, st_foot, sw_pose, sw_foot, origins[order])
-                    for i, via in zip(order, vias):
-                        if via is False:
-                            continue
+                    i, via = self._first_clear(sel[rank], clear_at, lipm, cop, T, hip_z, st_pose, st_foot, sw_pose,
+                                               sw_foot, origins)
+                    if i is not None:
                         stp = Footstep(foot=sw_pose.foot, position_m=np.array([*origins[i], 0.0]), yaw_rad=yaw,
                                        t_liftoff_s=node.t_liftoff, t_touchdown_s=node.t_touchdown,
                                        kind=STEP_KINDS[k], start_m=np.array([*sw_pose.xy, 0.0]),
@@ -474,9 +505,26 @@ class FootstepPlanner:
                                        stance_cop_m=cop, dcm_touchdown_m=xi_td, captures=bool(captures[i]))
                         if not any(np.allclose(o.step.position_m, stp.position_m) for o in found):
                             found.append(_Option(stp, td, float(cost[i])))
-                        break
         node.options = _prune(found)
         return node.options
+
+    def _first_clear(self, order, clear_at, lipm, cop, T, hip_z, st_pose, st_foot, sw_pose, sw_foot, origins):
+        """The first candidate of ``order`` whose legs are clear at touchdown and along the
+        swing: (index, via) or (None, None)."""
+        left = CANDIDATES_PATH_CHECKED
+        for b0 in range(0, order.size, TOUCHDOWN_BATCH):
+            batch = order[b0:b0 + TOUCHDOWN_BATCH]
+            good = batch[clear_at(batch)][:left]
+            if good.size == 0:
+                continue
+            vias = self._swing_vias(lipm, cop, T, hip_z, st_pose, st_foot, sw_pose, sw_foot, origins[good])
+            for i, via in zip(good, vias):
+                if via is not False:
+                    return int(i), via
+            left -= good.size
+            if left <= 0:
+                break
+        return None, None
 
     # ------------------------------------------------------------------------ the legs
     def _hip_z(self, lipm: _Lipm) -> float:
@@ -615,7 +663,26 @@ class FootstepPlanner:
         """The centre of the swinging foot's landing disk: its natural place beside the stance."""
         return self._centre(stance) + rot2(stance.yaw_rad) @ np.array([0.0, swing.side * self.body.stance_width_m])
 
-    def _estimate(self, lipm: _Lipm, stance: FootPose, swing: FootPose) -> Capturability:
+    def _outer_capturable(self, node: _Node, n_steps: int) -> bool:
+        """A necessary condition: is the node capturable in ``n_steps`` even on figures more
+        generous than the search's? (The whole sole and its circumscribed disk for the CoP
+        and the capture, later landings within reach plus the stance width of the stance
+        centre, no double support: while both feet are down with the CoP nearest the DCM
+        the DCM only moves away from every point of the support.) False: no search needed."""
+        b = self.body
+        lipm, st = node.lipm, node.stance
+        foot = b.foot(node.swing.foot)
+        r_out = float(np.max(np.linalg.norm(foot.sole_local_m - foot.centre_local_m, axis=1)))
+        v = (lipm.xi - lipm.s) * lipm.omega / 2.0
+        est = capturability(lipm.com, v, com_height_m=lipm.z, support_m=self._sole(st), stance_sole_m=self._sole(st),
+                            stance_centre_m=self._centre(st), reach_centre_m=self._reach_centre(st, foot),
+                            reach_m=b.reach_m, later_reach_m=b.reach_m + b.stance_width_m, foot_radius_m=r_out,
+                            max_steps=n_steps, step_time_s=self.params.min_step_time_s,
+                            first_step_time_s=node.t_touchdown - node.t_liftoff, gravity_mps2=b.gravity_mps2)
+        return any(m > 0.0 for m in est.margins_m[1:])
+
+    def _estimate(self, lipm: _Lipm, stance: FootPose, swing: FootPose, first_step_time_s: float | None = None,
+                  wait_s: float = 0.0) -> Capturability:
         """The N-step estimate with this stance kept and this foot stepping first, on the
         planner's own figures (CoP inset, double support)."""
         b, p = self.body, self.params
@@ -625,8 +692,9 @@ class FootstepPlanner:
                              stance_sole_m=self._sole(stance, inset_=True), stance_centre_m=self._centre(stance),
                              reach_centre_m=self._reach_centre(stance, b.foot(swing.foot)), reach_m=b.reach_m,
                              later_reach_m=b.reach_m - b.stance_width_m, foot_radius_m=b.foot_radius_m - p.cop_inset_m,
-                             step_time_s=p.min_step_time_s, double_support_s=p.double_support_s,
-                             gravity_mps2=b.gravity_mps2, stance=stance.foot)
+                             step_time_s=p.min_step_time_s, first_step_time_s=first_step_time_s,
+                             double_support_s=p.double_support_s, wait_s=wait_s, gravity_mps2=b.gravity_mps2,
+                             stance=stance.foot)
 
 
 def _prune(opts: list[_Option]) -> list[_Option]:
@@ -649,12 +717,6 @@ def _pose_of(steps: list[Footstep], foot: str, stance: FootPose, swing: FootPose
         if s.foot == foot:
             return s.landing
     return stance if stance.foot == foot else swing
-
-
-def _plan_key(plan: RecoveryPlan):
-    length = sum(s.length_m for s in plan.steps if s.kind != "closing")
-    return (plan.status != "captured", plan.recovery_steps if plan.status == "captured" else -plan.recovery_steps,
-            plan.crossovers, length)
 
 
 def _knee(hip: np.ndarray, ankle: np.ndarray, fwd: np.ndarray, L1: float, L2: float) -> np.ndarray:
