@@ -133,8 +133,8 @@ class Footstep:
         t_liftoff_s, t_touchdown_s: the swing's start and end [s].
         kind: ``recovery`` | ``crossover_front`` | ``crossover_back`` | ``closing``.
         start_m: the sole origin at lift-off (x, y, 0) [m].
-        via_m: a floor point the sole origin passes between (around the stance foot's toe or
-            heel), or None for a straight swing [m].
+        via_m: floor points the sole origin passes on its way, in order (around the stance
+            foot's toe or heel), empty for a straight swing [m].
         stance: the foot that stays down; stance_cop_m: the CoP the LIPM holds on it during
             the swing (x, y) [m].
         dcm_touchdown_m: the predicted DCM at touchdown (x, y) [m].
@@ -148,7 +148,7 @@ class Footstep:
     t_touchdown_s: float
     kind: str
     start_m: np.ndarray
-    via_m: np.ndarray | None
+    via_m: tuple[np.ndarray, ...]
     stance: str
     stance_cop_m: np.ndarray
     dcm_touchdown_m: np.ndarray
@@ -171,7 +171,7 @@ class Footstep:
         f = lambda v: None if v is None else [round(float(x), 6) for x in v]  # noqa: E731
         return {"foot": self.foot, "position_m": f(self.position_m), "yaw_rad": float(self.yaw_rad),
                 "t_liftoff_s": float(self.t_liftoff_s), "t_touchdown_s": float(self.t_touchdown_s),
-                "kind": self.kind, "start_m": f(self.start_m), "via_m": f(self.via_m), "stance": self.stance,
+                "kind": self.kind, "start_m": f(self.start_m), "via_m": [f(v) for v in self.via_m], "stance": self.stance,
                 "stance_cop_m": f(self.stance_cop_m), "dcm_touchdown_m": f(self.dcm_touchdown_m),
                 "captures": bool(self.captures)}
 
@@ -501,7 +501,7 @@ class FootstepPlanner:
                         stp = Footstep(foot=sw_pose.foot, position_m=np.array([*origins[i], 0.0]), yaw_rad=yaw,
                                        t_liftoff_s=node.t_liftoff, t_touchdown_s=node.t_touchdown,
                                        kind=STEP_KINDS[k], start_m=np.array([*sw_pose.xy, 0.0]),
-                                       via_m=None if via is None else np.array([*via, 0.0]), stance=st_pose.foot,
+                                       via_m=tuple(np.array([*v, 0.0]) for v in via), stance=st_pose.foot,
                                        stance_cop_m=cop, dcm_touchdown_m=xi_td, captures=bool(captures[i]))
                         if not any(np.allclose(o.step.position_m, stp.position_m) for o in found):
                             found.append(_Option(stp, td, float(cost[i])))
@@ -573,9 +573,11 @@ class FootstepPlanner:
         return self._clear(sw, st)
 
     def _swing_vias(self, lipm, cop, T, hip_z, st_pose, st_foot, sw_pose, sw_foot, lands: np.ndarray) -> list:
-        """For each landing (k, 2): None when a straight swing is clear of the stance leg, a
-        floor point when the swing is clear going around the stance foot through it (the
-        toe side first when landing ahead, else the heel side), False when neither is."""
+        """For each landing (k, 2), the first swing clear of the stance leg: ``()`` straight,
+        else a tuple of floor points it passes (the corners of a box around the stance foot:
+        ahead of its toe or behind its heel, on either side, a foot's width and the
+        clearance out), or False when none of these is clear. The toe side is tried first
+        when the landing is ahead of the stance foot, the heel side when it is behind."""
         lands = np.atleast_2d(np.asarray(lands, dtype=float))
         k = len(lands)
         s = (np.arange(1, PATH_SAMPLES + 1) - 0.5) / PATH_SAMPLES
@@ -585,33 +587,38 @@ class FootstepPlanner:
         st = self._legs(hip_st, np.broadcast_to(st_pose.xy, (len(s), 2)), st_pose.yaw_rad, st_foot)
         R = rot2(st_pose.yaw_rad)
         r2 = 2.0 * sw_foot.radius_m + self.params.clearance_m
-        front = st_foot.toe_local_m[0] + r2 - sw_foot.heel_local_m[0]
-        back = st_foot.heel_local_m[0] - r2 - sw_foot.toe_local_m[0]
+        x_end = {"front": st_foot.toe_local_m[0] + r2 - sw_foot.heel_local_m[0],
+                 "back": st_foot.heel_local_m[0] - r2 - sw_foot.toe_local_m[0]}
         lat = st_foot.centre_local_m[1]
-        v_front = st_pose.xy + R @ np.array([front, lat])
-        v_back = st_pose.xy + R @ np.array([back, lat])
+        own = sw_foot.side
+
+        def corner(end: str, side: float) -> np.ndarray:
+            return st_pose.xy + R @ np.array([x_end[end], lat + side * r2])
+
         ahead = ((lands - st_pose.xy) @ R)[:, 0] >= 0.0
-        first = np.where(ahead[:, None], v_front, v_back)
-        second = np.where(ahead[:, None], v_back, v_front)
-        a0 = sw_pose.xy
-        paths = [a0 + s[None, :, None] * (lands[:, None, :] - a0)]  # (k, S, 2)
-        for via in (first, second):
-            l0 = np.linalg.norm(via - a0, axis=1)[:, None]
-            l1 = np.linalg.norm(lands - via, axis=1)[:, None]
-            u = s[None, :] * (l0 + l1)
-            w0 = np.clip(u / np.maximum(l0, 1e-9), 0.0, 1.0)[..., None]
-            w1 = np.clip((u - l0) / np.maximum(l1, 1e-9), 0.0, 1.0)[..., None]
-            paths.append(np.where((u <= l0)[..., None], a0 + w0 * (via[:, None, :] - a0),
-                                  via[:, None, :] + w1 * (lands[:, None, :] - via[:, None, :])))
-        P = np.stack(paths, axis=1)  # (k, 3, S, 2)
-        sw = self._legs(np.broadcast_to(hip, P.shape[:-1] + (3,)), P, sw_pose.yaw_rad, sw_foot)
-        stb = {n: tuple(np.broadcast_to(x, P.shape[:-1] + (3,)) if isinstance(x, np.ndarray) else x for x in v)
-               for n, v in st.items()}
-        clear = self._clear(sw, stb).all(axis=2)  # (k, 3)
+        routes: list[tuple[tuple[str, float], ...]] = [()]
+        for end in ("front", "back"):
+            routes += [((end, own),), ((end, own), (end, -own)), ((end, -own),), ((end, -own), (end, own))]
+        a0 = np.asarray(sw_pose.xy, dtype=float)
+        paths = np.empty((k, len(routes), len(s), 2))
+        for j, route in enumerate(routes):
+            pts = [corner(e, sd) for e, sd in route]
+            for i in range(k):
+                poly = np.array([a0, *pts, lands[i]])
+                seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+                cum = np.concatenate([[0.0], np.cumsum(seg)])
+                u = s * cum[-1]
+                paths[i, j, :, 0] = np.interp(u, cum, poly[:, 0])
+                paths[i, j, :, 1] = np.interp(u, cum, poly[:, 1])
+        sw = self._legs(np.broadcast_to(hip, paths.shape[:-1] + (3,)), paths, sw_pose.yaw_rad, sw_foot)
+        clear = self._clear(sw, st).all(axis=2)  # (k, routes)
         out: list = []
         for i in range(k):
-            j = int(np.argmax(clear[i])) if clear[i].any() else -1
-            out.append(False if j < 0 else (None if j == 0 else (first[i] if j == 1 else second[i])))
+            pref = "front" if ahead[i] else "back"
+            order = sorted(range(len(routes)), key=lambda j: (len(routes[j]) > 0, bool(routes[j]) and
+                                                              routes[j][0][0] != pref, len(routes[j])))
+            j = next((j for j in order if clear[i, j]), None)
+            out.append(False if j is None else tuple(corner(e, sd) for e, sd in routes[j]))
         return out
 
     # ------------------------------------------------------------------------ closing
@@ -638,7 +645,7 @@ class FootstepPlanner:
         st = Footstep(foot=trailing.foot, position_m=np.array([*origin, 0.0]), yaw_rad=landed.yaw_rad,
                       t_liftoff_s=t_lo, t_touchdown_s=t_lo + T, kind="closing",
                       start_m=np.array([*trailing.xy, 0.0]),
-                      via_m=None if via is None or via is False else np.array([*via, 0.0]),
+                      via_m=() if via is False else tuple(np.array([*v, 0.0]) for v in via),
                       stance=landed.foot, stance_cop_m=cop, dcm_touchdown_m=td.xi,
                       captures=bool(signed_distance(td.xi, inner) >= -1e-9))
         return [st]

@@ -1,0 +1,344 @@
+"""The recovery layer: LIPM capturability against closed forms, the footstep planner on a LIPM.
+
+The LIPM simulation here integrates ``c_ddot = omega^2 (c - p) + F / m`` numerically (velocity
+Verlet, 4 ms), independently of the planner's closed forms: the CoP follows the plan's stance
+CoP while a foot swings and the point of the support nearest the DCM otherwise; the planner
+is called at the switch and again at every touchdown from the simulated state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from animtool.recovery.body import StepBody
+from animtool.recovery.capturability import (capturability, capturability_two_feet, capture_point, capture_radii,
+                                             dcm_after, lipm_omega, standing_push_estimate)
+from animtool.recovery.footsteps import FootPose, FootstepPlanner, RecoveryParams
+from animtool.recovery.geometry import convex_hull, inset, nearest_point, segment_distance, signed_distance
+
+G = 9.81
+PUSH_S = 0.1
+REACTION_S = 0.2
+DT = 0.004
+
+
+@pytest.fixture(scope="module")
+def body(rig) -> StepBody:
+    return StepBody.from_rig(rig)
+
+
+@pytest.fixture(scope="module")
+def planner(body) -> FootstepPlanner:
+    return FootstepPlanner(body)
+
+
+def square(half: float, centre=(0.0, 0.0)) -> np.ndarray:
+    c = np.asarray(centre, dtype=float)
+    return c + half * np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+
+
+# ------------------------------------------------------------------------ geometry
+def test_segment_distance_against_sampling(rng):
+    """The closest distance of two segments equals the minimum over dense samples of both."""
+    for _ in range(20):
+        p0, p1, q0, q1 = rng.normal(size=(4, 3))
+        s = np.linspace(0.0, 1.0, 401)
+        P = p0 + s[:, None] * (p1 - p0)
+        Q = q0 + s[:, None] * (q1 - q0)
+        brute = np.linalg.norm(P[:, None] - Q[None], axis=2).min()
+        assert segment_distance(p0, p1, q0, q1) == pytest.approx(brute, abs=5e-3)
+        assert segment_distance(p0, p1, q0, q1) <= brute + 1e-12
+
+
+def test_polygon_distance_and_inset():
+    sq = square(0.5)
+    assert signed_distance(np.array([0.0, 0.0]), sq) == pytest.approx(0.5)
+    assert signed_distance(np.array([1.5, 0.0]), sq) == pytest.approx(-1.0)
+    assert signed_distance(np.array([1.5, 1.5]), sq) == pytest.approx(-math.sqrt(2.0))
+    assert np.allclose(nearest_point(np.array([2.0, 0.2]), sq), [0.5, 0.2])
+    assert np.allclose(inset(sq, 0.1), square(0.4))
+
+
+# ------------------------------------------------------------------------ capturability
+def test_dcm_follows_the_integrated_lipm():
+    """``dcm_after`` (closed form) against the integrated pendulum with the CoP held."""
+    z, w = 0.95, lipm_omega(0.95, G)
+    c, v, p = np.array([0.02, -0.01]), np.array([0.6, 0.25]), np.array([0.1, 0.0])
+    xi0 = capture_point(c, v, w)
+    n = 3000
+    h = 0.3 / n
+    for _ in range(n):
+        a = w * w * (c - p)
+        c = c + v * h + 0.5 * a * h * h
+        v = v + 0.5 * (a + w * w * (c - p)) * h
+    assert np.allclose(capture_point(c, v, w), dcm_after(xi0, p, w, 0.3), atol=1e-5)
+    assert w == pytest.approx(math.sqrt(G / z))
+
+
+def test_zero_step_is_the_capture_point_in_the_support():
+    sq = square(0.1)
+    w = lipm_omega(1.0, G)
+    for vx, inside in ((0.05 * w, True), (0.15 * w, False)):
+        est = capturability([0.0, 0.0], [vx, 0.0], com_height_m=1.0, support_m=sq, stance_sole_m=sq,
+                            stance_centre_m=[0.0, 0.0], reach_m=0.5, foot_radius_m=0.05, max_steps=0)
+        assert est.capturable is inside
+        assert est.margins_m[0] == pytest.approx(0.1 - vx / w)
+
+
+def test_one_step_closed_form():
+    """A point-like stance foot: one step captures when ``|xi0 - f| e^(omega T) <= reach + r``."""
+    z, T, reach, r = 0.9, 0.25, 0.6, 0.04
+    w = lipm_omega(z, G)
+    tiny = square(1e-6)
+    crit = (reach + r) / math.exp(w * T)
+    for x, ok in ((crit * 0.99, True), (crit * 1.01, False)):
+        est = capturability([0.0, 0.0], [x * w, 0.0], com_height_m=z, support_m=tiny, stance_sole_m=tiny,
+                            stance_centre_m=[0.0, 0.0], reach_m=reach, foot_radius_m=r, max_steps=1, step_time_s=T)
+        assert (est.margins_m[1] > 0) is ok
+        assert est.margins_m[1] == pytest.approx(reach + r - x * math.exp(w * T), abs=1e-5)
+
+
+def test_capture_radii_geometric_series():
+    """``d_N - r = reach k (1 - k^N) / (1 - k)``, ``k = e^(-omega dt)``: the recursion summed."""
+    w, reach, r, dt = 3.2, 0.8, 0.04, 0.35
+    k = math.exp(-w * dt)
+    d = capture_radii(6, w, reach, r, dt)
+    for n in range(7):
+        assert d[n] - r == pytest.approx(reach * k * (1 - k ** n) / (1 - k), abs=1e-12)
+
+
+def _random_estimate(rng, body, scale_v=1.0, reach=None):
+    feet = {f.name: xy for f, xy in zip(body.feet, body.standing_feet_xy_m)}
+    v = rng.normal(size=2) * scale_v
+    return v, feet
+
+
+def test_capturability_is_monotone(rng, body):
+    """More steps, more reach: never less capturable; a faster push from over the stance
+    foot (every direction then leads away from it): never more. (The N = 0 margin is a
+    distance in the support now, the others at the first touchdown.)"""
+    sole = body.feet[1].sole_world(body.standing_feet_xy_m[1], 0.0)
+    centre = body.feet[1].centre_world(body.standing_feet_xy_m[1], 0.0)
+    kw = dict(com_height_m=body.com_height_m, support_m=sole, stance_sole_m=sole, stance_centre_m=centre,
+              foot_radius_m=body.foot_radius_m, max_steps=3, double_support_s=0.1)
+    for _ in range(50):
+        a = rng.uniform(0, 2 * math.pi)
+        u = np.array([math.cos(a), math.sin(a)])
+        speed = rng.uniform(0.1, 3.0)
+        base = capturability(centre, speed * u, reach_m=body.reach_m, **kw)
+        steps = base.margins_m[1:]
+        assert all(m1 >= m0 - 1e-12 for m0, m1 in zip(steps, steps[1:]))
+        longer = capturability(centre, speed * u, reach_m=body.reach_m * 1.2, **kw)
+        assert all(m1 >= m0 - 1e-12 for m0, m1 in zip(base.margins_m[1:], longer.margins_m[1:]))
+        faster = capturability(centre, speed * 1.3 * u, reach_m=body.reach_m, **kw)
+        assert all(m1 <= m0 + 1e-12 for m0, m1 in zip(base.margins_m, faster.margins_m))
+        if faster.capturable:
+            assert base.capturable and base.steps_needed <= faster.steps_needed
+
+
+def test_standing_estimate_is_mirror_symmetric_and_grows_with_the_impulse(body):
+    kw = dict(reaction_s=REACTION_S, push_duration_s=PUSH_S, double_support_s=0.1, cop_inset_m=0.01)
+    for deg in (30, 60, 90, 120, 150):
+        left = standing_push_estimate(body, 60.0, deg, **kw)
+        right = standing_push_estimate(body, 60.0, -deg, **kw)
+        assert left.steps_needed == right.steps_needed
+        assert np.allclose(left.margins_m, right.margins_m, atol=1e-9)
+        assert left.stance != right.stance
+    need = [standing_push_estimate(body, j, 0.0, **kw).steps_needed for j in (20, 60, 90, 200)]
+    assert need[0] == 0 and need[-1] is None
+    assert need[1] is not None and need[2] is not None and 1 <= need[1] <= need[2]
+
+
+# ------------------------------------------------------------------------ the body
+def test_step_body_reads_the_rig(rig, body):
+    thigh = -rig.segment("LeftLeg").offset_m[2]
+    shank = -rig.segment("LeftFoot").offset_m[2]
+    ext = rig.segment("LeftUpLeg").upper_rad[0]
+    assert body.reach_m == pytest.approx(2 * (thigh + shank) * math.sin(ext))
+    assert math.degrees(ext) == pytest.approx(30.0)
+    hips = rig.segment("LeftUpLeg").offset_m[1] - rig.segment("RightUpLeg").offset_m[1]
+    assert body.stance_width_m == pytest.approx(hips)
+    assert 0.5 * rig.height_m < body.com_height_m < 0.6 * rig.height_m
+    assert body.feet[0].side == 1.0 and body.feet[1].side == -1.0
+
+
+def test_reach_scales_with_height():
+    from animtool.rig import load_rig
+
+    tall = StepBody.from_rig(load_rig(height_m=1.90, mass_kg=95.0))
+    short = StepBody.from_rig(load_rig(height_m=1.55, mass_kg=50.0))
+    assert tall.reach_m / short.reach_m == pytest.approx(1.90 / 1.55, rel=1e-6)
+    assert tall.omega_per_s < short.omega_per_s
+
+
+# ------------------------------------------------------------------------ the LIPM simulation
+def simulate(planner: FootstepPlanner, body: StepBody, impulse_Ns: float, direction_deg: float,
+             settle_s: float = 3.0) -> dict:
+    """A standing LIPM pushed for ``PUSH_S``; the planner called at the push's end (lift-off
+    no sooner than ``REACTION_S`` after the onset) and at every touchdown."""
+    P = planner.params
+    z = body.com_height_m
+    w = math.sqrt(body.gravity_mps2 / z)
+    feet = {f.name: FootPose(f.name, np.array([*xy, 0.0]), 0.0) for f, xy in zip(body.feet, body.standing_feet_xy_m)}
+    a = math.radians(direction_deg)
+    force = impulse_Ns / PUSH_S / body.mass_kg * np.array([math.cos(a), math.sin(a)])
+    state = {"c": body.standing_com_xy_m.copy(), "v": np.zeros(2), "t": 0.0}
+    hulls: dict = {}
+
+    def support_cop(c, v):
+        key = tuple(tuple(np.round(f.xy, 9)) for f in feet.values())
+        if key not in hulls:
+            soles = [body.foot(f.foot).sole_world(f.xy, f.yaw_rad) for f in feet.values()]
+            hulls[key] = inset(convex_hull(np.vstack(soles)), P.cop_inset_m)
+        return nearest_point(c + v / w, hulls[key])
+
+    def run(t1, cop_of, acc_ext=np.zeros(2)):
+        c, v, t = state["c"], state["v"], state["t"]
+        while t < t1 - 1e-12:
+            h = min(DT, t1 - t)
+            p = cop_of(c, v)
+            acc = w * w * (c - p) + acc_ext
+            c = c + v * h + 0.5 * acc * h * h
+            v = v + 0.5 * (acc + w * w * (c - p) + acc_ext) * h
+            t += h
+        state.update(c=c, v=v, t=t)
+
+    run(PUSH_S, support_cop, force)
+    c, v = state["c"], state["v"]
+    estimate = capturability_two_feet(body, c, v, {f: p.xy for f, p in feet.items()}, max_steps=3,
+                                      step_time_s=P.min_step_time_s, double_support_s=P.double_support_s,
+                                      wait_s=REACTION_S - PUSH_S, cop_inset_m=P.cop_inset_m)
+    plan = planner.plan_at_switch(state["t"], np.array([*c, z]), v, feet, must_step=False,
+                                  earliest_liftoff_s=REACTION_S)
+    plans, steps, taken = [plan], [], 0
+    while plan.next_step is not None:
+        st = plan.next_step
+        run(st.t_liftoff_s, support_cop)
+        stance_sole = body.foot(st.stance).sole_world(feet[st.stance].xy, feet[st.stance].yaw_rad)
+        assert signed_distance(st.stance_cop_m, stance_sole) >= -1e-9, "the plan's CoP lies outside the stance sole"
+        legs_clear(body, state["c"], z, feet[st.stance], st.landing)
+        run(st.t_touchdown_s, lambda c, v, p=st.stance_cop_m: p)
+        steps.append((st, state["c"].copy(), state["v"].copy()))
+        feet[st.foot] = st.landing
+        if st.kind == "closing":
+            break
+        taken += 1
+        plan = planner.plan_at_touchdown(state["t"], np.array([*state["c"], z]), state["v"], landed=st.landing,
+                                         trailing=feet[st.stance], steps_taken=taken)
+        plans.append(plan)
+    run(state["t"] + settle_s, support_cop)
+    soles = [body.foot(f.foot).sole_world(f.xy, f.yaw_rad) for f in feet.values()]
+    hull = convex_hull(np.vstack(soles))
+    xi = state["c"] + state["v"] / w
+    return {"captured": bool(signed_distance(xi, hull) >= 0.0 and np.linalg.norm(state["v"]) < 0.01),
+            "estimate": estimate, "plans": plans, "steps": [s[0] for s in steps], "feet": feet,
+            "speed_mps": float(np.linalg.norm(state["v"]))}
+
+
+def legs_clear(body: StepBody, com_xy: np.ndarray, z: float, stance: FootPose, landing: FootPose) -> None:
+    """An independent check of a landing against the stance foot: the soles do not overlap
+    (no vertex of one inside the other, the two far enough apart at their nearest edges),
+    and the lower legs, straight lines from under the hips, keep two shank radii apart."""
+    a = body.foot(stance.foot).sole_world(stance.xy, stance.yaw_rad)
+    b = body.foot(landing.foot).sole_world(landing.xy, landing.yaw_rad)
+    assert signed_distance(a, b).max() < 0.0 and signed_distance(b, a).max() < 0.0, "the soles overlap"
+    hip_z = z - body.hip_below_com_m
+    ends = []
+    for pose in (stance, landing):
+        f = body.foot(pose.foot)
+        hip = np.array([*(com_xy + f.hip_local_m[:2]), hip_z])
+        ankle = np.array([*pose.xy, body.ankle_height_m])
+        ends.append((hip + 0.6 * (ankle - hip), ankle))  # below the knee
+    d = float(segment_distance(ends[0][0], ends[0][1], ends[1][0], ends[1][1]))
+    assert d >= 2 * body.shank_radius_m - 1e-3, f"the shanks come {d:.3f} m apart at a touchdown"
+
+
+def check_steps(body: StepBody, planner: FootstepPlanner, res: dict, before: dict) -> None:
+    """Human ranges: every swing lasts at least the shortest swing, every landing is within
+    the legs' reach of its natural place beside the stance foot. A crossover lands where the
+    DCM is across the stance foot from the swinging foot's own side: a same-side step could
+    not put its sole under it."""
+    feet = dict(before)
+    for st in res["steps"]:
+        assert st.swing_time_s >= planner.params.min_step_time_s - 1e-9
+        stance = feet[st.stance]
+        f = body.foot(st.stance).centre_world(stance.xy, stance.yaw_rad)
+        side = body.foot(st.foot).side
+        home = f + np.array([0.0, side * body.stance_width_m])
+        landed = body.foot(st.foot).centre_world(st.landing.xy, st.landing.yaw_rad)
+        assert np.linalg.norm(landed - home) <= body.reach_m + 1e-6
+        if st.kind.startswith("crossover"):
+            across = (st.dcm_touchdown_m - f)[1] * side
+            assert across < 0.0, f"a crossover with the DCM on the swinging foot's own side ({across:.3f} m)"
+        feet[st.foot] = st.landing
+
+
+def standing_feet(body):
+    return {f.name: FootPose(f.name, np.array([*xy, 0.0]), 0.0) for f, xy in zip(body.feet, body.standing_feet_xy_m)}
+
+
+@pytest.mark.parametrize("direction_deg", range(0, 360, 30))
+@pytest.mark.parametrize("impulse_Ns", [30, 60, 90])
+def test_planned_steps_capture_the_lipm(body, planner, impulse_Ns, direction_deg):
+    """Pushes from 12 directions: whenever the estimate says three steps capture the LIPM,
+    the planned and re-planned steps do, and the body comes to rest inside its support."""
+    res = simulate(planner, body, impulse_Ns, direction_deg)
+    if res["estimate"].capturable:
+        assert res["captured"], (res["plans"][-1].status, res["plans"][-1].reason, res["speed_mps"])
+        assert res["plans"][0].status == "captured"
+    check_steps(body, planner, res, standing_feet(body))
+    recovery = [s for s in res["steps"] if s.kind != "closing"]
+    assert len(recovery) <= planner.params.max_steps
+
+
+@pytest.mark.parametrize("direction_deg", [135, 225])
+def test_front_diagonal_60Ns_is_captured_and_ends_in_a_natural_stance(body, planner, direction_deg):
+    """60 Ns from the front-right / front-left standing (the whole-body planner gave up there):
+    captured within two steps, the trailing foot closed beside the other at the hip width."""
+    res = simulate(planner, body, 60.0, direction_deg)
+    assert res["captured"]
+    kinds = [s.kind for s in res["steps"]]
+    assert 1 <= sum(k != "closing" for k in kinds) <= 2
+    assert kinds[-1] == "closing" or len(kinds) == 1
+    a, b = (body.foot(f.foot).centre_world(f.xy, f.yaw_rad) for f in res["feet"].values())
+    assert np.linalg.norm(a - b) == pytest.approx(body.stance_width_m, abs=body.feet[0].radius_m)
+    assert np.linalg.norm(a - b) <= 0.45
+
+
+def test_a_push_beyond_the_cap_falls_within_the_cap(body, planner):
+    res = simulate(planner, body, 250.0, 0.0, settle_s=0.0)
+    assert res["plans"][0].status == "fall"
+    assert not res["estimate"].capturable
+    assert len([s for s in res["steps"] if s.kind != "closing"]) <= planner.params.max_steps
+
+
+def test_no_step_when_the_capture_point_is_inside(body, planner):
+    feet = standing_feet(body)
+    plan = planner.plan_at_switch(0.0, np.array([*body.standing_com_xy_m, body.com_height_m]), np.zeros(2), feet,
+                                  must_step=False)
+    assert plan.status == "captured" and plan.steps == ()
+    forced = planner.plan_at_switch(0.0, np.array([*body.standing_com_xy_m, body.com_height_m]), np.zeros(2), feet)
+    assert forced.next_step is not None and forced.next_step.captures
+
+
+def test_a_swing_under_way_lands_no_sooner_than_the_shortest_swing(body, planner):
+    """A walker's swing foot in the air (lifted 0.1 s ago): it touches down 0.25 s after its
+    lift-off, at the place the plan gives, not at once."""
+    feet = standing_feet(body)
+    left, right = feet["LeftFoot"], feet["RightFoot"]
+    plan = planner.plan(1.0, np.array([0.1, 0.0, body.com_height_m]), np.array([1.2, 0.0]), stance=right,
+                        swing=FootPose("LeftFoot", np.array([-0.1, 0.085, 0.0])), swing_liftoff_s=0.9)
+    st = plan.next_step
+    assert st.t_liftoff_s == pytest.approx(0.9)
+    assert st.t_touchdown_s == pytest.approx(0.9 + planner.params.min_step_time_s)
+    assert st.foot == "LeftFoot" and st.position_m[0] > left.xy[0]
+
+
+def test_params_are_checked(body):
+    with pytest.raises(ValueError):
+        FootstepPlanner(body, RecoveryParams(max_steps=0))
+    with pytest.raises(ValueError):
+        FootstepPlanner(body, RecoveryParams(min_step_time_s=0.0))
