@@ -600,16 +600,25 @@ class FootstepPlanner:
         for end in ("front", "back"):
             routes += [((end, own),), ((end, own), (end, -own)), ((end, -own),), ((end, -own), (end, own))]
         a0 = np.asarray(sw_pose.xy, dtype=float)
-        paths = np.empty((k, len(routes), len(s), 2))
+        # every route as a 4-point polyline (start, two corners, landing; a shorter route
+        # repeats its start), sampled at equal arc lengths
+        n_r = len(routes)
+        P = np.empty((k, n_r, 4, 2))
+        P[:, :, 0] = a0
+        P[:, :, 3] = lands[:, None, :]
         for j, route in enumerate(routes):
-            pts = [corner(e, sd) for e, sd in route]
-            for i in range(k):
-                poly = np.array([a0, *pts, lands[i]])
-                seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
-                cum = np.concatenate([[0.0], np.cumsum(seg)])
-                u = s * cum[-1]
-                paths[i, j, :, 0] = np.interp(u, cum, poly[:, 0])
-                paths[i, j, :, 1] = np.interp(u, cum, poly[:, 1])
+            pts = [a0] * (2 - len(route)) + [corner(e, sd) for e, sd in route]
+            P[:, j, 1], P[:, j, 2] = pts[0], pts[1]
+        seg = np.linalg.norm(np.diff(P, axis=2), axis=3)  # (k, R, 3)
+        cum = np.concatenate([np.zeros((k, n_r, 1)), np.cumsum(seg, axis=2)], axis=2)
+        u = s[None, None, :] * cum[:, :, -1:]  # (k, R, S)
+        idx = np.clip((u[..., None] >= cum[:, :, None, 1:]).sum(axis=3), 0, 2)
+        c0 = np.take_along_axis(cum, idx, axis=2)
+        L = np.take_along_axis(seg, idx, axis=2)
+        wgt = ((u - c0) / np.maximum(L, 1e-12))[..., None]
+        A = np.take_along_axis(P, idx[..., None], axis=2)
+        B = np.take_along_axis(P, idx[..., None] + 1, axis=2)
+        paths = A + wgt * (B - A)
         sw = self._legs(np.broadcast_to(hip, paths.shape[:-1] + (3,)), paths, sw_pose.yaw_rad, sw_foot)
         clear = self._clear(sw, st).all(axis=2)  # (k, routes)
         out: list = []
