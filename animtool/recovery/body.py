@@ -6,15 +6,16 @@ its reason:
 
 * ``com_height_m``: the CoM height of the rig's ``standing`` pose (its T-pose when it has
   none): the linear inverted pendulum's constant height, ``omega = sqrt(g / z)``.
-* ``reach_m``: the largest distance between the two feet's sole centres at a step's
-  touchdown, ``2 (thigh + shank) sin(hip extension limit)``. At the end of a longest step
-  both knees are straight, the trailing thigh at the end of its extension range (the rig's
-  hip range, 30 deg for the AAOS adult, with the pelvis upright), the leading leg at the
-  same angle on the other side of the vertical (the symmetric stance lowers the hips the
-  least for a given span: ``(thigh + shank) (1 - cos 30 deg)``, 11 cm on the 1.70 m rig). The
-  same 30 deg bounds the hip's adduction (a crossover) in the rig; abduction (a side step)
-  reaches 45 deg, so a disk of this radius is the reach in every direction. 0.835 m on the
-  default rig (0.49 body heights).
+* ``reach_m``: how far a landing sole centre may lie from the swinging foot's natural
+  place beside the stance foot, ``2 (thigh + shank) sin(hip extension limit)``. At the end
+  of a longest step both knees are straight, the trailing thigh at the end of its extension
+  range (the rig's hip range, 30 deg for the AAOS adult, with the pelvis upright), the
+  leading leg at the same angle on the other side of the vertical (the symmetric stance
+  lowers the hips the least for a given span: ``(thigh + shank) (1 - cos 30 deg)``, 11 cm
+  on the 1.70 m rig). Each leg leans from under its own hip, so the disk is centred a hip
+  width aside of the stance foot. The same 30 deg bounds the hip's adduction (a crossover)
+  in the rig; abduction (a side step) reaches 45 deg, so one angle serves every direction.
+  0.835 m on the default rig (0.49 body heights).
 * ``stance_width_m``: the natural distance between the feet's centres, the distance
   between the hip joint centres (the legs vertical under the hips; 0.17 m on the default
   rig, the 17 cm between heel centres of preferred stance, McIlroy & Maki 1997, Clin
@@ -103,7 +104,7 @@ class StepBody:
 
     @property
     def reach_m(self) -> float:
-        """Largest distance between the sole centres at a touchdown [m]."""
+        """Radius of a step's landing disk about the swinging foot's natural place [m]."""
         return 2.0 * self.leg_m * math.sin(self.hip_extension_rad)
 
     @property

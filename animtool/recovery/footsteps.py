@@ -18,10 +18,14 @@ IEEE T-RO 31:355; Khadiv et al. 2016, Humanoids; Griffin et al. 2017, IROS)
       further); a swing already under way touches down no sooner than that after its
       lift-off; between two steps both feet stay down ``double_support_s``.
     * While a foot swings, the stance CoP is held at the point of its sole (inset by
-      ``cop_inset_m``) that brings the DCM at touchdown nearest the stance foot: the
-      shortest step (Koolen et al. 2012's optimal CoP, the estimate's own).
-    * Location: every sole centre within the rig's reach of the stance foot's centre, on a
-      grid of ``grid_m``, plus the point itself under the predicted DCM, is a candidate.
+      ``cop_inset_m``) that brings the DCM at touchdown nearest the centre of the landing
+      disk below: the shortest step (Koolen et al. 2012's optimal CoP, the estimate's own).
+      While both feet are down it is the point of their support nearest the DCM.
+    * Location: the landing disk has the rig's reach as its radius and the swinging foot's
+      natural place beside the stance foot (the stance width to its side) as its centre:
+      each leg may lean as far from under its own hip. Every sole centre in it on a grid of
+      ``grid_m``, and on a finer grid about the point under the predicted DCM and about the
+      disk's edge towards it, is a candidate.
       A candidate *captures* when the DCM at touchdown is inside its sole (inset); its cost
       is the distance from the sole's centre to that DCM (the ideal: the foot set down under
       the DCM, so the new CoP can hold it with room every way). The landing heading is the
@@ -30,16 +34,24 @@ IEEE T-RO 31:355; Khadiv et al. 2016, Humanoids; Griffin et al. 2017, IROS)
       forward/backward step (``recovery``); one on the other side crosses over, in front of
       or behind the stance leg (``crossover_front`` / ``crossover_back``). Each leg is three
       capsules (thigh, shank, foot) with the rig's radii; at touchdown and along the swing
-      (straight, or around the stance foot's toe or heel) the swinging leg's shank and foot
+      (straight, else through the corners of a box around the stance foot, ahead of its toe
+      or behind its heel, on either side: the route is the step's ``via_m``; the hips ride
+      over the LIPM's CoM) the swinging leg's shank and foot
       keep ``clearance_m`` from the stance leg's shank, foot and thigh, and its thigh from
       the stance shank. The two thighs may touch (soft tissue: people cross their legs
       thigh against thigh).
-    * Sequence: iterative deepening over the steps still allowed (``max_steps`` in all):
-      at each step the best capturing candidate ends the search (on its own side if one
-      captures, else crossing over); otherwise the best own-side and the best crossover
-      candidates are each followed, the feet alternating. The plan with the fewest steps
-      wins, then the fewest crossovers, then the shortest total step. So a crossover is
-      planned only where no same-side sequence as short captures the body.
+    * Sequence: iterative deepening over the steps still allowed (``max_steps`` in all),
+      over both first feet together when both are down: at each step the best capturing
+      candidate ends the search (on its own side if one captures, else crossing over);
+      otherwise three are followed, the feet alternating: the own-side candidate nearest the
+      DCM, the own-side one that brings the DCM over its sole's width (what the next,
+      other-side foot cannot make up), and the better crossover. Every option is followed
+      over the first ``BRANCHED_STEPS`` (3, the estimate's horizon), the nearest after
+      that. The plan with the fewest steps wins, then the fewest crossovers, then the
+      shortest total step. So a crossover is planned only where no same-side step captures
+      the body at that step and no same-side sequence as short does. A state that even a
+      generous outer bound (:meth:`FootstepPlanner._outer_capturable`) cannot capture is not
+      searched.
     * Ending: once captured, the trailing foot closes to a natural stance beside the
       last foot (``StepBody.stance_width_m`` between the centres, the same heading), in
       a walking swing of ``closing_step_time_s``, unless it is there already (within half a
@@ -53,10 +65,9 @@ Parameters (:class:`RecoveryParams`), each with its reason
     leave before the landed leg carries the body).
     ``closing_step_time_s`` 0.4 s: a walking swing (about 40 % of a 1.1 s stride at 1.2 m/s,
     Winter 2009); the closing step is no longer urgent.
-    ``max_steps`` 6: young adults recover lateral pushes within two steps (Hof et al. 2010)
-    and most forward losses of balance within three (Maki et al. 2000 report multi-step
-    responses among young and old); a body not captured in six steps is falling or
-    running.
+    ``max_steps`` 6: young adults recover lateral pushes within two steps (Hof et al. 2010);
+    the estimate looks three ahead; twice that leaves room for the alternating feet of a
+    long sideways recovery. A body not captured in six steps is running or falling.
     ``cop_inset_m`` 0.01 m: the CoP the LIPM uses stays this far inside a sole, leaving the
     whole-body ZMP room to move both ways (the step planner's pivot inset).
     ``clearance_m`` 0.01 m: the swing foot's 1 cm tracking error in the whole-body step
@@ -171,8 +182,8 @@ class Footstep:
         f = lambda v: None if v is None else [round(float(x), 6) for x in v]  # noqa: E731
         return {"foot": self.foot, "position_m": f(self.position_m), "yaw_rad": float(self.yaw_rad),
                 "t_liftoff_s": float(self.t_liftoff_s), "t_touchdown_s": float(self.t_touchdown_s),
-                "kind": self.kind, "start_m": f(self.start_m), "via_m": [f(v) for v in self.via_m], "stance": self.stance,
-                "stance_cop_m": f(self.stance_cop_m), "dcm_touchdown_m": f(self.dcm_touchdown_m),
+                "kind": self.kind, "start_m": f(self.start_m), "via_m": [f(v) for v in self.via_m],
+                "stance": self.stance, "stance_cop_m": f(self.stance_cop_m), "dcm_touchdown_m": f(self.dcm_touchdown_m),
                 "captures": bool(self.captures)}
 
 
