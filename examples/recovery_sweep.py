@@ -1,11 +1,14 @@
 """Standing pushes from every direction, read against the LIPM's capturability estimate.
 
     python examples/recovery_sweep.py [--jobs 2] [--out FILE.md] [--directions 0,30,...] [--impulses 30,45,...]
+                                      [--force-N 300] [--from-json FILE.json]
 
 Each push is the shipped ``push-behind-30Ns`` preset (the standing pose, 0.1 s from 0.2 s at
 the lower back) with its direction and force replaced: ``direction_deg`` (where the force
 points, counter-clockwise from forward: 0 pushes the body forward, 90 to its left) and
-``force_N = impulse / 0.1 s``. Each clip is made by the CLI (``animtool generate ... --json``,
+``force_N = impulse / 0.1 s`` (with ``--force-N F``: that force, for ``impulse / F``, as the
+shipped ``push-behind-120Ns`` does with 300 N). ``--from-json`` renders the table again
+from an earlier run's rows without generating anything. Each clip is made by the CLI (``animtool generate ... --json``,
 one process per clip, ``--jobs`` at once) and judged by ``animtool check``. Beside every
 row: the N-step capturability estimate of :mod:`animtool.recovery.capturability` (the
 LIPM at the rig's standing CoM height, the rig's leg reach, a 0.25 s swing, 0.1 s double
@@ -51,6 +54,12 @@ class Job:
     impulse_Ns: float
     stem: Path
     timeout_s: float
+    force_N: float | None = None
+    """None: ``impulse / PUSH_DURATION_S``; else this force for ``impulse / force``."""
+
+    @property
+    def duration_s(self) -> float:
+        return PUSH_DURATION_S if self.force_N is None else self.impulse_Ns / self.force_N
 
 
 def _cli(*args: str, timeout_s: float) -> subprocess.CompletedProcess:
@@ -62,10 +71,12 @@ def _cli(*args: str, timeout_s: float) -> subprocess.CompletedProcess:
 
 def run_job(job: Job) -> dict:
     """Generate one clip and check it; a dict of what the table shows."""
-    force = job.impulse_Ns / PUSH_DURATION_S
+    d = job.duration_s
+    force = job.impulse_Ns / d
     push = (f"push={{force_N: {force:g}, direction_deg: {job.direction_deg:g}, start_s: {PUSH_START_S:g}, "
-            f"duration_s: {PUSH_DURATION_S:g}}}")
-    row = {"direction_deg": job.direction_deg, "impulse_Ns": job.impulse_Ns, "stem": str(job.stem)}
+            f"duration_s: {d:g}}}")
+    row = {"direction_deg": job.direction_deg, "impulse_Ns": job.impulse_Ns, "stem": str(job.stem),
+           "push_duration_s": d}
     t0 = time.monotonic()
     try:
         gen = _cli("generate", "--push", BASE_PRESET, "--set", push, "-o", str(job.stem), "--json", "--force", "-q",
@@ -93,8 +104,11 @@ def run_job(job: Job) -> dict:
     return row
 
 
-def lipm_columns(body, planner, direction_deg: float, impulse_Ns: float) -> dict:
-    """The estimate and the recovery planner's steps on the LIPM for one push."""
+def lipm_columns(body, planner, direction_deg: float, impulse_Ns: float,
+                 push_duration_s: float = PUSH_DURATION_S) -> dict:
+    """The estimate and the recovery planner's steps on the LIPM for one push (the planner
+    called at the push's end, with the estimate's state, no foot lifting before the
+    reaction time)."""
     import numpy as np
 
     from animtool.recovery.capturability import standing_push_estimate
@@ -102,13 +116,12 @@ def lipm_columns(body, planner, direction_deg: float, impulse_Ns: float) -> dict
 
     p = planner.params
     est = standing_push_estimate(body, impulse_Ns, direction_deg, reaction_s=REACTION_S,
-                                 push_duration_s=PUSH_DURATION_S, step_time_s=p.min_step_time_s,
+                                 push_duration_s=push_duration_s, step_time_s=p.min_step_time_s,
                                  double_support_s=p.double_support_s, cop_inset_m=p.cop_inset_m)
-    a = math.radians(direction_deg)
-    v = impulse_Ns / body.mass_kg * np.array([math.cos(a), math.sin(a)])
+    c, v = est.com_m, est.com_vel_mps
     feet = [FootPose(f.name, np.array([*xy, 0.0]), 0.0) for f, xy in zip(body.feet, body.standing_feet_xy_m)]
-    plan = planner.plan_at_switch(0.0, np.array([*body.standing_com_xy_m, body.com_height_m]), v, feet,
-                                  must_step=False, earliest_liftoff_s=REACTION_S - PUSH_DURATION_S)
+    plan = planner.plan_at_switch(push_duration_s, np.array([*c, body.com_height_m]), v, feet,
+                                  must_step=False, earliest_liftoff_s=max(REACTION_S, push_duration_s))
     kinds = {"recovery": "step", "crossover_front": "cross front", "crossover_back": "cross back",
              "closing": "close"}
     return {"estimate_steps": est.steps_needed, "estimate_margin_m": est.margins_m[est.steps_needed]
@@ -123,14 +136,19 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         drop = f"{r['com_drop_m'] * 100:.1f}" if r.get("com_drop_m") is not None else ""
         speed = f"{r['final_speed_mps'] * 100:.2f}" if r.get("final_speed_mps") is not None else ""
-        outcome = r["outcome"] + (f" ({r['fall_reason']})" if r.get("fall_reason") else "") \
-            + (f" ({r['error']})" if r.get("error") else "")
+        why = r.get("fall_reason") or r.get("error") or ""
+        outcome = r["outcome"] + (f" ({_short(why)})" if why else "")
         est = ("-" if r["estimate_steps"] is None else str(r["estimate_steps"])) + \
             f" ({r['estimate_margin_m'] * 100:+.1f} cm)"
         out.append(f"| {r['direction_deg']:g} | {r['impulse_Ns']:g} | {outcome.replace('|', '/')} | "
                    f"{r.get('steps', '')} | {drop} | {speed} | {str(r.get('check', '')).replace('|', '/')} | {est} | "
                    f"{r['lipm_plan']}: {r['lipm_steps']} |")
     return "\n".join(out) + "\n"
+
+
+def _short(text: str, n: int = 90) -> str:
+    """The first ``n`` characters of a reason (the report has all of it)."""
+    return text if len(text) <= n else text[:n - 3].rstrip() + "..."
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -148,9 +166,13 @@ def main(argv=None) -> int:
     ap.add_argument("--directions", type=_floats, default=DIRECTIONS_DEG, help="push directions [deg]")
     ap.add_argument("--impulses", type=_floats, default=IMPULSES_NS, help="impulses [N s]")
     ap.add_argument("--timeout", type=float, default=900.0, help="longest a clip may take [s]")
+    ap.add_argument("--force-N", type=float, default=None, help="push with this force for impulse / force [N]")
+    ap.add_argument("--from-json", default=None, help="render the table from an earlier run's rows")
     a = ap.parse_args(argv)
     if a.jobs < 1:
         ap.error("--jobs must be >= 1")
+    if a.force_N is not None and not a.force_N > 0:
+        ap.error("--force-N must be > 0")
 
     from animtool.recovery.body import StepBody
     from animtool.recovery.footsteps import FootstepPlanner
@@ -158,22 +180,32 @@ def main(argv=None) -> int:
 
     body = StepBody.from_rig(load_rig())
     planner = FootstepPlanner(body)
-    clips = Path(a.clips)
-    clips.mkdir(parents=True, exist_ok=True)
-    jobs = [Job(d, j, clips / f"push_{d:g}deg_{j:g}Ns", a.timeout) for j in a.impulses for d in a.directions]
     t0 = time.monotonic()
-    with ThreadPoolExecutor(a.jobs) as ex:
-        rows = list(ex.map(run_job, jobs))
+    if a.from_json:
+        try:
+            rows = json.loads(Path(a.from_json).read_text())
+        except (OSError, ValueError) as e:
+            ap.error(f"--from-json: {e}")
+        made = f"{len(rows)} clips of an earlier run ({a.from_json})"
+    else:
+        clips = Path(a.clips)
+        clips.mkdir(parents=True, exist_ok=True)
+        jobs = [Job(d, j, clips / f"push_{d:g}deg_{j:g}Ns", a.timeout, a.force_N)
+                for j in a.impulses for d in a.directions]
+        with ThreadPoolExecutor(a.jobs) as ex:
+            rows = list(ex.map(run_job, jobs))
+        made = f"{len(rows)} clips in {(time.monotonic() - t0) / 60:.1f} min with --jobs {a.jobs}"
     for r in rows:
-        r.update(lipm_columns(body, planner, r["direction_deg"], r["impulse_Ns"]))
-    text = (f"Standing pushes, `{BASE_PRESET}` with the direction and force set, {len(rows)} clips in "
-            f"{(time.monotonic() - t0) / 60:.1f} min with --jobs {a.jobs} "
+        r.update(lipm_columns(body, planner, r["direction_deg"], r["impulse_Ns"],
+                              r.get("push_duration_s", PUSH_DURATION_S)))
+    text = (f"Standing pushes, `{BASE_PRESET}` with the direction and force set, {made} "
             f"(`python examples/recovery_sweep.py`).\n\n" + table(rows))
     sys.stdout.write(text)
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
-    (out.with_suffix(".json")).write_text(json.dumps(rows, indent=1, default=str))
+    if not a.from_json:
+        out.with_suffix(".json").write_text(json.dumps(rows, indent=1, default=str))
     print(f"wrote {out}")
     return 0
 

@@ -108,6 +108,8 @@ class Capturability:
             at the first touchdown.
         steps_needed: the least N with a positive margin, or None (not within ``max_steps``).
         stance: the foot kept down for the first step (when the estimate chose it), or None.
+        com_m, com_vel_mps: the state it was computed from (floor point [m], horizontal
+            velocity [m/s]).
     """
 
     capture_point_m: np.ndarray
@@ -115,6 +117,8 @@ class Capturability:
     margins_m: tuple[float, ...]
     steps_needed: int | None
     stance: str | None = None
+    com_m: np.ndarray | None = None
+    com_vel_mps: np.ndarray | None = None
 
     @property
     def capturable(self) -> bool:
@@ -180,7 +184,8 @@ def capturability(com_xy_m: np.ndarray, com_vel_xy_mps: np.ndarray, *, com_heigh
         margins += [float(reach_m + d[n - 1] - dist) for n in range(1, max_steps + 1)]
     need = next((n for n, m in enumerate(margins) if m > 0.0), None)
     return Capturability(capture_point_m=xi0, omega_per_s=w, margins_m=tuple(margins), steps_needed=need,
-                         stance=stance)
+                         stance=stance, com_m=np.asarray(com_xy_m, dtype=float)[:2].copy(),
+                         com_vel_mps=np.asarray(com_vel_xy_mps, dtype=float)[:2].copy())
 
 
 def capturability_two_feet(body, com_xy_m: np.ndarray, com_vel_xy_mps: np.ndarray,
