@@ -8,6 +8,7 @@ is called at the switch and again at every touchdown from the simulated state.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -292,6 +293,11 @@ def test_planned_steps_capture_the_lipm(body, planner, impulse_Ns, direction_deg
     check_steps(body, planner, res, standing_feet(body))
     recovery = [s for s in res["steps"] if s.kind != "closing"]
     assert len(recovery) <= planner.params.max_steps
+    if res["captured"] and res["steps"]:  # an ending like a person's: the feet side by side
+        a, b = (body.foot(f.foot).centre_world(f.xy, f.yaw_rad) for f in res["feet"].values())
+        assert np.linalg.norm(a - b) <= body.stance_width_m + body.feet[0].radius_m + 1e-9
+    for plan in res["plans"]:
+        json.dumps(plan.as_dict(), allow_nan=False)
 
 
 @pytest.mark.parametrize("direction_deg", [135, 225])
