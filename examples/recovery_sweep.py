@@ -18,8 +18,9 @@ planner (:mod:`animtool.recovery.footsteps`) takes on that LIPM. A fall where th
 says 1-3 steps is the planner's, not the physics'.
 
 The table goes to stdout and to ``--out`` (default ``/tmp/recovery/validation-recovery.md``);
-the clips and their reports to ``--clips`` (default ``/tmp/recovery/sweep-clips``). All 60
-pushes take about an hour with ``--jobs 2`` (30-120 s a clip).
+the clips and their reports to ``--clips`` (default ``/tmp/recovery/sweep-clips``). A clip
+takes about 90 s (8 clips in 12.1 min with ``--jobs 1`` on a shared machine), so all 60
+about 1.5 h with ``--jobs 1``, less than an hour with ``--jobs 2`` on two free cores.
 """
 
 from __future__ import annotations

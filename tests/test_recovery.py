@@ -177,9 +177,13 @@ def test_reach_scales_with_height():
 
 # ------------------------------------------------------------------------ the LIPM simulation
 def simulate(planner: FootstepPlanner, body: StepBody, impulse_Ns: float, direction_deg: float,
-             settle_s: float = 3.0) -> dict:
+             settle_s: float = 3.0, swing_cop: str = "plan", reaim_at: float | None = None) -> dict:
     """A standing LIPM pushed for ``PUSH_S``; the planner called at the push's end (lift-off
-    no sooner than ``REACTION_S`` after the onset) and at every touchdown."""
+    no sooner than ``REACTION_S`` after the onset) and at every touchdown. While a foot
+    swings the CoP is the plan's (``swing_cop`` "plan") or the stance sole's centre
+    ("centre": an ankle that does not work; the touchdowns then differ from the plan's
+    prediction). ``reaim_at``: at this fraction of each swing the planner is asked again
+    with the foot in the air (``swing_liftoff_s``) and the foot lands where it says."""
     P = planner.params
     z = body.com_height_m
     w = math.sqrt(body.gravity_mps2 / z)
@@ -214,15 +218,27 @@ def simulate(planner: FootstepPlanner, body: StepBody, impulse_Ns: float, direct
                                       wait_s=REACTION_S - PUSH_S, cop_inset_m=P.cop_inset_m)
     plan = planner.plan_at_switch(state["t"], np.array([*c, z]), v, feet, must_step=False,
                                   earliest_liftoff_s=REACTION_S)
-    plans, steps, taken = [plan], [], 0
+    plans, steps, taken, misses = [plan], [], 0, []
     while plan.next_step is not None:
         st = plan.next_step
         run(st.t_liftoff_s, support_cop)
         stance_sole = body.foot(st.stance).sole_world(feet[st.stance].xy, feet[st.stance].yaw_rad)
         assert signed_distance(st.stance_cop_m, stance_sole) >= -1e-9, "the plan's CoP lies outside the stance sole"
         legs_clear(body, state["c"], z, feet[st.stance], st.landing)
-        run(st.t_touchdown_s, lambda c, v, p=st.stance_cop_m: p)
+        if swing_cop == "plan":
+            run(st.t_touchdown_s, lambda c, v, p=st.stance_cop_m: p)
+        else:
+            mid = body.foot(st.stance).centre_world(feet[st.stance].xy, feet[st.stance].yaw_rad)
+            if reaim_at is not None and st.kind != "closing":
+                run(st.t_liftoff_s + reaim_at * st.swing_time_s, lambda c, v: mid)
+                air = FootPose(st.foot, st.start_m + reaim_at * (st.position_m - st.start_m), st.yaw_rad)
+                again = planner.plan(state["t"], np.array([*state["c"], z]), state["v"], stance=feet[st.stance],
+                                     swing=air, steps_taken=taken, swing_liftoff_s=st.t_liftoff_s)
+                if again.next_step is not None:
+                    st = again.next_step
+            run(st.t_touchdown_s, lambda c, v: mid)
         steps.append((st, state["c"].copy(), state["v"].copy()))
+        misses.append(float(np.linalg.norm(state["c"] + state["v"] / w - st.dcm_touchdown_m)))
         feet[st.foot] = st.landing
         if st.kind == "closing":
             break
@@ -236,7 +252,7 @@ def simulate(planner: FootstepPlanner, body: StepBody, impulse_Ns: float, direct
     xi = state["c"] + state["v"] / w
     return {"captured": bool(signed_distance(xi, hull) >= 0.0 and np.linalg.norm(state["v"]) < 0.01),
             "estimate": estimate, "plans": plans, "steps": [s[0] for s in steps], "feet": feet,
-            "speed_mps": float(np.linalg.norm(state["v"]))}
+            "speed_mps": float(np.linalg.norm(state["v"])), "dcm_misses_m": misses}
 
 
 def legs_clear(body: StepBody, com_xy: np.ndarray, z: float, stance: FootPose, landing: FootPose) -> None:
@@ -312,6 +328,18 @@ def test_front_diagonal_60Ns_is_captured_and_ends_in_a_natural_stance(body, plan
     a, b = (body.foot(f.foot).centre_world(f.xy, f.yaw_rad) for f in res["feet"].values())
     assert np.linalg.norm(a - b) == pytest.approx(body.stance_width_m, abs=body.feet[0].radius_m)
     assert np.linalg.norm(a - b) <= 0.45
+
+
+@pytest.mark.parametrize("direction_deg", [0, 90, 135, 180, 270])
+def test_replanning_absorbs_a_cop_other_than_planned(body, planner, direction_deg):
+    """The stance CoP held at the sole's centre instead of where the plan put it: the DCM
+    runs ahead of the prediction; asked again 60 % into each swing (the foot in the air),
+    the planner re-aims the landing and the body is still captured."""
+    res = simulate(planner, body, 60.0, direction_deg, swing_cop="centre", reaim_at=0.6)
+    assert res["estimate"].capturable and res["captured"]
+    assert max(res["dcm_misses_m"]) > 0.01  # the prediction was off, and the re-plan made up for it
+    exact = simulate(planner, body, 60.0, direction_deg)
+    assert max(exact["dcm_misses_m"]) < 1e-3  # the plan's CoP: the closed form and the integration agree
 
 
 def test_a_push_beyond_the_cap_falls_within_the_cap(body, planner):
