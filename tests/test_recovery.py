@@ -180,9 +180,9 @@ def simulate(planner: FootstepPlanner, body: StepBody, impulse_Ns: float, direct
              settle_s: float = 3.0, swing_cop: str = "plan", reaim_at: float | None = None) -> dict:
     """A standing LIPM pushed for ``PUSH_S``; the planner called at the push's end (lift-off
     no sooner than ``REACTION_S`` after the onset) and at every touchdown. While a foot
-    swings the CoP is the plan's (``swing_cop`` "plan") or the stance sole's centre
-    ("centre": an ankle that does not work; the touchdowns then differ from the plan's
-    prediction). ``reaim_at``: at this fraction of each swing the planner is asked again
+    swings the CoP is the plan's (``swing_cop`` "plan") or, in the recovery steps, the
+    stance sole's centre ("centre": an ankle that does not work; the touchdowns then differ
+    from the plan's prediction). ``reaim_at``: at this fraction of each swing the planner is asked again
     with the foot in the air (``swing_liftoff_s``) and the foot lands where it says."""
     P = planner.params
     z = body.com_height_m
@@ -224,8 +224,7 @@ def simulate(planner: FootstepPlanner, body: StepBody, impulse_Ns: float, direct
         run(st.t_liftoff_s, support_cop)
         stance_sole = body.foot(st.stance).sole_world(feet[st.stance].xy, feet[st.stance].yaw_rad)
         assert signed_distance(st.stance_cop_m, stance_sole) >= -1e-9, "the plan's CoP lies outside the stance sole"
-        legs_clear(body, state["c"], z, feet[st.stance], st.landing)
-        if swing_cop == "plan":
+        if swing_cop == "plan" or st.kind == "closing":
             run(st.t_touchdown_s, lambda c, v, p=st.stance_cop_m: p)
         else:
             mid = body.foot(st.stance).centre_world(feet[st.stance].xy, feet[st.stance].yaw_rad)
@@ -237,6 +236,7 @@ def simulate(planner: FootstepPlanner, body: StepBody, impulse_Ns: float, direct
                 if again.next_step is not None:
                     st = again.next_step
             run(st.t_touchdown_s, lambda c, v: mid)
+        legs_clear(body, state["c"], z, feet[st.stance], st.landing)
         steps.append((st, state["c"].copy(), state["v"].copy()))
         misses.append(float(np.linalg.norm(state["c"] + state["v"] / w - st.dcm_touchdown_m)))
         feet[st.foot] = st.landing

@@ -14,9 +14,13 @@ IEEE T-RO 31:355; Khadiv et al. 2016, Humanoids; Griffin et al. 2017, IROS)
       closed form: with the CoP held at ``p`` the DCM runs as ``p + (xi - p) e^(omega t)``
       and the convergent component settles as ``p + (s - p) e^(-omega t)``, so the CoM is
       known at every instant (the hips ride over it, for the leg check).
-    * Timing: a swing lasts ``min_step_time_s`` (a later touchdown only lets the DCM run
-      further); a swing already under way touches down no sooner than that after its
-      lift-off; between two steps both feet stay down ``double_support_s``.
+    * Timing: a swing lasts ``min_step_time_s`` (a later touchdown lets the DCM run
+      further), except when no step captures then while the DCM is within reach: then the
+      swing is lengthened in 0.05 s steps up to ``closing_step_time_s`` for a capturing one
+      (the DCM just outside the stance sole, where the foot cannot be set down under it
+      without touching the other). A swing already under way touches down no sooner than
+      ``min_step_time_s`` after its lift-off; between two steps both feet stay down
+      ``double_support_s``.
     * While a foot swings, the stance CoP is held at the point of its sole (inset by
       ``cop_inset_m``) that brings the DCM at touchdown nearest the centre of the landing
       disk below: the shortest step (Koolen et al. 2012's optimal CoP, the estimate's own).
@@ -102,6 +106,8 @@ BRANCHED_STEPS = 3
 follow the one nearest the DCM."""
 TOUCHDOWN_BATCH = 64
 """Candidates whose legs at touchdown are checked at once, in order of cost."""
+TIMING_STEP_S = 0.05
+"""Later touchdowns tried for a capturing step are this far apart [s] (a resolution)."""
 CANDIDATES_PATH_CHECKED = 12
 """Of each kind of landing, at most this many of the lowest-cost candidates clear at
 touchdown have their swing path checked (the first clear one is taken)."""
@@ -375,7 +381,7 @@ class FootstepPlanner:
                 lipm = lipm.hold(nearest_point(lipm.xi, inset(hull, p.cop_inset_m)), t_lo - t_s)
             t_td = t_lo + p.min_step_time_s
         node = _Node(lipm, stance, swing, t_lo, t_td)
-        node.estimate = self._estimate(lipm, stance, swing, first_step_time_s=t_td - t_lo, wait_s=0.0)
+        node.estimate = self._estimate(lipm, stance, swing, first_step_time_s=t_td - lipm.t_s, wait_s=0.0)
         return node
 
     def _search(self, t_s: float, roots: list[_Node], steps_taken: int) -> RecoveryPlan:
@@ -453,16 +459,39 @@ class FootstepPlanner:
 
     # --------------------------------------------------------------- one step's candidates
     def _options(self, node: _Node) -> list[_Option]:
-        """The best capturing and the best non-capturing candidate on the own side and
-        crossing over (the better of front and behind), each clear of the stance leg;
-        computed once per node."""
+        """The node's candidates (:meth:`_options_at`) touching down at its earliest time;
+        when none captures there but the DCM is within the landing disk's reach, later
+        touchdowns (every ``TIMING_STEP_S`` up to ``closing_step_time_s`` of swing) are tried
+        for a capturing step, the first found taken (timing adaptation: a DCM just outside
+        the stance sole is captured by a slightly longer swing rather than a foot set down
+        against the other). Computed once per node."""
         if node.options is not None:
             return node.options
+        opts, reachable = self._options_at(node, node.t_touchdown)
+        if reachable and not any(o.step.captures for o in opts):
+            t = node.t_touchdown + TIMING_STEP_S
+            while t <= node.t_liftoff + self.params.closing_step_time_s + 1e-9:
+                later, reachable = self._options_at(node, t)
+                caps = [o for o in later if o.step.captures]
+                if caps:
+                    opts = caps + opts
+                    break
+                if not reachable:
+                    break
+                t += TIMING_STEP_S
+        node.options = opts
+        return opts
+
+    def _options_at(self, node: _Node, t_touchdown: float) -> tuple[list[_Option], bool]:
+        """The best capturing and the best non-capturing candidates on the own side and
+        crossing over (the better of front and behind), each clear of the stance leg, for
+        a touchdown at ``t_touchdown``; and whether the predicted DCM lies within the
+        landing disk."""
         body = self.body
         st_pose, sw_pose = node.stance, node.swing
         st_foot, sw_foot = body.foot(st_pose.foot), body.foot(sw_pose.foot)
         lipm = node.lipm
-        T = node.t_touchdown - node.t_liftoff
+        T = t_touchdown - lipm.t_s  # the CoP held on the stance sole from now to the touchdown
         f = self._centre(st_pose)
         g = self._reach_centre(st_pose, sw_foot)
         inner_st = self._sole(st_pose, inset_=True)
@@ -510,14 +539,13 @@ class FootstepPlanner:
                                                sw_foot, origins)
                     if i is not None:
                         stp = Footstep(foot=sw_pose.foot, position_m=np.array([*origins[i], 0.0]), yaw_rad=yaw,
-                                       t_liftoff_s=node.t_liftoff, t_touchdown_s=node.t_touchdown,
+                                       t_liftoff_s=node.t_liftoff, t_touchdown_s=t_touchdown,
                                        kind=STEP_KINDS[k], start_m=np.array([*sw_pose.xy, 0.0]),
                                        via_m=tuple(np.array([*v, 0.0]) for v in via), stance=st_pose.foot,
                                        stance_cop_m=cop, dcm_touchdown_m=xi_td, captures=bool(captures[i]))
                         if not any(np.allclose(o.step.position_m, stp.position_m) for o in found):
                             found.append(_Option(stp, td, float(cost[i])))
-        node.options = _prune(found)
-        return node.options
+        return _prune(found), dist <= body.reach_m
 
     def _first_clear(self, order, clear_at, lipm, cop, T, hip_z, st_pose, st_foot, sw_pose, sw_foot, origins):
         """The first candidate of ``order`` whose legs are clear at touchdown and along the
@@ -705,7 +733,7 @@ class FootstepPlanner:
                             stance_centre_m=self._centre(st), reach_centre_m=self._reach_centre(st, foot),
                             reach_m=b.reach_m, later_reach_m=b.reach_m + b.stance_width_m, foot_radius_m=r_out,
                             max_steps=n_steps, step_time_s=self.params.min_step_time_s,
-                            first_step_time_s=node.t_touchdown - node.t_liftoff, gravity_mps2=b.gravity_mps2)
+                            first_step_time_s=node.t_touchdown - lipm.t_s, gravity_mps2=b.gravity_mps2)
         return any(m > 0.0 for m in est.margins_m[1:])
 
     def _estimate(self, lipm: _Lipm, stance: FootPose, swing: FootPose, first_step_time_s: float | None = None,
