@@ -89,7 +89,7 @@ Units: metres, seconds, radians; world frame (x forward, y left, z up), the floo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
