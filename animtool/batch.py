@@ -532,20 +532,10 @@ def split_timings(report: dict) -> tuple[dict, dict]:
     return walk(report, ""), timings
 
 
-def _json_default(o: Any) -> Any:
-    import numpy as np
-
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.bool_):
-        return bool(o)
-    return str(o)
-
-
 def report_bytes(report: dict) -> bytes:
-    return (json.dumps(report, indent=2, default=_json_default) + "\n").encode("utf-8")
+    from .jsonio import dumps_line
+
+    return dumps_line(report).encode("utf-8")
 
 
 def footstep_count(report: dict) -> int | None:
@@ -901,8 +891,9 @@ def _run_batch(plan, pending, jobs, client, scheduler, on_result, on_start, job_
         from .clip import atomic_write_text
 
         with signals_deferred():
-            atomic_write_text(out_dir / SUMMARY_NAME, json.dumps(summary.as_dict(), indent=2,
-                                                                 default=_json_default) + "\n")
+            from .jsonio import dumps_line
+
+            atomic_write_text(out_dir / SUMMARY_NAME, dumps_line(summary.as_dict()))
     return summary
 
 
@@ -1004,12 +995,36 @@ def _stop_pool(ex) -> None:
                 p.join(timeout=5)
 
 
+SCHEDULER_REACH_TIMEOUT_S = 3.0
+"""How long ``--scheduler`` waits for the scheduler's port to accept a connection [s]: a
+scheduler on a reachable host answers within a round trip (ms); one that is not there is
+reported after this instead of after Dask's own connect timeout and retries."""
+
+
 def _connect_dask(address: str):
-    """A Dask distributed client for ``address``, or a one-line :class:`InputError`."""
+    """A Dask distributed client for ``address``, or a one-line :class:`InputError`.
+
+    The address is parsed and its TCP port tried with a plain socket first, so that a
+    malformed or unreachable address fails within :data:`SCHEDULER_REACH_TIMEOUT_S` and
+    no half-made ``Client`` is left to time out again when it is collected."""
+    import socket
+
     try:
         from distributed import Client
+        from distributed.comm import parse_address
+        from distributed.comm.addressing import parse_host_port
     except ImportError:
         raise InputError("--scheduler needs Dask distributed: pip install 'animtool[cluster]'") from None
+    try:
+        scheme, loc = parse_address(address)
+        host, port = parse_host_port(loc) if scheme in ("tcp", "tls") else (None, None)
+    except (ValueError, TypeError) as e:
+        raise InputError(f"--scheduler {address!r} is not a scheduler address (e.g. tcp://host:8786): {e}") from None
+    if host is not None:
+        try:
+            socket.create_connection((host, port), timeout=SCHEDULER_REACH_TIMEOUT_S).close()
+        except OSError as e:
+            raise InputError(f"cannot reach the Dask scheduler at {address!r}: {e.strerror or e}") from None
     try:
         return Client(address, timeout="10s", set_as_default=False)
     except (OSError, TimeoutError, ValueError, TypeError) as e:

@@ -8,9 +8,12 @@ Data (``--json`` reports) goes to stdout, messages and progress to stderr. Exit 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import sys
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import click
@@ -19,6 +22,8 @@ from . import __version__
 from .errors import AnimtoolError, OutputError, caused_by_interrupt
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
+
+log = logging.getLogger("animtool")
 
 
 class _State:
@@ -39,18 +44,32 @@ def info(msg: str) -> None:
         click.echo(msg, err=True, color=_use_color())
 
 
+class _EchoHandler(logging.Handler):
+    """Log records as ``animtool: <level>: <message>`` on the current stderr (click's echo
+    looks the stream up at each call, so a test runner's captured stderr gets them too)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            click.echo(f"animtool: {record.levelname.lower()}: {record.getMessage()}", err=True)
+        except Exception:  # noqa: BLE001 - logging must never end a run
+            self.handleError(record)
+
+
+def configure_logging() -> None:
+    """The ``animtool`` logger's level from -q/-v: warnings by default, -v info (timings,
+    what was chosen), -vv debug (resolved settings); -q errors only."""
+    level = logging.ERROR if STATE.quiet else {0: logging.WARNING, 1: logging.INFO}.get(STATE.verbose, logging.DEBUG)
+    log.setLevel(level)
+    if not any(isinstance(h, _EchoHandler) for h in log.handlers):
+        log.addHandler(_EchoHandler())
+    log.propagate = False
+
+
 def emit_json(obj) -> None:
-    click.echo(json.dumps(obj, indent=2, sort_keys=False, default=_json_default))
+    """``obj`` as strict JSON on stdout (:func:`animtool.jsonio.dumps`: non-finite floats as null)."""
+    from .jsonio import dumps
 
-
-def _json_default(o):
-    import numpy as np
-
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    return str(o)
+    click.echo(dumps(obj))
 
 
 class AnimtoolGroup(click.Group):
@@ -64,6 +83,9 @@ class AnimtoolGroup(click.Group):
             sys.exit(rv if isinstance(rv, int) else 0)
         except click.exceptions.Exit as e:
             sys.exit(e.exit_code)
+        except click.exceptions.NoArgsIsHelpError as e:  # bare ``animtool`` or ``animtool presets``
+            click.echo(e.ctx.get_help())
+            sys.exit(0)
         except click.exceptions.Abort:
             click.echo("animtool: interrupted", err=True)
             sys.exit(130)
@@ -94,8 +116,10 @@ class AnimtoolGroup(click.Group):
 
 @click.group(cls=AnimtoolGroup, context_settings=CONTEXT)
 @click.version_option(__version__, "--version", prog_name="animtool")
-@click.option("-v", "--verbose", count=True, help="More messages (twice: tracebacks on internal errors).")
-@click.option("-q", "--quiet", is_flag=True, help="Only errors on stderr.")
+@click.option("-v", "--verbose", count=True,
+              help="More messages: -v what was chosen and how long it took, -vv also the resolved settings "
+                   "(and tracebacks on internal errors).")
+@click.option("-q", "--quiet", is_flag=True, help="Only errors and warnings on stderr.")
 def main(verbose: int, quiet: bool) -> None:
     """Physically plausible push reactions for human characters, as BVH and USD clips.
 
@@ -113,6 +137,7 @@ def main(verbose: int, quiet: bool) -> None:
     """
     STATE.verbose = verbose
     STATE.quiet = quiet
+    configure_logging()
 
 
 # --------------------------------------------------------------------------- helpers
@@ -124,50 +149,38 @@ def verbosity(f):
     def set_quiet(ctx, param, value):
         if value:
             STATE.quiet = True
+            configure_logging()
         return value
 
     def set_verbose(ctx, param, value):
         STATE.verbose += value or 0
+        configure_logging()
         return value
 
     f = click.option("-q", "--quiet", "quiet_", is_flag=True, expose_value=False, callback=set_quiet,
-                     help="Only errors on stderr.")(f)
+                     help="Only errors and warnings on stderr.")(f)
     f = click.option("-v", "--verbose", "verbose_", count=True, expose_value=False, callback=set_verbose,
-                     help="More messages.")(f)
+                     help="More messages (-v: choices and timings, -vv: resolved settings).")(f)
     return f
 
 
-def _progress(label: str):
-    """A progress callback drawing a bar on stderr when it is a terminal."""
-    if STATE.quiet or not sys.stderr.isatty():
-        return None, (lambda: None)
-    bars = [click.progressbar(length=1000, label=label, file=sys.stderr)]
-    bars[0].__enter__()
-    last = [0]
+def _progress():
+    """The progress line of ``generate`` (:mod:`animtool.progress`): drawn on stderr when it is
+    a terminal and -q is not given, else silent."""
+    from .progress import ProgressLine, TerminalProgress
 
-    def update(frac: float) -> None:
-        n = int(frac * 1000)
-        if n < last[0] - 100:  # a new run from the start: the preset's next strategy
-            bars[0].__exit__(None, None, None)
-            bars[0] = click.progressbar(length=1000, label=f"{label} (next strategy)", file=sys.stderr)
-            bars[0].__enter__()
-            last[0] = 0
-        if n > last[0]:
-            bars[0].update(n - last[0])
-            last[0] = n
-
-    def close() -> None:
-        bars[0].__exit__(None, None, None)
-
-    return update, close
+    return TerminalProgress(ProgressLine(), stream=sys.stderr, enabled=not STATE.quiet and sys.stderr.isatty())
 
 
 def _output_targets(out: str | None, default_stem: str) -> tuple[list[tuple[object, Path]], Path]:
     """(exporter, path) pairs and the report path for ``-o``: a stem writes every
-    registered format, a file with a known extension only that one."""
+    registered format, a file with a known extension only that one, an existing folder
+    (or a path ending in ``/``) every format as ``<default_stem>.<ext>`` inside it."""
     from exporters import available_exporters, exporter_for_suffix
 
     p = Path(out) if out else Path("out") / default_stem
+    if out and (out.endswith(("/", os.sep)) or p.is_dir()):
+        p = p / default_stem  # a folder: the default names inside it
     suffix = p.suffix.lower()
     if suffix and not suffix[1:].isalpha():
         suffix = ""  # "push.v2", "x0.01": a dot inside a stem, not a file type
@@ -215,25 +228,250 @@ def resolve_pose(rig, pose: str):
 # --------------------------------------------------------------------------- generate
 
 
+@dataclass
+class OutputPlan:
+    """Where ``generate`` writes: each exporter's file, the preview and the report."""
+
+    targets: list[tuple[object, Path]]
+    report_path: Path
+    preview_path: Path | None
+
+    @property
+    def all_paths(self) -> list[Path]:
+        return [p for _, p in self.targets] + ([self.preview_path] if self.preview_path else []) + [self.report_path]
+
+
+@dataclass
+class GenerateInputs:
+    """What ``generate`` runs on: the preset, the rig, the start (a pose or a walk)."""
+
+    preset: object
+    rig: object
+    q0: object = None
+    walk: object = None
+    at_s: float | None = None
+    push_moment: dict | None = None
+    names: dict[str, str] | None = None
+
+
+def _check_generate_args(fps, duration, walk_clip, walk_map, at_s) -> None:
+    for name, val, lo, hi in (("--fps", fps, 1, 1000), ("--duration", duration, 1e-3, 60)):
+        if val is not None and not (lo <= val <= hi):
+            raise click.BadParameter(f"must be in [{lo:g}, {hi:g}], got {val:g}", param_hint=name)
+    if (walk_map is not None or at_s is not None) and walk_clip is None:
+        raise click.BadParameter("--map and --at go with --clip WALK.bvh", param_hint="--clip")
+
+
+def _refuse_late_push(preset, duration) -> None:
+    """A push that starts at or after the clip's end never acts: refuse it."""
+    from .errors import PresetError
+
+    start = preset.push.get("start_s", 0.0)
+    end = float(duration) if duration is not None else float(preset.clip.duration_s)
+    if isinstance(start, (int, float)) and start >= end:
+        raise PresetError(f"the push starts at {float(start):g} s, at or after the clip's end at {end:g} s: no force "
+                          "would act (start it earlier with push.start_s, or make the clip longer with --duration)")
+
+
+def _load_generate_inputs(push_name: str, overrides, rig_name: str, height, mass, pose: str, fps, duration,
+                          walk_clip, walk_map, at_s, names_scheme) -> GenerateInputs:
+    """The preset, the rig (checked for the contact segments the generator needs), the start."""
+    from .presets import load_preset
+    from .rig import load_rig
+
+    preset = load_preset(push_name, overrides)
+    rig = load_rig(rig_name, height_m=height, mass_kg=mass)
+    rig.require_contacts()
+    log.info("rig %s: %d segments, %.1f kg, %.2f m", rig.name, len(rig.segments), rig.total_mass(), rig.height_m)
+    inputs = GenerateInputs(preset=preset, rig=rig)
+    if walk_clip is not None:
+        from .gait import choose_push_time
+        from .walking import load_walk
+
+        inputs.walk = load_walk(rig, walk_clip, map_name=walk_map, fps=fps or preset.clip.fps)
+        moment = choose_push_time(inputs.walk, at_s, float(preset.push.get("start_s", 0.0)))
+        inputs.at_s, inputs.push_moment = moment.time_s, moment.as_dict()
+        log.info("walk push at %.3f s: %s", moment.time_s, moment.how)
+    else:
+        _refuse_late_push(preset, duration)
+        inputs.q0 = resolve_pose(rig, pose)
+    if names_scheme:
+        from .retarget import load_map, output_names
+
+        inputs.names = output_names(load_map(names_scheme, rig), rig)
+    return inputs
+
+
+def _plan_outputs(out: str | None, stem: str, preview_png: bool, force: bool) -> OutputPlan:
+    targets, report_path = _output_targets(out, stem)
+    preview_path = report_path.with_suffix(".png") if preview_png else None
+    if preview_path is not None:
+        from .preview import check_available
+
+        check_available()
+    plan = OutputPlan(targets=targets, report_path=report_path, preview_path=preview_path)
+    if not force:
+        existing = [str(p) for p in plan.all_paths if p.exists()]
+        if existing:
+            raise OutputError(f"{', '.join(existing)} {'exists' if len(existing) == 1 else 'exist'}; "
+                              "use --force to overwrite")
+    for p in plan.all_paths:
+        _prepare_dir(p)
+    return plan
+
+
+def _strategy_count(preset) -> int:
+    return 1 + len(getattr(preset, "strategies", ()) or ())
+
+
+def _run_generator(inputs: GenerateInputs, *, solver, duration, fps, pose: str, walk_clip, progress):
+    """One reaction (with the preset's strategies), under a Ctrl-C guard."""
+    from .batch import interrupts_that_stick
+    from .generate import generate as run
+
+    with interrupts_that_stick():  # CasADi swallows a Ctrl-C that lands inside a QP solve
+        if inputs.walk is not None:
+            from .walking import generate_from_walk
+
+            return generate_from_walk(inputs.rig, inputs.preset, inputs.walk, at_s=inputs.at_s, solver=solver,
+                                      duration_s=duration, progress=progress, source=str(walk_clip))
+        return run(inputs.rig, inputs.preset, inputs.q0, solver=solver, duration_s=duration, fps=fps,
+                   progress=progress, pose_name=pose)
+
+
+def _simulated_s(inputs: GenerateInputs, duration) -> float | None:
+    """Simulated seconds of one run of the generator [s] (for the progress line)."""
+    clip_s = float(inputs.preset.clip.duration_s)
+    if inputs.walk is None:
+        return float(duration) if duration is not None else clip_s
+    if duration is not None and inputs.at_s is not None:
+        return max(0.0, float(duration) - inputs.at_s)
+    return clip_s
+
+
+def clip_check(rig, clip, report: dict) -> dict:
+    """``animtool check``'s verdict on a generated clip: the same audit with the same
+    defaults on the same frames (a walk push's from its takeover), as the report's
+    ``check`` section: ``{clean, violations, frames_judged}``."""
+    from .audit import audit_clip
+
+    frame_range = None
+    walk = report.get("walk")
+    if isinstance(walk, dict) and walk.get("takeover_s") is not None:
+        frame_range = (int(round(float(walk["takeover_s"]) * clip.fps)) + 1, clip.frames - 1)
+    res = audit_clip(rig, clip.q, clip.fps, clip.push, frame_range=frame_range)
+    return {"clean": res.clean, "violations": list(res.violations), "frames_judged": res.summary["frames_judged"]}
+
+
+def _write_outputs(plan: OutputPlan, clip, report: dict, names, png: bytes | None) -> None:
+    from .batch import signals_deferred
+    from .clip import atomic_write_bytes, atomic_write_text
+    from .jsonio import dumps_line
+
+    with signals_deferred():  # Ctrl-C waits until every output is written (ms), so none is missing
+        for exp, path in plan.targets:
+            exp.write(clip, path, names=_names_for(exp, names))
+        if png is not None:
+            atomic_write_bytes(plan.preview_path, png)
+        atomic_write_text(plan.report_path, dumps_line(report))
+
+
+def _mm(x_m, what: str = "") -> str:
+    """A length [m] as millimetres, or what its absence means."""
+    if isinstance(x_m, (int, float)) and math.isfinite(x_m):
+        return f"{x_m * 1000:.1f} mm"
+    return what or "none"
+
+
+def _generate_summary(report: dict, preset_name: str, rig_name: str) -> None:
+    """The one-line summary and the step, walk and strategy lines, on stderr."""
+    m = report["metrics"]
+    margin = _mm(m.get("zmp_margin_min_m"), "none (a frame's balance found no ZMP in the support: the body fell)"
+                 if report["outcome"] == "fell" else "none (no balanced frame)")
+    info(f"{report['outcome']}: {preset_name} ({report['impulse_Ns']:.1f} Ns) on {rig_name}, "
+         f"{report['frames']} frames at {report['fps']:g} fps"
+         + (f"; planted balance failed at {report['switch_time_s']:.3f} s ({report['switch_reason']})"
+            if report["switch_time_s"] is not None else "")
+         + f"; ZMP margin min {margin}, CoM drop {m['com_drop_max_m'] * 100:.1f} cm")
+    for st in report.get("steps") or []:
+        line = _step_line(st)
+        if line:
+            info(line)
+    if report.get("walk") is not None:
+        info(_walk_line(report["walk"]))
+    sg = report.get("strategy")
+    if sg is not None and len(sg["tried"]) > 1:
+        def _said(e):
+            return "fell" if e["outcome"] == "fell" else f"{e['final_com_speed_mps'] * 100:.1f} cm/s at the end"
+
+        info(f"  strategy: {sg['used']} (tried " + "; ".join(f"{e['strategy']}: {_said(e)}" for e in sg["tried"]) + ")")
+    if report["outcome"] == "fell":
+        info(f"  FELL at {report['fall_time_s']:.3f} s: {report['fall_reason']}; the clip ends there")
+    elif report["outcome"] == "stepping":
+        info("  the clip ended during the step (make it longer with --duration)")
+
+
+def _step_line(st: dict) -> str:
+    if st.get("touchdown_s") is None:
+        return f"  step: {st['foot']} lifted at {st['liftoff_s']:.3f} s, no touchdown" \
+            if st.get("liftoff_s") is not None else ""
+    lr = st.get("leg_ratio")
+    if st.get("landing_rule") == "capture":
+        d = st.get("capture_point_in_sole_m", 0.0)
+        how = (f"capture-point step, the capture point {abs(d) * 100:.1f} cm "
+               + ("inside" if d >= 0.0 else "outside") + " the landed sole")
+    else:
+        how = "leg ratio " + (f"{lr:.2f}" if lr is not None else "- (no tilt towards the step at touchdown)")
+    return (f"  step: {st['foot']} lifted at {st['liftoff_s']:.3f} s, landed at {st['touchdown_s']:.3f} s at "
+            f"({st['landing_position_m'][0]:.2f}, {st['landing_position_m'][1]:.2f}) m, {how}"
+            + (f" [{st['tolerance_note']}]" if st.get("tolerance_note") else ""))
+
+
+def _walk_line(w: dict) -> str:
+    pm = w.get("push_moment") or {}
+    when = f", {pm['how']}" if pm.get("how") else ""
+    return (f"  walk: pushed at {w['takeover_s']:.3f} s (frame {w['takeover_frame']}{when}, "
+            f"{'double' if len(w['feet_down']) > 1 else 'single'} support on {', '.join(w['feet_down'])}), "
+            f"walking {w['walk_speed_mps']:.2f} m/s"
+            + (f"; {w['stepping_foot']} step {w['pushed_step_length_m']:.2f} m (unperturbed "
+               f"{w['unperturbed_step_length_m']:.2f} m)" if w.get("pushed_step_length_m") is not None
+               and w.get("unperturbed_step_length_m") is not None else ""))
+
+
+def _check_lines(verdict: dict, strict: bool) -> None:
+    """The check's verdict on stderr: a warning when it is not clean (an error with --strict)."""
+    if verdict["clean"]:
+        info("  check: clean")
+        return
+    n = len(verdict["violations"])
+    head = "animtool: error" if strict else "animtool: warning"
+    click.echo(f"{head}: the clip fails 'animtool check' ({n} violation{'s' if n != 1 else ''}): "
+               + "; ".join(verdict["violations"]), err=True, color=_use_color())
+
+
 @main.command(context_settings=CONTEXT)
 @click.option("--rig", "rig_name", default="humanoid", show_default=True, help="Rig name in rigs/ or a YAML path.")
 @click.option("--height", type=float, default=None, help="Body height [m] (rescales the rig).")
 @click.option("--mass", type=float, default=None, help="Body mass [kg] (rescales the rig).")
 @click.option("--pose", default="standing", show_default=True,
-              help="Start pose: a name from the rig, a pose YAML, or FILE.bvh:FRAME.")
+              help="Start pose: a name from the rig, a pose YAML, or FILE.bvh:FRAME (FRAME from 0; "
+                   "negative counts from the end, -1 the last frame).")
 @click.option("--push", "push_name", default="push-behind-30Ns", show_default=True,
               help="Push preset name in presets/ or a YAML path.")
 @click.option("-o", "--out", default=None,
-              help="Output stem (all formats) or file (that format), plus a .json report. "
-                   "Default: out/<preset>.")
+              help="Output stem (all formats) or file (that format), plus a .json report; an existing folder "
+                   "or a path ending in / writes <preset>.bvh etc. inside it. Default: out/<preset>.")
 @click.option("--fps", type=float, default=None, help="Clip frame rate [1/s] (default: the preset's).")
 @click.option("--duration", type=float, default=None, help="Clip length [s] (default: the preset's).")
 @click.option("--solver", type=click.Choice(["qpoases", "daqp", "ipopt", "osqp"]), default=None,
               help="QP solver (default: the preset's, qpoases).")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a preset value, e.g. push.force_N=250 (repeatable).")
-@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON on stdout.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print the report as JSON on stdout (strict JSON: a value that is not a finite number is null).")
 @click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@click.option("--strict", is_flag=True,
+              help="Exit 1 when the clip fails 'animtool check' (run on every clip; its verdict is in the report).")
 @click.option("--names", "names_scheme", default=None, metavar="SCHEME|MAP.yaml",
               help="Joint names of the outputs: humanik, mixamo, unreal, smpl, daz, cmu_asf or a map YAML "
                    "(default: the rig's own, HumanIK style).")
@@ -245,137 +483,166 @@ def resolve_pose(rig, pose: str):
 @click.option("--map", "walk_map", default=None, metavar="NAME|MAP.yaml",
               help="Name map for --clip (default: guessed).")
 @click.option("--at", "at_s", type=float, default=None, metavar="SECONDS",
-              help="With --clip: when the push starts [s] (default: the preset's push.start_s).")
+              help="With --clip: when the push starts [s] (default: the first mid-stance once the walk has "
+                   "reached its speed; the report's walk.push_moment says which).")
 @verbosity
-def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver, overrides, as_json, force,
+def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver, overrides, as_json, force, strict,
              names_scheme, preview_png, walk_clip, walk_map, at_s):
     """Generate a push reaction and export it (BVH, plus every registered format).
+
+    The report (<out>.json) is strict JSON; values that are not finite numbers (an
+    unbounded limit, a ZMP margin with no contact) are null. 'animtool check' is run on
+    the clip: its verdict is the report's 'check', a warning when it is not clean.
 
     \b
     Examples:
       animtool generate
       animtool generate --push push-behind-120Ns -o out/big.bvh
-      animtool generate --height 1.80 --mass 80 --set force_N=320
+      animtool generate --height 1.80 --mass 80 --set force_N=320 -o out/
       animtool generate --clip walk.bvh --push walk-push-behind-120Ns --at 1.2
     """
-    from .clip import atomic_write_text
-    from .generate import generate as run
-    from .presets import load_preset
-    from .rig import load_rig
-
-    for name, val, lo, hi in (("--fps", fps, 1, 1000), ("--duration", duration, 1e-3, 60)):
-        if val is not None and not (lo <= val <= hi):
-            raise click.BadParameter(f"must be in [{lo:g}, {hi:g}], got {val:g}", param_hint=name)
-    if (walk_map is not None or at_s is not None) and walk_clip is None:
-        raise click.BadParameter("--map and --at go with --clip WALK.bvh", param_hint="--clip")
-    preset = load_preset(push_name, overrides)
-    rig = load_rig(rig_name, height_m=height, mass_kg=mass)
-    walk = None
-    if walk_clip is not None:
-        from .walking import load_walk
-
-        walk = load_walk(rig, walk_clip, map_name=walk_map, fps=fps or preset.clip.fps)
-        q0 = None
-    else:
-        q0 = resolve_pose(rig, pose)
-    names = None
-    if names_scheme:
-        from .retarget import load_map, output_names
-
-        names = output_names(load_map(names_scheme, rig), rig)
-    targets, report_path = _output_targets(out, preset.name)
-    preview_path = report_path.with_suffix(".png") if preview_png else None
-    if preview_path is not None:
-        from .preview import check_available
-
-        check_available()
-    all_paths = [p for _, p in targets] + ([preview_path] if preview_path else []) + [report_path]
-    if not force:
-        existing = [str(p) for p in all_paths if p.exists()]
-        if existing:
-            raise OutputError(f"{', '.join(existing)} exists; use --force to overwrite")
-    for p in all_paths:
-        _prepare_dir(p)
-    from .batch import interrupts_that_stick
-
-    update, close = _progress("balancing")
+    _check_generate_args(fps, duration, walk_clip, walk_map, at_s)
+    bar = _progress()
+    bar.phase("loading")
     try:
-        with interrupts_that_stick():  # CasADi swallows a Ctrl-C that lands inside a QP solve
-            if walk is not None:
-                from .walking import generate_from_walk
-
-                result = generate_from_walk(rig, preset, walk, at_s=at_s, solver=solver, duration_s=duration,
-                                            progress=update, source=str(walk_clip))
-            else:
-                result = run(rig, preset, q0, solver=solver, duration_s=duration, fps=fps, progress=update,
-                             pose_name=pose)
+        inputs = _load_generate_inputs(push_name, overrides, rig_name, height, mass, pose, fps, duration, walk_clip,
+                                       walk_map, at_s, names_scheme)
+        plan = _plan_outputs(out, inputs.preset.name, preview_png, force)
+        bar.line.sim_duration_s = _simulated_s(inputs, duration)
+        bar.line.strategies = _strategy_count(inputs.preset)
+        t0 = time.perf_counter()
+        result = _run_generator(inputs, solver=solver, duration=duration, fps=fps, pose=pose, walk_clip=walk_clip,
+                                progress=bar.update)
+        log.info("generator: %.1f s wall", time.perf_counter() - t0)
+        bar.phase("checking")
+        report = _finish_report(inputs, plan, result)
+        bar.phase("writing")
+        png = _preview_png(plan, result)
+        _write_outputs(plan, result.clip, report, inputs.names, png)
     finally:
-        close()
-    result.clip.name = report_path.stem
-    png = None
-    if preview_path is not None:
-        from .preview import preview_data_from_clip, render_png_bytes
-
-        png, _ = render_png_bytes(preview_data_from_clip(result.clip, result.report()))
-    report = result.report()
-    report["outputs"] = [str(p) for p in all_paths]
-    report["rig"] = rig.name
-    report["output_names"] = names
-    from .batch import signals_deferred
-    from .clip import atomic_write_bytes
-
-    with signals_deferred():  # Ctrl-C waits until every output is written (ms), so none is missing
-        for exp, path in targets:
-            exp.write(result.clip, path, names=_names_for(exp, names))
-        if png is not None:
-            atomic_write_bytes(preview_path, png)
-        atomic_write_text(report_path, json.dumps(report, indent=2, default=_json_default) + "\n")
-    m = report["metrics"]
-    info(f"{report['outcome']}: {preset.name} ({report['impulse_Ns']:.1f} Ns) on {rig.name}, "
-         f"{report['frames']} frames at {report['fps']:g} fps"
-         + (f"; planted balance failed at {report['switch_time_s']:.3f} s ({report['switch_reason']})"
-            if report["switch_time_s"] is not None else "")
-         + f"; ZMP margin min {m['zmp_margin_min_m'] * 1000:.1f} mm, CoM drop {m['com_drop_max_m'] * 100:.1f} cm")
-    for st in report.get("steps") or []:
-        if st.get("touchdown_s") is not None:
-            lr = st.get("leg_ratio")
-            if st.get("landing_rule") == "capture":
-                how = (f"capture-point step, the capture point {st['capture_point_in_sole_m'] * 100:.1f} cm "
-                       "inside the landed sole" if st.get("capture_point_in_sole_m", 0.0) >= 0.0 else
-                       f"capture-point step, the capture point {-st['capture_point_in_sole_m'] * 100:.1f} cm "
-                       "outside the landed sole")
-            else:
-                how = "leg ratio " + (f"{lr:.2f}" if lr is not None else "- (no tilt towards the step at touchdown)")
-            info(f"  step: {st['foot']} lifted at {st['liftoff_s']:.3f} s, landed at {st['touchdown_s']:.3f} s at "
-                 f"({st['landing_position_m'][0]:.2f}, {st['landing_position_m'][1]:.2f}) m, {how}"
-                 + (f" [{st['tolerance_note']}]" if st.get("tolerance_note") else ""))
-        elif st.get("liftoff_s") is not None:
-            info(f"  step: {st['foot']} lifted at {st['liftoff_s']:.3f} s, no touchdown")
-    w = report.get("walk")
-    if w is not None:
-        info(f"  walk: pushed at {w['takeover_s']:.3f} s (frame {w['takeover_frame']}, "
-             f"{'double' if len(w['feet_down']) > 1 else 'single'} support on {', '.join(w['feet_down'])}), "
-             f"walking {w['walk_speed_mps']:.2f} m/s"
-             + (f"; {w['stepping_foot']} step {w['pushed_step_length_m']:.2f} m (unperturbed "
-                f"{w['unperturbed_step_length_m']:.2f} m)" if w.get("pushed_step_length_m") is not None
-                and w.get("unperturbed_step_length_m") is not None else ""))
-    sg = report.get("strategy")
-    if sg is not None and len(sg["tried"]) > 1:
-        def _said(e):
-            return "fell" if e["outcome"] == "fell" else f"{e['final_com_speed_mps'] * 100:.1f} cm/s at the end"
-
-        info(f"  strategy: {sg['used']} (tried " + "; ".join(f"{e['strategy']}: {_said(e)}" for e in sg["tried"]) + ")")
-    if report["outcome"] == "fell":
-        info(f"  FELL at {report['fall_time_s']:.3f} s: {report['fall_reason']}; the clip ends there")
-    elif report["outcome"] == "stepping":
-        info("  the clip ended during the step (make it longer with --duration)")
-    for p in all_paths:
+        bar.close()
+    _generate_summary(report, inputs.preset.name, inputs.rig.name)
+    _check_lines(report["check"], strict)
+    for p in plan.all_paths:
         info(f"wrote {p}")
     if as_json:
         emit_json(report)
+    return 1 if strict and not report["check"]["clean"] else 0
+
+
+def _finish_report(inputs: GenerateInputs, plan: OutputPlan, result) -> dict:
+    result.clip.name = plan.report_path.stem
+    report = result.report()
+    report["outputs"] = [str(p) for p in plan.all_paths]
+    report["rig"] = inputs.rig.name
+    report["output_names"] = inputs.names
+    if isinstance(report.get("walk"), dict) and inputs.push_moment is not None:
+        report["walk"]["push_moment"] = inputs.push_moment
+    if log.isEnabledFor(logging.DEBUG):
+        from .jsonio import dumps
+
+        log.debug("resolved settings: %s", dumps(report["settings"], indent=None))
+    t0 = time.perf_counter()
+    report["check"] = clip_check(inputs.rig, result.clip, report)
+    log.info("check: %s in %.1f s", "clean" if report["check"]["clean"] else "violations", time.perf_counter() - t0)
+    return report
+
+
+def _preview_png(plan: OutputPlan, result) -> bytes | None:
+    if plan.preview_path is None:
+        return None
+    from .preview import preview_data_from_clip, render_png_bytes
+
+    png, _ = render_png_bytes(preview_data_from_clip(result.clip, result.report()))
+    return png
 
 
 # --------------------------------------------------------------------------- check
+
+
+def _report_beside(path: Path) -> dict | None:
+    from .errors import InputError
+
+    rep_path = path.with_suffix(".json")
+    if not rep_path.exists():
+        return None
+    try:
+        return json.loads(rep_path.read_text())
+    except (OSError, ValueError) as e:
+        raise InputError(f"cannot read the report beside the clip: {e}", path=str(rep_path)) from None
+
+
+@dataclass
+class CheckInput:
+    """A clip on the rig for ``check``: its configurations, frame rate and how they were read."""
+
+    rig: object
+    Q: object
+    fps: float
+    how: str = ""
+
+
+def _clip_on_rig(path: Path, rig, report: dict | None, map_name: str | None) -> CheckInput:
+    """The clip's frames on ``rig``: read directly when the file has the rig's joints (our
+    own outputs, with the report's ``output_names``), else (or with ``--map``) retargeted
+    as ``animtool retarget --no-foot-lock`` does (the source's bone directions and root
+    path scaled by the leg length; leading T-pose frames skipped): the source's own
+    contacts are judged, not the foot lock's."""
+    from .bvh import read_bvh, rig_q_from_bvh
+
+    motion = read_bvh(path)
+    names = (report or {}).get("output_names") or None
+    names = _names_for(type("bvh", (), {"name": "bvh"})(), names)
+    have = set(motion.joint_names)
+    if map_name is None and all((names or {}).get(s.name, s.name) in have for s in rig.segments):
+        return CheckInput(rig=rig, Q=rig_q_from_bvh(rig, motion, names=names), fps=motion.fps)
+    from .retarget import retarget
+
+    res = retarget(rig, motion, map_name, foot_lock=False)
+    nm = res.name_map
+    how = (f"retargeted onto {rig.name} with map {nm.name}" + (" (guessed)" if nm.scheme else "")
+           + f", feet not locked, {res.diagnostics['skipped_frames']} leading frame(s) skipped")
+    return CheckInput(rig=rig, Q=res.q, fps=res.fps, how=how)
+
+
+def _check_frame_range(report, from_s, n_frames: int, fps: float, path: Path) -> tuple[tuple | None, float | None, str]:
+    """The judged frames for ``--from`` (or a walk-push clip's takeover, from its report)."""
+    from .errors import InputError
+
+    where = ""
+    last_s = (n_frames - 2) / fps  # the last frame with a central difference
+    if from_s is None and report and isinstance(report.get("walk"), dict):
+        from_s = float(report["walk"].get("takeover_s", 0.0))
+        where = " (the walk before it is the captured motion; --from 0 judges it too)"
+        if from_s >= last_s:
+            raise InputError(f"the clip ends {max(0.0, (n_frames - 1) / fps - from_s):.3f} s after the walk's "
+                             f"takeover at {from_s:.3f} s: no generated frames to judge (--from 0 judges the "
+                             f"captured walk)", path=str(path))
+    if from_s is None:
+        return None, None, where
+    if not (math.isfinite(from_s) and 0.0 <= from_s < last_s):
+        raise click.BadParameter(f"must be in [0, {last_s:.3f}) s (the clip's length), "
+                                 f"got {from_s:g}", param_hint="--from")
+    i0 = int(round(from_s * fps))
+    return (i0 + 1, n_frames - 1), from_s, where
+
+
+def _check_summary(path: Path, res, push, ci: CheckInput, frame_range, from_s, where: str) -> None:
+    s = res.summary
+    info(("clean" if res.clean else "VIOLATIONS") + f": {path} ({res.frames} frames at {res.fps:g} fps, push "
+         + (f"{push.impulse_Ns:.1f} Ns on {push.body}" if push else "none") + ")")
+    if ci.how:
+        info(f"  {ci.how}")
+    if frame_range is not None:
+        info(f"  judged from {from_s:.3f} s (frame {frame_range[0] - 1}){where}")
+    fric = s["friction_ratio_max"]
+    info(f"  ZMP margin min {_mm(s['zmp_margin_min_m'], 'none (no frame with a foot on the floor)')}, "
+         f"foot slide {s['foot_slide_max_m'] * 1000:.2f} mm, "
+         f"penetration {s['penetration_max_m'] * 1000:.2f} mm, "
+         f"friction {f'{fric:.2f}' if math.isfinite(fric) else 'none'}, "
+         f"CoM drop {s['com_drop_max_m'] * 100:.1f} cm, final CoM speed {s['final_com_speed_mps'] * 100:.1f} cm/s")
+    for v in res.violations:
+        info(f"  - {v}")
 
 
 @main.command(context_settings=CONTEXT)
@@ -383,6 +650,9 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
 @click.option("--rig", "rig_name", default=None, help="Rig (default: from the report beside the clip, else humanoid).")
 @click.option("--push", "push_name", default=None,
               help="Push preset the clip was made with (default: from the report beside the clip, else none).")
+@click.option("--map", "map_name", default=None, metavar="SCHEME|YAML",
+              help="Read the clip as raw mocap through this joint name map, as 'animtool retarget --no-foot-lock' "
+                   "does (default: the rig's own joint names, else a guessed map).")
 @click.option("--cutoff-hz", type=float, default=None,
               help="Low-pass before differentiating [Hz] (default: 8 Hz above 60 fps, none otherwise).")
 @click.option("--method", type=click.Choice(["momentum", "rnea"]), default="momentum", show_default=True,
@@ -390,10 +660,12 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
 @click.option("--from", "from_s", type=float, default=None,
               help="Judge the frames from this time on [s] (default: a walk-push clip from its takeover, as its "
                    "report says: the frames before it are the captured walk; else the whole clip).")
-@click.option("--json", "as_json", is_flag=True, help="Print the audit as JSON (with per-frame tracks) on stdout.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print the audit as JSON (with per-frame tracks) on stdout; a value that is not a finite "
+                   "number (the ZMP of a frame without a ground force) is null.")
 @verbosity
-def check(clip, rig_name, push_name, cutoff_hz, method, from_s, as_json):
-    """Audit the physics of a BVH clip (ours or hand-keyed), independently of the solver.
+def check(clip, rig_name, push_name, map_name, cutoff_hz, method, from_s, as_json):
+    """Audit the physics of a BVH clip (ours, hand-keyed or raw mocap), independently of the solver.
 
     Inverse dynamics on finite differences of the clip give the ground wrench; the ZMP
     must lie in the support of the feet in contact, feet must not slide or sink, joints
@@ -404,9 +676,9 @@ def check(clip, rig_name, push_name, cutoff_hz, method, from_s, as_json):
       animtool check out/push-behind-30Ns.bvh
       animtool check hand_keyed.bvh --push push-behind-30Ns --json
       animtool check out/walk-push.bvh --from 0     (the captured walk too)
+      animtool check cmu_walk.bvh --map daz         (raw mocap, through a name map)
     """
     from .audit import audit_clip, push_from_report
-    from .bvh import read_bvh, rig_q_from_bvh
     from .errors import InputError
     from .presets import load_preset, resolve_push
     from .rig import load_rig
@@ -414,53 +686,21 @@ def check(clip, rig_name, push_name, cutoff_hz, method, from_s, as_json):
     path = Path(clip)
     if not path.exists():
         raise InputError("file not found", path=str(path))
-    report = None
-    rep_path = path.with_suffix(".json")
-    if rep_path.exists():
-        try:
-            report = json.loads(rep_path.read_text())
-        except (OSError, ValueError) as e:
-            raise InputError(f"cannot read the report beside the clip: {e}", path=str(rep_path)) from None
+    if cutoff_hz is not None and cutoff_hz < 0:
+        raise click.BadParameter("must be >= 0", param_hint="--cutoff-hz")
+    report = _report_beside(path)
     rig_info = (report or {}).get("settings", {}).get("rig", {}) if report else {}
     rig = load_rig(rig_name or rig_info.get("name", "humanoid"),
                    height_m=None if rig_name else rig_info.get("height_m"),
                    mass_kg=None if rig_name else rig_info.get("mass_kg"))
-    motion = read_bvh(path)
-    names = (report or {}).get("output_names") or None
-    Q = rig_q_from_bvh(rig, motion, names=_names_for(type("bvh", (), {"name": "bvh"})(), names))
+    ci = _clip_on_rig(path, rig, report, map_name)
     if push_name:
-        push = resolve_push(load_preset(push_name), rig, Q[0])
+        push = resolve_push(load_preset(push_name), rig, ci.Q[0])
     else:
         push = push_from_report(report) if report else None
-    if cutoff_hz is not None and cutoff_hz < 0:
-        raise click.BadParameter("must be >= 0", param_hint="--cutoff-hz")
-    where = ""
-    last_s = (len(Q) - 2) / motion.fps  # the last frame with a central difference
-    if from_s is None and report and isinstance(report.get("walk"), dict):
-        from_s = float(report["walk"].get("takeover_s", 0.0))
-        where = " (the walk before it is the captured motion; --from 0 judges it too)"
-        if from_s >= last_s:
-            raise InputError(f"the clip ends {max(0.0, (len(Q) - 1) / motion.fps - from_s):.3f} s after the walk's "
-                             f"takeover at {from_s:.3f} s: no generated frames to judge (--from 0 judges the "
-                             f"captured walk)", path=str(path))
-    frame_range = None
-    if from_s is not None:
-        if not (math.isfinite(from_s) and 0.0 <= from_s < last_s):
-            raise click.BadParameter(f"must be in [0, {last_s:.3f}) s (the clip's length), "
-                                     f"got {from_s:g}", param_hint="--from")
-        i0 = int(round(from_s * motion.fps))
-        frame_range = (i0 + 1, len(Q) - 1)
-    res = audit_clip(rig, Q, motion.fps, push, cutoff_hz=cutoff_hz, method=method, frame_range=frame_range)
-    s = res.summary
-    info(("clean" if res.clean else "VIOLATIONS") + f": {path} ({res.frames} frames at {res.fps:g} fps, push "
-         + (f"{push.impulse_Ns:.1f} Ns on {push.body}" if push else "none") + ")")
-    if frame_range is not None:
-        info(f"  judged from {from_s:.3f} s (frame {frame_range[0] - 1}){where}")
-    info(f"  ZMP margin min {s['zmp_margin_min_m'] * 1000:.1f} mm, foot slide {s['foot_slide_max_m'] * 1000:.2f} mm, "
-         f"penetration {s['penetration_max_m'] * 1000:.2f} mm, friction {s['friction_ratio_max']:.2f}, "
-         f"CoM drop {s['com_drop_max_m'] * 100:.1f} cm, final CoM speed {s['final_com_speed_mps'] * 100:.1f} cm/s")
-    for v in res.violations:
-        info(f"  - {v}")
+    frame_range, from_s, where = _check_frame_range(report, from_s, len(ci.Q), ci.fps, path)
+    res = audit_clip(rig, ci.Q, ci.fps, push, cutoff_hz=cutoff_hz, method=method, frame_range=frame_range)
+    _check_summary(path, res, push, ci, frame_range, from_s, where)
     if as_json:
         out = res.as_dict()
         out["clip"] = str(path)
@@ -507,6 +747,7 @@ def threshold(from_, duration, rig_name, height, mass, pose, push_name, override
     preset = load_preset(push_name, list(overrides) + [f"push.from={from_}", "push.force_N=100",
                                                        f"push.duration_s={duration}"])
     rig = load_rig(rig_name, height_m=height, mass_kg=mass)
+    rig.require_contacts()
     q0 = resolve_pose(rig, pose)
 
     def show(t):

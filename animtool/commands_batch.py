@@ -53,7 +53,7 @@ def _check_range(name: str, val: float | None, lo: float, hi: float) -> None:
 @click.option("-o", "--out", "out_dir", default="out/batch", show_default=True,
               help="Output folder: {preset}__{rig}[__{clip}].bvh/.usda/.json per job, and batch.json.")
 @click.option("-j", "--jobs", default="auto", show_default=True, metavar="N",
-              help="Parallel worker processes ('auto': one per CPU; 1: in this process).")
+              help="Parallel worker processes ('auto' or 0: one per CPU; 1: in this process).")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="Run the jobs on a Dask distributed cluster, e.g. tcp://10.0.0.5:8786 "
                    "(needs animtool[cluster] here and on the workers; --jobs is then ignored).")

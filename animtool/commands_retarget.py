@@ -7,13 +7,12 @@ naming the file (and line), exit 2.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import click
 
-from .cli import CONTEXT, _json_default, _prepare_dir, emit_json, info, verbosity
+from .cli import CONTEXT, _prepare_dir, emit_json, info, verbosity
 from .errors import InputError, OutputError
 
 _UNITS = {"auto": None, "m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
@@ -56,6 +55,7 @@ def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps
 
     from .bvh import read_bvh
     from .clip import atomic_write_text
+    from .jsonio import dumps_line
     from .retarget import retarget
     from .rig import load_rig
 
@@ -93,7 +93,7 @@ def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps
                                  "\"The data used in this project was obtained from mocap.cs.cmu.edu. The database "
                                  "was created with funding from NSF EIA-0196217.\"")
     BvhExporter().write(clip, out_path)
-    atomic_write_text(report_path, json.dumps(report, indent=2, default=_json_default) + "\n")
+    atomic_write_text(report_path, dumps_line(report))
     d = res.diagnostics
     nm = res.name_map
     info(f"retargeted {src} ({motion.n_frames} frames, {d['skipped_frames']} skipped) onto {rig.name} with map "

@@ -77,7 +77,7 @@ class GenerateResult:
             "footsteps": self.footsteps,
             "fall_time_s": self.fall_time_s,
             "fall_reason": self.fall_reason,
-            "impulse_Ns": round(push.impulse_Ns, 6) if push is not None else 0.0,
+            "impulse_Ns": round(push.impulse_between_Ns(0.0, self.clip.duration_s), 6) if push is not None else 0.0,
             "fps": self.clip.fps,
             "frames": self.clip.frames,
             "duration_s": self.clip.duration_s,

@@ -140,12 +140,29 @@ def load_preset(preset: str | Path = DEFAULT_PRESET, overrides: list[str] | tupl
     if data is None:
         raise PresetError("empty preset", path=str(path))
     data = copy.deepcopy(data)
-    for ov in overrides:
-        _apply_override(data, ov)
-    return preset_from_data(data, lines, name=path.stem)
+    file_lines = dict(lines.by_key)
+    for k, ov in enumerate(overrides):
+        _apply_override(data, ov, lines, -(k + 1))
+    try:
+        return preset_from_data(data, lines, name=path.stem)
+    except PresetError as e:
+        if e.line is not None and e.line < 0:  # an overridden key: the --set is at fault, not the file
+            raise PresetError(f"--set {overrides[-e.line - 1]}: {e.message}") from None
+        raise
+    finally:
+        lines.by_key = file_lines
 
 
-def _apply_override(data: Any, text: str) -> None:
+_REPLACES = {("push", "from"): ("direction_deg", "force_vector_N"), ("push", "direction_deg"): ("from", "force_vector_N"),
+             ("push", "force_vector_N"): ("from", "direction_deg", "force_N")}
+"""A ``--set`` of one of these push keys replaces the preset's alternatives to it (a push
+has one direction: ``--set push.direction_deg=45`` on a preset with ``from: behind``)."""
+
+
+def _apply_override(data: Any, text: str, lines: Lines | None = None, tag: int | None = None) -> None:
+    """Apply one ``--set key=value`` to the preset's data. ``lines`` (with ``tag``, a negative
+    number standing for this ``--set``) records the key as set here, so that a validation
+    error on it names the ``--set`` rather than a line of the preset file."""
     if not isinstance(data, dict):
         raise PresetError("cannot apply --set to a preset that is not a mapping")
     if "=" not in text:
@@ -175,6 +192,10 @@ def _apply_override(data: Any, text: str) -> None:
             node[p] = {}
         node = node[p]
     node[parts[-1]] = value
+    for other in _REPLACES.get(tuple(parts), ()):
+        node.pop(other, None)
+    if lines is not None and tag is not None:
+        lines.by_key[tuple(parts)] = tag
 
 
 def _section_keys() -> dict[str, set[str]]:

@@ -59,6 +59,17 @@ class PushSpec:
         shape = 1.0 if self.profile == "constant" else 2.0 / math.pi
         return self.force_N * self.duration_s * shape
 
+    def impulse_between_Ns(self, t0_s: float, t1_s: float) -> float:
+        """Magnitude of the impulse that acts within [t0, t1] [N s]: the part of the push
+        window inside it (0 when the push starts at or after ``t1_s``)."""
+        a, b = max(t0_s, self.start_s), min(t1_s, self.end_s)
+        if b <= a or self.duration_s <= 0:
+            return 0.0
+        if self.profile == "half-sine":
+            w = math.pi / self.duration_s
+            return self.force_N * (math.cos(w * (a - self.start_s)) - math.cos(w * (b - self.start_s))) / w
+        return self.force_N * (b - a)
+
     def active(self, t_s: float) -> bool:
         return self.start_s - TIME_TOLERANCE_S <= t_s < self.end_s - TIME_TOLERANCE_S
 

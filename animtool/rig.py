@@ -204,6 +204,27 @@ class Rig:
         """Contact segments (left first), whose soles make the support polygon."""
         return tuple(s for s in self.segments if s.contact)
 
+    def require_contacts(self) -> None:
+        """Raise :class:`RigError` naming the contact segment the balance generator lacks.
+
+        The generator stands on two feet and steps with either (the step's ``foot:
+        left|right``): it needs a contact segment on each side, one whose name starts with
+        ``Left`` and one with ``Right``; with only one foot the support polygon is one sole
+        and no step can be planned (a rig without its ``RightFoot`` balanced on the left
+        sole alone, failed at 0 s and still wrote its clip)."""
+        names = [f.name for f in self.feet]
+        sides = {"left": [n for n in names if n.lower().startswith("left")],
+                 "right": [n for n in names if n.lower().startswith("right")]}
+        if len(names) >= 2 and not (sides["left"] or sides["right"]):
+            return  # two feet named otherwise: the generator tells them apart by name order
+        for side, other in (("left", "right"), ("right", "left")):
+            if not sides[side]:
+                have = sides[other][0] if sides[other] else (names[0] if names else None)
+                want = (side.capitalize() + have[len(other):]) if have and sides[other] else f"a {side} foot"
+                raise RigError(f"rig {self.name!r} has no {side} contact segment: the generator needs {want} "
+                               f"(with contact: true) beside {have}; contact segments: {choices(names)}",
+                               path=self.source)
+
     @property
     def joints(self) -> tuple[Segment, ...]:
         """All segments but the root (those with hinge angles)."""
