@@ -35,7 +35,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .conventions import axis_rotation, rot_from_bvh, vec_from_bvh_cm
-from .errors import BvhError
+from .errors import BvhError, short_list
 
 __all__ = [
     "BvhJoint",
@@ -797,8 +797,8 @@ def rig_q_from_bvh(rig: Any, motion: BvhMotion, unit_m: float = 0.01,
     want = {s.name: names.get(s.name, s.name) for s in rig.segments}
     missing = [f"{b}" if b == s else f"{b} (for {s})" for s, b in want.items() if b not in by_name]
     if missing:
-        raise BvhError(f"the BVH lacks rig {rig.name!r} joint(s): {', '.join(missing)}; the file has: "
-                       f"{', '.join(motion.joint_names)}", path=motion.path)
+        raise BvhError(f"the BVH lacks rig {rig.name!r} joint(s): {short_list(missing)}; the file has: "
+                       f"{short_list(motion.joint_names)}", path=motion.path)
     jidx = {s: by_name[b] for s, b in want.items()}
     F = motion.n_frames
     Rw, pw = motion.world_transforms()

@@ -105,9 +105,13 @@ def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps
         info(f"  note: {note}")
     if d["clamped_deg"]:
         info("  clamped to the rig's ranges: " + ", ".join(f"{k} {v:.1f} deg" for k, v in d["clamped_deg"].items()))
-    info(f"  {len(res.stances)} stances, slide max {d['slide_max_m'] * 1000:.1f} mm, cadence "
-         f"{res.cadence_steps_per_s:.2f} steps/s, step length "
+    c = d["check"]
+    info(f"  {len(res.stances)} stances, cadence {res.cadence_steps_per_s:.2f} steps/s, step length "
          + (f"{float(res.step_lengths_m.mean()):.2f} m" if res.steps else "n/a"))
+    info(f"  contacts as 'animtool check' measures them: foot slide {c['foot_slide_max_m'] * 1000:.2f} mm, "
+         f"penetration {c['penetration_max_m'] * 1000:.2f} mm, ZMP outside the support on "
+         f"{c['zmp_outside_frames']} of {res.frames} frames" + ("" if c["clean"] else
+                                                                 f" ({len(c['violations'])} check violations)"))
     legs = _leg_direction_summary(res.rig, d)
     if legs:
         info("  " + legs)

@@ -66,6 +66,18 @@ def choices(valid: Iterable[str]) -> str:
     return ", ".join(names) if names else "(none)"
 
 
+SHORT_LIST_NAMES = 60
+"""Names an error message lists before it says how many more there are (a file with
+100 000 joints must not print a line of 800 kB)."""
+
+
+def short_list(names: Iterable[str], n: int = SHORT_LIST_NAMES) -> str:
+    """The first ``n`` names joined with commas, then ``... (K more)``."""
+    names = list(names)
+    out = ", ".join(names[:n])
+    return out + (f", ... ({len(names) - n} more)" if len(names) > n else "")
+
+
 def caused_by_interrupt(e: BaseException | None) -> bool:
     """True when a KeyboardInterrupt is in the exception's cause/context chain: CasADi's
     C++ layer turns a SIGINT landing inside a call into ``SystemError: ... returned a

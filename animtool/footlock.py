@@ -1174,7 +1174,7 @@ def lock_feet(rig: Any, Q: np.ndarray, fps: float, targets: FootTargets, *, cuto
     planted_z = [np.abs(soles[k][key][c[:, k], 2]) for k in range(nf) for key, c in (("heel", heel_c), ("toe", toe_c))]
     diag.update({
         "foot_locked": bool(lock),
-        "slide_max_m": max((s.slide_m for s in stances), default=0.0),
+        "stance_slide_max_m": max((s.slide_m for s in stances), default=0.0),
         "slide_max_before_lock_m": max((s.slide_before_m for s in stances), default=0.0),
         "penetration_max_m": max(0.0, -zmin),
         "planted_height_max_m": float(max((x.max() for x in planted_z if x.size), default=0.0)),

@@ -245,9 +245,10 @@ class NameMap:
         return bones, unmapped, notes
 
 
-def _short_list(names: Sequence[str], n: int = 60) -> str:
-    out = ", ".join(names[:n])
-    return out + (f", ... ({len(names) - n} more)" if len(names) > n else "")
+def _short_list(names: Sequence[str]) -> str:
+    from .errors import short_list
+
+    return short_list(names)
 
 
 def _strip_ns(name: str) -> str:
@@ -482,7 +483,11 @@ def guess_map(motion: BvhMotion, rig: Any | None = None) -> NameMap:
     needed = [rig.root.name, *REQUIRED_SEGMENTS]
     missing = [s for s in needed if s not in entries]
     if missing:
-        raise NameMapError(f"cannot guess a name map: no joint found for {', '.join(missing)} (no shipped map "
+        legs = [s for s in REQUIRED_SEGMENTS if s not in entries]
+        what = ", ".join(legs) if legs else ", ".join(missing)
+        if legs and rig.root.name in missing:  # the root is placed from the thighs: their absence is the cause
+            what += f" (the root {rig.root.name} is the thighs' common parent: without them it cannot be placed)"
+        raise NameMapError(f"cannot guess a name map: no joint found for {what} (no shipped map "
                            f"matches and the name patterns failed); give --map; the file's joints: "
                            f"{_short_list(motion.joint_names)}", path=motion.path)
     unmapped = tuple(s.name for s in rig.segments if s.name not in entries)
@@ -1240,6 +1245,9 @@ def retarget(rig: Any, motion: BvhMotion, name_map: NameMap | str | Path | None 
     diag["direction_error_before_foot_lock_deg"] = {s: _stats(e) for s, e in err0.items()}
     diag["direction_error_by_phase_deg"] = _phase_stats(rig, err, feet_res)
     diag["leg_angle_jump_max_deg"] = leg_angle_jumps_deg(rig, q)
+    diag["check"] = contact_check(rig, q, src.fps)
+    diag["slide_max_m"] = diag["check"]["foot_slide_max_m"]
+    diag["penetration_max_m"] = diag["check"]["penetration_max_m"]
     _, V, _ = differentiate(rig, q, src.fps, cutoff_hz=cutoff_hz)
     return RetargetResult(rig=rig, q=q, v=V, fps=src.fps, feet=tuple(f.name for f in rig.feet),
                           contacts=feet_res.contacts, heel_contacts=feet_res.heel_contacts,
@@ -1248,6 +1256,22 @@ def retarget(rig: Any, motion: BvhMotion, name_map: NameMap | str | Path | None 
                           scale=tr.scale, diagnostics=diag, source_directions=tr.src_dirs,
                           source_rotations=tr.src_rot, foot_turns=feet_res.foot_turns,
                           name=Path(motion.path).stem or "retarget")
+
+
+def contact_check(rig: Any, q: np.ndarray, fps: float) -> dict:
+    """The contacts of the retargeted frames as ``animtool check`` measures them (the
+    same :func:`animtool.audit.audit_clip`, its default filter, every frame): the foot
+    slide, the depth under the floor, the swing clearance and the frames whose ZMP lies
+    outside the support, with its verdict. One measure for both commands, so the report
+    of ``retarget`` and ``check`` of its output agree."""
+    from .audit import audit_clip
+
+    res = audit_clip(rig, q, fps)
+    s = res.summary
+    keys = ("foot_slide_max_m", "penetration_max_m", "swing_clearance_min_m", "zmp_outside_frames",
+            "friction_ratio_max")
+    return {**{k: s[k] for k in keys}, "frames_judged": s["frames_judged"], "clean": res.clean,
+            "violations": list(res.violations)}
 
 
 def _foot_targets(rig: Any, src: _Source, bones: dict[str, BoneSource], tr: _Transfer, motion: BvhMotion):
