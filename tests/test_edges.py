@@ -266,3 +266,79 @@ def test_generate_carries_checks_verdict_and_strict_exits_1_when_not_clean(tmp_p
     # a clean clip passes --strict
     code3, _, err3 = run("generate", "--duration", "0.4", "-o", str(tmp_path / "e"), "--strict")
     assert code3 == 0 and "check: clean" in err3
+
+
+# ----------------------------------------------------------------------------- 12: small ones
+@pytest.mark.parametrize("args", [(), ("presets",), ("rigs",), ("maps",)])
+def test_bare_group_prints_its_help_and_exits_0(args):
+    r = animtool(*args)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("Usage: animtool") and "Commands:" in r.stdout
+    assert r.stderr == ""
+
+
+def _bvh_with_joints(path: Path, n: int) -> None:
+    """A BVH whose root has ``n`` child joints named J0..J(n-1) (no rig joint but Hips)."""
+    body = "".join(f"  JOINT J{i}\n  {{\n    OFFSET 0 1 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
+                   f"    End Site\n    {{\n      OFFSET 0 1 0\n    }}\n  }}\n" for i in range(n))
+    path.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation "
+                    f"Xrotation Yrotation\n{body}}}\nMOTION\nFrames: 2\nFrame Time: 0.0333333333\n"
+                    + ("0 90 0 0 0 0" + " 0 0 0" * n + "\n") * 2)
+
+
+def test_check_on_a_huge_joint_list_cuts_the_names(tmp_path):
+    p = tmp_path / "many.bvh"
+    _bvh_with_joints(p, 3000)
+    r = animtool("check", str(p))
+    assert_one_line_error(r, "J58, ... (2941 more)")  # Hips and J0..J58: 60 names
+    assert len(r.stderr) < 2000
+    assert "J59," not in r.stderr
+
+
+def test_a_bvh_with_hips_but_no_legs_names_the_legs(tmp_path):
+    p = tmp_path / "hips.bvh"
+    _bvh_with_joints(p, 2)
+    r = animtool("check", str(p))
+    assert_one_line_error(r, "no joint found for LeftUpLeg, LeftLeg, LeftFoot, RightUpLeg, RightLeg, RightFoot")
+    assert "no joint found for Hips" not in r.stderr
+
+
+def test_pose_frame_and_jobs_zero_are_documented():
+    r = animtool("generate", "--help")
+    assert "-1 the last frame" in " ".join(r.stdout.split())
+    r = animtool("batch", "--help")
+    assert "'auto' or 0: one per CPU" in " ".join(r.stdout.split())
+
+
+def test_verbose_levels_print_more(tmp_path):
+    args = ("generate", "--duration", "0.3", "--force")
+    r0 = animtool(*args, "-o", str(tmp_path / "a"))
+    r1 = animtool(*args, "-o", str(tmp_path / "b"), "-v")
+    r2 = animtool("-vv", *args, "-o", str(tmp_path / "c"))
+    for r in (r0, r1, r2):
+        assert r.returncode == 0, r.stderr
+    assert "animtool: info:" not in r0.stderr
+    assert "animtool: info: generator:" in r1.stderr and "animtool: debug:" not in r1.stderr
+    assert "animtool: debug: resolved settings:" in r2.stderr
+    assert len(r0.stderr) < len(r1.stderr) < len(r2.stderr)
+
+
+def test_existing_outputs_say_exist_in_the_plural(tmp_path):
+    r = animtool("generate", "--duration", "0.3", "-o", str(tmp_path / "a"), "-q")
+    assert r.returncode == 0, r.stderr
+    r = animtool("generate", "--duration", "0.3", "-o", str(tmp_path / "a"))
+    assert_one_line_error(r, "a.json exist; use --force")
+    r = animtool("generate", "--duration", "0.3", "-o", str(tmp_path / "a.bvh"))
+    assert_one_line_error(r, "a.bvh, ", " exist; use --force")
+    (tmp_path / "a.json").unlink()
+    (tmp_path / "a.usda").unlink()
+    r = animtool("generate", "--duration", "0.3", "-o", str(tmp_path / "a.bvh"))
+    assert_one_line_error(r, "a.bvh exists; use --force")
+
+
+def test_a_pose_from_a_bvh_without_the_rig_joints_cuts_the_names(tmp_path):
+    p = tmp_path / "many.bvh"
+    _bvh_with_joints(p, 500)
+    r = animtool("generate", "--pose", f"{p}:0", "-o", str(tmp_path / "c"))
+    assert_one_line_error(r, "lacks rig 'humanoid' joint(s)", "more)")
+    assert len(r.stderr) < 2000
