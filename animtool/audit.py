@@ -286,6 +286,322 @@ def _diameter(xy: np.ndarray) -> float:
     return float(np.max(np.linalg.norm(h[:, None, :] - h[None, :, :], axis=2)))
 
 
+@dataclass
+class _SoleTracks:
+    """The soles over a clip (raw configurations): each foot's sole points (F, n, 3) and
+    lowest height (F,) [m], its contact flags (F,), and the CoM (F, 3) [m]."""
+
+    points: dict[str, np.ndarray]
+    lowest: dict[str, np.ndarray]
+    contact: dict[str, np.ndarray]
+    com: np.ndarray
+
+
+@dataclass
+class _Wrench:
+    """The recomputed ground wrench per frame: ZMP (F, 2) [m], its distance outside the
+    support (F,) [m], the vertical force (F,) [N] and the friction ratio (F,); NaN where
+    not judged."""
+
+    zmp: np.ndarray
+    zmp_out: np.ndarray
+    fz: np.ndarray
+    fric: np.ndarray
+
+
+def _lowest_point_speed(P: np.ndarray, fps: float) -> np.ndarray:
+    """(F,) speed [m/s] of the sole point that is lowest in each frame (the one bearing
+    weight), the slower of the differences to the frame before and after: a foot that
+    lands at frame i (fast before, still after) or lifts off (still before, fast after) is
+    on the floor at i, and the second difference around i carries its force."""
+    F = len(P)
+    k = np.argmin(P[:, :, 2], axis=1)
+    if F <= 1:
+        return np.zeros(F)
+    idx = np.arange(F)
+    fwd = np.full(F, np.inf)
+    bwd = np.full(F, np.inf)
+    fwd[:-1] = np.linalg.norm(P[idx[:-1] + 1, k[:-1]] - P[idx[:-1], k[:-1]], axis=1) * fps
+    bwd[1:] = np.linalg.norm(P[idx[1:], k[1:]] - P[idx[1:] - 1, k[1:]], axis=1) * fps
+    spd = np.minimum(fwd, bwd)
+    # the clip's first and last frames have one neighbour: a foot landing on the last frame
+    # (or lifting off on the first) moves straight down onto (up off) the floor there, one
+    # skimming it moves along it: only the horizontal part counts
+    spd[0] = np.linalg.norm(P[1, k[0], :2] - P[0, k[0], :2]) * fps
+    spd[-1] = np.linalg.norm(P[-1, k[-1], :2] - P[-2, k[-1], :2]) * fps
+    return spd
+
+
+def _sole_tracks(rig, Q: np.ndarray, fps: float, limits: AuditLimits) -> _SoleTracks:
+    """Sole points, lowest heights, contacts and CoM of every frame (raw configurations)."""
+    import pinocchio as pin
+
+    model, data = rig.model, rig.model.createData()
+    F = len(Q)
+    feet = rig.feet
+    sole_fid = {f.name: rig.sole_frame(f) for f in feet}
+    pts = {f.name: np.zeros((F, len(sole_outline_local(f)[0]), 3)) for f in feet}
+    com = np.zeros((F, 3))
+    for i in range(F):
+        pin.framesForwardKinematics(model, data, Q[i])
+        com[i] = pin.centerOfMass(model, data, Q[i])
+        for f in feet:
+            pts[f.name][i] = sole_points_world(rig, f.name, data.oMf[sole_fid[f.name]])  # (the toes bent as the rig bends them)
+    lowest = {n: P[:, :, 2].min(axis=1) for n, P in pts.items()}
+    contact = {n: (lowest[n] < limits.contact_height_m) & (_lowest_point_speed(P, fps) < limits.contact_speed_mps)
+               for n, P in pts.items()}
+    return _SoleTracks(points=pts, lowest=lowest, contact=contact, com=com)
+
+
+class _MomentumWrench:
+    """The ground wrench as the rate of the centroidal momentum (plus gravity and the push):
+    linear from second differences of the CoM, angular from differences of the centroidal
+    angular momentum at the frame midpoints (first-difference velocities there are
+    second-order accurate)."""
+
+    def __init__(self, rig, Qf: np.ndarray, fps: float, push, Fpush: np.ndarray):
+        import pinocchio as pin
+
+        self.rig, self.Qf, self.fps, self.push, self.Fpush = rig, Qf, fps, push, Fpush
+        model = rig.model
+        self.data = model.createData()
+        F = len(Qf)
+        self.com = np.array([pin.centerOfMass(model, self.data, q) for q in Qf])
+        self.L_mid = np.zeros((max(F - 1, 0), 3))
+        for i in range(F - 1):
+            qm = pin.interpolate(model, Qf[i], Qf[i + 1], 0.5)
+            vm = pin.difference(model, Qf[i], Qf[i + 1]) * fps
+            pin.computeCentroidalMomentum(model, self.data, qm, vm)
+            self.L_mid[i] = self.data.hg.angular
+        self.push_fid = rig.frame_id(push.body) if push is not None else None
+
+    def at(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(force [N], moment about the world origin [N m]) of the ground on the body at frame ``i``."""
+        import pinocchio as pin
+
+        fps, com, mass = self.fps, self.com, self.rig.total_mass()
+        c = com[i]
+        g_vec = np.array([0.0, 0.0, -GRAVITY_MPS2])
+        Fg = mass * ((com[i + 1] - 2.0 * c + com[i - 1]) * fps * fps - g_vec) - self.Fpush[i]
+        M_c = (self.L_mid[i] - self.L_mid[i - 1]) * fps  # about the CoM
+        if self.push is not None and np.any(self.Fpush[i]):
+            pin.framesForwardKinematics(self.rig.model, self.data, self.Qf[i])
+            r = self.data.oMf[self.push_fid].act(np.asarray(self.push.point_m, dtype=float))
+            M_c = M_c - np.cross(r - c, self.Fpush[i])
+        return Fg, M_c + np.cross(c, Fg)
+
+
+class _RneaWrench:
+    """The ground wrench by RNEA on central differences at each frame: the root's
+    generalised force, in the world frame."""
+
+    def __init__(self, rig, Qf: np.ndarray, V: np.ndarray, A: np.ndarray, push, Fpush: np.ndarray):
+        self.rig, self.Qf, self.V, self.A, self.push, self.Fpush = rig, Qf, V, A, push, Fpush
+        self.data = rig.model.createData()
+        self.push_fid = rig.frame_id(push.body) if push is not None else None
+
+    def at(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(force [N], moment about the world origin [N m]) of the ground on the body at frame ``i``."""
+        import pinocchio as pin
+
+        model, data = self.rig.model, self.data
+        fext = [pin.Force.Zero() for _ in range(model.njoints)]
+        pin.framesForwardKinematics(model, data, self.Qf[i])  # oMi at this frame (rnea does not set it)
+        oMroot = data.oMi[1].copy()
+        if self.push is not None and np.any(self.Fpush[i]):
+            r = data.oMf[self.push_fid].act(np.asarray(self.push.point_m, dtype=float))
+            jid = model.frames[self.push_fid].parentJoint
+            fw = pin.Force(self.Fpush[i], np.cross(r, self.Fpush[i]))
+            fext[jid] = data.oMi[jid].actInv(fw)
+        tau = pin.rnea(model, data, self.Qf[i], self.V[i], self.A[i], fext)
+        w = oMroot.act(pin.Force(tau[0:3], tau[3:6]))  # ground wrench, world, about the origin
+        return np.array(w.linear), np.array(w.angular)
+
+
+def _ground_wrench(rig, soles: _SoleTracks, wrench, F: int, lo: int, hi: int, limits: AuditLimits) -> _Wrench:
+    """ZMP, its distance outside the support, vertical force and friction ratio of the
+    judged frames [lo, hi), from ``wrench.at(i)``."""
+    out = _Wrench(zmp=np.full((F, 2), np.nan), zmp_out=np.full(F, np.nan), fz=np.full(F, np.nan),
+                  fric=np.full(F, np.nan))
+    feet = rig.feet
+    for i in range(lo, hi):
+        Fg, Mo = wrench.at(i)
+        out.fz[i] = Fg[2]
+        in_contact = [f.name for f in feet if soles.contact[f.name][i]]
+        # the support: of each foot in contact (at this frame or a neighbour, whose
+        # differences the wrench comes from) the part of its sole within the contact
+        # height of the floor: a foot held on its heel or toe bears no weight under the
+        # rest of its outline
+        window = [part_below(soles.points[f.name][j], limits.contact_height_m) for f in feet
+                  for j in (i - 1, i, i + 1) if 0 <= j < F and soles.contact[f.name][j]]
+        if Fg[2] <= 1e-6 or not in_contact:
+            continue
+        out.fric[i] = float(np.hypot(Fg[0], Fg[1]) / Fg[2])
+        p = np.array([-Mo[1] / Fg[2], Mo[0] / Fg[2]])
+        out.zmp[i] = p
+        out.zmp_out[i] = distance_outside(_hull(np.vstack(window)), p)
+    return out
+
+
+def _worst_slide(rig, soles: _SoleTracks, span: np.ndarray, limits: AuditLimits) -> tuple[float, tuple | None]:
+    """Foot slide: how far each sole point moves along the floor while it stays on it (a
+    foot rolling over its toes or an edge does not slide; the points it lifts leave the
+    bearing band), within ``span``; (largest [m], (foot, first frame, last frame))."""
+    slide_max, where = 0.0, None
+    for f in rig.feet:
+        P = soles.points[f.name]
+        d, run = sole_slide(P, bearing_points(P, soles.contact[f.name] & span, 0.5 * limits.contact_height_m,
+                                              limits.bearing_band_m))
+        if d > slide_max:
+            slide_max, where = d, (f.name, *run)
+    return slide_max, where
+
+
+def _swing_clearance(rig, soles: _SoleTracks, span: np.ndarray) -> float:
+    """The lowest sole point over the middle third of each swing of 5 frames or more [m]
+    (inf without one); a swing outside ``span`` is not judged."""
+    F = len(span)
+    clearance = math.inf
+    for f in rig.feet:
+        c = soles.contact[f.name] | ~span
+        for i, e in _runs(~c):
+            if e - i >= 5 and i > 0 and e < F:
+                a, b = i + (e - i) // 3, i + 2 * (e - i) // 3 + 1
+                clearance = min(clearance, float(soles.lowest[f.name][a:b].min()))
+    return clearance
+
+
+def _depth_and_ranges(rig, Q: np.ndarray, soles: _SoleTracks, own: np.ndarray) -> tuple[float, float, str | None]:
+    """Deepest sole point under the floor [m], the largest joint-range excess [deg] and
+    its joint, over the judged frames ``own`` (the frame before them is a walk's takeover
+    frame, the retargeted clip's, not the generated motion's)."""
+    pen = max(0.0, float(-min(soles.points[f.name][own, :, 2].min() for f in rig.feet))) if own.any() else 0.0
+    over = np.maximum(Q[own, 7:] - rig.upper_q[7:], rig.lower_q[7:] - Q[own, 7:])
+    jl_worst = float(np.degrees(max(0.0, over.max()))) if over.size else 0.0
+    worst_joint = None
+    if jl_worst > 0:
+        k = int(np.unravel_index(np.argmax(over), over.shape)[1]) + 7
+        worst_joint = next(s.name for s in rig.joints if s.idx_q <= k < s.idx_q + s.nq)
+    return pen, jl_worst, worst_joint
+
+
+def _final_support_distance(rig, soles: _SoleTracks, limits: AuditLimits) -> float:
+    """How far the last frame's CoM is outside the support of the feet then in contact [m]
+    (inf without a support polygon)."""
+    down = [f for f in rig.feet if soles.contact[f.name][-1]]
+    if not down:
+        return math.inf
+    poly = _hull(np.vstack([part_below(soles.points[f.name][-1], limits.contact_height_m) for f in down]))
+    return distance_outside(poly, soles.com[-1, :2]) if len(poly) >= 3 else math.inf
+
+
+@dataclass
+class _Findings:
+    """The audit's figures before they become violations and a summary."""
+
+    zmp_bad: int
+    zmp_worst: float
+    bad_worst: float
+    zmp_margin_min: float
+    slide_max: float
+    slide_where: tuple | None
+    clearance: float
+    pen: float
+    jl_worst: float
+    worst_joint: str | None
+    fric_max: float
+    fz_judged: np.ndarray
+    final_speed: float
+    final_com_out: float
+    zmp_out_load: np.ndarray
+
+
+def _violations(f: _Findings, limits: AuditLimits, fps: float, body_weight_N: float) -> list[str]:
+    out = []
+    if f.zmp_bad:
+        out.append(f"ZMP outside the support by more than {limits.zmp_tolerance_m * 1000:.0f} mm at body "
+                   f"weight on {f.zmp_bad} frame(s), worst {f.bad_worst * 1000:.1f} mm")
+    if f.slide_max > limits.foot_slide_m:
+        w = f.slide_where
+        where = f" ({w[0]}, {w[1] / fps:.2f}-{w[2] / fps:.2f} s)" if w else ""
+        out.append(f"foot slides {f.slide_max * 1000:.2f} mm during contact{where} "
+                   f"(limit {limits.foot_slide_m * 1000:.1f} mm)")
+    if math.isfinite(f.clearance) and f.clearance < limits.swing_clearance_m:
+        out.append(f"a swinging foot clears the floor by only {f.clearance * 1000:.1f} mm mid-swing "
+                   f"(at least {limits.swing_clearance_m * 1000:.0f} mm)")
+    if f.pen > limits.penetration_m:
+        out.append(f"sole {f.pen * 1000:.1f} mm below the floor (limit {limits.penetration_m * 1000:.0f} mm)")
+    if f.jl_worst > limits.joint_limit_tolerance_deg:
+        out.append(f"{f.worst_joint} {f.jl_worst:.1f} deg beyond its range")
+    if np.isfinite(f.fric_max) and f.fric_max > limits.friction_ratio:
+        out.append(f"friction ratio {f.fric_max:.2f} needed (limit {limits.friction_ratio})")
+    fz = f.fz_judged
+    if np.any(fz[np.isfinite(fz)] < -1e-3 * body_weight_N):
+        out.append("the floor would have to pull (negative vertical force)")
+    return out
+
+
+def _findings(rig, Q: np.ndarray, fps: float, soles: _SoleTracks, w: _Wrench, lo: int, hi: int,
+              limits: AuditLimits) -> _Findings:
+    F = len(Q)
+    # the slide and the swings within the judged frames and their neighbours (the
+    # differences reach one frame out); depth and joint ranges per judged frame
+    span = np.zeros(F, dtype=bool)
+    span[max(lo - 1, 0):min(hi + 1, F)] = True
+    own = np.zeros(F, dtype=bool)
+    own[lo:hi] = True
+    slide_max, slide_where = _worst_slide(rig, soles, span, limits)
+    pen, jl_worst, worst_joint = _depth_and_ranges(rig, Q, soles, own)
+    judged = np.arange(lo, hi)
+    zo = w.zmp_out[judged]
+    valid = np.isfinite(zo)
+    # judged as the moment about the support's edge, F_z x distance, against the
+    # tolerance at body weight (AuditLimits.zmp_tolerance_m): at a lighter load the same
+    # moment error of the estimate puts the ZMP further out
+    bw = rig.total_mass() * GRAVITY_MPS2
+    zmp_out_load = w.zmp_out * np.clip(w.fz / bw, 0.0, 1.0)
+    zl = zmp_out_load[judged]
+    zmp_bad = int(np.sum(zl[valid] > limits.zmp_tolerance_m))
+    fr = w.fric[judged]
+    com_speed = np.linalg.norm(np.gradient(soles.com, 1.0 / fps, axis=0), axis=1) if F > 1 else np.zeros(F)
+    n_end = max(1, int(round(0.1 * fps)))
+    return _Findings(
+        zmp_bad=zmp_bad, zmp_worst=float(np.max(zo[valid])) if valid.any() else math.nan,
+        bad_worst=float(np.max(np.where(zl[valid] > limits.zmp_tolerance_m, zo[valid], -np.inf))) if zmp_bad
+        else math.nan,
+        zmp_margin_min=float(-np.nanmax(zo)) if valid.any() else math.nan,
+        slide_max=slide_max, slide_where=slide_where, clearance=_swing_clearance(rig, soles, span), pen=pen,
+        jl_worst=jl_worst, worst_joint=worst_joint,
+        fric_max=float(np.nanmax(fr)) if np.isfinite(fr).any() else math.nan, fz_judged=w.fz[judged],
+        final_speed=float(np.mean(com_speed[-n_end:])), final_com_out=_final_support_distance(rig, soles, limits),
+        zmp_out_load=zmp_out_load)
+
+
+def _summary(rig, f: _Findings, soles: _SoleTracks, lo: int, hi: int, cutoff_hz: float, method: str,
+             limits: AuditLimits) -> dict:
+    fz_j = f.fz_judged
+    return {
+        "zmp_outside_frames": f.zmp_bad,
+        "zmp_outside_worst_m": f.zmp_worst,
+        "zmp_margin_min_m": f.zmp_margin_min,
+        "foot_slide_max_m": f.slide_max,
+        "penetration_max_m": f.pen,
+        "swing_clearance_min_m": f.clearance if math.isfinite(f.clearance) else None,
+        "joint_limit_excess_max_deg": f.jl_worst,
+        "joint_limit_worst": f.worst_joint,
+        "friction_ratio_max": f.fric_max,
+        "vertical_force_max_bw": float(np.nanmax(fz_j) / (rig.total_mass() * GRAVITY_MPS2))
+        if np.isfinite(fz_j).any() else math.nan,
+        "com_drop_max_m": float(max(0.0, soles.com[0, 2] - soles.com[:, 2].min())),
+        "final_com_speed_mps": f.final_speed,
+        "final_com_inside_support_m": float(-f.final_com_out) if math.isfinite(f.final_com_out) else None,
+        "filter_cutoff_hz": cutoff_hz,
+        "method": method,
+        "frames_judged": [int(lo), int(hi)],
+        "limits": asdict(limits),
+    }
+
+
 def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | None = None,
                cutoff_hz: float | None = None, frame_range: tuple[int, int] | None = None,
                method: str = "momentum") -> AuditResult:
@@ -304,220 +620,27 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     simulation (clean at 240 fps), RNEA put one late-swing frame 6.6 cm outside the
     stance foot where the 240 Hz motion had it inside, the momentum method inside.
     """
-    import pinocchio as pin
-
     if method not in AUDIT_METHODS:
         raise ValueError(f"unknown audit method {method!r}; valid: {', '.join(AUDIT_METHODS)}")
     limits = limits or AuditLimits()
-    mass = rig.total_mass()
     if cutoff_hz is None:
         cutoff_hz = 8.0 if fps > 60 else 0.0
-    model = rig.model
-    data = model.createData()
     F = len(Q)
     Qf, V, A = differentiate(rig, Q, fps, cutoff_hz)
     Fpush = push_force_per_frame(push, F, fps)
     lo, hi = frame_range or (1, F - 1)
     lo, hi = max(lo, 1), min(hi, F - 1)
-
-    feet = rig.feet
-    sole_fid = {f.name: rig.sole_frame(f) for f in feet}
-    push_fid = rig.frame_id(push.body) if push is not None else None
-
-    # kinematics of the soles over the whole clip (raw configurations)
-    sole_pts = {f.name: np.zeros((F, len(sole_outline_local(f)[0]), 3)) for f in feet}
-    sole_org = {f.name: np.zeros((F, 3)) for f in feet}
-    com = np.zeros((F, 3))
-    for i in range(F):
-        pin.framesForwardKinematics(model, data, Q[i])
-        com[i] = pin.centerOfMass(model, data, Q[i])
-        for f in feet:
-            M = data.oMf[sole_fid[f.name]]
-            sole_org[f.name][i] = M.translation
-            sole_pts[f.name][i] = sole_points_world(rig, f.name, M)  # (the toes bent as the rig bends them)
-    contact = {}
-    lowest = {}
-    for f in feet:
-        P = sole_pts[f.name]
-        low = P[:, :, 2].min(axis=1)
-        lowest[f.name] = low
-        # the speed of the sole point that is lowest in each frame (the one bearing weight),
-        # the slower of the differences to the frame before and after: a foot that lands
-        # at frame i (fast before, still after) or lifts off (still before, fast after)
-        # is on the floor at i, and the second difference around i carries its force
-        k = np.argmin(P[:, :, 2], axis=1)
-        spd = np.zeros(F)
-        if F > 1:
-            idx = np.arange(F)
-            fwd = np.full(F, np.inf)
-            bwd = np.full(F, np.inf)
-            fwd[:-1] = np.linalg.norm(P[idx[:-1] + 1, k[:-1]] - P[idx[:-1], k[:-1]], axis=1) * fps
-            bwd[1:] = np.linalg.norm(P[idx[1:], k[1:]] - P[idx[1:] - 1, k[1:]], axis=1) * fps
-            spd = np.minimum(fwd, bwd)
-            # the clip's first and last frames have one neighbour: a foot landing on the
-            # last frame (or lifting off on the first) moves straight down onto (up off) the
-            # floor there, one skimming it moves along it: only the horizontal part counts
-            spd[0] = np.linalg.norm(P[1, k[0], :2] - P[0, k[0], :2]) * fps
-            spd[-1] = np.linalg.norm(P[-1, k[-1], :2] - P[-2, k[-1], :2]) * fps
-        contact[f.name] = (low < limits.contact_height_m) & (spd < limits.contact_speed_mps)
-
-    zmp = np.full((F, 2), np.nan)
-    zmp_out = np.full(F, np.nan)
-    fz = np.full(F, np.nan)
-    fric = np.full(F, np.nan)
-    if method == "momentum":
-        # the ground wrench is the rate of the centroidal momentum (plus gravity and the
-        # push): linear from second differences of the CoM, angular from differences of
-        # the centroidal angular momentum at the frame midpoints (first-difference
-        # velocities there are second-order accurate)
-        com_f = np.array([pin.centerOfMass(model, data, q) for q in Qf])
-        L_mid = np.zeros((max(F - 1, 0), 3))
-        for i in range(F - 1):
-            qm = pin.interpolate(model, Qf[i], Qf[i + 1], 0.5)
-            vm = pin.difference(model, Qf[i], Qf[i + 1]) * fps
-            pin.computeCentroidalMomentum(model, data, qm, vm)
-            L_mid[i] = data.hg.angular
-        g_vec = np.array([0.0, 0.0, -GRAVITY_MPS2])
-    for i in range(lo, hi):
-        if method == "momentum":
-            c = com_f[i]
-            Fg = mass * ((com_f[i + 1] - 2.0 * c + com_f[i - 1]) * fps * fps - g_vec) - Fpush[i]
-            M_c = (L_mid[i] - L_mid[i - 1]) * fps  # about the CoM
-            if push is not None and np.any(Fpush[i]):
-                pin.framesForwardKinematics(model, data, Qf[i])
-                r = data.oMf[push_fid].act(np.asarray(push.point_m, dtype=float))
-                M_c = M_c - np.cross(r - c, Fpush[i])
-            Mo = M_c + np.cross(c, Fg)  # about the world origin
-        else:  # RNEA on central differences at the frame
-            fext = [pin.Force.Zero() for _ in range(model.njoints)]
-            pin.framesForwardKinematics(model, data, Qf[i])  # oMi at this frame (rnea does not set it)
-            oMroot = data.oMi[1].copy()
-            if push is not None and np.any(Fpush[i]):
-                Mb = data.oMf[push_fid]
-                r = Mb.act(np.asarray(push.point_m, dtype=float))
-                jid = model.frames[push_fid].parentJoint
-                fw = pin.Force(Fpush[i], np.cross(r, Fpush[i]))
-                fext[jid] = data.oMi[jid].actInv(fw)
-            tau = pin.rnea(model, data, Qf[i], V[i], A[i], fext)
-            w = oMroot.act(pin.Force(tau[0:3], tau[3:6]))  # ground wrench, world, about the origin
-            Fg, Mo = np.array(w.linear), np.array(w.angular)
-        fz[i] = Fg[2]
-        in_contact = [f.name for f in feet if contact[f.name][i]]
-        # the support: of each foot in contact (at this frame or a neighbour, whose
-        # differences the wrench comes from) the part of its sole within the contact
-        # height of the floor: a foot held on its heel or toe bears no weight under the
-        # rest of its outline
-        window = [part_below(sole_pts[f.name][j], limits.contact_height_m) for f in feet for j in (i - 1, i, i + 1)
-                  if 0 <= j < F and contact[f.name][j]]
-        if Fg[2] <= 1e-6 or not in_contact:
-            continue
-        fric[i] = float(np.hypot(Fg[0], Fg[1]) / Fg[2])
-        p = np.array([-Mo[1] / Fg[2], Mo[0] / Fg[2]])
-        zmp[i] = p
-        poly = _hull(np.vstack(window))
-        zmp_out[i] = distance_outside(poly, p)
-
-    # foot slide: how far each sole point moves along the floor while it stays on it (a
-    # foot rolling over its toes or an edge does not slide; the points it lifts leave the
-    # bearing band), penetration,
-    # joint limits
-    # (within the judged frames and their neighbours: the differences reach one frame out)
-    span = np.zeros(F, dtype=bool)
-    span[max(lo - 1, 0):min(hi + 1, F)] = True
-    slide_max = 0.0
-    slide_where = None  # (foot, first frame, last frame) of the worst slide
-    for f in feet:
-        P = sole_pts[f.name]
-        d, run = sole_slide(P, bearing_points(P, contact[f.name] & span, 0.5 * limits.contact_height_m,
-                                              limits.bearing_band_m))
-        if d > slide_max:
-            slide_max, slide_where = d, (f.name, *run)
-    # swing clearance: the lowest sole point over the middle third of each swing
-    clearance = math.inf
-    for f in feet:
-        c = contact[f.name] | ~span  # (a swing outside the span is not judged)
-        for i, e in _runs(~c):
-            if e - i >= 5 and i > 0 and e < F:
-                a, b = i + (e - i) // 3, i + 2 * (e - i) // 3 + 1
-                clearance = min(clearance, float(lowest[f.name][a:b].min()))
-    # depth and joint ranges are per frame: only the judged frames count (the frame before
-    # them is a walk's takeover frame, the retargeted clip's, not the generated motion's)
-    own = np.zeros(F, dtype=bool)
-    own[lo:hi] = True
-    pen = max(0.0, float(-min(sole_pts[f.name][own, :, 2].min() for f in feet))) if own.any() else 0.0
-    over = np.maximum(Q[own, 7:] - rig.upper_q[7:], rig.lower_q[7:] - Q[own, 7:])
-    jl_worst = float(np.degrees(max(0.0, over.max()))) if over.size else 0.0
-    worst_joint = None
-    if jl_worst > 0:
-        k = int(np.unravel_index(np.argmax(over), over.shape)[1]) + 7
-        worst_joint = next(s.name for s in rig.joints if s.idx_q <= k < s.idx_q + s.nq)
-
-    judged = np.arange(lo, hi)
-    zo = zmp_out[judged]
-    valid = np.isfinite(zo)
-    # judged as the moment about the support's edge, F_z x distance, against the
-    # tolerance at body weight (AuditLimits.zmp_tolerance_m): at a lighter load the same
-    # moment error of the estimate puts the ZMP further out
-    bw = mass * GRAVITY_MPS2
-    zmp_out_load = zmp_out * np.clip(fz / bw, 0.0, 1.0)
-    zl = zmp_out_load[judged]
-    zmp_bad = int(np.sum(zl[valid] > limits.zmp_tolerance_m))
-    zmp_worst = float(np.max(zo[valid])) if valid.any() else math.nan
-    bad_worst = float(np.max(np.where(zl[valid] > limits.zmp_tolerance_m, zo[valid], -np.inf))) if zmp_bad else math.nan
-    fr = fric[judged]
-    fric_max = float(np.nanmax(fr)) if np.isfinite(fr).any() else math.nan
-    com_speed = np.linalg.norm(np.gradient(com, 1.0 / fps, axis=0), axis=1) if F > 1 else np.zeros(F)
-    n_end = max(1, int(round(0.1 * fps)))
-    final_speed = float(np.mean(com_speed[-n_end:]))
-    final_poly = _hull(np.vstack([part_below(sole_pts[f.name][-1], limits.contact_height_m)
-                                  for f in feet if contact[f.name][-1]])) \
-        if any(contact[f.name][-1] for f in feet) else np.zeros((0, 2))
-    final_com_out = distance_outside(final_poly, com[-1, :2]) if len(final_poly) >= 3 else math.inf
-
-    violations = []
-    if zmp_bad:
-        violations.append(f"ZMP outside the support by more than {limits.zmp_tolerance_m * 1000:.0f} mm at body "
-                          f"weight on {zmp_bad} frame(s), worst {bad_worst * 1000:.1f} mm")
-    if slide_max > limits.foot_slide_m:
-        where = f" ({slide_where[0]}, {slide_where[1] / fps:.2f}-{slide_where[2] / fps:.2f} s)" if slide_where else ""
-        violations.append(f"foot slides {slide_max * 1000:.2f} mm during contact{where} "
-                          f"(limit {limits.foot_slide_m * 1000:.1f} mm)")
-    if math.isfinite(clearance) and clearance < limits.swing_clearance_m:
-        violations.append(f"a swinging foot clears the floor by only {clearance * 1000:.1f} mm mid-swing "
-                          f"(at least {limits.swing_clearance_m * 1000:.0f} mm)")
-    if pen > limits.penetration_m:
-        violations.append(f"sole {pen * 1000:.1f} mm below the floor (limit {limits.penetration_m * 1000:.0f} mm)")
-    if jl_worst > limits.joint_limit_tolerance_deg:
-        violations.append(f"{worst_joint} {jl_worst:.1f} deg beyond its range")
-    if np.isfinite(fric_max) and fric_max > limits.friction_ratio:
-        violations.append(f"friction ratio {fric_max:.2f} needed (limit {limits.friction_ratio})")
-    fz_j = fz[judged]
-    if np.any(fz_j[np.isfinite(fz_j)] < -1e-3 * rig.total_mass() * GRAVITY_MPS2):
-        violations.append("the floor would have to pull (negative vertical force)")
-
-    summary = {
-        "zmp_outside_frames": zmp_bad,
-        "zmp_outside_worst_m": zmp_worst,
-        "zmp_margin_min_m": float(-np.nanmax(zo)) if valid.any() else math.nan,
-        "foot_slide_max_m": slide_max,
-        "penetration_max_m": pen,
-        "swing_clearance_min_m": clearance if math.isfinite(clearance) else None,
-        "joint_limit_excess_max_deg": jl_worst,
-        "joint_limit_worst": worst_joint,
-        "friction_ratio_max": fric_max,
-        "vertical_force_max_bw": float(np.nanmax(fz_j) / (rig.total_mass() * GRAVITY_MPS2)) if np.isfinite(fz_j).any() else math.nan,
-        "com_drop_max_m": float(max(0.0, com[0, 2] - com[:, 2].min())),
-        "final_com_speed_mps": final_speed,
-        "final_com_inside_support_m": float(-final_com_out) if math.isfinite(final_com_out) else None,
-        "filter_cutoff_hz": cutoff_hz,
-        "method": method,
-        "frames_judged": [int(lo), int(hi)],
-        "limits": asdict(limits),
-    }
-    per_frame = {"t_s": np.arange(F) / fps, "zmp_xy_m": zmp, "zmp_outside_m": zmp_out,
-                 "zmp_outside_at_load_m": zmp_out_load, "vertical_force_N": fz,
-                 "friction_ratio": fric, "com_m": com,
-                 "contacts": np.array([[bool(contact[f.name][i]) for f in feet] for i in range(F)])}
+    soles = _sole_tracks(rig, Q, fps, limits)
+    wrench = _MomentumWrench(rig, Qf, fps, push, Fpush) if method == "momentum" else _RneaWrench(rig, Qf, V, A, push,
+                                                                                                    Fpush)
+    w = _ground_wrench(rig, soles, wrench, F, lo, hi, limits)
+    found = _findings(rig, Q, fps, soles, w, lo, hi, limits)
+    violations = _violations(found, limits, fps, rig.total_mass() * GRAVITY_MPS2)
+    summary = _summary(rig, found, soles, lo, hi, cutoff_hz, method, limits)
+    per_frame = {"t_s": np.arange(F) / fps, "zmp_xy_m": w.zmp, "zmp_outside_m": w.zmp_out,
+                 "zmp_outside_at_load_m": found.zmp_out_load, "vertical_force_N": w.fz,
+                 "friction_ratio": w.fric, "com_m": soles.com,
+                 "contacts": np.array([[bool(soles.contact[f.name][i]) for f in rig.feet] for i in range(F)])}
     return AuditResult(frames=F, fps=fps, clean=not violations, violations=violations, summary=summary,
                        per_frame=per_frame)
 

@@ -37,7 +37,7 @@ def test_generate_writes_bvh_and_report(tmp_path):
     assert "wrote" in r.stderr
     # no silent overwrite
     r2 = animtool("generate", "-o", str(tmp_path / "clip"), "--duration", "1.0")
-    assert_one_line_error(r2, "exists; use --force")
+    assert_one_line_error(r2, "exist; use --force")
     r3 = animtool("generate", "-o", str(tmp_path / "clip.bvh"), "--duration", "0.5", "--force", "-q")
     assert r3.returncode == 0 and r3.stderr == ""
 
