@@ -286,6 +286,147 @@ class _Node:
     channels: tuple[str, ...] | None = None
 
 
+def _what(node: _Node) -> str:
+    return "End Site" if node.index < 0 else f"joint {node.name!r}"
+
+
+class _HierarchyBuilder:
+    """The HIERARCHY section's statements, one at a time, into joints: the open braces as a
+    stack, the joints by index with their parents, End Sites and names; every malformed
+    statement raises the parser's one-line error at its line."""
+
+    def __init__(self, parser):
+        self.p = parser
+        self.nodes: list[_Node] = []
+        self.parents: list[int] = []
+        self.end_sites: dict[int, np.ndarray] = {}
+        self.names: dict[str, int] = {}
+        self.stack: list[_Node] = []
+        self.expect_brace: _Node | None = None
+        self.root_done = False
+
+    def statement(self, line: int, toks: list[str]) -> None:
+        kw = toks[0]
+        up = kw.upper()
+        if self.expect_brace is not None:
+            self._open(line, kw)
+        elif kw == "{":
+            raise self.p.err("unbalanced braces: '{' without ROOT, JOINT or End Site before it", line)
+        elif kw == "}":
+            self._close(line)
+        elif self.root_done:
+            self._after_root(line, toks)
+        elif up in ("ROOT", "JOINT"):
+            self._joint(line, toks)
+        elif up == "END":
+            self._end_site(line, toks)
+        elif up == "OFFSET":
+            self._offset(line, toks)
+        elif up == "CHANNELS":
+            self._channels(line, toks)
+        elif up == "HIERARCHY":
+            raise self.p.err("a second HIERARCHY", line)
+        elif up in ("FRAMES:", "FRAMES", "FRAME"):
+            raise self.p.err(f"missing MOTION before {' '.join(toks[:2])!r}", line)
+        else:
+            raise self.p.err(f"unknown keyword {kw!r} (expected {_HIER_KEYWORDS})", line)
+
+    def _open(self, line: int, kw: str) -> None:
+        node = self.expect_brace
+        if kw != "{":
+            raise self.p.err(f"expected '{{' after {_what(node)} (line {node.line}), found {kw!r}", line)
+        self.stack.append(node)
+        self.expect_brace = None
+
+    def _close(self, line: int) -> None:
+        if not self.stack:
+            raise self.p.err("unbalanced braces: '}' without a matching '{'", line)
+        node = self.stack.pop()
+        if node.offset is None:
+            raise self.p.err(f"{_what(node)} (line {node.line}) has no OFFSET", line)
+        if node.index < 0:
+            self.end_sites[self.stack[-1].index] = node.offset
+        if not self.stack:
+            self.root_done = True
+
+    def _after_root(self, line: int, toks: list[str]) -> None:
+        up = toks[0].upper()
+        if up == "ROOT":
+            raise self.p.err("a second ROOT: files with several roots are not supported", line)
+        if up in ("FRAMES:", "FRAMES", "FRAME"):
+            raise self.p.err(f"missing MOTION before {' '.join(toks[:2])!r}", line)
+        raise self.p.err(f"unexpected {toks[0]!r} after the hierarchy (expected MOTION)", line)
+
+    def _joint(self, line: int, toks: list[str]) -> None:
+        kw, up, stack = toks[0], toks[0].upper(), self.stack
+        if up == "ROOT" and (stack or self.nodes):
+            raise self.p.err("ROOT inside the hierarchy (only the first joint is ROOT; use JOINT)", line)
+        if up == "JOINT":
+            if not stack:
+                raise self.p.err("JOINT before ROOT", line)
+            if stack[-1].index < 0:
+                raise self.p.err("JOINT inside an End Site", line)
+        if len(toks) < 2:
+            raise self.p.err(f"{kw} without a name", line)
+        name = " ".join(toks[1:])
+        if name in self.names:
+            first = self.nodes[self.names[name]].line
+            raise self.p.err(f"duplicate joint name {name!r} (first at line {first})", line)
+        node = _Node(name=name, line=line, index=len(self.nodes))
+        self.names[name] = node.index
+        self.parents.append(stack[-1].index if stack else -1)
+        self.nodes.append(node)
+        self.expect_brace = node
+
+    def _end_site(self, line: int, toks: list[str]) -> None:
+        stack = self.stack
+        if len(toks) != 2 or toks[1].upper() != "SITE":
+            raise self.p.err(f"expected 'End Site', found {' '.join(toks)!r}", line)
+        if not stack:
+            raise self.p.err("End Site before ROOT", line)
+        if stack[-1].index < 0:
+            raise self.p.err("End Site inside an End Site", line)
+        if stack[-1].index in self.end_sites:
+            raise self.p.err(f"joint {stack[-1].name!r} has a second End Site", line)
+        self.expect_brace = _Node(name="End Site", line=line, index=-1)
+
+    def _offset(self, line: int, toks: list[str]) -> None:
+        if not self.stack:
+            raise self.p.err("OFFSET outside any joint", line)
+        node = self.stack[-1]
+        if node.offset is not None:
+            raise self.p.err("a second OFFSET in the same joint", line)
+        if len(toks) != 4:
+            raise self.p.err(f"OFFSET needs 3 numbers, got {len(toks) - 1}", line)
+        node.offset = np.array([self.p.number(t, line, "OFFSET") for t in toks[1:]])
+
+    def _channels(self, line: int, toks: list[str]) -> None:
+        if not self.stack:
+            raise self.p.err("CHANNELS outside any joint", line)
+        node = self.stack[-1]
+        if node.index < 0:
+            raise self.p.err("CHANNELS inside an End Site", line)
+        if node.channels is not None:
+            raise self.p.err("a second CHANNELS in the same joint", line)
+        node.channels = self.p.channels(toks, line)
+
+    def joints(self, end: int) -> list[BvhJoint]:
+        """The joints once every statement is read; ``end``: the line to blame for what is
+        left open."""
+        if self.expect_brace is not None:
+            raise self.p.err(f"expected '{{' after {_what(self.expect_brace)} (line {self.expect_brace.line})", end)
+        if self.stack:
+            open_j = self.stack[-1]
+            raise self.p.err(f"unbalanced braces: {_what(open_j)} opened at line {open_j.line} is not closed "
+                             f"({len(self.stack)} '}}' missing)", end)
+        if not self.nodes:
+            raise self.p.err("no ROOT in the HIERARCHY", end)
+        return [BvhJoint(name=n.name, parent=self.parents[i], offset=n.offset,  # type: ignore[arg-type]
+                         channels=n.channels if n.channels is not None else (),
+                         end_site=self.end_sites.get(i), line=n.line)
+                for i, n in enumerate(self.nodes)]
+
+
 class _Parser:
     def __init__(self, text: str, path: str):
         self.path = path
@@ -350,114 +491,10 @@ class _Parser:
             raise self.err(f"missing HIERARCHY: the file starts with {toks[0]!r}", line)
         if len(toks) > 1:
             raise self.err(f"unexpected {toks[1]!r} after HIERARCHY", line)
-
-        nodes: list[_Node] = []  # joints, by index
-        parents: list[int] = []
-        end_sites: dict[int, np.ndarray] = {}
-        names: dict[str, int] = {}
-        stack: list[_Node] = []
-        expect_brace: _Node | None = None
-        root_done = False
-
+        h = _HierarchyBuilder(self)
         for line, toks in stmts[1:]:
-            kw = toks[0]
-            up = kw.upper()
-            if expect_brace is not None:
-                if kw != "{":
-                    what = "End Site" if expect_brace.index < 0 else f"joint {expect_brace.name!r}"
-                    raise self.err(f"expected '{{' after {what} (line {expect_brace.line}), found {kw!r}", line)
-                stack.append(expect_brace)
-                expect_brace = None
-                continue
-            if kw == "{":
-                raise self.err("unbalanced braces: '{' without ROOT, JOINT or End Site before it", line)
-            if kw == "}":
-                if not stack:
-                    raise self.err("unbalanced braces: '}' without a matching '{'", line)
-                node = stack.pop()
-                if node.offset is None:
-                    what = "End Site" if node.index < 0 else f"joint {node.name!r}"
-                    raise self.err(f"{what} (line {node.line}) has no OFFSET", line)
-                if node.index < 0:
-                    end_sites[stack[-1].index] = node.offset
-                if not stack:
-                    root_done = True
-                continue
-            if root_done:
-                if up == "ROOT":
-                    raise self.err("a second ROOT: files with several roots are not supported", line)
-                if up in ("FRAMES:", "FRAMES", "FRAME"):
-                    raise self.err(f"missing MOTION before {' '.join(toks[:2])!r}", line)
-                raise self.err(f"unexpected {kw!r} after the hierarchy (expected MOTION)", line)
-            if up in ("ROOT", "JOINT"):
-                if up == "ROOT" and (stack or nodes):
-                    raise self.err("ROOT inside the hierarchy (only the first joint is ROOT; use JOINT)", line)
-                if up == "JOINT":
-                    if not stack:
-                        raise self.err("JOINT before ROOT", line)
-                    if stack[-1].index < 0:
-                        raise self.err("JOINT inside an End Site", line)
-                if len(toks) < 2:
-                    raise self.err(f"{kw} without a name", line)
-                name = " ".join(toks[1:])
-                if name in names:
-                    first = nodes[names[name]].line
-                    raise self.err(f"duplicate joint name {name!r} (first at line {first})", line)
-                node = _Node(name=name, line=line, index=len(nodes))
-                names[name] = node.index
-                parents.append(stack[-1].index if stack else -1)
-                nodes.append(node)
-                expect_brace = node
-            elif up == "END":
-                if len(toks) != 2 or toks[1].upper() != "SITE":
-                    raise self.err(f"expected 'End Site', found {' '.join(toks)!r}", line)
-                if not stack:
-                    raise self.err("End Site before ROOT", line)
-                if stack[-1].index < 0:
-                    raise self.err("End Site inside an End Site", line)
-                if stack[-1].index in end_sites:
-                    raise self.err(f"joint {stack[-1].name!r} has a second End Site", line)
-                expect_brace = _Node(name="End Site", line=line, index=-1)
-            elif up == "OFFSET":
-                if not stack:
-                    raise self.err("OFFSET outside any joint", line)
-                node = stack[-1]
-                if node.offset is not None:
-                    raise self.err("a second OFFSET in the same joint", line)
-                if len(toks) != 4:
-                    raise self.err(f"OFFSET needs 3 numbers, got {len(toks) - 1}", line)
-                node.offset = np.array([self.number(t, line, "OFFSET") for t in toks[1:]])
-            elif up == "CHANNELS":
-                if not stack:
-                    raise self.err("CHANNELS outside any joint", line)
-                node = stack[-1]
-                if node.index < 0:
-                    raise self.err("CHANNELS inside an End Site", line)
-                if node.channels is not None:
-                    raise self.err("a second CHANNELS in the same joint", line)
-                node.channels = self.channels(toks, line)
-            elif up == "HIERARCHY":
-                raise self.err("a second HIERARCHY", line)
-            elif up in ("FRAMES:", "FRAMES", "FRAME"):
-                raise self.err(f"missing MOTION before {' '.join(toks[:2])!r}", line)
-            else:
-                raise self.err(f"unknown keyword {kw!r} (expected {_HIER_KEYWORDS})", line)
-
-        end = motion_line if motion_line is not None else last_line
-        if expect_brace is not None:
-            what = "End Site" if expect_brace.index < 0 else f"joint {expect_brace.name!r}"
-            raise self.err(f"expected '{{' after {what} (line {expect_brace.line})", end)
-        if stack:
-            open_j = stack[-1]
-            what = "End Site" if open_j.index < 0 else f"joint {open_j.name!r}"
-            raise self.err(f"unbalanced braces: {what} opened at line {open_j.line} is not closed "
-                           f"({len(stack)} '}}' missing)", end)
-        if not nodes:
-            raise self.err("no ROOT in the HIERARCHY", end)
-        return [BvhJoint(name=n.name, parent=parents[i], offset=n.offset,  # type: ignore[arg-type]
-                         channels=n.channels if n.channels is not None else (),
-                         end_site=end_sites.get(i), line=n.line)
-                for i, n in enumerate(nodes)]
+            h.statement(line, toks)
+        return h.joints(motion_line if motion_line is not None else last_line)
 
     def channels(self, toks: list[str], line: int) -> tuple[str, ...]:
         if len(toks) < 2:

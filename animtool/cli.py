@@ -19,7 +19,7 @@ from pathlib import Path
 import click
 
 from . import __version__
-from .errors import AnimtoolError, OutputError, caused_by_interrupt
+from .errors import AnimtoolError, OutputError, caused_by_interrupt, outputs_exist
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
@@ -313,8 +313,7 @@ def _plan_outputs(out: str | None, stem: str, preview_png: bool, force: bool) ->
     if not force:
         existing = [str(p) for p in plan.all_paths if p.exists()]
         if existing:
-            raise OutputError(f"{', '.join(existing)} {'exists' if len(existing) == 1 else 'exist'}; "
-                              "use --force to overwrite")
+            raise outputs_exist(existing)
     for p in plan.all_paths:
         _prepare_dir(p)
     return plan

@@ -13,7 +13,7 @@ from pathlib import Path
 import click
 
 from .cli import CONTEXT, _prepare_dir, emit_json, info, verbosity
-from .errors import InputError, OutputError
+from .errors import InputError, outputs_exist
 
 _UNITS = {"auto": None, "m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 
@@ -75,7 +75,7 @@ def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps
     if not force:
         existing = [str(p) for p in (out_path, report_path) if p.exists()]
         if existing:
-            raise OutputError(f"{', '.join(existing)} exists; use --force to overwrite")
+            raise outputs_exist(existing)
     rig = load_rig(rig_name, height_m=height, mass_kg=mass)
     motion = read_bvh(src)
     res = retarget(rig, motion, map_name, skip_frames=skip_frames, fps=fps, unit_m=_UNITS[unit],

@@ -60,6 +60,13 @@ class SolverError(AnimtoolError):
     """A solver name is unknown or the solver is not available."""
 
 
+def outputs_exist(paths: Iterable[object]) -> "OutputError":
+    """The error for outputs that are there already (no silent overwrite), in the singular
+    or the plural."""
+    names = [str(p) for p in paths]
+    return OutputError(f"{short_list(names)} {'exists' if len(names) == 1 else 'exist'}; use --force to overwrite")
+
+
 def choices(valid: Iterable[str]) -> str:
     """Format a list of valid names for an error message."""
     names = sorted(valid)

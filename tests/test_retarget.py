@@ -584,7 +584,7 @@ def test_cli_retarget_writes_bvh_and_report(rig, walk, tmp_path):
     assert len(legs) == 1 and f"p95 {p95:.1f} deg" in legs[0], r.stderr
     # no silent overwrite; bad options and maps are one line, exit 2
     r = _cli("retarget", str(src), "-o", str(out))
-    assert r.returncode == 2 and "exists; use --force" in r.stderr
+    assert r.returncode == 2 and "exist; use --force" in r.stderr  # the clip and its report
     r = _cli("retarget", str(src), "--map", "nope", "-o", str(out), "--force")
     assert r.returncode == 2 and "unknown name map 'nope'" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     r = _cli("retarget", str(src), "-o", str(tmp_path / "x.usd"))
