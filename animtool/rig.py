@@ -493,6 +493,36 @@ def _resolve_extends(data: Any, lines: Lines, path: Path, depth: int) -> Any:
 
 
 def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg: float | None = None) -> Rig:
+    """A :class:`Rig` from a rig file's data (``lines`` for the errors' lines), rescaled to
+    ``height_m`` / ``mass_kg`` when given. Raises :class:`RigError` at the offending line."""
+    H, M = _rig_size(data, lines, height_m, mass_kg)
+    resolved = _resolve_mirrors(data["segments"], lines)
+    order = _segment_order(resolved, lines)
+    protos, mass_sum = [], 0.0
+    for n in order:
+        raw, where = resolved[n]
+        proto = _segment_proto(n, raw, where, H, lines)
+        mass_sum += proto["mass_fraction"]
+        protos.append(proto)
+    if abs(mass_sum - 1.0) > 0.02:
+        raise RigError(f"mass fractions sum to {mass_sum:.4f}, expected 1 (+-0.02)", path=lines.path,
+                       line=lines.of("segments"))
+    segments = []
+    for p in protos:
+        mass = M * p.pop("mass_fraction") / mass_sum
+        inertia = _shape_inertia(p["shapes"], mass)
+        segments.append(Segment(mass_kg=mass, inertia_kgm2=inertia, **p))
+    if sum(1 for s in segments if s.contact) < 1:
+        raise RigError("a rig needs at least one contact segment (a foot with contact: true)", path=lines.path)
+    segments = _with_shoes(segments, data.get("shoes"), lines)
+    poses = _poses(data.get("poses") or {}, lines, {s.name: s for s in segments})
+    model, segments = _build_model(segments)
+    return Rig(name=str(data["name"]), description=str(data.get("description", "")), height_m=H,
+               mass_kg=M, source=lines.path, segments=tuple(segments), poses=poses, model=model)
+
+
+def _rig_size(data: Any, lines: Lines, height_m: float | None, mass_kg: float | None) -> tuple[float, float]:
+    """(height [m], mass [kg]): the file's, or the rescaling's (checked to human ranges)."""
     E = RigError
     check_keys(data, _TOP_KEYS, lines, error=E)
     for key in ("name", "height_m", "mass_kg", "segments"):
@@ -508,12 +538,15 @@ def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg
         if not (math.isfinite(mass_kg) and 10 <= mass_kg <= 250):
             raise E(f"--mass must be between 10 and 250 kg, got {mass_kg}")
         M = float(mass_kg)
-    segs_raw = data["segments"]
+    return H, M
+
+
+def _resolve_mirrors(segs_raw: Any, lines: Lines) -> dict[str, tuple[dict, tuple]]:
+    """Segment name -> (its raw data with ``mirror_of`` resolved, the key path its lines are under)."""
+    E = RigError
     check_keys(segs_raw, set(segs_raw) if isinstance(segs_raw, dict) else set(), lines, "segments", error=E)
     if not segs_raw:
         raise E("no segments", path=lines.path, line=lines.of("segments"))
-
-    # resolve mirrors
     resolved: dict[str, tuple[dict, tuple]] = {}
     for name, raw in segs_raw.items():
         where = ("segments", name)
@@ -531,8 +564,12 @@ def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg
             resolved[name] = (_mirror(base, segs_raw[src], raw), ("segments", src))
         else:
             resolved[name] = (raw, where)
+    return resolved
 
-    # parents and order (depth-first, children in file order)
+
+def _segment_order(resolved: dict[str, tuple[dict, tuple]], lines: Lines) -> list[str]:
+    """Segment names depth-first from the one root, children in file order."""
+    E = RigError
     roots = [n for n, (r, _) in resolved.items() if r.get("parent") is None]
     if len(roots) != 1:
         raise E(f"a rig needs exactly one root (a segment with parent: null), found {len(roots)}: "
@@ -560,111 +597,109 @@ def build_rig(data: Any, lines: Lines, *, height_m: float | None = None, mass_kg
         missing = sorted(set(resolved) - set(order))
         raise E(f"segments not connected to the root {roots[0]!r}: {', '.join(missing)}",
                 path=lines.path, line=lines.of("segments", missing[0]))
+    return order
 
-    mass_sum = 0.0
-    protos = []
-    for n in order:
-        raw, where = resolved[n]
-        parent = raw.get("parent")
-        offset = np.array(as_vector(raw.get("offset_h", [0, 0, 0]), 3, lines, *where, "offset_h", error=E)) * H
-        if "mass_fraction" not in raw:
-            raise E(f"{n}: missing mass_fraction", path=lines.path, line=lines.of(*where))
-        mf = as_number(raw["mass_fraction"], lines, *where, "mass_fraction", error=E)
-        if mf <= 0:
-            raise E(f"{n}: mass_fraction must be > 0, got {raw['mass_fraction']!r}", path=lines.path,
-                    line=lines.of(*where, "mass_fraction"))
-        mass_sum += mf
-        com = np.array(as_vector(raw.get("com_h", [0, 0, 0]), 3, lines, *where, "com_h", error=E)) * H
-        axes: tuple[str, ...] = ()
-        lo = hi = np.zeros(0)
-        if parent is not None:
-            if "joint" not in raw:
-                raise E(f"{n}: missing joint (axes and range_deg)", path=lines.path, line=lines.of(*where))
-            j = check_keys(raw["joint"], _JOINT_KEYS, lines, *where, "joint", error=E)
-            ax = j.get("axes")
-            if not isinstance(ax, list) or not 1 <= len(ax) <= 3 or any(a not in SIGNED_AXES for a in ax):
-                raise E(f"{n}: joint.axes must be 1 to 3 of {choices(SIGNED_AXES)}, got {ax!r}",
-                        path=lines.path, line=lines.of(*where, "joint", "axes"))
-            axes = tuple(ax)
-            if any(a.lstrip("-") == b.lstrip("-") for a, b in zip(axes, axes[1:])):
-                raise E(f"{n}: joint.axes {ax!r} repeats an axis in a row (a degenerate joint)",
-                        path=lines.path, line=lines.of(*where, "joint", "axes"))
-            rng = j.get("range_deg")
-            if not isinstance(rng, list) or len(rng) != len(axes):
-                raise E(f"{n}: joint.range_deg needs one [min, max] per axis ({len(axes)})",
-                        path=lines.path, line=lines.of(*where, "joint", "range_deg"))
-            lo_l, hi_l = [], []
-            for i, r in enumerate(rng):
-                a, b = as_vector(r, 2, lines, *where, "joint", "range_deg", i, error=E)
-                if not a < b:
-                    raise E(f"{n}: joint range {r!r} must have min < max", path=lines.path,
-                            line=lines.of(*where, "joint", "range_deg", i))
-                lo_l.append(math.radians(a))
-                hi_l.append(math.radians(b))
-            lo, hi = np.array(lo_l), np.array(hi_l)
-        elif "joint" in raw:
-            raise E(f"{n}: the root has a free-flyer joint; remove 'joint'", path=lines.path,
-                    line=lines.of(*where, "joint"))
-        shapes = tuple(_shape(s, H, lines, *where, "shapes", i) for i, s in enumerate(raw.get("shapes") or []))
-        if not shapes:
-            raise E(f"{n}: needs at least one shape (for its inertia and mesh)", path=lines.path,
-                    line=lines.of(*where))
-        end = raw.get("end_site_h")
-        end_m = np.array(as_vector(end, 3, lines, *where, "end_site_h", error=E)) * H if end is not None else None
-        contact = bool(raw.get("contact", False))
-        sole = None
-        sole_z = 0.0
-        ball_x = None
-        toe_max = 0.0
-        if contact:
-            pts = raw.get("sole_h")
-            if not isinstance(pts, list) or len(pts) < 3:
-                raise E(f"{n}: a contact segment needs sole_h with at least 3 points", path=lines.path,
-                        line=lines.of(*where))
-            sole = np.array([as_vector(p, 2, lines, *where, "sole_h", i, error=E) for i, p in enumerate(pts)]) * H
-            sole = _convex_ccw(sole)
-            sole_z = as_number(raw.get("sole_z_h", 0.0), lines, *where, "sole_z_h", error=E) * H
-            if "ball_x_h" in raw:
-                ball_x = as_number(raw["ball_x_h"], lines, *where, "ball_x_h", error=E) * H
-                if not float(sole[:, 0].min()) < ball_x < float(sole[:, 0].max()):
-                    raise E(f"{n}: ball_x_h must lie inside the sole's length", path=lines.path,
-                            line=lines.of(*where, "ball_x_h"))
-            else:  # no figure given: three quarters of the way from the heel to the toe tip
-                ball_x = float(sole[:, 0].min() + 0.75 * (sole[:, 0].max() - sole[:, 0].min()))
-            toe_max = as_number(raw.get("toe_extension_max_deg", 0.0), lines, *where, "toe_extension_max_deg",
-                                nonneg=True, error=E)
-            if toe_max > 90.0:
-                raise E(f"{n}: toe_extension_max_deg must lie in [0, 90]", path=lines.path,
-                        line=lines.of(*where, "toe_extension_max_deg"))
-            toe_max = math.radians(toe_max)
-        protos.append(dict(name=n, parent=parent, offset_m=offset, axes=axes, lower_rad=lo, upper_rad=hi,
-                           mass_fraction=mf, com_m=com, shapes=shapes, end_site_m=end_m, sole_m=sole,
-                           sole_z_m=sole_z, contact=contact, ball_x_m=ball_x, toe_max_rad=toe_max))
-    if abs(mass_sum - 1.0) > 0.02:
-        raise E(f"mass fractions sum to {mass_sum:.4f}, expected 1 (+-0.02)", path=lines.path,
-                line=lines.of("segments"))
-    segments = []
-    for p in protos:
-        mass = M * p.pop("mass_fraction") / mass_sum
-        inertia = _shape_inertia(p["shapes"], mass)
-        segments.append(Segment(mass_kg=mass, inertia_kgm2=inertia, **p))
-    if sum(1 for s in segments if s.contact) < 1:
-        raise E("a rig needs at least one contact segment (a foot with contact: true)", path=lines.path)
 
-    shoes = data.get("shoes")
-    if shoes is not None:
-        check_keys(shoes, _SHOE_KEYS, lines, "shoes", error=E)
-        heel = as_number(shoes.get("heel_m", 0.0), lines, "shoes", "heel_m", nonneg=True, error=E)
-        toe = as_number(shoes.get("toe_m", 0.0), lines, "shoes", "toe_m", nonneg=True, error=E)
-        if heel > 0.05 or toe > 0.05:
-            raise E("shoe allowances above 5 cm are not a shoe", path=lines.path, line=lines.of("shoes"))
-        from dataclasses import replace as _replace
+def _segment_proto(n: str, raw: dict, where: tuple, H: float, lines: Lines) -> dict:
+    """One segment's fields (lengths scaled by the height ``H`` [m]) and its mass fraction."""
+    E = RigError
+    parent = raw.get("parent")
+    offset = np.array(as_vector(raw.get("offset_h", [0, 0, 0]), 3, lines, *where, "offset_h", error=E)) * H
+    if "mass_fraction" not in raw:
+        raise E(f"{n}: missing mass_fraction", path=lines.path, line=lines.of(*where))
+    mf = as_number(raw["mass_fraction"], lines, *where, "mass_fraction", error=E)
+    if mf <= 0:
+        raise E(f"{n}: mass_fraction must be > 0, got {raw['mass_fraction']!r}", path=lines.path,
+                line=lines.of(*where, "mass_fraction"))
+    com = np.array(as_vector(raw.get("com_h", [0, 0, 0]), 3, lines, *where, "com_h", error=E)) * H
+    if parent is not None:
+        axes, lo, hi = _joint_axes_and_range(n, raw, where, lines)
+    elif "joint" in raw:
+        raise E(f"{n}: the root has a free-flyer joint; remove 'joint'", path=lines.path,
+                line=lines.of(*where, "joint"))
+    else:
+        axes, lo, hi = (), np.zeros(0), np.zeros(0)
+    shapes = tuple(_shape(s, H, lines, *where, "shapes", i) for i, s in enumerate(raw.get("shapes") or []))
+    if not shapes:
+        raise E(f"{n}: needs at least one shape (for its inertia and mesh)", path=lines.path,
+                line=lines.of(*where))
+    end = raw.get("end_site_h")
+    end_m = np.array(as_vector(end, 3, lines, *where, "end_site_h", error=E)) * H if end is not None else None
+    contact = bool(raw.get("contact", False))
+    sole = _sole(n, raw, where, H, lines) if contact else {"sole_m": None, "sole_z_m": 0.0, "ball_x_m": None,
+                                                            "toe_max_rad": 0.0}
+    return dict(name=n, parent=parent, offset_m=offset, axes=axes, lower_rad=lo, upper_rad=hi,
+                mass_fraction=mf, com_m=com, shapes=shapes, end_site_m=end_m, contact=contact, **sole)
 
-        segments = [_replace(s, sole_m=_shod(s.sole_m, heel, toe)) if s.contact else s for s in segments]
-    poses = _poses(data.get("poses") or {}, lines, {s.name: s for s in segments})
-    model, segments = _build_model(segments)
-    return Rig(name=str(data["name"]), description=str(data.get("description", "")), height_m=H,
-               mass_kg=M, source=lines.path, segments=tuple(segments), poses=poses, model=model)
+
+def _joint_axes_and_range(n: str, raw: dict, where: tuple, lines: Lines) -> tuple[tuple[str, ...], np.ndarray,
+                                                                                  np.ndarray]:
+    """A joint's axes and its range [rad] (lower, upper per axis)."""
+    E = RigError
+    if "joint" not in raw:
+        raise E(f"{n}: missing joint (axes and range_deg)", path=lines.path, line=lines.of(*where))
+    j = check_keys(raw["joint"], _JOINT_KEYS, lines, *where, "joint", error=E)
+    ax = j.get("axes")
+    if not isinstance(ax, list) or not 1 <= len(ax) <= 3 or any(a not in SIGNED_AXES for a in ax):
+        raise E(f"{n}: joint.axes must be 1 to 3 of {choices(SIGNED_AXES)}, got {ax!r}",
+                path=lines.path, line=lines.of(*where, "joint", "axes"))
+    axes = tuple(ax)
+    if any(a.lstrip("-") == b.lstrip("-") for a, b in zip(axes, axes[1:])):
+        raise E(f"{n}: joint.axes {ax!r} repeats an axis in a row (a degenerate joint)",
+                path=lines.path, line=lines.of(*where, "joint", "axes"))
+    rng = j.get("range_deg")
+    if not isinstance(rng, list) or len(rng) != len(axes):
+        raise E(f"{n}: joint.range_deg needs one [min, max] per axis ({len(axes)})",
+                path=lines.path, line=lines.of(*where, "joint", "range_deg"))
+    lo_l, hi_l = [], []
+    for i, r in enumerate(rng):
+        a, b = as_vector(r, 2, lines, *where, "joint", "range_deg", i, error=E)
+        if not a < b:
+            raise E(f"{n}: joint range {r!r} must have min < max", path=lines.path,
+                    line=lines.of(*where, "joint", "range_deg", i))
+        lo_l.append(math.radians(a))
+        hi_l.append(math.radians(b))
+    return axes, np.array(lo_l), np.array(hi_l)
+
+
+def _sole(n: str, raw: dict, where: tuple, H: float, lines: Lines) -> dict:
+    """A contact segment's sole outline [m], sole height [m], ball line [m] and toe range [rad]."""
+    E = RigError
+    pts = raw.get("sole_h")
+    if not isinstance(pts, list) or len(pts) < 3:
+        raise E(f"{n}: a contact segment needs sole_h with at least 3 points", path=lines.path,
+                line=lines.of(*where))
+    sole = np.array([as_vector(p, 2, lines, *where, "sole_h", i, error=E) for i, p in enumerate(pts)]) * H
+    sole = _convex_ccw(sole)
+    sole_z = as_number(raw.get("sole_z_h", 0.0), lines, *where, "sole_z_h", error=E) * H
+    if "ball_x_h" in raw:
+        ball_x = as_number(raw["ball_x_h"], lines, *where, "ball_x_h", error=E) * H
+        if not float(sole[:, 0].min()) < ball_x < float(sole[:, 0].max()):
+            raise E(f"{n}: ball_x_h must lie inside the sole's length", path=lines.path,
+                    line=lines.of(*where, "ball_x_h"))
+    else:  # no figure given: three quarters of the way from the heel to the toe tip
+        ball_x = float(sole[:, 0].min() + 0.75 * (sole[:, 0].max() - sole[:, 0].min()))
+    toe_max = as_number(raw.get("toe_extension_max_deg", 0.0), lines, *where, "toe_extension_max_deg",
+                        nonneg=True, error=E)
+    if toe_max > 90.0:
+        raise E(f"{n}: toe_extension_max_deg must lie in [0, 90]", path=lines.path,
+                line=lines.of(*where, "toe_extension_max_deg"))
+    return {"sole_m": sole, "sole_z_m": sole_z, "ball_x_m": ball_x, "toe_max_rad": math.radians(toe_max)}
+
+
+def _with_shoes(segments: list[Segment], shoes: Any, lines: Lines) -> list[Segment]:
+    """The contact segments' soles lengthened by the ``shoes`` section's heel and toe [m]."""
+    if shoes is None:
+        return segments
+    E = RigError
+    check_keys(shoes, _SHOE_KEYS, lines, "shoes", error=E)
+    heel = as_number(shoes.get("heel_m", 0.0), lines, "shoes", "heel_m", nonneg=True, error=E)
+    toe = as_number(shoes.get("toe_m", 0.0), lines, "shoes", "toe_m", nonneg=True, error=E)
+    if heel > 0.05 or toe > 0.05:
+        raise E("shoe allowances above 5 cm are not a shoe", path=lines.path, line=lines.of("shoes"))
+    from dataclasses import replace as _replace
+
+    return [_replace(s, sole_m=_shod(s.sole_m, heel, toe)) if s.contact else s for s in segments]
 
 
 def _neg(x: Any) -> Any:
