@@ -901,32 +901,35 @@ def _hinge_twist(b: np.ndarray, n0: np.ndarray, c0: np.ndarray, u: np.ndarray, l
     return out
 
 
-def _transfer(rig: Any, src: _Source, bones: dict[str, BoneSource], motion: BvhMotion) -> _Transfer:
-    F = len(src.p)
-    Fr = _pelvis_rest_frame(src, bones)
-    root = rig.root
-    leg_src = _leg_length(src.rest, bones)
-    lf = rig.segment("LeftFoot")
-    leg_rig = float(np.linalg.norm(rig.segment(lf.parent).offset_m) + np.linalg.norm(lf.offset_m))
-    scale = leg_rig / leg_src
-    site_scale = src.unit_m
+@dataclass
+class _Desired:
+    """What each rig segment should do: world rotations (F, 3, 3), the source's bone
+    directions (F, 3), the rotation-only segments' rotations and the rig's rest bone
+    directions (None without a bone end)."""
 
-    desired: dict[str, np.ndarray] = {}
-    dirs: dict[str, np.ndarray] = {}
-    rot_only: dict[str, np.ndarray] = {}
-    rig_dir: dict[str, np.ndarray | None] = {}
+    rot: dict[str, np.ndarray]
+    dirs: dict[str, np.ndarray]
+    rot_only: dict[str, np.ndarray]
+    rig_dir: dict[str, np.ndarray | None]
+
+
+def _desired_rotations(rig: Any, src: _Source, bones: dict[str, BoneSource], motion: BvhMotion,
+                       Fr: np.ndarray) -> _Desired:
+    """Each mapped segment's desired world rotation: the source bone's rotation from its rest
+    (feet, rotation-only segments), or the rig's rest bone swung onto the source's bone
+    direction (the others)."""
+    out = _Desired(rot={}, dirs={}, rot_only={}, rig_dir={})
     for seg in rig.joints:
         b = bones.get(seg.name)
         d_rig = rig_bone_direction(rig, seg)
-        rig_dir[seg.name] = d_rig
+        out.rig_dir[seg.name] = d_rig
         if b is None:
             continue
         if b.end is None or d_rig is None:
-            desired[seg.name] = src.R[:, b.twist] @ Fr
-            rot_only[seg.name] = desired[seg.name]
+            out.rot[seg.name] = out.rot_only[seg.name] = src.R[:, b.twist] @ Fr
             continue
         rs, re_ = _bone_points(motion, b, np.broadcast_to(np.eye(3), (1, motion.n_joints, 3, 3)),
-                               src.rest[None], site_scale, src.A)
+                               src.rest[None], src.unit_m, src.A)
         d_src = _unit(re_[0] - rs[0])
         if seg.contact:
             # a foot's landmarks differ between skeletons (toe tip, ball, mid-foot end
@@ -934,75 +937,82 @@ def _transfer(rig: Any, src: _Source, bones: dict[str, BoneSource], motion: BvhM
             # the foot takes the source's rotation from its rest
             h_rig, h_src = (Fr @ d_rig) * [1, 1, 0], d_src * [1, 1, 0]
             C = (swing(h_rig, h_src) if min(np.linalg.norm(h_rig), np.linalg.norm(h_src)) > 1e-6 else np.eye(3)) @ Fr
-            desired[seg.name] = src.R[:, b.twist] @ C
-            rot_only[seg.name] = desired[seg.name]
+            out.rot[seg.name] = out.rot_only[seg.name] = src.R[:, b.twist] @ C
             continue
         C = swing(Fr @ d_rig, d_src) @ Fr
         R0 = src.R[:, b.twist] @ C
-        s_pts, e_pts = _bone_points(motion, b, src.R, src.p, site_scale, src.A)
+        s_pts, e_pts = _bone_points(motion, b, src.R, src.p, src.unit_m, src.A)
         u = _unit(e_pts - s_pts)
-        dirs[seg.name] = u
-        desired[seg.name] = swing(np.einsum("fij,j->fi", R0, d_rig), u) @ R0
+        out.dirs[seg.name] = u
+        out.rot[seg.name] = swing(np.einsum("fij,j->fi", R0, d_rig), u) @ R0
+    return out
 
-    # parents of one-axis hinges: twist about the bone so the hinge plane holds the bend
+
+def _hinge_axis(seg: Any) -> tuple[np.ndarray, float]:
+    """A one-axis hinge's unit axis in its segment's frame and the axis's sign."""
+    ax = seg.axes[0]
+    a_vec = np.zeros(3)
+    a_vec["xyz".index(ax[-1])] = 1.0
+    return a_vec, (-1.0 if ax.startswith("-") else 1.0)
+
+
+def _twist_hinge_parents(rig: Any, d: _Desired) -> dict[str, float]:
+    """Turn the parent of each one-axis hinge about its bone so the hinge plane holds the
+    source's bend (in place in ``d.rot``); returns the largest twist per parent [deg]."""
     twist_deg: dict[str, float] = {}
     for seg in rig.joints:
-        if seg.nq != 1 or seg.name not in dirs or seg.parent not in dirs:
+        if seg.nq != 1 or seg.name not in d.dirs or seg.parent not in d.dirs:
             continue
         par = rig.segment(seg.parent)
-        Rp = desired[par.name]
-        bdir = np.einsum("fij,j->fi", Rp, rig_dir[par.name])
-        ax = seg.axes[0]
-        a_vec = np.zeros(3)
-        a_vec["xyz".index(ax[-1])] = 1.0
+        Rp = d.rot[par.name]
+        bdir = np.einsum("fij,j->fi", Rp, d.rig_dir[par.name])
+        a_vec, sign = _hinge_axis(seg)
         n0 = np.einsum("fij,j->fi", Rp, a_vec)
-        c0 = np.einsum("fij,j->fi", Rp, rig_dir[seg.name])
-        sign = -1.0 if ax.startswith("-") else 1.0
-        u = dirs[seg.name]
+        c0 = np.einsum("fij,j->fi", Rp, d.rig_dir[seg.name])
+        u = d.dirs[seg.name]
         th = _hinge_twist(bdir, n0, c0, u, float(seg.lower_rad[0]), float(seg.upper_rad[0]), sign)
         bend = np.degrees(np.arccos(np.clip(np.sum(c0 * u, axis=-1), -1, 1)))
         w = np.clip((bend - 2.0) / 6.0, 0.0, 1.0)
         w = w * w * (3 - 2 * w)
         th = th * w
-        desired[par.name] = axis_angle_matrix(bdir, th) @ Rp
+        d.rot[par.name] = axis_angle_matrix(bdir, th) @ Rp
         twist_deg[par.name] = float(np.degrees(np.max(np.abs(th)))) if len(th) else 0.0
+    return twist_deg
 
-    # root
-    R_root = src.R[:, bones[root.name].start] @ Fr
-    mid = 0.5 * (src.p[:, bones["LeftUpLeg"].start] + src.p[:, bones["RightUpLeg"].start])
-    q = np.zeros((F, rig.nq))
-    q[:, 0:3] = mid * scale
-    q[:, 3:7] = continuous_quats(R_root)
 
-    # joint angles, parent first, on the rig's own (clamped) parents
+def _hinge_angles(seg: Any, Rp: np.ndarray, u: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(F, 1) a one-axis hinge's angle that bends its rest bone ``c`` towards the source's
+    direction ``u`` (world) under the parent's rotations ``Rp``, unwrapped, the branch
+    nearest the middle of its range."""
+    a_vec, sign = _hinge_axis(seg)
+    loc = np.einsum("fji,fj->fi", Rp, u)  # Rp^T u
+    cp = c - (c @ a_vec) * a_vec
+    lp = loc - np.outer(loc @ a_vec, a_vec)
+    ang = np.unwrap(sign * np.arctan2(np.cross(cp, lp) @ a_vec, lp @ cp))
+    mid_r = 0.5 * (seg.lower_rad[0] + seg.upper_rad[0])
+    return (ang + 2 * np.pi * np.round((mid_r - np.median(ang)) / (2 * np.pi)))[:, None]
+
+
+def _joint_angles(rig: Any, q: np.ndarray, d: _Desired) -> tuple[dict[str, np.ndarray], dict[str, float],
+                                                                  dict[str, int]]:
+    """Fill ``q``'s joint angles, parent first, on the rig's own (clamped) parents; returns
+    the world rotations and, per clamped segment, the largest clamp [deg] and its frames."""
     from exporters.skeleton import segment_local_rotations as local_rotations
 
-    R_act: dict[str, np.ndarray] = {root.name: quat_to_matrix(q[:, 3:7])}
+    R_act: dict[str, np.ndarray] = {rig.root.name: quat_to_matrix(q[:, 3:7])}
     clamped: dict[str, float] = {}
     clamp_frames: dict[str, int] = {}
     for seg in rig.joints:
         Rp = R_act[seg.parent]
         sl = slice(seg.idx_q, seg.idx_q + seg.nq)
-        if seg.name not in desired:
+        if seg.name not in d.rot:
             q[:, sl] = 0.0
             R_act[seg.name] = Rp.copy()
             continue
-        if seg.nq == 1 and seg.name in dirs:
-            ax = seg.axes[0]
-            a_vec = np.zeros(3)
-            a_vec["xyz".index(ax[-1])] = 1.0
-            sign = -1.0 if ax.startswith("-") else 1.0
-            loc = np.einsum("fji,fj->fi", Rp, dirs[seg.name])  # Rp^T u
-            c = rig_dir[seg.name]
-            cp = c - (c @ a_vec) * a_vec
-            lp = loc - np.outer(loc @ a_vec, a_vec)
-            ang = sign * np.arctan2(np.cross(cp, lp) @ a_vec, lp @ cp)
-            ang = np.unwrap(ang)
-            mid_r = 0.5 * (seg.lower_rad[0] + seg.upper_rad[0])
-            ang = ang + 2 * np.pi * np.round((mid_r - np.median(ang)) / (2 * np.pi))
-            angles = ang[:, None]
+        if seg.nq == 1 and seg.name in d.dirs:
+            angles = _hinge_angles(seg, Rp, d.dirs[seg.name], d.rig_dir[seg.name])
         else:
-            R_loc = np.swapaxes(Rp, -1, -2) @ desired[seg.name]
+            R_loc = np.swapaxes(Rp, -1, -2) @ d.rot[seg.name]
             angles = angle_tracks_for_axes(seg.axes, R_loc, lower=seg.lower_rad, upper=seg.upper_rad)
         lo, hi = seg.lower_rad, seg.upper_rad
         over = np.maximum(angles - hi, lo - angles)
@@ -1012,7 +1022,26 @@ def _transfer(rig: Any, src: _Source, bones: dict[str, BoneSource], motion: BvhM
             clamp_frames[seg.name] = int(np.sum(np.any(over > 1e-9, axis=1)))
         q[:, sl] = np.clip(angles, lo, hi)
         R_act[seg.name] = Rp @ local_rotations(rig, q, seg)
-    return _Transfer(q=q, R_world=R_act, desired=desired, src_dirs=dirs, src_rot=rot_only, clamped=clamped,
+    return R_act, clamped, clamp_frames
+
+
+def _transfer(rig: Any, src: _Source, bones: dict[str, BoneSource], motion: BvhMotion) -> _Transfer:
+    """The source's bone directions on the rig: desired rotations, hinge planes, the root
+    path scaled by the leg-length ratio, then the joint angles inside the rig's ranges."""
+    Fr = _pelvis_rest_frame(src, bones)
+    leg_src = _leg_length(src.rest, bones)
+    lf = rig.segment("LeftFoot")
+    leg_rig = float(np.linalg.norm(rig.segment(lf.parent).offset_m) + np.linalg.norm(lf.offset_m))
+    scale = leg_rig / leg_src
+    d = _desired_rotations(rig, src, bones, motion, Fr)
+    twist_deg = _twist_hinge_parents(rig, d)
+    R_root = src.R[:, bones[rig.root.name].start] @ Fr
+    mid = 0.5 * (src.p[:, bones["LeftUpLeg"].start] + src.p[:, bones["RightUpLeg"].start])
+    q = np.zeros((len(src.p), rig.nq))
+    q[:, 0:3] = mid * scale
+    q[:, 3:7] = continuous_quats(R_root)
+    R_act, clamped, clamp_frames = _joint_angles(rig, q, d)
+    return _Transfer(q=q, R_world=R_act, desired=d.rot, src_dirs=d.dirs, src_rot=d.rot_only, clamped=clamped,
                      clamp_frames=clamp_frames, hinge_twist_deg=twist_deg, scale=scale, leg_src_m=leg_src,
                      leg_rig_m=leg_rig)
 
