@@ -526,22 +526,10 @@ def _plan_feet(kin: _Kin, soles: list[dict], heel_c: np.ndarray, toe_c: np.ndarr
 # IK
 
 
-def _solve_leg(kin: _Kin, q: np.ndarray, q_ref: np.ndarray, plan: _FootPlan, k: int, f: int,
-               targets: FootTargets | None, iters: int = 8, rho_all: float | None = None) -> np.ndarray:
-    """Damped least squares on leg ``k`` at frame ``f``: point tasks (the planted heel or
-    toe, the sole origin), the sole rotation, the thigh and shin directions, a small pull
-    to the transferred angles; joint ranges by an active set; sole points found under the
-    floor become one-sided tasks and it solves again."""
-    import pinocchio as pin
-
-    model, data = kin.model, kin.data
-    L = kin.legs[k]
-    cv, cq = L["cols_v"], np.array(L["cols_q"])
-    n = len(cq)
-    x_lo, x_hi, x_ref = kin.rig.lower_q[cq], kin.rig.upper_q[cq], q_ref[cq]
-    rho = np.full(n, RHO_Q if rho_all is None else rho_all)
-    rho[L["twist"]] = max(RHO_TWIST, rho_all or 0.0)
-    q = q.copy()
+def _leg_tasks(L: dict, plan: _FootPlan, f: int, targets: FootTargets | None) -> tuple[list, list]:
+    """Leg ``L``'s tasks at frame ``f``: point tasks (sole-frame point, world target [m],
+    weights per axis) and direction tasks (frame, its bone in the frame, the source's unit
+    direction)."""
     dirs = []
     if targets is not None:
         name = L["foot"].name
@@ -558,78 +546,120 @@ def _solve_leg(kin: _Kin, q: np.ndarray, q_ref: np.ndarray, plan: _FootPlan, k: 
         # the sole origin's height only (a swing foot's lift: where it is along the
         # floor stays the legs' directions' business)
         pts.append((np.zeros(3), plan.origin[f], W_POS * plan.w_origin[f] * np.array([0.0, 0.0, 1.0])))
-    R_d = plan.R_d[f]
-    pin.framesForwardKinematics(model, data, q)
-    M = data.oMf[L["f_sole"]]
-    floor_pts = [int(j) for j in np.flatnonzero(L["sole"] @ M.rotation[2] + M.translation[2] < 2e-3)]
+    return pts, dirs
+
+
+def _task_weights(pts: list, n_floor: int, n_dirs: int, w_rot: float) -> np.ndarray:
+    """Row weights: the point tasks', the floor rows' (:data:`W_FLOOR`), the sole rotation's
+    (its heading at least :data:`W_YAW`), the directions' (:data:`W_DIR`)."""
+    w = np.empty(3 * len(pts) + n_floor + 3 + 3 * n_dirs)
+    r0 = 0
+    for _l, _t, wt in pts:
+        w[r0:r0 + 3] = wt
+        r0 += 3
+    w[r0:r0 + n_floor] = W_FLOOR
+    r0 += n_floor
+    w[r0:r0 + 3] = w_rot
+    w[r0 + 2] = max(w_rot, W_YAW)  # (world z: the foot's heading)
+    w[r0 + 3:] = W_DIR
+    return w
+
+
+def _task_rows(kin: _Kin, L: dict, q: np.ndarray, pts: list, floor_pts: list[int], R_d: np.ndarray,
+               dirs: list, J: np.ndarray, e: np.ndarray) -> None:
+    """Fill the task Jacobian ``J`` (rows, leg columns) and errors ``e`` at ``q``."""
+    import pinocchio as pin
+
+    model, data, cv = kin.model, kin.data, L["cols_v"]
     LWA = pin.LOCAL_WORLD_ALIGNED
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    Js = pin.getFrameJacobian(model, data, L["f_sole"], LWA)[:, cv]
+    M = data.oMf[L["f_sole"]]
+    R, p = M.rotation, M.translation
+    Jv, Jw = Js[:3], Js[3:]
+    r0 = 0
+    for local, target, _w in pts:
+        r = R @ local
+        J[r0:r0 + 3] = Jv + np.cross(Jw.T, r).T
+        e[r0:r0 + 3] = target - p - r
+        r0 += 3
+    for j in floor_pts:  # one-sided: only a point under the floor is pushed up
+        r = R @ L["sole"][j]
+        J[r0] = Jv[2] + Jw[0] * r[1] - Jw[1] * r[0]
+        e[r0] = max(0.0, -(p[2] + r[2]))
+        r0 += 1
+    J[r0:r0 + 3] = Jw
+    e[r0:r0 + 3] = pin.log3(R_d @ R.T)
+    r0 += 3
+    for fid, dref, u in dirs:
+        Jd = pin.getFrameJacobian(model, data, fid, LWA)[3:, cv]
+        d = data.oMf[fid].rotation @ dref
+        J[r0:r0 + 3] = np.cross(Jd.T, d).T
+        e[r0:r0 + 3] = u - d
+        r0 += 3
+
+
+def _ranged_step(H: np.ndarray, g: np.ndarray, x: np.ndarray, x_lo: np.ndarray, x_hi: np.ndarray) -> np.ndarray:
+    """The damped least-squares step ``H dx = g``, with the joints it would carry out of
+    their ranges held (an active set, up to four rounds)."""
+    n = len(x)
+    dx = np.linalg.solve(H, g)
+    bad = (x + dx < x_lo - 1e-12) | (x + dx > x_hi + 1e-12)
+    free = np.ones(n, dtype=bool)
+    for _a in range(4):
+        if not bad.any():
+            break
+        free &= ~bad
+        idx = np.flatnonzero(free)
+        dx = np.zeros(n)
+        if idx.size:
+            dx[idx] = np.linalg.solve(H[np.ix_(idx, idx)], g[idx])
+        bad = ((x + dx < x_lo - 1e-12) | (x + dx > x_hi + 1e-12)) & free
+    return dx
+
+
+def _sole_heights(kin: _Kin, L: dict, q: np.ndarray) -> np.ndarray:
+    """Heights [m] of leg ``L``'s hind sole outline points at ``q``."""
+    import pinocchio as pin
+
+    pin.framesForwardKinematics(kin.model, kin.data, q)
+    M = kin.data.oMf[L["f_sole"]]
+    return L["sole"] @ M.rotation[2] + M.translation[2]
+
+
+def _solve_leg(kin: _Kin, q: np.ndarray, q_ref: np.ndarray, plan: _FootPlan, k: int, f: int,
+               targets: FootTargets | None, iters: int = 8, rho_all: float | None = None) -> np.ndarray:
+    """Damped least squares on leg ``k`` at frame ``f``: point tasks (the planted heel or
+    toe, the sole origin), the sole rotation, the thigh and shin directions, a small pull
+    to the transferred angles; joint ranges by an active set; sole points found under the
+    floor become one-sided tasks and it solves again."""
+    L = kin.legs[k]
+    cq = np.array(L["cols_q"])
+    n = len(cq)
+    x_lo, x_hi, x_ref = kin.rig.lower_q[cq], kin.rig.upper_q[cq], q_ref[cq]
+    rho = np.full(n, RHO_Q if rho_all is None else rho_all)
+    rho[L["twist"]] = max(RHO_TWIST, rho_all or 0.0)
+    q = q.copy()
+    pts, dirs = _leg_tasks(L, plan, f, targets)
+    floor_pts = [int(j) for j in np.flatnonzero(_sole_heights(kin, L, q) < 2e-3)]
     for _round in range(5):
-        mr = 3 * len(pts) + len(floor_pts) + 3 + 3 * len(dirs)
-        J = np.empty((mr, n))
-        e = np.empty(mr)
-        w = np.empty(mr)
-        r0 = 0
-        for _l, _t, wt in pts:
-            w[r0:r0 + 3] = wt
-            r0 += 3
-        w[r0:r0 + len(floor_pts)] = W_FLOOR
-        r0 += len(floor_pts)
-        w[r0:r0 + 3] = plan.w_rot[f]
-        w[r0 + 2] = max(plan.w_rot[f], W_YAW)  # (world z: the foot's heading)
-        w[r0 + 3:] = W_DIR
+        w = _task_weights(pts, len(floor_pts), len(dirs), plan.w_rot[f])
+        J = np.empty((len(w), n))
+        e = np.empty(len(w))
         for _ in range(iters):
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacements(model, data)
-            Js = pin.getFrameJacobian(model, data, L["f_sole"], LWA)[:, cv]
-            M = data.oMf[L["f_sole"]]
-            R, p = M.rotation, M.translation
-            Jv, Jw = Js[:3], Js[3:]
-            r0 = 0
-            for local, target, _w in pts:
-                r = R @ local
-                J[r0:r0 + 3] = Jv + np.cross(Jw.T, r).T
-                e[r0:r0 + 3] = target - p - r
-                r0 += 3
-            for j in floor_pts:  # one-sided: only a point under the floor is pushed up
-                r = R @ L["sole"][j]
-                J[r0] = Jv[2] + Jw[0] * r[1] - Jw[1] * r[0]
-                e[r0] = max(0.0, -(p[2] + r[2]))
-                r0 += 1
-            J[r0:r0 + 3] = Jw
-            e[r0:r0 + 3] = pin.log3(R_d @ R.T)
-            r0 += 3
-            for fid, dref, u in dirs:
-                Jd = pin.getFrameJacobian(model, data, fid, LWA)[3:, cv]
-                d = data.oMf[fid].rotation @ dref
-                J[r0:r0 + 3] = np.cross(Jd.T, d).T
-                e[r0:r0 + 3] = u - d
-                r0 += 3
+            _task_rows(kin, L, q, pts, floor_pts, plan.R_d[f], dirs, J, e)
             x = q[cq]
             Jw_ = J * w[:, None]
             H = Jw_.T @ J + np.diag(rho + 1e-10)
-            g = Jw_.T @ e - rho * (x - x_ref)
-            dx = np.linalg.solve(H, g)
-            bad = (x + dx < x_lo - 1e-12) | (x + dx > x_hi + 1e-12)
-            free = np.ones(n, dtype=bool)
-            for _a in range(4):  # active set on the joint ranges
-                if not bad.any():
-                    break
-                free &= ~bad
-                idx = np.flatnonzero(free)
-                dx = np.zeros(n)
-                if idx.size:
-                    dx[idx] = np.linalg.solve(H[np.ix_(idx, idx)], g[idx])
-                bad = ((x + dx < x_lo - 1e-12) | (x + dx > x_hi + 1e-12)) & free
+            dx = _ranged_step(H, Jw_.T @ e - rho * (x - x_ref), x, x_lo, x_hi)
             step = float(np.max(np.abs(dx)))
             if step > 0.2:
                 dx *= 0.2 / step
             q[cq] = np.clip(x + dx, x_lo, x_hi)
             if step < 1e-4:
                 break
-        pin.framesForwardKinematics(model, data, q)
-        M = data.oMf[L["f_sole"]]
-        z = L["sole"] @ M.rotation[2] + M.translation[2]
-        new = [int(j) for j in np.flatnonzero(z < -5e-4) if int(j) not in floor_pts]
+        new = [int(j) for j in np.flatnonzero(_sole_heights(kin, L, q) < -5e-4) if int(j) not in floor_pts]
         if not new:
             break
         floor_pts += new
