@@ -62,7 +62,7 @@ BLEND_S = 0.1
 """Time over which a leg's stance corrections fade out into the swing (and in before) [s]."""
 LOCK_CHAIN = 1.0
 """How far a stance's heel lock follows the other foot's correction in the double support
-(0-1). 1 since session 13: the feet chain, each landing where the body carries it once
+(0-1). At 1 the feet chain, each landing where the body carries it once
 the foot it leaves is locked, and the root takes the source's skate (up to 15 cm over the
 CMU walks, their steps 1-3 cm shorter); at 0.7 the legs took up the other 30 %, bent
 from the source's around 07_03's landings: its left leg's p95 2.0-2.3 deg."""
@@ -70,7 +70,7 @@ LOCK_TOL_M = 0.004
 """A stance's first / last frames whose lock the leg misses by more than this leave the stance [m]."""
 ROOT_Z_TOE_WEIGHT = 0.05
 """Weight of a foot on its toe, against 1 for a foot with its heel down, in the root's
-height (alone, a foot on its toe still sets it). Measured on the rigid plate (session 5):
+height (alone, a foot on its toe still sets it). Measured on a rigid foot plate (no toe joint):
 its tip, 22 cm ahead of the ankle, is ahead of where the source's foot pivots (the ball),
 so at the source's pitch the tip sat up to 2.4 cm under the floor; lifting the root for
 it lifted the landing heel 1.3 cm too (the landing leg then bent 5-9 deg). The toe's
@@ -94,7 +94,7 @@ ROOT_CUTOFF_HZ = 8.0
 
 W_POS = 2.0
 """Weight of a planted point's error [1/m^2] (the unit the others are measured against).
-2 since the toes bend (session 12): at 1 the last, truncated stance of CMU 05_01, a pivot
+With bending toes: at 1 the last, truncated stance of CMU 05_01, a pivot
 turn with the ankle's abduction at its 20 deg limit while the source's thigh twists 33
 deg, let the ball slide 10.3 mm (9.2 mm on the rigid plate's tip); at 2 it is 6.3 mm, at
 3 a foot's angle jumped 8.2 deg between 120 Hz frames."""

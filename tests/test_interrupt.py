@@ -24,9 +24,9 @@ pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 
 def start(*args, cwd=None):
     env = dict(os.environ, NO_COLOR="1", PYTHONPATH=str(ROOT))
-    # a session of its own, so that the whole process group can be signalled like a terminal does
+    # a process group of its own (setsid), so that the whole group can be signalled as a terminal does
     return subprocess.Popen([sys.executable, "-m", "animtool", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=cwd, env=env, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, cwd=cwd, env=env, preexec_fn=os.setsid)
 
 
 def wait_for(pred, timeout: float, what: str, proc=None) -> None:

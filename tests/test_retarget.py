@@ -638,9 +638,9 @@ def test_cmu_walk(rig, walks, stem):
         for seg in (f"{side}UpLeg", f"{side}Leg"):
             assert np.median(err[seg]) < 0.5 * DIR_TOL_DEG, seg
             assert np.percentile(err[seg][own], 75) < DIR_TOL_DEG, seg
-            # the "within 2 deg": p95 0.5-1.9 deg, worst 3.5 (session 13: the feet
-            # chain, footlock.LOCK_CHAIN 1, and a swing leg's lift keeps the source's
-            # directions; session 12 p95 0.8-2.3; on the rigid plate 2.7-5.2, worst 13.6)
+            # "within 2 deg": p95 0.5-1.9 deg, worst 3.5 with the feet chained
+            # (footlock.LOCK_CHAIN 1) and a swing leg's lift keeping the source's
+            # directions; with the feet not chained p95 0.8-2.3; on a rigid foot plate 2.7-5.2, worst 13.6)
             assert np.percentile(err[seg], 95) < DIR_TOL_DEG, (seg, np.percentile(err[seg], 95))
             assert err[seg].max() < 2 * DIR_TOL_DEG, (seg, err[seg].max())
             assert phases[seg]["heel_down"]["p95"] < 1.25 * DIR_TOL_DEG, seg
