@@ -346,7 +346,8 @@ def _sole_tracks(rig, Q: np.ndarray, fps: float, limits: AuditLimits) -> _SoleTr
         pin.framesForwardKinematics(model, data, Q[i])
         com[i] = pin.centerOfMass(model, data, Q[i])
         for f in feet:
-            pts[f.name][i] = sole_points_world(rig, f.name, data.oMf[sole_fid[f.name]])  # (the toes bent as the rig bends them)
+            # (the toes bent as the rig bends them)
+            pts[f.name][i] = sole_points_world(rig, f.name, data.oMf[sole_fid[f.name]])
     lowest = {n: P[:, :, 2].min(axis=1) for n, P in pts.items()}
     contact = {n: (lowest[n] < limits.contact_height_m) & (_lowest_point_speed(P, fps) < limits.contact_speed_mps)
                for n, P in pts.items()}

@@ -93,7 +93,8 @@ class AnimtoolGroup(click.Group):
             click.echo("animtool: interrupted (no partial outputs were left)", err=True)
             sys.exit(130)
         except click.UsageError as e:
-            hint = f" (see 'animtool {e.ctx.command_path.split(' ', 1)[1]} --help')" if e.ctx and " " in e.ctx.command_path else " (see 'animtool --help')"
+            sub = e.ctx.command_path.split(" ", 1)[1] if e.ctx and " " in e.ctx.command_path else None
+            hint = f" (see 'animtool {sub} --help')" if sub else " (see 'animtool --help')"
             click.echo(f"animtool: error: {e.format_message()}{hint}", err=True)
             sys.exit(2)
         except click.ClickException as e:

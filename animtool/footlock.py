@@ -238,7 +238,8 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1))
 
 
-def clean_mask(mask: np.ndarray, fps: float, min_on_s: float = MIN_CONTACT_S, min_off_s: float = MIN_GAP_S) -> np.ndarray:
+def clean_mask(mask: np.ndarray, fps: float, min_on_s: float = MIN_CONTACT_S,
+               min_off_s: float = MIN_GAP_S) -> np.ndarray:
     """Fill False gaps shorter than ``min_off_s`` inside, then drop True runs shorter than
     ``min_on_s``."""
     m = np.asarray(mask, dtype=bool).copy()
@@ -276,7 +277,8 @@ def _speed_xy(P: np.ndarray, fps: float) -> np.ndarray:
 # contacts and floor
 
 
-def detect_contacts(heel: np.ndarray, toe: np.ndarray, fps: float, cutoff_hz: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
+def detect_contacts(heel: np.ndarray, toe: np.ndarray, fps: float,
+                    cutoff_hz: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
     """Heel and toe contact per frame from the two points' tracks (F, 3) [m], z up.
 
     A point is down when, after a zero-phase low-pass at ``cutoff_hz``, it is within
@@ -1024,7 +1026,8 @@ def _stances_and_events(kin: _Kin, heel_c: np.ndarray, toe_c: np.ndarray, fps: f
         e = root_xy[s1.start] - root_xy[s0.start]
         e = e / np.linalg.norm(e) if np.linalg.norm(e) > 1e-6 else (d / max(np.linalg.norm(d), 1e-12))
         steps.append(Step(foot=s1.foot, time_s=s1.heel_strike_s, length_m=float(d @ e),
-                          width_m=float(abs(d[0] * e[1] - d[1] * e[0])), duration_s=s1.heel_strike_s - s0.heel_strike_s))
+                          width_m=float(abs(d[0] * e[1] - d[1] * e[0])),
+                          duration_s=s1.heel_strike_s - s0.heel_strike_s))
     return events, stances, steps
 
 

@@ -153,7 +153,8 @@ def load_preset(preset: str | Path = DEFAULT_PRESET, overrides: list[str] | tupl
         lines.by_key = file_lines
 
 
-_REPLACES = {("push", "from"): ("direction_deg", "force_vector_N"), ("push", "direction_deg"): ("from", "force_vector_N"),
+_REPLACES = {("push", "from"): ("direction_deg", "force_vector_N"),
+             ("push", "direction_deg"): ("from", "force_vector_N"),
              ("push", "force_vector_N"): ("from", "direction_deg", "force_N")}
 """A ``--set`` of one of these push keys replaces the preset's alternatives to it (a push
 has one direction: ``--set push.direction_deg=45`` on a preset with ``from: behind``)."""

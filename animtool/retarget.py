@@ -1304,7 +1304,8 @@ def contact_check(rig: Any, q: np.ndarray, fps: float) -> dict:
 
 
 def _foot_targets(rig: Any, src: _Source, bones: dict[str, BoneSource], tr: _Transfer, motion: BvhMotion):
-    """What the leg IK tracks: source thigh/shin directions, and the source's heel (ankle) and toe (foot bone end) points scaled to the rig."""
+    """What the leg IK tracks: source thigh/shin directions, and the source's heel (ankle)
+    and toe (foot bone end) points scaled to the rig."""
     from .footlock import FootTargets
 
     thigh, shin, heel, toe = {}, {}, {}, {}

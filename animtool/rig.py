@@ -783,8 +783,8 @@ def _shape_of(kind: str, raw: dict, H: float, lines: Lines, *where) -> Shape:
         radii = as_vector(raw.get("radii_h"), 3, lines, *where, "radii_h", error=E)
         if min(radii) <= 0:
             raise E("ellipsoid radii must be > 0", path=lines.path, line=lines.of(*where))
-        return Shape(kind, {"center": np.array(as_vector(raw.get("center_h"), 3, lines, *where, "center_h", error=E)) * H,
-                            "radii": np.array(radii) * H})
+        center = np.array(as_vector(raw.get("center_h"), 3, lines, *where, "center_h", error=E)) * H
+        return Shape(kind, {"center": center, "radii": np.array(radii) * H})
     size = as_vector(raw.get("size_h"), 3, lines, *where, "size_h", error=E)
     if min(size) <= 0:
         raise E("box size must be > 0", path=lines.path, line=lines.of(*where))
