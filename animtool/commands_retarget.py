@@ -94,6 +94,15 @@ def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps
                                  "was created with funding from NSF EIA-0196217.\"")
     BvhExporter().write(clip, out_path)
     atomic_write_text(report_path, dumps_line(report))
+    _retarget_summary(src, motion, rig, res)
+    info(f"wrote {out_path}")
+    info(f"wrote {report_path}")
+    if as_json:
+        emit_json(report)
+
+
+def _retarget_summary(src: Path, motion, rig, res) -> None:
+    """What the retarget did and measured, on stderr."""
     d = res.diagnostics
     nm = res.name_map
     info(f"retargeted {src} ({motion.n_frames} frames, {d['skipped_frames']} skipped) onto {rig.name} with map "
@@ -115,10 +124,6 @@ def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps
     legs = _leg_direction_summary(res.rig, d)
     if legs:
         info("  " + legs)
-    info(f"wrote {out_path}")
-    info(f"wrote {report_path}")
-    if as_json:
-        emit_json(report)
 
 
 @click.group("maps", context_settings=CONTEXT)

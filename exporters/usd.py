@@ -220,48 +220,17 @@ class UsdExporter:
 
         rig = clip.rig
         q = _checked_q(clip)
-        fps = float(clip.fps)
         F = q.shape[0]
         tokens, out_names = joint_tokens(rig, names)
         segs = export_joints(rig)
-        J = len(segs)
-
-        stage = Usd.Stage.CreateInMemory()
-        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-        UsdGeom.SetStageMetersPerUnit(stage, METERS_PER_UNIT)
-        stage.SetTimeCodesPerSecond(fps)
-        stage.SetFramesPerSecond(fps)
-        stage.SetStartTimeCode(0)
-        stage.SetEndTimeCode(F - 1)
-        layer = stage.GetRootLayer()
-        layer.documentation = (f"animtool {__version__}: clip {getattr(clip, 'name', 'clip')!r} on rig "
-                               f"{rig.name!r}; Y up, centimetres, frame i at time code i")
-        layer.customLayerData = {"animtool": {
-            "version": __version__,
-            "clip": str(getattr(clip, "name", "clip")),
-            "rig": str(rig.name),
-            "fps": fps,
-            "frames": int(F),
-            "units": "cm, Y up, character faces +Z, left +X",
-            "pushArrowCmPerN": ARROW_CM_PER_N,
-        }}
-
+        stage = _new_stage(clip, q)
         root = UsdSkel.Root.Define(stage, ROOT_PATH)
         stage.SetDefaultPrim(root.GetPrim())
         UsdGeom.ModelAPI.Apply(root.GetPrim())
         Usd.ModelAPI(root.GetPrim()).SetKind("component")
 
-        # --- rest / bind pose (T-pose) ---
         q_rest = np.asarray(rig.tpose_q, dtype=float)
-        rest_local = joint_local_rotation_tracks(rig, q_rest[None], segs)
-        rest_R = np.array([rot_to_bvh(rest_local[s.name][0]) for s in segs])
-        rest_t = np.array([vec_to_bvh_cm(q_rest[0:3] if s.parent is None else s.offset_m) for s in segs])
-        rest_M = row_matrices(rest_R, rest_t)
-        world = joint_world_transforms(rig, q_rest[None], segs, rest_local)
-        bind_R = np.array([rot_to_bvh(world[s.name][0][0]) for s in segs])
-        bind_t = np.array([vec_to_bvh_cm(world[s.name][1][0]) for s in segs])
-        bind_M = row_matrices(bind_R, bind_t)
-
+        rest_M, bind_M, rest_t = _rest_and_bind(rig, q_rest, segs)
         skel_path = f"{ROOT_PATH}/{SKELETON_NAME}"
         skel = UsdSkel.Skeleton.Define(stage, skel_path)
         skel.CreateJointsAttr(Vt.TokenArray(tokens))
@@ -269,32 +238,13 @@ class UsdExporter:
         skel.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(rest_M))
         skel.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(bind_M))
 
-        # --- animation ---
         anim_path = f"{skel_path}/{ANIMATION_NAME}"
-        anim = UsdSkel.Animation.Define(stage, anim_path)
-        anim.CreateJointsAttr(Vt.TokenArray(tokens))
-        local = joint_local_rotation_tracks(rig, q, segs)
-        R_local = rot_to_bvh(np.stack([local[s.name] for s in segs], axis=1))  # (F, J, 3, 3)
-        quats = unroll_quaternion_signs(quat_wxyz_from_matrix(R_local))  # (F, J, 4) w x y z
-        quats_ijkr = np.concatenate([quats[..., 1:], quats[..., :1]], axis=-1).astype(np.float32)
-        trans = np.broadcast_to(rest_t, (F, J, 3)).copy()
-        trans[:, 0] = vec_to_bvh_cm(q[:, 0:3])
-        trans = trans.astype(np.float32)
-        t_attr = anim.CreateTranslationsAttr()
-        r_attr = anim.CreateRotationsAttr()
-        s_attr = anim.CreateScalesAttr()
-        ones = Vt.Vec3hArray.FromNumpy(np.ones((J, 3), dtype=np.float16))
-        for f in range(F):
-            tc = Usd.TimeCode(f)
-            t_attr.Set(Vt.Vec3fArray.FromNumpy(trans[f]), tc)
-            r_attr.Set(Vt.QuatfArray.FromNumpy(quats_ijkr[f]), tc)
-            s_attr.Set(ones, tc)
-
+        local = _write_animation(stage, anim_path, tokens, rig, q, segs, rest_t)
         skel_binding = UsdSkel.BindingAPI.Apply(skel.GetPrim())
         skel_binding.CreateAnimationSourceRel().SetTargets([Sdf.Path(anim_path)])
 
         # --- skinned body ---
-        self._body(stage, rig, q_rest, skel_path, J)
+        self._body(stage, rig, q_rest, skel_path, len(segs))
 
         # --- bounds: the skinned body's extent per frame, on the SkelRoot ---
         extent_attr = root.CreateExtentAttr()
@@ -413,6 +363,76 @@ class UsdExporter:
 
 # ---------------------------------------------------------------------------------------
 # helpers
+
+
+def _new_stage(clip: Any, q: np.ndarray) -> Any:
+    """An in-memory stage with the clip's axes, units, time codes and documentation."""
+    from pxr import Usd, UsdGeom
+
+    rig = clip.rig
+    fps = float(clip.fps)
+    F = q.shape[0]
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, METERS_PER_UNIT)
+    stage.SetTimeCodesPerSecond(fps)
+    stage.SetFramesPerSecond(fps)
+    stage.SetStartTimeCode(0)
+    stage.SetEndTimeCode(F - 1)
+    layer = stage.GetRootLayer()
+    layer.documentation = (f"animtool {__version__}: clip {getattr(clip, 'name', 'clip')!r} on rig "
+                           f"{rig.name!r}; Y up, centimetres, frame i at time code i")
+    layer.customLayerData = {"animtool": {
+        "version": __version__,
+        "clip": str(getattr(clip, "name", "clip")),
+        "rig": str(rig.name),
+        "fps": fps,
+        "frames": int(F),
+        "units": "cm, Y up, character faces +Z, left +X",
+        "pushArrowCmPerN": ARROW_CM_PER_N,
+    }}
+    return stage
+
+
+def _rest_and_bind(rig: Any, q_rest: np.ndarray, segs: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rest (joint-local) and bind (skeleton-space) transforms of the T-pose, as row
+    matrices [cm], and the rest translations (J, 3) [cm]."""
+    rest_local = joint_local_rotation_tracks(rig, q_rest[None], segs)
+    rest_R = np.array([rot_to_bvh(rest_local[s.name][0]) for s in segs])
+    rest_t = np.array([vec_to_bvh_cm(q_rest[0:3] if s.parent is None else s.offset_m) for s in segs])
+    world = joint_world_transforms(rig, q_rest[None], segs, rest_local)
+    bind_R = np.array([rot_to_bvh(world[s.name][0][0]) for s in segs])
+    bind_t = np.array([vec_to_bvh_cm(world[s.name][1][0]) for s in segs])
+    return row_matrices(rest_R, rest_t), row_matrices(bind_R, bind_t), rest_t
+
+
+def _write_animation(stage: Any, anim_path: str, tokens: list[str], rig: Any, q: np.ndarray, segs: list,
+                     rest_t: np.ndarray) -> dict:
+    """The SkelAnimation: translations (the root's path, the rest offsets), rotations (i, j,
+    k, real; signs unrolled) and unit scales per frame; returns the joint-local rotation
+    tracks."""
+    from pxr import Usd, UsdSkel, Vt
+
+    F, J = q.shape[0], len(segs)
+    anim = UsdSkel.Animation.Define(stage, anim_path)
+    anim.CreateJointsAttr(Vt.TokenArray(tokens))
+    local = joint_local_rotation_tracks(rig, q, segs)
+    R_local = rot_to_bvh(np.stack([local[s.name] for s in segs], axis=1))  # (F, J, 3, 3)
+    quats = unroll_quaternion_signs(quat_wxyz_from_matrix(R_local))  # (F, J, 4) w x y z
+    quats_ijkr = np.concatenate([quats[..., 1:], quats[..., :1]], axis=-1).astype(np.float32)
+    trans = np.broadcast_to(rest_t, (F, J, 3)).copy()
+    trans[:, 0] = vec_to_bvh_cm(q[:, 0:3])
+    trans = trans.astype(np.float32)
+    t_attr = anim.CreateTranslationsAttr()
+    r_attr = anim.CreateRotationsAttr()
+    s_attr = anim.CreateScalesAttr()
+    ones = Vt.Vec3hArray.FromNumpy(np.ones((J, 3), dtype=np.float16))
+    for f in range(F):
+        tc = Usd.TimeCode(f)
+        t_attr.Set(Vt.Vec3fArray.FromNumpy(trans[f]), tc)
+        r_attr.Set(Vt.QuatfArray.FromNumpy(quats_ijkr[f]), tc)
+        s_attr.Set(ones, tc)
+    return local
 
 
 def _checked_q(clip: Any) -> np.ndarray:
