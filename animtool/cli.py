@@ -1,8 +1,10 @@
 """The ``animtool`` command line.
 
-Data (``--json`` reports) goes to stdout, messages and progress to stderr. Exit codes:
-0 success, 1 a result with violations (``check``) or a failed batch job, 2 bad input
-(one line on stderr, never a traceback), 130 interrupted.
+Data (``--json`` reports) goes to stdout, messages and progress to stderr. Every JSON the
+tool writes or prints is strict (:mod:`animtool.jsonio`: a value that is not a finite
+number is ``null``). Exit codes: 0 success, 1 a result with violations (``check``,
+``generate --strict``) or a failed batch job, 2 bad input (one line on stderr, never a
+traceback), 130 interrupted.
 """
 
 from __future__ import annotations

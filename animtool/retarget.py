@@ -1107,7 +1107,10 @@ class RetargetResult:
         bones: the resolved source bones by rig segment.
         source_leg_length_m: the source's hip-knee-ankle length [m].
         scale: rig leg length / source leg length (applied to the root path).
-        diagnostics: units, skipped frames, floor slope, clamps, direction errors, slide.
+        diagnostics: units, skipped frames, floor slope, clamps, direction errors, and the
+            contacts as ``animtool check`` measures them (``check``, :func:`contact_check`;
+            ``slide_max_m`` and ``penetration_max_m`` are its figures, the foot lock's own
+            per-stance drift is ``stance_slide_max_m``).
     """
 
     rig: Any
