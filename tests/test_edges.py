@@ -19,9 +19,14 @@ import pytest
 
 from cli_helpers import ROOT, animtool, assert_one_line_error
 
-MOCAP = Path(os.environ.get("ANIMTOOL_MOCAP", ROOT.parent.parent / "shared" / "data" / "mocap"))
-if not MOCAP.is_dir():
-    MOCAP = Path("/work/shared/data/mocap")
+def _mocap_dir() -> Path:
+    from animtool import paths
+
+    shared = paths.shared_dir()
+    return (shared / "data" / "mocap") if shared is not None else Path("/nonexistent")
+
+
+MOCAP = _mocap_dir()
 
 
 def _no_constants(name: str):

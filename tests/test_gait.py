@@ -13,7 +13,14 @@ import pytest
 from animtool.gait import SPEED_REACHED_FRACTION, choose_push_time, first_mid_stance_at_speed, stance_speeds
 from cli_helpers import animtool
 
-MOCAP = Path("/work/shared/data/mocap")
+def _mocap_dir() -> Path:
+    from animtool import paths
+
+    shared = paths.shared_dir()
+    return (shared / "data" / "mocap") if shared is not None else Path("/nonexistent")
+
+
+MOCAP = _mocap_dir()
 
 
 @dataclass
