@@ -7,14 +7,13 @@ naming the file (and line), exit 2.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import click
 
-from .cli import CONTEXT, _json_default, _prepare_dir, emit_json, info, verbosity
-from .errors import InputError, OutputError
+from .cli import CONTEXT, _prepare_dir, emit_json, info, verbosity
+from .errors import InputError, outputs_exist
 
 _UNITS = {"auto": None, "m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 
@@ -56,6 +55,7 @@ def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps
 
     from .bvh import read_bvh
     from .clip import atomic_write_text
+    from .jsonio import dumps_line
     from .retarget import retarget
     from .rig import load_rig
 
@@ -75,7 +75,7 @@ def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps
     if not force:
         existing = [str(p) for p in (out_path, report_path) if p.exists()]
         if existing:
-            raise OutputError(f"{', '.join(existing)} exists; use --force to overwrite")
+            raise outputs_exist(existing)
     rig = load_rig(rig_name, height_m=height, mass_kg=mass)
     motion = read_bvh(src)
     res = retarget(rig, motion, map_name, skip_frames=skip_frames, fps=fps, unit_m=_UNITS[unit],
@@ -93,7 +93,16 @@ def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps
                                  "\"The data used in this project was obtained from mocap.cs.cmu.edu. The database "
                                  "was created with funding from NSF EIA-0196217.\"")
     BvhExporter().write(clip, out_path)
-    atomic_write_text(report_path, json.dumps(report, indent=2, default=_json_default) + "\n")
+    atomic_write_text(report_path, dumps_line(report))
+    _retarget_summary(src, motion, rig, res)
+    info(f"wrote {out_path}")
+    info(f"wrote {report_path}")
+    if as_json:
+        emit_json(report)
+
+
+def _retarget_summary(src: Path, motion, rig, res) -> None:
+    """What the retarget did and measured, on stderr."""
     d = res.diagnostics
     nm = res.name_map
     info(f"retargeted {src} ({motion.n_frames} frames, {d['skipped_frames']} skipped) onto {rig.name} with map "
@@ -105,16 +114,16 @@ def retarget_cmd(source, map_name, rig_name, height, mass, out, skip_frames, fps
         info(f"  note: {note}")
     if d["clamped_deg"]:
         info("  clamped to the rig's ranges: " + ", ".join(f"{k} {v:.1f} deg" for k, v in d["clamped_deg"].items()))
-    info(f"  {len(res.stances)} stances, slide max {d['slide_max_m'] * 1000:.1f} mm, cadence "
-         f"{res.cadence_steps_per_s:.2f} steps/s, step length "
+    c = d["check"]
+    info(f"  {len(res.stances)} stances, cadence {res.cadence_steps_per_s:.2f} steps/s, step length "
          + (f"{float(res.step_lengths_m.mean()):.2f} m" if res.steps else "n/a"))
+    info(f"  contacts as 'animtool check' measures them: foot slide {c['foot_slide_max_m'] * 1000:.2f} mm, "
+         f"penetration {c['penetration_max_m'] * 1000:.2f} mm, ZMP outside the support on "
+         f"{c['zmp_outside_frames']} of {res.frames} frames" + ("" if c["clean"] else
+                                                                 f" ({len(c['violations'])} check violations)"))
     legs = _leg_direction_summary(res.rig, d)
     if legs:
         info("  " + legs)
-    info(f"wrote {out_path}")
-    info(f"wrote {report_path}")
-    if as_json:
-        emit_json(report)
 
 
 @click.group("maps", context_settings=CONTEXT)

@@ -60,10 +60,29 @@ class SolverError(AnimtoolError):
     """A solver name is unknown or the solver is not available."""
 
 
+def outputs_exist(paths: Iterable[object]) -> "OutputError":
+    """The error for outputs that are there already (no silent overwrite), in the singular
+    or the plural."""
+    names = [str(p) for p in paths]
+    return OutputError(f"{short_list(names)} {'exists' if len(names) == 1 else 'exist'}; use --force to overwrite")
+
+
 def choices(valid: Iterable[str]) -> str:
     """Format a list of valid names for an error message."""
     names = sorted(valid)
     return ", ".join(names) if names else "(none)"
+
+
+SHORT_LIST_NAMES = 60
+"""Names an error message lists before it says how many more there are (a file with
+100 000 joints must not print a line of 800 kB)."""
+
+
+def short_list(names: Iterable[str], n: int = SHORT_LIST_NAMES) -> str:
+    """The first ``n`` names joined with commas, then ``... (K more)``."""
+    names = list(names)
+    out = ", ".join(names[:n])
+    return out + (f", ... ({len(names) - n} more)" if len(names) > n else "")
 
 
 def caused_by_interrupt(e: BaseException | None) -> bool:

@@ -584,7 +584,7 @@ def test_cli_retarget_writes_bvh_and_report(rig, walk, tmp_path):
     assert len(legs) == 1 and f"p95 {p95:.1f} deg" in legs[0], r.stderr
     # no silent overwrite; bad options and maps are one line, exit 2
     r = _cli("retarget", str(src), "-o", str(out))
-    assert r.returncode == 2 and "exists; use --force" in r.stderr
+    assert r.returncode == 2 and "exist; use --force" in r.stderr  # the clip and its report
     r = _cli("retarget", str(src), "--map", "nope", "-o", str(out), "--force")
     assert r.returncode == 2 and "unknown name map 'nope'" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     r = _cli("retarget", str(src), "-o", str(tmp_path / "x.usd"))
@@ -638,9 +638,9 @@ def test_cmu_walk(rig, walks, stem):
         for seg in (f"{side}UpLeg", f"{side}Leg"):
             assert np.median(err[seg]) < 0.5 * DIR_TOL_DEG, seg
             assert np.percentile(err[seg][own], 75) < DIR_TOL_DEG, seg
-            # the "within 2 deg": p95 0.5-1.9 deg, worst 3.5 (with the feet
-            # chain, footlock.LOCK_CHAIN 1, and a swing leg's lift that keeps the source's
-            # directions; before them p95 0.8-2.3; on the rigid plate 2.7-5.2, worst 13.6)
+            # "within 2 deg": p95 0.5-1.9 deg, worst 3.5 with the feet chained
+            # (footlock.LOCK_CHAIN 1) and a swing leg's lift keeping the source's
+            # directions; with the feet not chained p95 0.8-2.3; on a rigid foot plate 2.7-5.2, worst 13.6)
             assert np.percentile(err[seg], 95) < DIR_TOL_DEG, (seg, np.percentile(err[seg], 95))
             assert err[seg].max() < 2 * DIR_TOL_DEG, (seg, err[seg].max())
             assert phases[seg]["heel_down"]["p95"] < 1.25 * DIR_TOL_DEG, seg
