@@ -35,7 +35,6 @@ from __future__ import annotations
 import contextlib
 import glob as globmod
 import hashlib
-import inspect
 import json
 import math
 import os
@@ -339,34 +338,11 @@ def code_fingerprint() -> str:
     return _FINGERPRINT[0]
 
 
-def generator_takes_clip() -> bool:
-    """Does :func:`animtool.generate.generate` accept a start clip (``clip=``)?"""
-    from .generate import generate
-
-    return "clip" in inspect.signature(generate).parameters
-
-
-def plan_batch(presets: Sequence[str], rigs: Sequence[str], out_dir: str | Path,
-               options: BatchOptions = BatchOptions(), clips: Sequence[str] = ()) -> BatchPlan:
-    """Expand and validate a batch; raise :class:`AnimtoolError` for any bad input.
-
-    Every preset is loaded, every rig built, the pose resolved on each rig and every
-    push resolved on its rig, so that nothing runs unless everything can.
-    """
+def _plan_rigs(rigs: Sequence[str], options: BatchOptions) -> list[tuple]:
+    """Each distinct rig file once: (label, path, pickled rig, rig, start pose q)."""
     from .poses import resolve_pose_arg
-    from .presets import load_preset, resolve_push
     from .rig import load_rig, resolve_rig_path
 
-    out_dir = Path(out_dir)
-    preset_files = expand_presets(presets)
-    rigs = list(rigs) or ["humanoid"]
-    if clips and not generator_takes_clip():
-        raise InputError("--clip needs a generator that starts from a clip; this build's generate() has none "
-                         "(walking starts: issue 5)")
-    exps = _exporters(options.formats)
-    formats = tuple((e.name, e.extensions[0]) for e in exps)
-
-    # rigs: load, label, pose
     rig_items = []
     seen_rigs: dict[Path, str] = {}
     for r in rigs:
@@ -382,14 +358,38 @@ def plan_batch(presets: Sequence[str], rigs: Sequence[str], out_dir: str | Path,
         blob = pickle.dumps(dc_replace(rig, source=label), protocol=5)
         q0 = resolve_pose_arg(rig, options.pose)
         rig_items.append((label, str(path), blob, rig, q0))
+    return rig_items
 
-    clip_items: list[tuple[str | None, bytes | None, str | None]] = [(None, None, None)]
-    if clips:
-        clip_items = []
-        for c in clips:
-            p = Path(c)
-            data = _read_bytes(p, "clip")
-            clip_items.append((_label(p.stem), data, p.name))
+
+def _plan_clips(clips: Sequence[str]) -> list[tuple[str | None, bytes | None, str | None]]:
+    """(label, bytes, file name) of each start clip, read now; one empty item without clips
+    (the jobs start from the pose)."""
+    if not clips:
+        return [(None, None, None)]
+    items = []
+    for c in clips:
+        p = Path(c)
+        items.append((_label(p.stem), _read_bytes(p, "clip"), p.name))
+    return items
+
+
+def plan_batch(presets: Sequence[str], rigs: Sequence[str], out_dir: str | Path,
+               options: BatchOptions = BatchOptions(), clips: Sequence[str] = ()) -> BatchPlan:
+    """Expand and validate a batch; raise :class:`AnimtoolError` for any bad input.
+
+    Every preset is loaded, every rig built, the pose resolved on each rig and every
+    push resolved on its rig, so that nothing runs unless everything can.
+    """
+    from .presets import load_preset, resolve_push
+
+    out_dir = Path(out_dir)
+    preset_files = expand_presets(presets)
+    rigs = list(rigs) or ["humanoid"]
+    exps = _exporters(options.formats)
+    formats = tuple((e.name, e.extensions[0]) for e in exps)
+
+    rig_items = _plan_rigs(rigs, options)
+    clip_items = _plan_clips(clips)
 
     code = code_fingerprint()
     jobs: list[PlannedJob] = []
@@ -592,6 +592,55 @@ def _rig_for(spec: JobSpec):
     return rig
 
 
+def job_start(rig, preset, spec: JobSpec, src: Path):
+    """The :class:`~animtool.start.Start` of a job: its start clip's takeover at the
+    preset's push time (written into ``src`` and read as ``animtool generate --clip`` reads
+    it), else the planned pose at rest."""
+    import numpy as np
+
+    from .start import standing_start
+
+    if spec.clip_bytes is None:
+        return standing_start(rig, preset, np.array(spec.q_start, dtype=float), spec.pose)
+    from .walking import load_walk, walk_start
+
+    name = spec.clip_name or "clip.bvh"
+    clip_path = src / name
+    clip_path.write_bytes(spec.clip_bytes)
+    walk = load_walk(rig, clip_path, fps=spec.fps or preset.clip.fps)
+    return walk_start(rig, preset, walk, duration_s=spec.duration_s, source=name)
+
+
+def _write_outputs(spec: JobSpec, result, rig, avail: dict, tmpd: Path, res: JobResult) -> dict:
+    """Write a job's clip in each format and its report: into its staging folder (``res``
+    gets the paths) or a temporary one (``res`` gets the bytes). Returns the report."""
+    from .clip import atomic_write_bytes
+
+    if spec.stage_dir:
+        outd = Path(spec.stage_dir) / spec.name
+        _CURRENT_TMP.append(str(outd))
+        outd.mkdir(parents=True, exist_ok=True)
+    else:
+        outd = tmpd / "out"
+        outd.mkdir()
+    for name, ext in spec.formats:
+        avail[name].write(result.clip, outd / f"{spec.name}{ext}")
+    made = sorted(p.name for p in outd.iterdir() if p.is_file() and not p.name.startswith("."))
+    report, res.timing = split_timings(result.report())
+    report["outputs"] = made + [f"{spec.name}.json"]
+    report["rig"] = rig.name
+    report["batch"] = {"job": spec.name, "job_hash": spec.job_hash, "animtool": spec.version,
+                       "timings": f"in {SUMMARY_NAME} (not reproducible)"}
+    if spec.stage_dir:
+        atomic_write_bytes(outd / f"{spec.name}.json", report_bytes(report))
+        res.staged = {n: str(outd / n) for n in report["outputs"]}
+    else:
+        files = {n: (outd / n).read_bytes() for n in made}
+        files[f"{spec.name}.json"] = report_bytes(report)
+        res.files = files
+    return report
+
+
 def run_job(spec: JobSpec) -> JobResult:
     """Render one job; never raises (a failure is a ``failed`` result with its reason).
 
@@ -601,10 +650,6 @@ def run_job(spec: JobSpec) -> JobResult:
     results then stay small: a worker killed while sending a large result would leave
     the pool waiting forever for the rest of it).
     """
-    from .clip import atomic_write_bytes
-
-    import numpy as np
-
     t0 = time.perf_counter()
     worker = f"{socket.gethostname()}:{os.getpid()}"
     res = JobResult(name=spec.name, status="failed", worker=worker, job_hash=spec.job_hash)
@@ -630,43 +675,18 @@ def run_job(spec: JobSpec) -> JobResult:
             preset_path = src / f"{spec.preset_name}.yaml"
             preset_path.write_text(spec.preset_text, encoding="utf-8")
             preset = load_preset(preset_path, spec.overrides)
-            kwargs: dict[str, Any] = {}
-            if spec.clip_bytes is not None:
-                clip_path = src / (spec.clip_name or "clip.bvh")
-                clip_path.write_bytes(spec.clip_bytes)
-                kwargs["clip"] = str(clip_path)
-            q0 = np.array(spec.q_start, dtype=float)
-            result = generate(rig, preset, q0, solver=spec.solver, duration_s=spec.duration_s, fps=spec.fps,
-                              pose_name=spec.pose, **kwargs)
+            start = job_start(rig, preset, spec, src)
+            walking = spec.clip_bytes is not None
+            # a walk's start fixes the clip's rate and length (load_walk at --fps, --duration the whole clip's)
+            result = generate(rig, preset, start, solver=spec.solver, duration_s=None if walking else spec.duration_s,
+                              fps=None if walking else spec.fps)
             result.clip.name = spec.name
-            if spec.stage_dir:
-                outd = Path(spec.stage_dir) / spec.name
-                _CURRENT_TMP.append(str(outd))
-                outd.mkdir(parents=True, exist_ok=True)
-            else:
-                outd = tmpd / "out"
-                outd.mkdir()
-            for name, ext in spec.formats:
-                avail[name].write(result.clip, outd / f"{spec.name}{ext}")
-            made = sorted(p.name for p in outd.iterdir() if p.is_file() and not p.name.startswith("."))
-            report, timings = split_timings(result.report())
-            report["outputs"] = made + [f"{spec.name}.json"]
-            report["rig"] = rig.name
-            report["batch"] = {"job": spec.name, "job_hash": spec.job_hash, "animtool": spec.version,
-                               "timings": f"in {SUMMARY_NAME} (not reproducible)"}
-            if spec.stage_dir:
-                atomic_write_bytes(outd / f"{spec.name}.json", report_bytes(report))
-                res.staged = {n: str(outd / n) for n in report["outputs"]}
-            else:
-                files = {n: (outd / n).read_bytes() for n in made}
-                files[f"{spec.name}.json"] = report_bytes(report)
-                res.files = files
+            report = _write_outputs(spec, result, rig, avail, tmpd, res)
         res.status = "done"
         res.outcome = report.get("outcome")
         res.impulse_Ns = report.get("impulse_Ns")
         res.footsteps = footstep_count(report)
         res.sim_steps = (report.get("solver") or {}).get("steps")
-        res.timing = timings
         res.outputs = tuple(report["outputs"])
     except AnimtoolError as e:
         res.reason = str(e)

@@ -1,4 +1,4 @@
-"""``animtool batch`` and ``animtool preview``.
+"""``animtool batch``, ``animtool preview``, ``animtool presets show`` and ``animtool phases``.
 
 Registered on the ``animtool`` group by the last line of :mod:`animtool.cli`
 (import ``animtool.cli``, not this module first: it needs the group's helpers).
@@ -201,10 +201,48 @@ def preview(clip, out, gif, n_frames, rig_name, push_name, force, as_json):
         emit_json(drawn)
 
 
+# --------------------------------------------------------------------------- presets show, phases
+
+
+@click.command("show", context_settings=CONTEXT)
+@click.argument("name", shell_complete=_complete_presets)
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a preset value (repeatable).")
+@click.option("--json", "as_json", is_flag=True, help="JSON on stdout.")
+def presets_show(name, overrides, as_json):
+    """Print a preset's resolved values: every section with the defaults filled in.
+
+    \b
+    Examples:
+      animtool presets show push-behind-120Ns
+      animtool presets show walk-push-behind-120Ns --set step.t_step_s=0.3 --json
+    """
+    import yaml
+
+    from .presets import load_preset
+
+    resolved = load_preset(name, list(overrides)).resolved_dict()
+    if as_json:
+        emit_json(resolved)
+    else:
+        click.echo(yaml.safe_dump(resolved, sort_keys=False, default_flow_style=None, width=110), nl=False)
+
+
+@click.command(context_settings=CONTEXT)
+def phases():
+    """Print the generator's phases and the transitions between them."""
+    from .phases import phase_table
+
+    click.echo(phase_table())
+
+
 def register(group: click.Group) -> None:
-    """Add ``batch`` and ``preview`` to the ``animtool`` group."""
+    """Add ``batch``, ``preview``, ``presets show`` and ``phases`` to the ``animtool`` group."""
     group.add_command(batch)
     group.add_command(preview)
+    group.add_command(phases)
+    presets_group = group.commands.get("presets")
+    if isinstance(presets_group, click.Group):
+        presets_group.add_command(presets_show)
 
 
-__all__ = ["batch", "preview", "register"]
+__all__ = ["batch", "phases", "presets_show", "preview", "register"]

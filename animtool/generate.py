@@ -1,24 +1,22 @@
-"""The one orchestrator: rig + start pose + push spec -> Clip and report.
+"""The one orchestrator: rig + preset + :class:`~animtool.start.Start` -> Clip and report.
 
-Per simulation step, one of the modes moves the body (``q`` and ``v`` continuous across
-the switches, integrated with ``pinocchio.integrate``):
+:func:`generate` is the one entry point, for a standing start (a pose) and a walk's
+takeover alike. It runs the preset's step settings and, when that reaction does not
+settle, its strategies (:func:`run_strategies`); each reaction is one run of the machine
+of phases (:mod:`animtool.phases`: planted, stepping, landing; their transitions in
+:data:`animtool.phases.TRANSITIONS`), ``q`` and ``v`` continuous across the phases and
+integrated with :func:`animtool.state.integrate`.
 
-* mode 1, planted (:mod:`animtool.balance`): the balance QP; when it has no solution the
-  switch time, frame and constraint are recorded and
-* mode 2, a step (:mod:`animtool.stepping`) is planned from that state and run: the
-  swing (``stepping``), the landing on the spring leg (``landing``), then
-* mode 1 again on the new stance (``planted``) to the end of the clip.
-
-Outcomes: ``planted`` (mode 1 held), ``stepped`` (one step saved the fall), ``fell``
-(one step cannot stop the body: the clip ends at the frame where it fails, with the
-reason), ``needs_step`` (stepping switched off: the clip ends at the switch),
-``stepping`` (the clip ended before the step was over).
+Outcomes: ``planted`` (planted balance held), ``stepped`` (the steps stopped the body),
+``fell`` (the clip ends at the frame where it fails, with the reason; the result carries
+the final state and the fall's direction for a falling phase), ``needs_step`` (stepping
+switched off: the clip ends at the switch), ``stepping`` (the clip ended before the step
+was over).
 """
 
 from __future__ import annotations
 
 import hashlib
-import inspect
 import json
 import math
 import time
@@ -27,32 +25,41 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .balance.frame import FrameComputer, polygon_edges, signed_distance_inside, sole_points_world
+from .balance.frame import FrameComputer
+from .contact import sole_points_world
 from .balance.pieces import Context
-from .balance.qp import BalanceQP, capture_point
 from .clip import Clip, frame_count
-from .presets import Preset, resolve_push
+from .phases import Advance, Landing, Planted, PlantedQP, Stepping, Transition, fall_direction, steps_word
+from .presets import Preset
+from .records import Event, EventKind, Metrics, StepRecord
+from .start import Start, StartError, first_swing_time, foot_side, standing_start
+from .state import State
 
 OUTCOMES = ("planted", "stepped", "fell", "needs_step", "stepping")
 """``stepping``: the clip ended before the step was over (make it longer)."""
 
+PlantedPhase = PlantedQP
+"""The planted balance QP of one stance (:class:`animtool.phases.PlantedQP`)."""
+
 
 @dataclass
 class GenerateResult:
-    """A generated clip with its outcome and metrics (the JSON report's content)."""
+    """A generated clip with its outcome and metrics (the JSON report's content).
+
+    ``final_state``: the body's state where the machine stopped (the last frame, or the
+    fall: a falling phase continues from it); ``fall_direction``: the CoM's horizontal
+    direction of motion at the fall (unit vector, world) or None."""
 
     clip: Clip
     outcome: str
     switch_time_s: float | None
     switch_frame: int | None
     switch_reason: str | None
-    metrics: dict
+    metrics: Metrics
     solver: dict
-    events: list[dict] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
     settings: dict = field(default_factory=dict)
-    steps: list[dict] = field(default_factory=list)
-    """One entry per step: foot, liftoff_s, touchdown_s, landing_position_m, leg_ratio
-    (measured on the clip at touchdown), and the plan's figures."""
+    steps: list[StepRecord] = field(default_factory=list)
     fall_time_s: float | None = None
     fall_reason: str | None = None
     walk: dict | None = None
@@ -60,20 +67,23 @@ class GenerateResult:
     strategy: dict | None = None
     """With the preset's ``strategies``: the one used and each one tried, in order, with its
     outcome (:func:`run_strategies`)."""
+    final_state: State | None = None
+    fall_direction: np.ndarray | None = None
 
     @property
     def footsteps(self) -> int:
         """Steps that touched down."""
-        return sum(1 for s in self.steps if s.get("touchdown_s") is not None)
+        return sum(1 for s in self.steps if s.touchdown_s is not None)
 
     def report(self) -> dict:
+        """The JSON report (strict JSON once dumped; the keys of FORMATS.md)."""
         push = self.clip.push
         out = {
             "outcome": self.outcome,
             "switch_time_s": self.switch_time_s,
             "switch_frame": self.switch_frame,
             "switch_reason": self.switch_reason,
-            "steps": self.steps,
+            "steps": [s.as_dict() for s in self.steps],
             "footsteps": self.footsteps,
             "fall_time_s": self.fall_time_s,
             "fall_reason": self.fall_reason,
@@ -81,9 +91,9 @@ class GenerateResult:
             "fps": self.clip.fps,
             "frames": self.clip.frames,
             "duration_s": self.clip.duration_s,
-            "metrics": self.metrics,
+            "metrics": self.metrics.as_dict(),
             "solver": self.solver,
-            "events": self.events,
+            "events": [e.as_dict() for e in self.events],
             "settings": self.settings,
             "settings_hash": settings_hash(self.settings),
         }
@@ -100,41 +110,6 @@ def settings_hash(settings: dict) -> str:
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
-class PlantedPhase:
-    """Mode 1 on a set of planted feet: the balance QP built once, solved per step.
-
-    ``support``: an optional function ``q -> (n, 2)`` polygon replacing the one the
-    frame computer takes from the planted soles (a rolled foot supports only along its
-    edge)."""
-
-    def __init__(self, rig, fc: FrameComputer, params, solver: str, feet, ctx: Context, support=None):
-        self.fc = fc
-        self.feet = feet
-        self.ctx = ctx
-        self.support = support
-        self.qp = BalanceQP(rig, params, solver=solver, n_feet=len(feet))
-        self.model = rig.model
-
-    def step(self, t: float, q: np.ndarray, v: np.ndarray, push, dt: float):
-        import pinocchio as pin
-
-        F = push.mean_force_over(t, t + dt)  # the exact impulse even where the push starts inside the step
-        self.ctx.dt_s = dt
-        fq = self.fc.compute(t, q, v, self.feet, push, F)
-        if self.support is not None:
-            hull = self.support(q)
-            fq = replace(fq, edges=polygon_edges(hull), support_xy=hull)
-        res = self.qp.solve(fq, self.ctx)
-        if not res.success:
-            self.qp.reset()
-            return res, q, v
-        a = res.qdd
-        self.ctx.qdd_prev = a.copy()
-        q = pin.integrate(self.model, q, (v + 0.5 * a * dt) * dt)
-        v = v + a * dt
-        return res, q, v
-
-
 SETTLED_MPS = 0.02
 """A reaction has settled when it does not fall and its CoM ends slower than this [m/s]
 (the walking table's "still"; :func:`run_strategies`)."""
@@ -143,6 +118,18 @@ SETTLED_MPS = 0.02
 def settled(res: GenerateResult) -> bool:
     """Did the reaction end with the body at rest (no fall, CoM slower than :data:`SETTLED_MPS`)?"""
     return res.outcome in ("planted", "stepped") and res.metrics.get("final_com_speed_mps", math.inf) < SETTLED_MPS
+
+
+def _strategy_entry(label: str, r: GenerateResult) -> dict:
+    return {"strategy": label, "outcome": r.outcome, "steps": r.footsteps,
+            "final_com_speed_mps": round(float(r.metrics.get("final_com_speed_mps", math.nan)), 4),
+            "fall_reason": r.fall_reason}
+
+
+def _strategy_rank(r: GenerateResult) -> tuple:
+    if r.outcome == "fell":
+        return (1, 0.0)  # every fall ties: the step section's is kept
+    return (0, float(r.metrics.get("final_com_speed_mps", math.inf)))
 
 
 def run_strategies(preset: Preset, run_one: Callable[[object], "GenerateResult | None"]) -> GenerateResult:
@@ -165,18 +152,7 @@ def run_strategies(preset: Preset, run_one: Callable[[object], "GenerateResult |
     res = run_one(preset.step)
     if not preset.strategies:
         return res
-
-    def entry(label: str, r: GenerateResult) -> dict:
-        return {"strategy": label, "outcome": r.outcome, "steps": r.footsteps,
-                "final_com_speed_mps": round(float(r.metrics.get("final_com_speed_mps", math.nan)), 4),
-                "fall_reason": r.fall_reason}
-
-    def rank(r: GenerateResult) -> tuple:
-        if r.outcome == "fell":
-            return (1, 0.0)  # every fall ties: the step section's is kept
-        return (0, float(r.metrics.get("final_com_speed_mps", math.inf)))
-
-    tried = [entry("step", res)]
+    tried = [_strategy_entry("step", res)]
     best, used = res, "step"
     # (no step taken, or stepping off: not a strategy's matter; a clip that ends mid-step
     # has not settled: a body that stood after its step and drifted off its support)
@@ -189,8 +165,9 @@ def run_strategies(preset: Preset, run_one: Callable[[object], "GenerateResult |
             r = run_one(sp)
             if r is None:  # not applicable to this start (StepParams.first_foot)
                 continue
-            tried.append(entry(label, r))
-            better = (settled(r) and r.footsteps < best.footsteps) if last_step else rank(r) < rank(best)
+            tried.append(_strategy_entry(label, r))
+            better = (settled(r) and r.footsteps < best.footsteps) if last_step else \
+                _strategy_rank(r) < _strategy_rank(best)
             if better:
                 best, used = r, label
             if settled(r) and (better or unsettled):
@@ -199,362 +176,358 @@ def run_strategies(preset: Preset, run_one: Callable[[object], "GenerateResult |
     return best
 
 
-def generate(rig, preset: Preset, q_start: np.ndarray, **kw) -> GenerateResult:
-    """Run the generator from ``q_start`` (:func:`generate_once`, the same arguments) with
-    the preset's step settings and, if that reaction falls, ends moving or stops only with
-    the planner's last step, its ``strategies`` (:func:`run_strategies`)."""
+def generate(rig, preset: Preset, start: "Start | np.ndarray", *, solver: str | None = None,
+             duration_s: float | None = None, fps: float | None = None,
+             progress: Callable[[float], None] | None = None, stepping: bool | None = None,
+             pose_name: str | None = None, falling=None) -> GenerateResult:
+    """Generate the reaction to the preset's push from ``start``: the preset's step settings
+    and, if that reaction falls, ends moving or stops only with the planner's last step,
+    its ``strategies`` (:func:`run_strategies`), each run from the same start.
+
+    ``start``: a :class:`~animtool.start.Start`, or a pose ``q`` (a standing start,
+    :func:`~animtool.start.standing_start`, called ``pose_name``). ``duration_s``, ``fps``:
+    the reaction's length [s] and the clip's rate [Hz] (default: the start's, else the
+    preset's). ``stepping``: override the preset's ``step.enabled`` (False: the clip ends
+    where planted balance fails, outcome ``needs_step``; the threshold search uses this).
+    With a start that has a lead-in (a walk), the clip is the lead-in's frames followed by
+    the reaction's. ``falling``: the phase that continues a fall, made by
+    ``falling(reaction, state, direction)`` (a phase with ``name`` and ``advance``); None:
+    the clip ends at the fall, and the result's ``final_state`` and ``fall_direction``
+    are where a falling phase would start."""
+    if not isinstance(start, Start):
+        start = standing_start(rig, preset, start, pose_name or "standing")
+    clip_cfg = preset.clip if start.fps is None else replace(preset.clip, fps=float(start.fps))
+    duration_s = duration_s if duration_s is not None else start.duration_s
+    fps = fps if fps is not None else start.fps
 
     def run_one(sp):
-        if sp.first_foot != "rules" and sp is not preset.step:
-            return None  # a walker's first foot: not a standing start's choice
-        return generate_once(rig, replace(preset, step=sp), q_start, **kw)
+        step = start.step_for(sp, preset.step)
+        if step is None:
+            return None
+        reaction = Reaction(rig, replace(preset, clip=clip_cfg, step=step), start, solver=solver,
+                            duration_s=duration_s, fps=fps, stepping=stepping, falling=falling)
+        return reaction.run(progress)
 
-    return run_strategies(preset, run_one)
+    res = run_strategies(preset, run_one)
+    if start.lead_in is not None:
+        start.lead_in.finish(rig, res)
+    return res
 
 
-def generate_once(rig, preset: Preset, q_start: np.ndarray, *, solver: str | None = None,
-                  duration_s: float | None = None, fps: float | None = None,
-                  progress: Callable[[float], None] | None = None, pose_name: str = "standing",
-                  stepping: bool | None = None, v_start: np.ndarray | None = None, t0_s: float = 0.0,
-                  feet_down: list[str] | None = None, q_rest: np.ndarray | None = None,
-                  push=None, prefer_foot: str | None = None, first_swing_s: float | None = None) -> GenerateResult:
-    """Run the generator from ``q_start`` (a standing start: zero velocity, both feet down).
+class Reaction:
+    """One reaction from a start with one set of step settings: the machine of phases.
 
-    ``stepping``: override the preset's ``step.enabled`` (False: the clip ends where
-    planted balance fails, outcome ``needs_step``; the threshold search uses this).
+    It owns what the phases share: the clock (simulation step ``k``), the records
+    (events, steps, the ZMP margins, the solve times), the last ZMP and the switch, retry
+    and fall figures; the phases read and add to them. :meth:`run` loops: the current
+    phase advances, the transition (:data:`animtool.phases.TRANSITIONS`) is applied, the
+    frame recorded."""
 
-    Taking over a motion (a walk, :mod:`animtool.walking`): ``v_start`` the velocity at
-    ``q_start``, ``t0_s`` its time (the clip's frame 0; the push's times are absolute),
-    ``feet_down`` the feet on the floor (one: single support, the other foot's step is
-    continued by mode 2 at once), ``q_rest`` the pose whose upper body the posture
-    returns to after a step (default ``q_start``), ``push`` a resolved push spec
-    (default: the preset's at ``q_start``), ``prefer_foot`` the foot planned first for the
-    first step (a walker's trailing foot; :func:`~animtool.stepping.planner.plan_step`'s
-    ``prefer``), ``first_swing_s`` the swing time of a single-support takeover's step
-    (default ``step.t_step_s``; :func:`animtool.walking.late_swing_time`)."""
-    import pinocchio as pin
+    def __init__(self, rig, preset: Preset, start: Start, *, solver: str | None, duration_s: float | None,
+                 fps: float | None, stepping: bool | None, falling=None):
+        import pinocchio as pin
 
-    from .stepping.planner import heel_down, plan_step
-    from .stepping.runner import StepRunner
+        from .contact import heel_down
 
-    clip_cfg = preset.clip
-    if duration_s is not None or fps is not None:
-        clip_cfg = replace(clip_cfg, **({"duration_s": duration_s} if duration_s is not None else {}),
-                           **({"fps": fps} if fps is not None else {}))
-    solver = solver or preset.solver
-    params = preset.balance
-    step_params = preset.step
-    do_step = step_params.enabled if stepping is None else bool(stepping)
-    push = resolve_push(preset, rig, q_start) if push is None else push
-    q_rest = q_start if q_rest is None else np.asarray(q_rest, dtype=float)
-    n_frames = frame_count(clip_cfg.duration_s, clip_cfg.fps)
-    sub = clip_cfg.substeps
-    dt = clip_cfg.dt_s
-    pe = clip_cfg.planted_every  # mode 1 advances this many simulation steps at a time
-    model = rig.model
-    mass = rig.total_mass()
+        clip_cfg = preset.clip
+        if duration_s is not None or fps is not None:
+            clip_cfg = replace(clip_cfg, **({"duration_s": duration_s} if duration_s is not None else {}),
+                               **({"fps": fps} if fps is not None else {}))
+        self.rig, self.preset, self.start, self.clip_cfg = rig, preset, start, clip_cfg
+        self.falling = falling
+        self.solver = solver or preset.solver
+        self.params, self.step_params = preset.balance, preset.step
+        self.do_step = self.step_params.enabled if stepping is None else bool(stepping)
+        self.push = start.push
+        self.n_frames = frame_count(clip_cfg.duration_s, clip_cfg.fps)
+        self.substeps, self.dt, self.planted_every = clip_cfg.substeps, clip_cfg.dt_s, clip_cfg.planted_every
+        self.n_sim = (self.n_frames - 1) * self.substeps
+        self.model = rig.model
+        self.mass = rig.total_mass()
+        self.fc = FrameComputer(rig)
+        feet = self.fc.foot_refs(start.q, list(start.feet_down) if start.feet_down is not None else None)
+        if not feet:
+            raise StartError("no foot on the floor at the start (a flight phase): start from another pose or time")
+        # a foot taken over on its heel (a walk just after heel strike) comes down flat
+        self.feet = [heel_down(rig, f, start.t_s) for f in feet]
+        self.airborne = None  # single support: the foot in the air steps at once
+        if len(self.feet) < len(rig.feet):
+            self.airborne = next(f.name for f in rig.feet if f.name not in {r.name for r in self.feet})
+        self.data = self.model.createData()
+        self.com0 = pin.centerOfMass(self.model, self.data, start.q)
+        self.k = 0
+        self.events: list[Event] = [Event.of(EventKind.PUSH_START, self.push.start_s),
+                                    Event.of(EventKind.PUSH_END, self.push.end_s)]
+        self.steps: list[StepRecord] = []
+        self.margins: list[float] = []
+        self.solve_times: list[float] = []
+        self.step_margins: list[float] = []
+        self.last_zmp = np.array([self.com0[0], self.com0[1], 0.0])
+        self.retry_at_s: float | None = None  # a first step that was impossible is planned again then
+        self.retry_from_s: float | None = None
+        self.switch: tuple[float, int, str] | None = None
+        self.outcome = "planted"
+        self.fall_t: float | None = None
+        self.fall_reason: str | None = None
+        self.plan = None  # the last step's plan and runner
+        self.runner = None
+        ctx = Context(q_ref=start.q.copy(), com_ref_m=self.com0.copy(), dt_s=self.dt, params=self.params)
+        self.planted = PlantedQP(rig, self.fc, self.params, self.solver, self.feet, ctx)
+        self.phase = Planted(self, self.planted, airborne=self.airborne)
 
-    fc = FrameComputer(rig)
-    feet = fc.foot_refs(q_start, list(feet_down) if feet_down is not None else None)
-    if not feet:
-        raise ValueError("no foot on the floor at the start")
-    # a foot taken over on its heel (a walk just after heel strike) comes down flat
-    feet = [heel_down(rig, f, t0_s) for f in feet]
-    airborne = None  # single support: the foot in the air steps at once (mode 2)
-    if len(feet) < len(rig.feet):
-        airborne = next(f.name for f in rig.feet if f.name not in {r.name for r in feet})
-    data = model.createData()
-    com0 = pin.centerOfMass(model, data, q_start)
-    ctx = Context(q_ref=q_start.copy(), com_ref_m=com0.copy(), dt_s=dt, params=params)
-    planted = PlantedPhase(rig, fc, params, solver, feet, ctx)
+    # ----------------------------------------------------------------- the loop
 
-    q = q_start.copy()
-    v = np.zeros(model.nv) if v_start is None else np.asarray(v_start, dtype=float).copy()
-    Q = [q.copy()]
-    modes = ["planted"]
-    com_path = [com0.copy()]
-    zmp_path = [np.array([com0[0], com0[1], 0.0])]
-    margins, solve_times, step_margins = [], [], []
-    events = [{"kind": "push_start", "time_s": push.start_s}, {"kind": "push_end", "time_s": push.end_s}]
-    outcome, switch_t, switch_f, reason = "planted", None, None, None
-    fall_t, fall_reason = None, None
-    steps: list[dict] = []
-    mode = "planted"
-    plan = runner = None
-    last_zmp = zmp_path[0]
-    retry = None  # {"from_s", "at_s"}: the first step was impossible; mode 1 holds, the step is retried
-    failed: list = []  # [until when [s], why]: an impossible step shown as far as it goes (show_failed)
+    def run(self, progress: Callable[[float], None] | None = None) -> GenerateResult:
+        """Run the machine to the clip's end or the fall; the result with its clip."""
+        import pinocchio as pin
 
-    def fall_now(t_s: float, why: str) -> None:
-        nonlocal outcome, fall_t, fall_reason
-        outcome, fall_t, fall_reason = "fell", t_s, why
-        events.append({"kind": "fall", "time_s": t_s, "reason": why})
+        t_wall = time.perf_counter()
+        v0 = np.zeros(self.model.nv) if self.start.v is None else np.asarray(self.start.v, dtype=float).copy()
+        state = State(self.start.t_s, self.start.q.copy(), v0)
+        Q, modes = [state.q.copy()], ["planted"]
+        com_path, zmp_path = [self.com0.copy()], [self.last_zmp]
+        done = False
+        while self.k < self.n_sim and not done:
+            state = replace(state, t=self.start.t_s + self.k * self.dt)
+            adv = self.phase.advance(state)
+            state = adv.state
+            done = self.apply(adv)
+            if adv.ticks == 0:
+                continue
+            self.k += adv.ticks
+            if self.k % self.substeps == 0:
+                Q.append(state.q.copy())
+                modes.append(self.phase.name)
+                com_path.append(pin.centerOfMass(self.model, self.data, state.q).copy())
+                zmp_path.append(np.asarray(self.last_zmp, dtype=float).copy())
+                if progress is not None:
+                    progress((self.k // self.substeps) / (self.n_frames - 1))
+        if isinstance(self.phase, Stepping) and self.outcome != "fell":
+            self.outcome = "stepping"  # the clip ended before the step was over
+        return self.result(state, Q, modes, com_path, zmp_path, time.perf_counter() - t_wall)
 
-    def shown_to(t_s: float) -> str:
-        """The fall's reason at ``t_s`` for an impossible step shown as far as it went."""
-        return f"{failed[1]} (the swing under way shown to {t_s:.3f} s)"
-
-    def begin_step(t_s: float, q_s: np.ndarray, v_s: np.ndarray, sp, prefer: str | None = None,
-                   held: dict | None = None, show_failed: bool = False, wait: bool = False) -> bool:
-        """Plan and start a step at ``t_s`` (mode 2); False (the fall recorded) if none is possible.
-        ``show_failed``: an impossible step whose rollout kept the ZMP in the stance foot for
-        a while runs that far, and the fall comes there (``StepParams.show_failed_swing``).
-        ``wait``: an impossible step is recorded as ``step_impossible`` instead of a fall
-        (the caller goes on in mode 1 and plans it again, ``StepParams.retry_step_s``)."""
-        nonlocal plan, runner, mode
-        plan = plan_step(rig, sp, t_s=t_s, q=q_s, v=v_s, zmp_m=last_zmp, push=push, mass_kg=mass, dt_s=dt,
-                         q_ref=q_rest, balance=params, solver=solver,
-                         landing_rule=sp.first_step_landing if not steps else sp.next_step_landing, prefer=prefer,
-                         held=held)
-        steps.append({"foot": plan.swing, "liftoff_s": None, "touchdown_s": None, "landing_position_m": None,
-                      "leg_ratio": None, "rule": plan.rule, "candidates": plan.tried,
-                      "pivot_m": [round(float(x), 4) for x in plan.pivot_m],
-                      "planned_landing_m": None if plan.landing_m is None else
-                      [round(float(x), 4) for x in plan.landing_m],
-                      "leg_fraction": round(plan.leg_fraction, 3), "landing_rule": plan.landing_rule,
-                      "tolerance_note": plan.tolerance_note})
-        if plan.swing_path is None:  # the step itself is impossible: the body falls now
-            why = plan.reason if len(steps) == 1 else \
-                f"{_steps_word(len(steps) - 1)} did not stop the body, and the next is impossible: {plan.reason}"
-            if wait:
-                steps.pop()
-                events.append({"kind": "step_impossible", "time_s": t_s, "reason": why})
-                return False
-            if show_failed and plan.failed_swing is not None:
-                # the first step, impossible: its swing runs as far as the stance foot can
-                # hold the body (StepParams.show_failed_swing)
-                lost_s, shown = plan.failed_swing_lost_s, plan.failed_swing
-                runner = StepRunner(rig, shown, step_params, params, q_ref=q_rest, com_ref_m=com0,
-                                    push=push, dt_s=dt, solver=solver, frame_computer=fc)
-                runner.ctx.qdd_prev = planted.ctx.qdd_prev
-                plan, mode = shown, "stepping"
-                # (to the loss, or up to its touchdown: the step is impossible, it does not land)
-                failed[:] = [min(float(lost_s), shown.t_touchdown_s - dt), why]
-                events.append({"kind": "failed_swing", "time_s": t_s, "foot": shown.swing,
-                               "until_s": round(float(lost_s), 6)})
-                return True
-            fall_now(t_s, why)
+    def apply(self, adv: Advance) -> bool:
+        """Apply a phase's transition (events first); True when the machine stops."""
+        self.events.extend(adv.events)
+        tr = adv.transition
+        s = adv.state
+        if tr is None:
             return False
-        runner = StepRunner(rig, plan, step_params, params, q_ref=q_rest, com_ref_m=com0, push=push, dt_s=dt,
-                            solver=solver, frame_computer=fc)
-        runner.ctx.qdd_prev = planted.ctx.qdd_prev  # the step's end-of-step rows linearise about it
-        mode = "stepping"
-        steps[-1]["liftoff_s"] = round(t_s, 6)
-        events.append({"kind": "liftoff", "time_s": t_s, "foot": plan.swing})
+        if tr is Transition.SWITCH:
+            return self.on_switch(s, adv.reason)
+        if tr is Transition.TOUCHDOWN:
+            self.on_touchdown(s)
+            return self.apply(self.phase.decide(s, adv.ticks, []))
+        if tr is Transition.NEXT_STEP:
+            return not self.next_step(s)
+        if tr is Transition.HAND_BACK:
+            self.hand_back(s)
+            return False
+        if tr is Transition.FALL:
+            self.fall(s.t, adv.reason)
+            if self.falling is None:
+                return True  # the ``falling`` slot is empty: the clip ends at the fall
+            self.phase = self.falling(self, s, fall_direction(self.rig, s))
+            return False
+        raise AssertionError(f"unhandled transition {tr}")
+
+    # ----------------------------------------------------------------- transitions
+
+    def fall(self, t_s: float, why: str | None) -> None:
+        """The body falls at ``t_s``: the machine goes to the ``falling`` slot (no falling
+        phase here: the clip ends)."""
+        self.outcome, self.fall_t, self.fall_reason = "fell", t_s, why
+        self.events.append(Event.of(EventKind.FALL, t_s, reason=why))
+
+    def on_switch(self, s: State, why_planted: str) -> bool:
+        """Planted balance failed on the start's stance: plan the first step (or retry, or
+        end when stepping is off). True when the machine stops."""
+        t, sp0 = s.t, self.step_params
+        if self.switch is None:
+            self.switch = (t, self.k // self.substeps, why_planted)
+            kind = EventKind.SINGLE_SUPPORT if self.airborne is not None else EventKind.PLANTED_INFEASIBLE
+            self.events.append(Event.of(kind, t, frame=self.switch[1], constraint=why_planted))
+            if not self.do_step:
+                self.outcome = "needs_step"
+                return True
+        sp = sp0
+        if self.airborne is not None:  # the leg in the air is the one that steps
+            sp = replace(sp0, foot=foot_side(self.airborne))
+            first = first_swing_time(self.start, sp0)
+            if first is not None:
+                sp = replace(sp, t_step_s=float(first))
+        # no step possible yet, but planted balance on both feet still has a solution (only
+        # the capture point is out): it goes on, and the step is planned again soon (a step
+        # that waits is not shown failing)
+        retry_ok = why_planted == "capture_point_in_support" and sp0.retry_step_s > 0.0
+        prefer = self.start.prefer_for(sp0) if self.airborne is None else None
+        if self.begin_step(s, sp, prefer=prefer, show_failed=sp0.show_failed_swing, wait=retry_ok):
+            return False
+        if retry_ok:
+            self.retry_from_s = t if self.retry_from_s is None else self.retry_from_s
+            self.retry_at_s = t + sp0.retry_step_s
+            return False  # (this simulation step again, without the capture check)
+        if self.retry_from_s is not None:
+            self.fall_reason = (f"{self.fall_reason} (no step was possible from {self.retry_from_s:.3f} s; "
+                                f"planted balance held until {t:.3f} s, then {why_planted})")
+            self.events[-1].reason = self.fall_reason
         return True
 
-    def next_step(t_s: float) -> bool:
-        """A later step from the current state: the trailing foot (the last step's stance)
-        is planned first; with ``step.foot: auto`` the other foot steps instead when only
-        its step can stop the body (a second side step by the same foot: a side shuffle
-        needs the trailing foot beside it first, a crossover is not planned)."""
-        sp = step_params if step_params.foot == "auto" else replace(step_params, foot=foot_side(plan.stance))
+    def begin_step(self, s: State, sp, prefer: str | None = None, held: dict | None = None,
+                   show_failed: bool = False, wait: bool = False) -> bool:
+        """Plan and start a step at ``s`` (the stepping phase); False (the fall recorded) if
+        none is possible. ``show_failed``: an impossible step whose rollout kept the ZMP in
+        the stance foot for a while runs that far, and the fall comes there
+        (``StepParams.show_failed_swing``). ``wait``: an impossible step is recorded as
+        ``step_impossible`` instead of a fall (planted balance goes on and plans it again,
+        ``StepParams.retry_step_s``)."""
+        from .stepping.planner import plan_step
+
+        plan = plan_step(self.rig, sp, t_s=s.t, q=s.q, v=s.v, zmp_m=self.last_zmp, push=self.push,
+                         mass_kg=self.mass, dt_s=self.dt, q_ref=self.start.q_rest, balance=self.params,
+                         solver=self.solver,
+                         landing_rule=sp.first_step_landing if not self.steps else sp.next_step_landing,
+                         prefer=prefer, held=held)
+        self.steps.append(step_record(plan))
+        if plan.swing_path is not None:
+            self._enter_step(plan, s.t)
+            self.steps[-1].liftoff_s = round(s.t, 6)
+            self.events.append(Event.of(EventKind.LIFTOFF, s.t, foot=plan.swing))
+            return True
+        why = plan.reason if len(self.steps) == 1 else \
+            f"{steps_word(len(self.steps) - 1)} did not stop the body, and the next is impossible: {plan.reason}"
+        if wait:
+            self.steps.pop()
+            self.events.append(Event.of(EventKind.STEP_IMPOSSIBLE, s.t, reason=why))
+            return False
+        if show_failed and plan.failed_swing is not None:
+            # the first step, impossible: its swing runs as far as the stance foot can
+            # hold the body (StepParams.show_failed_swing), to the loss or up to its
+            # touchdown (an impossible step does not land)
+            lost_s, shown = plan.failed_swing_lost_s, plan.failed_swing
+            self._enter_step(shown, s.t, failed=(min(float(lost_s), shown.t_touchdown_s - self.dt), why))
+            self.events.append(Event.of(EventKind.FAILED_SWING, s.t, foot=shown.swing,
+                                        until_s=round(float(lost_s), 6)))
+            return True
+        self.fall(s.t, why)
+        return False
+
+    def _enter_step(self, plan, t_s: float, failed: tuple[float, str] | None = None) -> None:
+        from .stepping.runner import StepRunner
+
+        runner = StepRunner(self.rig, plan, self.step_params, self.params, q_ref=self.start.q_rest,
+                            com_ref_m=self.com0, push=self.push, dt_s=self.dt, solver=self.solver,
+                            frame_computer=self.fc)
+        runner.ctx.qdd_prev = self.planted.ctx.qdd_prev  # the step's end-of-step rows linearise about it
+        self.plan, self.runner = plan, runner
+        self.phase = Stepping(self, plan, runner, failed)
+
+    def next_step(self, s: State) -> bool:
+        """A later step from ``s``: the trailing foot (the last step's stance) is planned
+        first; with ``step.foot: auto`` the other foot steps instead when only its step can
+        stop the body (a second side step by the same foot: a side shuffle needs the
+        trailing foot beside it first, a crossover is not planned)."""
+        sp = self.step_params
+        if sp.foot != "auto":
+            sp = replace(sp, foot=foot_side(self.plan.stance))
         held = None  # from a landing: the foot just landed stays where it is held (on the floor)
-        if mode == "landing" and runner is not None and runner.landed_ref is not None:
-            held = {plan.swing: runner.landed_ref.oMref}
-        return begin_step(t_s, q, v, sp, prefer=plan.stance, held=held)
+        if isinstance(self.phase, Landing) and self.runner.landed_ref is not None:
+            held = {self.plan.swing: self.runner.landed_ref.oMref}
+        return self.begin_step(s, sp, prefer=self.plan.stance, held=held)
 
-    t_wall = time.perf_counter()
-    n_sim = (n_frames - 1) * sub
-    done = False
-    k = 0
-    while k < n_sim and not done:
-        t = t0_s + k * dt
-        adv = 1
-        if mode == "planted":
-            # (after a step the body is still moving fast: mode 1 runs at the step's rate)
-            n_pl = pe if runner is None else 1
-            adv = n_pl if k % n_pl == 0 and k + n_pl <= n_sim else 1
-            if airborne is not None and runner is None:
-                res = None  # single support: no planted phase to try
-            else:
-                # no step before the reaction time: until then only the QP's own rows count;
-                # nor while a first step that was impossible waits for its retry
-                planted.ctx.capture_check = ((runner is not None or t >= push.start_s + step_params.reaction_time_s)
-                                             and (retry is None or t >= retry["at_s"] - 1e-9))
-                res, q_new, v_new = planted.step(t, q, v, push, adv * dt)
-                solve_times.append(res.solve_time_s)
-            if res is not None and res.success:
-                margins.append(res.zmp_margin_m)
-                last_zmp = res.zmp_m.copy()
-                q, v = q_new, v_new
-            elif runner is None and (switch_t is None or retry is not None):
-                why_planted = "single_support" if res is None else (res.violated or res.solver_status)
-                if switch_t is None:
-                    switch_t, switch_f, reason = t, k // sub, why_planted
-                    events.append({"kind": "planted_infeasible" if res is not None else "single_support",
-                                   "time_s": t, "frame": switch_f, "constraint": reason})
-                    if not do_step:
-                        outcome, done = "needs_step", True
-                        continue
-                sp = step_params
-                if airborne is not None:  # the leg in the air is the one that steps
-                    sp = replace(step_params, foot=foot_side(airborne))
-                    if first_swing_s is not None:
-                        sp = replace(sp, t_step_s=float(first_swing_s))
-                # no step possible yet, but mode 1 on both feet still has a solution (only the
-                # capture point is out): it goes on, and the step is planned again soon (a step
-                # that waits is not shown failing)
-                retry_ok = why_planted == "capture_point_in_support" and step_params.retry_step_s > 0.0
-                if begin_step(t, q, v, sp, prefer=prefer_foot if airborne is None else None,
-                              show_failed=step_params.show_failed_swing, wait=retry_ok):
-                    continue
-                if retry_ok:
-                    retry = retry or {"from_s": t}
-                    retry["at_s"] = t + step_params.retry_step_s
-                    continue  # (this simulation step again, without the capture check)
-                if retry is not None:
-                    fall_reason = (f"{fall_reason} (no step was possible from {retry['from_s']:.3f} s; planted "
-                                   f"balance held until {t:.3f} s, then {why_planted})")
-                    events[-1]["reason"] = fall_reason
-                done = True
-                continue
-            else:
-                why = res.violated or res.solver_status
-                if len(steps) < step_params.max_steps:
-                    # planted balance lost on the new stance: the trailing foot steps next
-                    events.append({"kind": "planted_infeasible", "time_s": t, "frame": k // sub, "constraint": why})
-                    if next_step(t):
-                        continue
-                    done = True
-                    continue
-                outcome, fall_t, done = "fell", t, True
-                fall_reason = (f"{_steps_word(len(steps))} cannot stop the body: planted balance lost on the new "
-                               f"stance ({why})")
-                events.append({"kind": "fall", "time_s": t, "reason": fall_reason})
-                continue
-        else:
-            if failed and t >= failed[0] - 1e-9:  # an impossible step shown as far as its rollout went
-                fall_now(t, shown_to(t))
-                done = True
-                continue
-            q, v, st, sres = runner.step(t, q, v)
-            solve_times.append(sres.solve_time_s)
-            if not sres.success:
-                why = (f"during the {st.phase} no motion keeps the ZMP in the support "
-                       f"({st.violated or sres.solver_status})")
-                if failed:
-                    why = shown_to(t)
-                if (st.phase == "landing" and step_params.step_when_landing_fails
-                        and len(steps) < step_params.max_steps):
-                    # both feet down and no motion holds the ZMP in their support: the
-                    # trailing foot steps now (StepParams.step_when_landing_fails)
-                    events.append({"kind": "step_not_enough", "time_s": t, "reason": why})
-                    if not next_step(t):
-                        done = True
-                    continue
-                outcome, fall_t, done, fall_reason = "fell", t, True, why
-                events.append({"kind": "fall", "time_s": t, "reason": fall_reason})
-                continue
-            last_zmp = st.zmp_m
-            step_margins.append(st.zmp_margin_m)
-            t1 = t + dt
-            if failed and t1 >= plan.t_touchdown_s - 1e-9:  # an impossible step does not land
-                fall_now(t1, shown_to(t1))
-                done = True
-                continue
-            if mode == "stepping" and t1 >= plan.t_touchdown_s - 1e-9:
-                mode = "landing"
-                steps[-1]["touchdown_s"] = round(t1, 6)
-                events.append({"kind": "touchdown", "time_s": t1, "foot": plan.swing})
-                steps[-1].update(_touchdown_figures(rig, q, v, plan))
-            second = (plan.fall_time_s is not None and mode == "landing" and len(steps) < step_params.max_steps
-                      and t1 >= min(plan.t_touchdown_s + step_params.double_support_s, plan.fall_time_s) - 1e-9)
-            why_next = plan.reason
-            if (not second and mode == "landing" and len(steps) < step_params.max_steps
-                    and step_params.next_step_capture_out_m is not None
-                    and abs(t1 - (plan.t_touchdown_s + step_params.double_support_s)) < 0.5 * dt):
-                # the landing's pendulum may call the body stoppable with the capture point
-                # well out of the new support (hand-back slack); after the double support the
-                # trailing foot steps if it is further out than next_step_capture_out_m
-                pin.centerOfMass(model, data, q, v)
-                xi = capture_point(np.array(data.com[0]), np.array(data.vcom[0]))
-                out = -signed_distance_inside(polygon_edges(runner.support(q, True)), xi)
-                if out > step_params.next_step_capture_out_m:
-                    second = True
-                    why_next = f"the capture point is {out * 100:.1f} cm outside the new support"
-            if second:
-                # this step cannot stop the body: after a short double support (or at once
-                # if the pendulum says the body is lost sooner) the trailing foot steps
-                # (Hof 2010: recovery within two steps)
-                events.append({"kind": "step_not_enough", "time_s": t1, "reason": why_next})
-                if not next_step(t1):
-                    done = True
-            elif plan.fall_time_s is not None and t1 >= plan.fall_time_s - 1e-9:
-                outcome, fall_t, fall_reason, done = "fell", t1, plan.reason, True
-                events.append({"kind": "fall", "time_s": t1, "reason": plan.reason})
-            elif (mode == "landing" and plan.t_handback_s is not None and t1 >= plan.t_handback_s - 1e-9
-                  and runner.roll_at_rest(t1)):
-                # back to mode 1 on the new stance: both soles where they are now
-                # (a foot still a few mm up or a degree off level comes down flat onto the
-                # floor about its low edge, planner.heel_down, as at a walk's takeover)
-                new_feet = [heel_down(rig, r, t1) for r in
-                            settled_on_the_floor(rig, fc.foot_refs(q, [plan.stance, plan.swing]),
-                                                 step_params.flat_roll_rad)]
-                q_ref = q.copy()
-                up = _upper_q_indices(rig)
-                q_ref[up] = q_rest[up]
-                pin.centerOfMass(model, data, q, v)
-                c_now, cv_now = np.array(data.com[0]), np.array(data.vcom[0])
-                hull = runner.support(q, True)
-                # the CoM comes to rest over its capture point, kept well inside the new support
-                from .stepping.planner import nearest_inside
+    def on_touchdown(self, s: State) -> None:
+        rec = self.steps[-1]
+        rec.touchdown_s = round(s.t, 6)
+        figures = touchdown_figures(self.rig, s.q, s.v, self.plan, self.runner.flight)
+        rec.landing_position_m = figures.pop("landing_position_m")
+        rec.leg_ratio = figures.pop("leg_ratio")
+        rec.touchdown = figures
+        self.phase = Landing(self, self.plan, self.runner, self.phase.failed)
 
-                s_ref = nearest_inside(hull, capture_point(c_now, cv_now), step_params.rest_inset_m)
-                # eq. 9's knee/ankle symmetry assumes side-by-side feet: not on a stepped stance
-                # the capture point may still be out (the step's slack): the QP, not the
-                # pendulum's bound, decides from here (a fall if it finds no solution)
-                post = replace(params, symmetry=False, require_capture_point_in_support=False,
-                               max_com_drop_m=max(params.max_com_drop_m, step_params.lunge_max_com_drop_m),
-                               foot_kp_per_s2=step_params.foot_kp_per_s2, foot_kd_per_s=step_params.foot_kd_per_s,
-                               foot_kd_vertical_per_s=step_params.foot_kd_vertical_per_s,
-                               w_trunk_upright=step_params.w_trunk_upright_after_step,
-                               trunk_yaw_kd_per_s=step_params.trunk_yaw_kd_per_s)
-                # the CoM height law pulls back up towards the standing height (out of the
-                # lunge), as far as the stance width lets it (step.rise_fraction)
-                z_ref = c_now[2] + step_params.rise_fraction * max(0.0, com0[2] - c_now[2])
-                ctx = Context(q_ref=q_ref, com_ref_m=np.array([s_ref[0], s_ref[1], z_ref]), dt_s=dt, params=post)
-                planted = PlantedPhase(rig, fc, post, solver, new_feet, ctx, support=lambda _q, _h=hull: _h)
-                ctx.qdd_prev = runner.ctx.qdd_prev
-                mode = "planted"
-                outcome = "stepped"
-                events.append({"kind": "handback", "time_s": t1, "support_area_m2": round(_area(hull), 5),
-                               "stance_roll_deg": round(math.degrees(runner.roll if runner.rolling else 0.0), 2)})
-        k += adv
-        if k % sub == 0:
-            frame = k // sub
-            Q.append(q.copy())
-            modes.append(mode)
-            com_path.append(pin.centerOfMass(model, data, q).copy())
-            zmp_path.append(np.asarray(last_zmp, dtype=float).copy())
-            if progress is not None:
-                progress(frame / (n_frames - 1))
-    if runner is not None and mode != "planted" and outcome != "fell":
-        outcome = "stepping"  # the clip ended before the step was over
-    wall = time.perf_counter() - t_wall
-    Qa = np.array(Q)
-    clip = Clip(rig=rig, fps=clip_cfg.fps, q=Qa, mode=modes, events=events, push=push,
-                com_m=np.array(com_path), zmp_m=np.array(zmp_path), name=preset.name)
-    metrics = clip_metrics(rig, Qa, clip_cfg.fps, com0, feet, margins)
-    if step_margins:
-        metrics["step_zmp_margin_min_m"] = float(np.nanmin(step_margins))
-    st_ = np.array(solve_times) if solve_times else np.zeros(1)
-    solver_info = {"name": solver, "steps": len(solve_times), "median_solve_ms": float(np.median(st_) * 1e3),
-                   "p95_solve_ms": float(np.percentile(st_, 95) * 1e3), "wall_s": wall,
-                   "sim_dt_s": dt, "qp": planted.qp.describe()}
-    settings = {"preset": preset.resolved_dict(push), "rig": {"name": rig.name, "height_m": rig.height_m,
-                                                                "mass_kg": rig.mass_kg},
-                "pose": pose_name, "solver": solver, "clip": {"duration_s": clip_cfg.duration_s, "fps": clip_cfg.fps,
-                                                              "sim_hz": clip_cfg.sim_hz,
-                                                              "planted_hz": clip_cfg.planted_hz},
-                "stepping": do_step}
-    return GenerateResult(clip=clip, outcome=outcome, switch_time_s=switch_t, switch_frame=switch_f,
-                          switch_reason=reason, metrics=metrics, solver=solver_info, events=events,
-                          settings=settings, steps=steps, fall_time_s=fall_t, fall_reason=fall_reason)
+    def hand_back(self, s: State) -> None:
+        """Back to planted balance on the new stance: both soles where they are now (a foot
+        still a few mm up or a degree off level comes down flat onto the floor about its low
+        edge, contact.heel_down, as at a walk's takeover)."""
+        import pinocchio as pin
+
+        from .balance.qp import capture_point
+        from .contact import heel_down, nearest_inside
+
+        rig, sp, params, plan, runner = self.rig, self.step_params, self.params, self.plan, self.runner
+        q, v, t1 = s.q, s.v, s.t
+        new_feet = [heel_down(rig, r, t1) for r in
+                    settled_on_the_floor(rig, self.fc.foot_refs(q, [plan.stance, plan.swing]), sp.flat_roll_rad)]
+        q_ref = q.copy()
+        up = _upper_q_indices(rig)
+        q_ref[up] = self.start.q_rest[up]
+        pin.centerOfMass(self.model, self.data, q, v)
+        c_now, cv_now = np.array(self.data.com[0]), np.array(self.data.vcom[0])
+        hull = runner.support(q, True)
+        # the CoM comes to rest over its capture point, kept well inside the new support
+        s_ref = nearest_inside(hull, capture_point(c_now, cv_now), sp.rest_inset_m)
+        post = after_step_params(params, sp)
+        # the CoM height law pulls back up towards the standing height (out of the
+        # lunge), as far as the stance width lets it (step.rise_fraction)
+        z_ref = c_now[2] + sp.rise_fraction * max(0.0, self.com0[2] - c_now[2])
+        ctx = Context(q_ref=q_ref, com_ref_m=np.array([s_ref[0], s_ref[1], z_ref]), dt_s=self.dt, params=post)
+        self.planted = PlantedQP(rig, self.fc, post, self.solver, new_feet, ctx, support=lambda _q, _h=hull: _h)
+        ctx.qdd_prev = runner.ctx.qdd_prev
+        self.phase = Planted(self, self.planted, after_step=True)
+        self.outcome = "stepped"
+        self.events.append(Event.of(EventKind.HANDBACK, t1, support_area_m2=round(_area(hull), 5),
+                                    stance_roll_deg=round(math.degrees(runner.roll if runner.rolling else 0.0), 2)))
+
+    # ----------------------------------------------------------------- the result
+
+    def result(self, state: State, Q, modes, com_path, zmp_path, wall_s: float) -> GenerateResult:
+        """The clip, metrics, solver figures and settings of the run."""
+        cfg, push = self.clip_cfg, self.push
+        Qa = np.array(Q)
+        clip = Clip(rig=self.rig, fps=cfg.fps, q=Qa, mode=modes, events=[e.as_dict() for e in self.events],
+                    push=push, com_m=np.array(com_path), zmp_m=np.array(zmp_path), name=self.preset.name)
+        metrics = clip_metrics(self.rig, Qa, cfg.fps, self.com0, self.feet, self.margins)
+        if self.step_margins:
+            metrics.step_zmp_margin_min_m = float(np.nanmin(self.step_margins))
+        st_ = np.array(self.solve_times) if self.solve_times else np.zeros(1)
+        solver_info = {"name": self.solver, "steps": len(self.solve_times),
+                       "median_solve_ms": float(np.median(st_) * 1e3),
+                       "p95_solve_ms": float(np.percentile(st_, 95) * 1e3), "wall_s": wall_s,
+                       "sim_dt_s": self.dt, "qp": self.planted.qp.describe()}
+        settings = {"preset": self.preset.resolved_dict(push),
+                    "rig": {"name": self.rig.name, "height_m": self.rig.height_m, "mass_kg": self.rig.mass_kg},
+                    "pose": self.start.pose_name, "solver": self.solver,
+                    "clip": {"duration_s": cfg.duration_s, "fps": cfg.fps, "sim_hz": cfg.sim_hz,
+                             "planted_hz": cfg.planted_hz},
+                    "stepping": self.do_step}
+        sw = self.switch or (None, None, None)
+        return GenerateResult(clip=clip, outcome=self.outcome, switch_time_s=sw[0], switch_frame=sw[1],
+                              switch_reason=sw[2], metrics=metrics, solver=solver_info, events=self.events,
+                              settings=settings, steps=self.steps, fall_time_s=self.fall_t,
+                              fall_reason=self.fall_reason, final_state=state,
+                              fall_direction=fall_direction(self.rig, state) if self.outcome == "fell" else None)
 
 
-# generate takes exactly generate_once's arguments (help() and batch.generator_takes_clip read them)
-generate.__signature__ = inspect.signature(generate_once).replace(return_annotation="GenerateResult")
+def step_record(plan) -> StepRecord:
+    """The report's record of a planned step (before it lifts off)."""
+    return StepRecord(foot=plan.swing, rule=plan.rule, candidates=plan.tried,
+                      pivot_m=[round(float(x), 4) for x in plan.pivot_m],
+                      planned_landing_m=None if plan.landing_m is None else [round(float(x), 4) for x in plan.landing_m],
+                      leg_fraction=round(plan.leg_fraction, 3), landing_rule=plan.landing_rule,
+                      tolerance_note=plan.tolerance_note)
+
+
+def after_step_params(params, sp):
+    """Planted balance's parameters on a stepped stance. Eq. 9's knee/ankle symmetry
+    assumes side-by-side feet: not on a stepped stance. The capture point may still be out
+    (the step's slack): the QP, not the pendulum's bound, decides from here (a fall if it
+    finds no solution). The CoM may stay as low as the lunge left it; the feet are held
+    with the step's contact gains; the trunk's uprightness and yaw damping are the step's."""
+    return replace(params, symmetry=False, require_capture_point_in_support=False,
+                   max_com_drop_m=max(params.max_com_drop_m, sp.lunge_max_com_drop_m),
+                   foot_kp_per_s2=sp.foot_kp_per_s2, foot_kd_per_s=sp.foot_kd_per_s,
+                   foot_kd_vertical_per_s=sp.foot_kd_vertical_per_s,
+                   w_trunk_upright=sp.w_trunk_upright_after_step,
+                   trunk_yaw_kd_per_s=sp.trunk_yaw_kd_per_s)
 
 
 def settled_on_the_floor(rig, refs, flat_roll_rad: float):
@@ -568,21 +541,12 @@ def settled_on_the_floor(rig, refs, flat_roll_rad: float):
     4 mm slide); a foot tilted 0.4 deg (more than ``flat_roll_rad``, less than an edge)
     was still held 4.7 mm up for 2.7 s (CMU 16_15 pushed from the front after heel
     strike, 30 Ns)."""
-    from .stepping.planner import level_on_the_floor, on_an_edge, sole_tilt
+    from .contact import level_on_the_floor, on_an_edge, sole_tilt
 
     for r in refs:
         if sole_tilt(r.oMref) < flat_roll_rad or not on_an_edge(rig, r.name, r.oMref):
             r.oMref = level_on_the_floor(r.oMref)
     return refs
-
-
-def foot_side(foot: str) -> str:
-    """``left`` or ``right`` for a foot segment's name (the step parameters' ``foot``)."""
-    return "left" if foot.lower().startswith("left") else "right"
-
-
-def _steps_word(n: int) -> str:
-    return "one step" if n == 1 else f"{n} steps"
 
 
 def _upper_q_indices(rig) -> np.ndarray:
@@ -596,15 +560,15 @@ def _area(poly: np.ndarray) -> float:
     return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
-def _touchdown_figures(rig, q: np.ndarray, v: np.ndarray, plan) -> dict:
+def touchdown_figures(rig, q: np.ndarray, v: np.ndarray, plan, flight) -> dict:
     """The step's figures measured on the body at touchdown: the landing point (the
     landed sole's origin), the tilt theta_c (stance leg -> CoM) and the leg opening
     alpha_c (CoM -> landing point), both in the vertical plane the body falls in (as the
-    planner's rule: :func:`~animtool.stepping.planner.landing_point`), their ratio."""
+    planner's rule: :func:`~animtool.stepping.plan.landing_point`), their ratio."""
     import pinocchio as pin
 
     from .stepping.ipm import tilt_direction
-    from .stepping.planner import fall_plane_tilt
+    from .stepping.plan import fall_plane_tilt
 
     data = rig.model.createData()
     c = pin.centerOfMass(rig.model, data, q, v)
@@ -616,8 +580,7 @@ def _touchdown_figures(rig, q: np.ndarray, v: np.ndarray, plan) -> dict:
     theta = fall_plane_tilt(c, plan.tilt_pivot_m, u)
     alpha = -fall_plane_tilt(c, land, u)
     # the capture point's distance inside the landed sole (negative: outside it)
-    from .balance.frame import convex_hull_ccw, polygon_edges, signed_distance_inside
-    from .stepping.planner import sole_points_world
+    from .contact import convex_hull_ccw, polygon_edges, signed_distance_inside
 
     sole = convex_hull_ccw(sole_points_world(rig, plan.swing, data.oMf[rig.sole_frame(plan.swing)])[:, :2])
     xi = c[:2] + vc[:2] / math.sqrt(9.81 / max(float(c[2]), 0.1))
@@ -625,10 +588,10 @@ def _touchdown_figures(rig, q: np.ndarray, v: np.ndarray, plan) -> dict:
             "capture_point_in_sole_m": round(float(signed_distance_inside(polygon_edges(sole), xi)), 4),
             "leg_ratio": round(alpha / theta, 4) if theta > 1e-9 else None,
             "theta_c_deg": round(math.degrees(theta), 3), "alpha_c_deg": round(math.degrees(alpha), 3),
-            "planned_leg_ratio": round(plan.alpha_c_rad / plan.theta_c_rad, 4) if plan.theta_c_rad > 0 else None}
+            "planned_leg_ratio": round(flight.alpha_c_rad / flight.theta_c_rad, 4) if flight.theta_c_rad > 0 else None}
 
 
-def clip_metrics(rig, Q: np.ndarray, fps: float, com0: np.ndarray, feet, margins: list[float]) -> dict:
+def clip_metrics(rig, Q: np.ndarray, fps: float, com0: np.ndarray, feet, margins: list[float]) -> Metrics:
     """Summary figures of a clip, from its frames (positions) and the QPs' ZMP.
 
     ``foot_slide_max_m``: the largest horizontal drift of any sole point while it stays
@@ -665,11 +628,11 @@ def clip_metrics(rig, Q: np.ndarray, fps: float, com0: np.ndarray, feet, margins
         v_end = (com[-1] - com[-3]) * fps / 2.0
     else:
         v_end = np.zeros(3)
-    return {
-        "zmp_margin_min_m": float(min(margins)) if margins else math.nan,
-        "com_drop_max_m": float(max(0.0, com0[2] - com[:, 2].min())),
-        "com_horizontal_excursion_max_m": float(np.max(np.linalg.norm(com[:, :2] - com0[:2], axis=1))),
-        "foot_slide_max_m": slide,
-        "final_com_speed_mps": float(np.linalg.norm(v_end)),
-        "final_com_offset_m": float(np.linalg.norm(com[-1, :2] - com0[:2])),
-    }
+    return Metrics(
+        zmp_margin_min_m=float(min(margins)) if margins else math.nan,
+        com_drop_max_m=float(max(0.0, com0[2] - com[:, 2].min())),
+        com_horizontal_excursion_max_m=float(np.max(np.linalg.norm(com[:, :2] - com0[:2], axis=1))),
+        foot_slide_max_m=slide,
+        final_com_speed_mps=float(np.linalg.norm(v_end)),
+        final_com_offset_m=float(np.linalg.norm(com[-1, :2] - com0[:2])),
+    )

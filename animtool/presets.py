@@ -46,10 +46,10 @@ class ClipSettings:
     """Rate of mode 1's QP [1/s], rounded to a whole number of simulation steps per
     planted step dividing the frame (120: every 2nd of 240 Hz), a speed option.
     Measured against 240 Hz: at 120 Hz the 30 Ns clip's CoM path is within 1.0 mm and
-    the check as clean, 2 x faster, but the limits move (session 3, ``animtool threshold
-    --set clip.planted_hz=120``: 40.5 Ns behind / 27.3 Ns front, from 41.1 / 28.3) and in
-    session 2 the A_theta study's spread of limits grew from 0.9 to 2.2 Ns; at 60 Hz (4 x
-    faster, CoM within 1.8 mm) the front limit falls to 25.8 Ns (session 2: 27.3 Ns):
+    the check as clean, 2 x faster, but the limits move (``animtool threshold
+    --set clip.planted_hz=120``: 40.5 Ns behind / 27.3 Ns front, from 41.1 / 28.3) and
+    the A_theta study's spread of limits grew from 0.9 to 2.2 Ns; at 60 Hz (4 x
+    faster, CoM within 1.8 mm) the front limit falls to 25.8 Ns (27.3 Ns on an earlier generator):
     the integrator's damping lets the CoM drift back over the heel 1.5 s after a 27.5 Ns
     push. So the default stays at the simulation rate. From the
     switch on (the step, and mode 1 after it, with the body still moving fast) the

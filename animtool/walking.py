@@ -16,8 +16,8 @@ Strategy
        one about to swing; the leading foot steps if only its step can stop the body);
        with one foot down the foot in the air steps at once (mode 2), its landing point
        from the pendulum. A held foot supports only where it is on the floor
-       (:func:`animtool.balance.frame.supporting_part`): a leading foot on its heel
-       comes down flat about its heel (:func:`animtool.stepping.planner.heel_down`), a
+       (:func:`animtool.contact.supporting_part`): a leading foot on its heel
+       comes down flat about its heel (:func:`animtool.contact.heel_down`), a
        trailing foot on its toe supports along its toe.
     4. Push directions (``from: behind`` ...) are relative to the walker's heading at the
        takeover (the pelvis's yaw), so "behind" pushes along the walk.
@@ -34,13 +34,14 @@ Units: SI, world frame (x forward of the rig's rest pose, z up); times in the cl
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from .errors import InputError
 from .presets import Preset, resolve_push
+from .start import Start
 
 GAIT_MOMENTS = ("after_heel_strike", "mid_stance", "before_toe_off")
 
@@ -90,7 +91,7 @@ def feet_down_at(rig, q: np.ndarray, down: list[str]) -> list[str]:
     rig's foot order."""
     import pinocchio as pin
 
-    from .stepping.planner import sole_points_world
+    from .contact import sole_points_world
 
     d = rig.model.createData()
     pin.framesForwardKinematics(rig.model, d, q)
@@ -129,14 +130,46 @@ def contact_consistent_velocity(rig, q: np.ndarray, v: np.ndarray, feet: list[st
     return v
 
 
-def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, solver: str | None = None,
-                       duration_s: float | None = None, progress=None, source: str = ""):
-    """Push the retargeted ``walk`` at ``at_s`` (default: the preset's ``push.start_s``) and
-    generate the reaction; returns a :class:`~animtool.generate.GenerateResult` whose clip
-    is the walk up to the push and the generated reaction after it, with a ``walk``
-    section in its report."""
-    from .clip import Clip
-    from .generate import foot_side, generate_once, run_strategies
+@dataclass(frozen=True)
+class WalkLeadIn:
+    """The walk before the takeover: its frames go before the reaction's in the clip, and
+    the report gains a ``walk`` section (:func:`walk_figures`)."""
+
+    walk: object
+    takeover_frame: int
+    t_at_s: float
+    feet_down: tuple[str, ...]
+    yaw_rad: float
+    source: str
+
+    def finish(self, rig, res) -> None:
+        """Put the walk's frames (mode ``walking``) before the reaction's in ``res.clip``
+        and add the report's ``walk`` section."""
+        import pinocchio as pin
+
+        from .clip import Clip
+
+        walk, i, g = self.walk, self.takeover_frame, res.clip
+        d = rig.model.createData()
+        com_walk = np.array([pin.centerOfMass(rig.model, d, q) for q in walk.q[:i]]).reshape(-1, 3)
+        zmp_walk = np.full((i, 3), np.nan)
+        walk_events = [{"time_s": e.time_s, "kind": e.kind, "foot": e.foot, "frame": e.frame}
+                       for e in walk.events if e.time_s < self.t_at_s]
+        res.clip = Clip(rig=rig, fps=g.fps, q=np.vstack([walk.q[:i], g.q]), mode=["walking"] * i + list(g.mode),
+                        events=walk_events + list(g.events), push=g.push,
+                        com_m=np.vstack([com_walk, g.com_m]) if g.com_m is not None else None,
+                        zmp_m=np.vstack([zmp_walk, g.zmp_m]) if g.zmp_m is not None else None, name=g.name)
+        res.walk = walk_figures(rig, walk, res, self.t_at_s, list(self.feet_down), self.yaw_rad, self.source)
+
+
+def walk_start(rig, preset: Preset, walk, *, at_s: float | None = None, duration_s: float | None = None,
+               source: str = "") -> Start:
+    """The :class:`~animtool.start.Start` of a push during the retargeted ``walk`` at ``at_s``
+    (default: the preset's ``push.start_s``): the walk's frame nearest it, its velocity made
+    consistent with the feet down, the push turned to the walker's heading, the standing
+    pose as the rest pose, the trailing foot preferred in double support, and the walk as
+    the clip's lead-in. ``duration_s``: the whole clip's length (default: the walk up to
+    the push plus the preset's clip length)."""
     from .poses import resolve_pose_arg
 
     fps = float(walk.fps)
@@ -147,12 +180,11 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
     i = walk.frame_at(at)
     t_at = i / fps
     q0 = walk.q[i].copy()
-    v0 = walk.v[i].copy()
     down = feet_down_at(rig, q0, [f for j, f in enumerate(walk.feet) if walk.contacts[i, j]])
     if not down:
         raise InputError(f"at {t_at:.3f} s neither foot is on the floor in the walk (a flight phase); "
                          "push at another time (--at)", path=source)
-    v0 = contact_consistent_velocity(rig, q0, v0, down)
+    v0 = contact_consistent_velocity(rig, q0, walk.v[i].copy(), down)
     yaw = heading_yaw(rig, q0)
     push = resolve_push(preset, rig, q0, start_s=t_at)
     push = replace(push, force_vector_N=_rotz(yaw, push.force_vector_N))
@@ -160,67 +192,48 @@ def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, 
     total = float(duration_s) if duration_s is not None else t_at + float(preset.clip.duration_s)
     if total <= t_at + 2.0 / fps:
         raise InputError(f"the clip ({total:g} s) must last beyond the push at {t_at:.3f} s", path=source)
-    clip_cfg = replace(preset.clip, fps=fps)
-    prefer = None
-    if len(down) > 1:
-        # double support: the trailing foot (behind along the heading) is the one about to
-        # swing; it is planned first (the other steps if only its step can stop the body)
-        import pinocchio as pin
+    return Start(t_s=t_at, q=q0, v=v0, push=push, q_rest=resolve_pose_arg(rig, "standing"), feet_down=tuple(down),
+                 prefer_foot=trailing_foot(rig, q0, down, yaw), first_swing_s=time_to_heel_strike(rig, walk, t_at, down),
+                 in_motion=True, pose_name=f"walk:{Path(source).name}@{t_at:.3f}s", fps=fps,
+                 duration_s=total - t_at,
+                 lead_in=WalkLeadIn(walk=walk, takeover_frame=i, t_at_s=t_at, feet_down=tuple(down), yaw_rad=yaw,
+                                    source=source))
 
-        d = rig.model.createData()
-        pin.framesForwardKinematics(rig.model, d, q0)
-        u = np.array([math.cos(yaw), math.sin(yaw)])
-        prefer = min(down, key=lambda f: float(d.oMf[rig.sole_frame(f)].translation[:2] @ u))
-    standing = resolve_pose_arg(rig, "standing")
 
-    def run_one(step):
-        # a walker's next step is under way: no reaction time before it (step.reaction_time_s
-        # is for a body standing still)
-        sp = replace(step, reaction_time_s=0.0)
-        if step.first_foot != "rules":
-            if prefer is not None and step.foot == "auto":
-                first = prefer if step.first_foot == "trailing" else next(f for f in down if f != prefer)
-                sp = replace(sp, foot=foot_side(first))
-            elif step is not preset.step:
-                return None  # single support (the foot in the air steps) or a fixed foot: not tried
-        pre = replace(preset, clip=clip_cfg, step=sp)
-        return generate_once(rig, pre, q0, solver=solver, duration_s=total - t_at, fps=fps, progress=progress,
-                             pose_name=f"walk:{Path(source).name}@{t_at:.3f}s", v_start=v0, t0_s=t_at,
-                             feet_down=down, q_rest=standing, push=push,
-                             prefer_foot=prefer if sp.foot == "auto" else None,
-                             first_swing_s=late_swing_time(rig, walk, t_at, down, sp))
-
-    res = run_strategies(preset, run_one)
-    g = res.clip
+def trailing_foot(rig, q: np.ndarray, down: list[str], yaw: float) -> str | None:
+    """In double support the trailing foot (behind along the heading ``yaw``) is the one
+    about to swing: it is planned first (the other steps if only its step can stop the
+    body). None in single support."""
+    if len(down) < 2:
+        return None
     import pinocchio as pin
 
     d = rig.model.createData()
-    com_walk = np.array([pin.centerOfMass(rig.model, d, q) for q in walk.q[:i]]).reshape(-1, 3)
-    zmp_walk = np.full((i, 3), np.nan)
-    walk_events = [{"time_s": e.time_s, "kind": e.kind, "foot": e.foot, "frame": e.frame}
-                   for e in walk.events if e.time_s < t_at]
-    clip = Clip(rig=rig, fps=fps, q=np.vstack([walk.q[:i], g.q]), mode=["walking"] * i + list(g.mode),
-                events=walk_events + list(g.events), push=push,
-                com_m=np.vstack([com_walk, g.com_m]) if g.com_m is not None else None,
-                zmp_m=np.vstack([zmp_walk, g.zmp_m]) if g.zmp_m is not None else None, name=g.name)
-    res.clip = clip
-    res.walk = walk_figures(rig, walk, res, t_at, down, yaw, source)
-    return res
+    pin.framesForwardKinematics(rig.model, d, q)
+    u = np.array([math.cos(yaw), math.sin(yaw)])
+    return min(down, key=lambda f: float(d.oMf[rig.sole_frame(f)].translation[:2] @ u))
 
 
-def late_swing_time(rig, walk, t_at: float, down: list[str], step) -> float | None:
-    """The first step's swing time [s] for a takeover late in a swing
-    (``StepParams.late_swing_s``, ``min_swing_s``): the time to the foot in the air's own
-    heel strike in the walk, at least ``min_swing_s`` and at most ``t_step_s`` (a late
-    swing is never longer than a full one); None (``t_step_s``) in double support, when
-    the heel strike is further off or the walk has none left."""
-    if len(down) != 1 or step.late_swing_s <= 0.0:
+def time_to_heel_strike(rig, walk, t_at: float, down: list[str]) -> float | None:
+    """In single support, the time [s] from ``t_at`` to the foot in the air's own next heel
+    strike in the walk (None: double support, or no heel strike left)."""
+    if len(down) != 1:
         return None
     air = next((f.name for f in rig.feet if f.name not in down), None)
     hs = [e.time_s for e in walk.events if e.kind == "heel_strike" and e.foot == air and e.time_s > t_at]
-    if not hs or hs[0] - t_at >= step.late_swing_s:
-        return None
-    return min(max(hs[0] - t_at, step.min_swing_s), step.t_step_s)
+    return hs[0] - t_at if hs else None
+
+
+def generate_from_walk(rig, preset: Preset, walk, *, at_s: float | None = None, solver: str | None = None,
+                       duration_s: float | None = None, progress=None, source: str = ""):
+    """Push the retargeted ``walk`` at ``at_s`` and generate the reaction
+    (:func:`walk_start`, then :func:`animtool.generate.generate`); the result's clip is the
+    walk up to the push and the generated reaction after it, with a ``walk`` section in
+    its report."""
+    from .generate import generate
+
+    start = walk_start(rig, preset, walk, at_s=at_s, duration_s=duration_s, source=source)
+    return generate(rig, preset, start, solver=solver, progress=progress)
 
 
 def walk_figures(rig, walk, res, t_at: float, down: list[str], yaw: float, source: str) -> dict:

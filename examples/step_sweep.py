@@ -12,7 +12,7 @@ arm elevation, fig. 15's planted reaction) and after touchdown (the trunk's larg
 flexion and when, the trunk and the arms at the end). Writes ``step_sweep.json`` and
 prints both tables. The preset lists the walk preset's strategies: a reaction that falls is
 generated again with each (a fall here is four reactions). About 4 minutes with ``--jobs 1``
-(session 17: 4.3 min alone, 10 min beside other work).
+(4.3 min alone, 10 min beside other work).
 """
 
 from __future__ import annotations

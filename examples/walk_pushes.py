@@ -14,7 +14,7 @@ fails the audit in the others, then the
 README's fig. 16 figures for the shipped preset on CMU 16_15 (step lengths, the opposite
 arm, the second step, the audit after the push), and draws the table as ``walk_pushes.png``
 (one cell per push, coloured by the outcome, a star where one of the preset's strategies
-stopped the body; needs ``animtool[plots]``). About 30 minutes on 2 cores (174 reactions in session 18,
+stopped the body; needs ``animtool[plots]``). About 30 minutes on 2 cores (174 reactions;
 the two halves ``--from behind,front`` and ``--from left,right`` side by side with ``--jobs 1``
 14 and 26 minutes: a push that falls is generated again with each strategy;
 ``--set strategies=[]``: 72 reactions, about 7 minutes).
@@ -82,12 +82,12 @@ def _run(job) -> dict:
 
     import pinocchio as pin
 
-    from animtool.stepping.planner import sole_tilt
+    from animtool.contact import sole_tilt
 
     d = rig.model.createData()
     pin.framesForwardKinematics(rig.model, d, res.clip.q[-1])
     # the most tilted foot in the last frame [deg], and the edge it stands on (toe or heel)
-    from animtool.stepping.planner import low_edge_ahead
+    from animtool.contact import low_edge_ahead
 
     tilt, foot = max((math.degrees(sole_tilt(d.oMf[rig.sole_frame(f)])), f.name) for f in rig.feet)
     on = "toe" if low_edge_ahead(rig, foot, d.oMf[rig.sole_frame(foot)]) else "heel"

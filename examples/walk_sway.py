@@ -12,7 +12,7 @@ single-support frames, how far the linear-pendulum ZMP (``c - z c'' / (g + z''``
 beside the stance sole (0 inside it; median and p90). Without the lock the ZMP stays at
 or under the stance sole (the source moves like a person); with it the root takes the
 source's foot skate (a few cm sideways per stance) and the sideways accelerations that
-adds put the ZMP a median 5-11 cm beside the sole (30 fps, session 14): the walker a push
+adds put the ZMP a median 5-11 cm beside the sole (30 fps): the walker a push
 starts from sways 1.7-2.5 times as fast as its source (speed p95).
 
 The data used in this project was obtained from mocap.cs.cmu.edu. The database was

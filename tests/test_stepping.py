@@ -186,7 +186,7 @@ def test_swing_spline_taken_over_in_the_air_keeps_the_foot_velocity():
 
 
 def test_capture_landing_puts_the_sole_centre_on_the_capture_point(rig):
-    from animtool.stepping.planner import capture_landing, plan_landing
+    from animtool.stepping.plan import capture_landing, plan_landing
 
     yaw = 0.3
     R = pin.exp3(np.array([0.0, 0.0, yaw]))
@@ -198,7 +198,8 @@ def test_capture_landing_puts_the_sole_centre_on_the_capture_point(rig):
     assert np.allclose(centre[:2], xi, atol=1e-12) and land[2] == 0.0
     # next to the stance foot it is moved sideways off it (to the swing foot's side)
     from animtool.balance.frame import convex_hull_ccw
-    from animtool.stepping.planner import _polygons_overlap, sole_points_world
+    from animtool.contact import sole_points_world
+    from animtool.stepping.plan import _polygons_overlap
 
     hull = convex_hull_ccw(sole_points_world(rig, "RightFoot", pin.SE3(R, land))[:, :2])  # a stance foot right there
     moved, _, _ = plan_landing(rig, "capture", "LeftFoot", R, c, v, np.zeros(3), 1.2, side_m=R[:, 1] * 0.1,
@@ -226,7 +227,7 @@ def test_nearest_inside_is_the_nearest_point_of_the_shrunk_polygon():
     """Where the CoM comes to rest after a step: the point of the support shrunk by the
     inset nearest to the capture point, against a grid search, also from beyond a corner
     (where cyclic projections stop at a point that is inside but not the nearest)."""
-    from animtool.stepping.planner import nearest_inside
+    from animtool.contact import nearest_inside
 
     hull = np.array([[0.0, 0.0], [0.40, 0.0], [0.45, 0.30], [0.05, 0.35]])
     for p in ([0.6, -0.2], [0.2, 0.15], [-0.3, 0.5], [0.2, -0.4]):
@@ -241,7 +242,7 @@ def test_nearest_inside_a_stance_narrower_than_the_inset_stays_across_from_the_p
     not along it to where it is widest (the body bent over reaching 30 cm along a stance
     like this one for that point)."""
     from animtool.balance.frame import convex_hull_ccw, polygon_edges, signed_distance_inside
-    from animtool.stepping.planner import nearest_inside
+    from animtool.contact import nearest_inside
 
     sole = np.array([[-0.125, -0.05], [0.125, -0.05], [0.125, 0.05], [-0.125, 0.05]])
     hull = convex_hull_ccw(np.vstack([sole + [-0.5, -0.015], sole + [0.5, 0.015]]))
@@ -255,9 +256,10 @@ def test_nearest_inside_a_stance_narrower_than_the_inset_stays_across_from_the_p
 def test_capture_landing_keeps_each_foot_on_its_own_side(rig):
     """A right foot that finds itself to the left of the CoM (after a first step across
     the stance foot) still lands on its own side, the right of the stance foot: the side
-    is the foot's, not where it happens to be (``planner.own_side``)."""
+    is the foot's, not where it happens to be (``plan.own_side``)."""
     from animtool.balance.frame import convex_hull_ccw
-    from animtool.stepping.planner import STEP_WIDTH_MIN_M, own_side, plan_landing, sole_points_world
+    from animtool.contact import sole_points_world
+    from animtool.stepping.plan import STEP_WIDTH_MIN_M, own_side, plan_landing
 
     R = pin.exp3(np.array([0.0, 0.0, 0.2]))
     left = R[:, 1]
@@ -295,7 +297,7 @@ def test_a_sole_landing_fast_settles_onto_the_floor_instead_of_through_it():
     80, integrated as the runner does at 1/240 s). Touching down 3.3 mm up at 0.5 m/s
     (CMU 07_03 mid-stance pushed from the front, 120 Ns) that PD pulls it 1.8 mm through
     the floor (2.1 mm in that clip, past the audit's 2 mm depth limit); tracking
-    :class:`~animtool.balance.frame.FootSettle` (the reference coming down from the
+    :class:`~animtool.contact.FootSettle` (the reference coming down from the
     touchdown height at the touchdown speed) it comes to rest on the floor without going
     under it. A slow landing (0.1 m/s) needs no settle: the PD alone stops
     it above the floor."""
@@ -337,8 +339,8 @@ def test_a_sole_landing_fast_settles_onto_the_floor_instead_of_through_it():
 def test_a_sole_pressed_onto_its_hover_settles_instead_of_bouncing():
     """A swing sole point the QP presses down as hard as the floor rows allow, integrated
     as the runner does (1/240 s), arriving at its 5.5 mm hover at 0.46 m/s (CMU 05_01
-    before toe-off, 120 Ns from the front, session 18): by the braking law alone
-    (``step.swing_floor_approach_s=0``, up to session 19) it meets the hover still moving
+    before toe-off, 120 Ns from the front): by the braking law alone
+    (``step.swing_floor_approach_s=0``) it meets the hover still moving
     and the position row sends it back up as fast (the sole rose to 1 cm and was loaded in
     the air); with the default approach cap it settles onto the hover within a few steps
     without ever moving up, and so it does for a longer cap (slower)."""
@@ -523,12 +525,12 @@ def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
     """30 Ns from the front is within people's stepping range (table 3: 36.7 Ns stepped):
     two steps back stop it with the step settings alone, still by 3 s, and the clip passes
     the 30 fps check. On the braking law alone at the joint limits and at the swing's floor
-    rows (``balance.joint_limit_approach_s=0``, ``step.swing_floor_approach_s=0``,
-    sessions 12-16) the swings' joints (the hip at its extension limit, the spine, head and
+    rows (``balance.joint_limit_approach_s=0``, ``step.swing_floor_approach_s=0``)
+    the swings' joints (the hip at its extension limit, the spine, head and
     shoulders) bounced on their range limits, the step's vertical ground force flipping
     between 0.2 and 2 body weights from one 240 Hz step to the next: still moving at 3 s
-    (3.1 cm/s), `check` failing on one frame (the ZMP 8.7 mm out). Since session 21's
-    landing settle (``balance.frame.FootSettle``) that control ends at 2.0 cm/s, eight
+    (3.1 cm/s), `check` failing on one frame (the ZMP 8.7 mm out). With the
+    landing settle (``contact.FootSettle``) that control ends at 2.0 cm/s, eight
     times the shipped reaction's 0.25, its worst frame 6.1 mm out at 0.56 body weight
     (within the check's 5 mm at body weight, judged as a moment); either cap alone brings
     it to 1.3-1.5 cm/s."""
@@ -537,6 +539,7 @@ def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
     from animtool.presets import load_preset
 
     r = generate(rig, load_preset("push-front-30Ns"), standing)
+    # settled with the step settings alone: no strategy is tried (run_strategies' rule)
     assert r.strategy["used"] == "step" and len(r.strategy["tried"]) == 1
     assert r.outcome == "stepped" and r.metrics["final_com_speed_mps"] < 0.02
     assert len(r.steps) == 2 and all(s["landing_position_m"][0] < -0.1 for s in r.steps)  # back
@@ -544,6 +547,9 @@ def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
     assert a.clean, a.violations
     r0 = generate(rig, load_preset("push-front-30Ns", ["strategies=[]", "balance.joint_limit_approach_s=0",
                                                        "step.swing_floor_approach_s=0"]), standing)
+    # joints bouncing on their range limits keep feeding the body motion the QP must take
+    # out again: the control ends several times faster (measured 8 times; half of that
+    # leaves room for solver-level differences, 1 mm/s the floor of a still body's figure)
     assert r0.metrics["final_com_speed_mps"] > 4.0 * max(r.metrics["final_com_speed_mps"], 0.001)
 
 
@@ -674,7 +680,7 @@ def test_a_foot_on_its_heel_comes_down_about_its_heel(rig):
     acceleration are the finite differences of its placement. A flat foot and a foot on
     its toe are left held as they are."""
     from animtool.balance.frame import FootRef
-    from animtool.stepping.planner import FOOT_DOWN_RATE_RAD_S, heel_down, sole_points_world, sole_tilt
+    from animtool.contact import FOOT_DOWN_RATE_RAD_S, heel_down, sole_points_world, sole_tilt
 
     fid = rig.sole_frame(rig.segment("LeftFoot"))
     R = pin.rpy.rpyToMatrix(math.radians(3.0), math.radians(-15.0), 0.4)
@@ -736,7 +742,7 @@ def test_a_foot_on_its_toe_rolls_about_its_toe_line(rig):
     floor at the toe, the axis runs across the foot, and a positive turn about it lifts
     the heel while the toe stays on the floor (a negative one would push the heel into
     it). A sole within 5 mm of level is flat, not on an edge."""
-    from animtool.stepping.planner import on_an_edge, sole_points_world, standing_edge
+    from animtool.contact import on_an_edge, sole_points_world, standing_edge
 
     R = pin.rpy.rpyToMatrix(0.0, math.radians(15.0), 0.4)
     M = pin.SE3(R, np.array([0.3, 0.1, 0.0]))

@@ -83,12 +83,12 @@ def _walk(fps: float):
 def test_a_foot_on_toes_tilted_sideways_rolls_about_its_ball_line(foot):
     """A stance taken over on its bent toes with the foot tilted sideways (CMU 07_03 after
     heel strike: 27 deg heel-up, its toe corners 0.5 mm under and 7.8 mm over the floor)
-    rolls about its ball line (:func:`~animtool.stepping.planner.standing_edge`): as the
+    rolls about its ball line (:func:`~animtool.contact.standing_edge`): as the
     heel rises a further 20 deg no toe point moves and the lowest stays on the floor.
-    About the horizontal axis through the line's middle at the floor (up to session 19)
+    About the horizontal axis through the line's middle at the floor instead
     the low corner swung along the floor by over a millimetre (`check`'s slide limit)."""
     from animtool.stepping.ik import StanceRef
-    from animtool.stepping.planner import ball_line, lateral_axis, on_its_toes, standing_edge
+    from animtool.contact import ball_line, lateral_axis, on_its_toes, standing_edge
 
     rig = load_rig()
     R = pin.utils.rpyToMatrix(math.radians(6.0), 0.0, 0.0) @ _pitched(foot, math.radians(27.0)).rotation

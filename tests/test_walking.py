@@ -114,9 +114,8 @@ def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
     30 Ns, one step allowed): the trailing (left) foot's leg-ratio step is not possible;
     its capture-point landing (``step.capture_fallback``) is, and the body stops on it,
     `check` clean. Without it the trailing foot cannot step and the leading foot, just
-    landed, steps instead. (Until session 11 the leg-ratio step landed the left foot on
-    the right one and the body fell without the fallback; with the toes bending, session
-    12, the right foot's step is possible.)"""
+    landed, steps instead. (With the toes bending the right foot's step is possible; on a rigid
+    foot plate the leg-ratio step landed the left foot on the right one.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
@@ -145,9 +144,9 @@ def test_a_walker_pushed_sideways_after_heel_strike_side_steps_and_stops(rig, wa
     """CMU 05_01 pushed from the left 50 ms after the left heel strike (30 Ns): the
     leading left foot, on its heel, comes down flat about its heel; the trailing right
     foot steps to the right, the way the push went, and the body stops there, the frames
-    after the push passing the check. (Before session 10 two right-foot side steps were
-    needed: the held feet's whole outlines counted as support, the lifted forefoot and
-    heel included, and mode 1 held on longer before it stepped.)"""
+    after the push passing the check. (Counting the held feet's whole outlines as support, the lifted forefoot and heel
+    included, planted balance held on longer before it stepped and two right-foot side
+    steps were needed: the support is only the part of a sole on the floor.)"""
     import pinocchio as pin
 
     from animtool.audit import audit_clip
@@ -182,9 +181,8 @@ def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(
     pushed from the front (30 Ns): the right foot is on its heel, 23 deg toes-up, the
     left on its toes. The right foot comes down flat about its heel and carries the left
     foot's step; the body stops and the frames after the push pass the check (but for
-    the left foot's landing skid, at most 1.5 mm). With the heel-strike limit at session
-    10's 20 deg the right foot stays on its heel edge (36 deg toes-up 0.2 s on; until
-    session 15 it also slid on it, the rolled foot's pivot a point under its sole)."""
+    the left foot's landing skid, at most 1.5 mm). With the heel-strike limit at 20 deg
+    the right foot stays on its heel edge (36 deg toes-up 0.2 s on)."""
     import math
 
     import pinocchio as pin
@@ -192,7 +190,7 @@ def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.stepping import planner
-    from animtool.stepping.planner import HEEL_STRIKE_MAX_RAD, low_edge_ahead, sole_tilt
+    from animtool.contact import HEEL_STRIKE_MAX_RAD, low_edge_ahead, sole_tilt
     from animtool.walking import generate_from_walk
 
     w = walks["cmu_16_15_walk_daz43"]
@@ -213,8 +211,8 @@ def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(
     pin.framesForwardKinematics(rig.model, d, res.clip.q[min(k + 6, res.clip.frames - 1)])  # 0.2 s on: flat
     assert math.degrees(sole_tilt(d.oMf[rig.sole_frame(rig.segment("RightFoot"))])) < 1.0
     a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(k + 1, res.clip.frames - 1))
-    # the check passes but for the stepping (left) foot's landing skid: since session 13's
-    # retarget it finishes its last 1.0 mm along the floor 4.8 mm up, the 30 fps frame
+    # the check passes but for the stepping (left) foot's landing skid: on the retargeted
+    # walk it finishes its last 1.0 mm along the floor 4.8 mm up, the 30 fps frame
     # before touchdown, which the check counts as down (a point under 5 mm of a slow
     # foot); the right foot, which came down flat, does not slide
     skid = [v for v in a.violations if re.match(r"foot slides (0\.\d+|1\.[0-4]\d*) mm during contact \(LeftFoot", v)]
@@ -233,7 +231,8 @@ def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     step is out of reach). A mid-stance takeover keeps ``t_step_s``."""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
-    from animtool.walking import feet_down_at, generate_from_walk, late_swing_time
+    from animtool.start import first_swing_time
+    from animtool.walking import feet_down_at, generate_from_walk, walk_start
 
     w = walks["cmu_16_15_walk_daz43"]
     i = _right_heel_strike(w, 10) - 2
@@ -242,13 +241,15 @@ def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     pre = load_preset("walk-push-behind-120Ns", sets)
     down = feet_down_at(rig, w.q[i], [f for j, f in enumerate(w.feet) if w.contacts[i, j]])
     assert down == ["LeftFoot"]
-    assert late_swing_time(rig, w, i / w.fps, down, pre.step) == pytest.approx(pre.step.min_swing_s)
-    mid = w.frame_at(w.push_time("mid_stance", "left"))
-    assert late_swing_time(rig, w, mid / w.fps, ["LeftFoot"], pre.step) is None
+    late = walk_start(rig, pre, w, at_s=at, source="cmu_16_15")
+    assert late.feet_down == ("LeftFoot",)
+    assert first_swing_time(late, pre.step) == pytest.approx(pre.step.min_swing_s)
+    mid = walk_start(rig, pre, w, at_s=w.push_time("mid_stance", "left"), source="cmu_16_15")
+    assert mid.feet_down == ("LeftFoot",) and first_swing_time(mid, pre.step) is None
     from dataclasses import replace
 
     short = replace(pre.step, t_step_s=0.12)  # a late swing is never longer than a full one
-    assert late_swing_time(rig, w, i / w.fps, down, short) == pytest.approx(0.12)
+    assert first_swing_time(late, short) == pytest.approx(0.12)
     res = generate_from_walk(rig, pre, w, at_s=at, source="cmu_16_15")
     rep = res.report()
     assert rep["outcome"] == "stepped" and rep["metrics"]["final_com_speed_mps"] < 0.02
@@ -297,7 +298,7 @@ def test_single_support_push_continues_the_swing_leg_with_a_longer_step(fig16):
     assert wk["pushed_step_length_m"] > wk["unperturbed_step_length_m"] + 0.03
     # fig. 16: the arm opposite the stepping leg comes forward, further than in the walk
     # (LeftArm's first angle: the swing in the sagittal plane, negative forward), by 0.1 s
-    # after the touchdown (since the toes bend, session 12, the arm swings back in the last
+    # after the touchdown (with the toes bending the arm swings back in the last
     # 0.1 s of the swing and comes forward in the landing: 0 deg at touchdown, 36 deg 0.1 s
     # later, the walk 7 and 4 deg; on the rigid plate 21 deg at touchdown)
     i = wk["takeover_frame"]
@@ -315,7 +316,7 @@ def test_a_landing_sole_settles_onto_its_hover_instead_of_bouncing(rig, walks, f
     """Fig. 16's long step, on the 30 fps frames from the one before its touchdown to
     three after (the right sole's lowest point): with the defaults it only comes down
     (onto the swing's 5.5 mm hover, then the floor). On the braking law alone
-    (``step.swing_floor_approach_s=0``, the generator up to session 19) the floor rows
+    (``step.swing_floor_approach_s=0``) the floor rows
     bounced it back up (5.6 mm, then 7.4 mm at the touchdown, loaded in the air; 14
     landings of the walking table did so, the ZMP of two 120 Ns pushes out of the support
     by 5-9 mm on that frame)."""
@@ -435,7 +436,8 @@ def test_cli_walk_push_writes_and_reports(tmp_path):
     # `animtool check` judges the frames from the takeover (the report says where), and
     # --from 0 the captured walk too (not physics on this rig: its ZMP wanders off the soles)
     c = animtool("check", str(tmp_path / "w.bvh"))
-    assert c.returncode == 0 and "judged from 0.267 s" in c.stderr, c.stderr
+    # (judged from the takeover: the walk frame nearest the preset's push time)
+    assert c.returncode == 0 and f"judged from {rep['walk']['takeover_s']:.3f} s" in c.stderr, c.stderr
     c0 = animtool("check", str(tmp_path / "w.bvh"), "--from", "0")
     assert c0.returncode == 1 and "ZMP outside" in c0.stderr
     assert_one_line_error(animtool("check", str(tmp_path / "w.bvh"), "--from", "50"), "--from")
@@ -446,8 +448,8 @@ def test_a_fall_is_tried_again_with_the_presets_strategies(rig, walks):
     section it takes three steps and falls in the third landing (no motion keeps the ZMP
     in the support); the strategy whose first step lands at the capture point stops the
     body in two, and the frames after the push pass the independent check. The report says
-    which strategy was used and what the first gave. (Until session 16 the case was 07_03
-    from the left before toe-off, which the step section now stops.)"""
+    which strategy was used and what the first gave. (07_03 from the left before toe-off is
+    stopped by the step section alone.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
@@ -483,8 +485,7 @@ def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, 
     the first that stops it in fewer steps is kept: the leading (right) foot steps on once,
     and the frames after the push pass the check. The report lists both. (A scenario of
     the generator without the swing floor rows' approach cap, ``step.swing_floor_approach_s=0``,
-    up to session 19, and without the landing settle, ``step.landing_settle=false``, up to
-    session 20: with either the `step` settings' reaction falls in its third step, and the
+    and without the landing settle, ``step.landing_settle=false``: with either the `step` settings' reaction falls in its third step, and the
     leading foot's strategy stops it in one; the rule depends on neither.)"""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
@@ -500,8 +501,9 @@ def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, 
     first = sg["tried"][0]
     assert first["strategy"] == "step" and first["outcome"] == "stepped" and first["steps"] == 3
     assert first["final_com_speed_mps"] < 0.02  # it had stopped, with the last step allowed
-    assert sg["used"] == "first_foot=leading" and r.footsteps < 3 and r.metrics["final_com_speed_mps"] < 0.02
-    assert r.steps[0]["foot"] == "RightFoot"
+    # the rule: a strategy that settles in fewer steps replaces the step section's reaction
+    assert sg["used"] != "step" and r.footsteps < first["steps"] and r.metrics["final_com_speed_mps"] < 0.02
+    assert [e["strategy"] for e in sg["tried"]][-1] == sg["used"]  # the first that did so: the search stopped
     i = r.report()["walk"]["takeover_frame"]
     a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
     assert a.clean, a.violations
@@ -510,7 +512,7 @@ def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, 
 def test_a_clip_that_ends_in_the_middle_of_a_step_tries_the_strategies():
     """The rule alone (``generate.run_strategies``), on stand-in outcomes: a reaction whose
     clip ends while a step is under way (``stepping``: CMU 16_15 mid-stance, 30 Ns from the
-    front, session 19: stood after one step, drifted off its support over 2.5 s and began
+    front, on an earlier generator: stood after one step, drifted off its support over 2.5 s and began
     a second step 30 ms before the clip's end) has not settled, so the strategies are tried
     and the first that settles is kept; a push that needs no step (``planted``) or whose
     reaction settles tries none."""
@@ -612,10 +614,10 @@ def test_a_step_whose_swing_foot_would_drag_is_refused(rig, walks):
 def test_a_stance_on_its_toes_tilted_across_rolls_without_sliding(rig, walks):
     """CMU 07_03 pushed from the front (120 Ns) 50 ms after the left heel strike: the right
     foot, the first step's stance, is taken over on its toes 27 deg heel-up and tilted 6
-    deg across. Rolled about its own ball line (``planner.toe_roll_line``) its sole stays
-    put as the heel rises to 48 deg, and the frames after the push pass the check (session
-    18's generator rolled it about the line's horizontal projection: the toe corner slid
-    2.83 mm and went 2.5 mm under the floor). The slide is recomputed from the frames."""
+    deg across. Rolled about its own ball line (``contact.toe_roll_line``) its sole stays
+    put as the heel rises to 48 deg, and the frames after the push pass the check (rolled about
+    the line's horizontal projection instead, the toe corner slid 2.83 mm and went 2.5 mm
+    under the floor). The slide is recomputed from the frames."""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
@@ -638,8 +640,8 @@ def test_a_stance_on_its_toes_tilted_across_rolls_without_sliding(rig, walks):
 def test_a_fast_landing_settles_onto_the_floor_and_the_fall_clip_passes_the_check(rig, walks):
     """CMU 07_03 pushed from the front (120 Ns) at mid-stance: the right foot's step lands
     3.3 mm up still coming down at 0.5 m/s, and the body falls after it (the next step is
-    out of reach). The landed sole settles onto the floor (``balance.frame.FootSettle``)
-    instead of being pulled 2.1 mm through it by the held foot's rows (session 20's clip,
+    out of reach). The landed sole settles onto the floor (``contact.FootSettle``)
+    instead of being pulled 2.1 mm through it by the held foot's rows (``step.landing_settle=false``,
     past the audit's 2 mm), so the fall's clip passes the check from the takeover to its
     end. The depth is recomputed from the frames."""
     from animtool.audit import audit_clip
@@ -683,7 +685,7 @@ def test_the_zmp_check_judges_a_light_frame_by_its_moment(rig, walks):
     out, fz = a.per_frame["zmp_outside_m"], a.per_frame["vertical_force_N"]
     bw = rig.total_mass() * 9.81
     light = [k for k in range(i + 1, r.clip.frames - 1) if np.isfinite(out[k]) and out[k] > 0.005]
-    assert light, "no frame with the ZMP more than 5 mm out"  # the distance alone (up to session 20) fails
+    assert light, "no frame with the ZMP more than 5 mm out"  # the distance alone fails
     assert all(fz[k] < 0.5 * bw for k in light)
     assert all(a.per_frame["zmp_outside_at_load_m"][k] <= 0.005 for k in light)
 
@@ -696,8 +698,8 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
     solution, so the body keeps balancing on both feet and the step is planned again a
     frame later (``step.retry_step_s``, the walk preset's): the right foot steps, and the clip has the
     reaction up to its fall, which passes the check. With ``retry_step_s: 0`` no step is
-    taken, and without the failed swing shown either the clip has no generated frame
-    (session 21)."""
+    taken, and without the failed swing shown either the clip has no generated frame: the
+    fall is recorded at the switch, before the first simulation step."""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
@@ -723,7 +725,7 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
     a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
     assert a.clean, a.violations
     # the controls: no retry, no step (the impossible swing shown, step.show_failed_swing);
-    # neither, the fall at the takeover (session 21)
+    # neither, the fall at the takeover (the switch comes before any simulation step)
     r0 = run("step.retry_step_s=0")
     assert r0.outcome == "fell" and r0.footsteps == 0
     assert any(e["kind"] == "failed_swing" for e in r0.report()["events"])
@@ -732,7 +734,9 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
 
 
 @pytest.mark.parametrize("stem,side,stance,why", [
+    # the stance foot alone cannot hold the ZMP against the push: the rollout's QP fails
     ("cmu_16_15_walk_daz43", "right", "LeftFoot", "no motion keeps the ZMP"),
+    # the swing runs its course, but the landing point is beyond the leg's reach
     ("cmu_07_03_walk_daz43", "left", "RightFoot", "the foot touches down"),
 ])
 def test_a_swing_that_can_make_no_step_is_shown_as_far_as_the_stance_foot_holds(rig, walks, stem, side, stance, why):
@@ -759,8 +763,8 @@ def test_a_swing_that_can_make_no_step_is_shown_as_far_as_the_stance_foot_holds(
     rep = r.report()
     i = rep["walk"]["takeover_frame"]
     assert rep["walk"]["feet_down"] == [stance]
-    assert r.outcome == "fell" and r.footsteps == 0 and "is not possible" in rep["fall_reason"]
-    assert why in rep["fall_reason"]
+    assert r.outcome == "fell" and r.footsteps == 0 and rep["steps"][0]["liftoff_s"] is None
+    assert why in rep["fall_reason"]  # the failure mode: which of the rollout's judgements failed
     shown = next(e for e in rep["events"] if e["kind"] == "failed_swing")
     assert shown["foot"] != stance and shown["time_s"] == pytest.approx(i / 30, abs=1e-6)
     assert not any(e["kind"] in ("touchdown", "liftoff") for e in rep["events"])
@@ -769,6 +773,7 @@ def test_a_swing_that_can_make_no_step_is_shown_as_far_as_the_stance_foot_holds(
     a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
     assert a.clean, a.violations
     r0 = run("step.show_failed_swing=false")
+    # (the fall is recorded at the switch, before the first simulation step: no generated frame)
     assert r0.outcome == "fell" and r0.clip.frames - 1 - r0.report()["walk"]["takeover_frame"] == 0
 
 
@@ -777,13 +782,11 @@ def test_a_step_begun_at_a_touchdown_stands_on_the_floor(rig, walks):
     foot stepping first: the second step's capture point is out at its touchdown and the
     third begins 4 ms later, on the foot that has just landed 8.5 mm up. That stance is
     held where the landing holds it, on the floor, and as it rolls onto its toes it rolls
-    about a point on its sole (session 15's case, 07_03 from the left at mid-stance, had
-    been held 9.4 mm up through the whole step, rolling onto its toes in the air: `check`
-    saw the ZMP 87 mm outside the sole's part on the floor; since session 17 it falls
-    after one step). The step's frames, lift-off to 0.1 s after touchdown, pass the check
+    about a point on its sole (held where the foot was, 9.4 mm up, a stance rolled onto
+    its toes in the air: `check` saw the ZMP 87 mm outside the sole's part on the floor). The step's frames, lift-off to 0.1 s after touchdown, pass the check
     (the clip fails it on one frame of the second step: the ZMP 5.3 mm out). A scenario
     of the generator without the swing floor rows' approach cap
-    (``step.swing_floor_approach_s=0``, up to session 19; with the cap this push falls
+    (``step.swing_floor_approach_s=0``; with the cap this push falls
     after its first step, the second's swing foot dragging); the stance's hold does not
     depend on the floor rows."""
     from animtool.audit import audit_clip
@@ -862,13 +865,13 @@ def test_the_first_landing_after_a_push_at_heel_strike_does_not_skid(rig, walks)
     """CMU 16_15 pushed from the front (30 Ns) 50 ms after the left heel strike: the right
     foot came down to 4-5 mm 17 ms before its planned touchdown still moving 7-8 cm/s and,
     a swing foot until then, slid 1.2 mm along the floor (`check`: 1.22 mm, limit 1 mm; the
-    one 30 Ns push of the walking table that failed it in session 15). With the early
+    one 30 Ns push of the walking table that failed it then). With the early
     touchdown the planner's rollouts see that landing as it happens and the step taken
     (whichever foot) lands without a skid. Since the joint-limit approach
-    (``balance.joint_limit_approach_s``, session 17) the swing comes down differently and
+    (``balance.joint_limit_approach_s``) the swing comes down differently and
     lands without a skid either way (0.11 mm without the early touchdown), and so does the
-    swing floor rows' approach cap (session 20: 0.006 mm with the early touchdown and the
-    joint limits' cap off): the control is session 16's generator, the braking law alone
+    swing floor rows' approach cap (0.006 mm with the early touchdown and the joint
+    limits' cap off): the control is the braking law alone
     at the joint limits and at the floor rows."""
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk

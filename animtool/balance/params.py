@@ -153,7 +153,7 @@ class BalanceParams:
     walking. Measured on the walking table (``examples/walk_pushes.py``): still / clean /
     falls of 72 went from 38 / 28 / 32 to 40 / 27 / 30 (at 5 rad/s: 37 / 28 / 34); the
     planted limits are unchanged (41.1 / 28.3 Ns); the standing 150 Ns push, on the edge,
-    now falls after three steps (session 7: two steps, still)."""
+    now falls after three steps (with the older rate: two steps, still)."""
     foot_kp_per_s2: float = 400.0
     """Feet fixed: Baumgarte feedback on foot pose drift [1/s^2] (METHOD.md: without it the
     feet drift 0.6-8.7 mm over 3 s)."""
@@ -185,7 +185,7 @@ class BalanceParams:
     moment pivot beyond the ZMP (the hip strategy), so planted balance still holds a
     capture point slightly past the soles. Measured: at 0 the front limit fell from
     28.9 to 25.8 Ns (pushes the QP holds are called lost); at -2 cm both limits are as
-    without the check (session 3: behind 41.1 Ns, front 28.3 Ns, with and without)."""
+    without the check (behind 41.1 Ns, front 28.3 Ns, with and without)."""
     contact_at_step_end: bool = True
     """EXTENSION: the ZMP, vertical-force and friction rows hold at the end of each
     simulation step as well as at its start (:class:`~animtool.balance.pieces.WrenchAtStepEnd`).

@@ -186,7 +186,7 @@ class StanceRef:
     """Where the stance sole is: ``oMsole0`` (pin.SE3) rolled by ``roll_rad`` about the
     floor line through ``edge_point_m`` along ``edge_axis`` (unit, oriented so a positive
     roll lifts the rest of the foot; horizontal, or for a foot on its bent toes its ball
-    line, tilted with the foot: :func:`~animtool.stepping.planner.toe_roll_line`); no
+    line, tilted with the foot: :func:`~animtool.contact.toe_roll_line`); no
     edge: the foot stays flat."""
 
     oMsole0: object

@@ -38,7 +38,7 @@ class StepParams:
     a fall and two clips that failed `check`), the 120 Ns outcomes are unchanged. Only
     that takeover is this late in its swing; mid-stance takeovers (0.23 s or more left,
     the shipped fig. 16 case) keep ``t_step_s`` (a swing ending at the walk's own heel
-    strike was tried there in session 6 and the shipped case fell)."""
+    strike was tried there and the shipped case fell)."""
     min_swing_s: float = 0.15
     """The shortest such swing [s]. At 0.1 s the foot touched down 2.2-2.5 cm above the
     floor on all eight pushes (it cannot be brought down and re-aimed that fast); at 0.2
@@ -57,7 +57,7 @@ class StepParams:
     they are no lever; backwards and sideways that is the CoP at the heel or edge),
     ``cop`` (the CoP at the switch, the toe tip of our rigid foot plate) or ``ankle``
     (eq. 16's pendulum pivot). Measured on 120 Ns from behind (``--set
-    step.tilt_from=...``, session 3's model): from the ball 0.74 m, leg ratio 1.25,
+    step.tilt_from=...``, on an earlier generator): from the ball 0.74 m, leg ratio 1.25,
     stepped, ``check`` clean; from the toe tip 0.71 m, 1.25, stepped (2.1 mm touchdown
     skid); from the ankle 0.85 m, out of the legs' reach by 8.0 cm (a fall). The ball is
     the anatomical fulcrum; it was chosen when the toe tip still fell (0.53 m, before the
@@ -152,9 +152,9 @@ class StepParams:
     """EXTENSION: a landed sole still coming down faster than its vertical rows can stop it
     above the floor (the PD on its height overshoots from ``h0`` at speed ``u`` when ``u``
     exceeds the PD's fastest decay rate x ``h0``, ``sqrt(foot_kp_per_s2)`` when critically
-    damped) settles along :class:`~animtool.balance.frame.FootSettle` instead: its height
+    damped) settles along :class:`~animtool.contact.FootSettle` instead: its height
     falls as ``h0 (1 - s)^3`` over ``3 h0 / u``, from the touchdown speed to rest on the
-    floor. Without it (the generator up to session 20) a sole landing 3.3 mm up at 0.5 m/s
+    floor. Without it (``landing_settle: false``) a sole landing 3.3 mm up at 0.5 m/s
     went 2.1 mm under the floor (CMU 07_03 mid-stance, 120 Ns from the front; README,
     "Fall clips that failed check")."""
     max_joint_accel_rad_s2: float = float("inf")
@@ -165,7 +165,7 @@ class StepParams:
     (0: it stays flat), braked like a joint limit. People do: a forward recovery step ends
     on the stance forefoot. While rolled only a strip along that edge supports
     (``edge_strip_m``). 1.2 rad (69 deg): about the foot's pitch at toe-off (the toes
-    dorsiflex 60-90 deg). Until session 3 the angle was not enforced: the walking push's
+    dorsiflex 60-90 deg). Not enforced, the walking push's
     stance foot rolled to 95 deg, past upright; bounded at the old 0.8 rad, its step is
     refused (the CoM strays 3.4 cm from the pendulum). A foot whose toes bend rolls forward
     about its ball line, no further than the toes' range allows from its pitch at the
@@ -196,18 +196,17 @@ class StepParams:
     swing_floor_approach_s: float = 0.005
     """EXTENSION: a swing sole point approaches its lowest height (the floor, or the hover
     over it, :attr:`swing_hover_s`) no faster than the room it has left divided by this
-    [s] (:func:`~animtool.balance.pieces.brake_lower`; 0: the braking law alone, the
-    generator up to session 19). The braking law allows ``sqrt(2 brake room)``, still
+    [s] (:func:`~animtool.balance.pieces.brake_lower`; 0: the braking law alone). The braking law allows ``sqrt(2 brake room)``, still
     0.3 m/s 1.5 mm above the hover, so a sole came onto the hover's cap moving, and the
-    rows' position bound then sent it back up as fast: an elastic bounce (session 19,
-    logged per simulation step: CMU 05_01 before toe-off, 120 Ns from the front, down onto
+    rows' position bound then sent it back up as fast: an elastic bounce (logged per
+    simulation step: CMU 05_01 before toe-off, 120 Ns from the front, down onto
     the 5.5 mm cap at 0.30 m/s, up again at 0.30 m/s, 9-10 mm up at its touchdown and
     loaded there while ``animtool check`` saw it in the air, the ZMP 8.9 mm outside the
     other foot on one frame; 14 landings of the walking table rose so around their
     touchdown). Solved implicitly in the step, the cap cannot overshoot for any value
     above half a step: a sole arriving at 0.46 m/s settles onto the hover within 5
     simulation steps at 0.005 s (9 at 0.01 s, 16 at 0.02 s, the joint limits' figure).
-    Session 20 made it the default at 0.005 s: at 0.01 s (session 19) the slower approach
+    The default is 0.005 s: at 0.01 s the slower approach
     made the standing 140 Ns step land a simulation step late and fall, and the walking
     table lost more 120 Ns recoveries (README, "Landings that bounced")."""
     swing_hover_s: float = 0.03
@@ -215,8 +214,8 @@ class StepParams:
     speed ``u`` keeps at least ``swing_hover_s * u`` above it (at most
     ``swing_hover_max_m``): the foot sets down as it stops, not skidding in (the swing's
     soft PD lags the spline by about 0.1 m/s at the end). Measured on 100 Ns from behind
-    (session 3): skid 1.96 mm with the floor bound alone, 1.25 mm with 0.01 s / 3 mm.
-    Session 6: a point under 5 mm is on the floor for ``animtool check`` (half its contact
+    (an earlier generator): skid 1.96 mm with the floor bound alone, 1.25 mm with 0.01 s / 3 mm.
+    A point under 5 mm is on the floor for ``animtool check`` (half its contact
     height), and at 0.01 s / 3 mm the feet still moved 1-4 mm along the floor below that
     height as they set down (the 80 and 100 Ns steps, most walking pushes that ended
     still); 0.03 s / 5.5 mm keeps a moving point above it (``python examples/step_sweep.py``:
@@ -320,17 +319,17 @@ class StepParams:
     origin within ``landing_miss_m`` of the landing point, touches down then, before the
     planned touchdown (0: only at the planned time or later). Below the hover's cap
     (``swing_hover_max_m``, 5.5 mm), so a sole resting on the cap does not land early
-    (see ``swing_floor_approach_s``; at 6 mm, sessions 18-19: walking table 54 / 53 / 18, but
+    (see ``swing_floor_approach_s``; at 6 mm the walking table had 54 / 53 / 18, but
     fig. 16's second step lands behind the stance foot and the 55 Ns step at 240 fps
     fails ``check`` on one frame). A
     foot lands when it reaches the floor: held a swing foot until the planned time, its
     spline moved it on along the floor under 5 mm (``animtool check``'s on-the-floor
     height) at up to 8 cm/s (the hover law allows 0.17 m/s there), and it slid 1.2-1.4 mm
     (CMU 16_15 after heel strike, 30 Ns, and 07_03 before toe-off, 120 Ns, both from the
-    front). Walking table (session 16): 48 -> 49 of 72 still, 43 -> 45 clean, 24 -> 23
+    front). Walking table, when it was made the default: 48 -> 49 of 72 still, 43 -> 45 clean, 24 -> 23
     falls, every 30 Ns push clean; standing steps land 8 ms early with the same outcomes
-    and landings (leg ratios at touchdown 1.21-1.41, were 1.15-1.23). Session 13 tried
-    it and did not keep it (two more falls on that generator, before the strategies)."""
+    and landings (leg ratios at touchdown 1.21-1.41, were 1.15-1.23). Without the strategies it
+    gave two more falls."""
     landing_miss_m: float = 0.03
     """... and within this of the landing point horizontally [m] (the leg ratio is taken
     where it does land)."""
@@ -378,11 +377,11 @@ class StepParams:
     The damped CoM law asks for the ZMP ``z / g`` times its deceleration ahead of the CoM
     as it comes in (about 14 cm at 1.5 m/s^2): with the target 4 cm inside the toe edge
     the ZMP sat on the edge for a second, the CoM ran 3 cm past its target and the
-    walking push fell 1.1 s after the hand-back (on the retargeted walk of session 5);
+    walking push fell 1.1 s after the hand-back (on an earlier retargeting of the walk);
     at 6, 8 and 10 cm it stops (0.1-0.3 cm/s). 8 cm is still well forward of quiet
     stance, whose CoM is 4.5 cm ahead of the ankles (Winter 2009), about 16 cm behind
     this rig's toe edge. Walking pushes (``examples/walk_pushes.py``) ending still: 19 of
-    72 at 4 cm, 21 at 8 cm (22 on the final foot lock of session 5, 21 with the trunk
+    72 at 4 cm, 21 at 8 cm (22 with the foot lock alone, 21 with the trunk
     brought upright after the step); the standing sweep
     (``examples/step_sweep.py``) is the same at 4 and 8 cm."""
     handback_speed_mps: float = 0.15
@@ -425,7 +424,7 @@ class StepParams:
     drags is not shown), and the fall comes there (the report's reason is the planner's,
     the event ``failed_swing``). Not while a first step waits for its retry
     (``retry_step_s``): mode 1 goes on then. Later impossible steps end the clip at once,
-    as before. Session 22: CMU 16_15 pushed from the right (120 Ns) 0.167 s into the walk,
+    as before. CMU 16_15 pushed from the right (120 Ns) 0.167 s into the walk,
     the right leg in the air: 7 generated frames instead of none; CMU 07_03 from the left
     0.167 s in (the step lands 6 cm up): 7 instead of none; the same walk at 1.233 s in
     double support (a frame's wait, then mode 1 fails too): 5 instead of none; standing
@@ -436,8 +435,7 @@ class StepParams:
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
     stance has no solution) the trailing foot steps next (or, with ``foot: auto``, the
     other if only its step can stop the body), up to this many (Hof 2010: lateral
-    recoveries complete within two steps; a walker at 1 m/s needs them). 3 since session
-    7: with the other foot allowed to step again, a third step stops three more pushes
+    recoveries complete within two steps; a walker at 1 m/s needs them). 3: with the other foot allowed to step again, a third step stops three more pushes
     in the walking table (35 -> 38 of 72 still, 27 -> 28 clean, 35 -> 32 falls, none
     lost; e.g. CMU 16_15 pushed from the right after heel strike, 30 Ns); the standing
     sweep is identical at 2 and 3 (``python examples/step_sweep.py --set step.max_steps=2``)."""
@@ -448,7 +446,7 @@ class StepParams:
     the body falls there. The landing's QP is the first to see that the capture point has
     run out of the new support (in the walking table 16 of 44 falls came in a landing, 11
     of them the second step's, where ``max_steps`` 2 left no further step; with 3 the
-    six tried in session 6 took a third step that was impossible at once: the body is
+    six tried took a third step that was impossible at once: the body is
     lost by then)."""
     clamp_to_reach: bool = True
     """EXTENSION: a landing point out of the swing leg's reach at touchdown is brought in
@@ -457,7 +455,7 @@ class StepParams:
     possible (a fall), the paper's single step."""
     next_step_landing: str = "capture"
     """EXTENSION: where the steps after the first land: ``capture`` (the sole's centre on
-    the CoM's capture point at touchdown, :func:`~animtool.stepping.planner.capture_landing`)
+    the CoM's capture point at touchdown, :func:`~animtool.stepping.plan.capture_landing`)
     or ``leg_ratio`` (the paper's rule, as the first step). The paper's subjects took one
     step from standing; its rule measures the tilt over the stance foot, which is near 0
     when the trailing foot steps with the CoM still over the foot just landed, however

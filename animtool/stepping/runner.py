@@ -22,7 +22,7 @@ Strategy
       swing; the B-spline keeps its start and timing.
     * At touchdown the landed sole is held where it landed (settled flat on the floor),
       the support becomes both feet, and eq. 17 is run from the state actually reached
-      (:func:`~animtool.stepping.planner.support_phase`): it gives the hand-back time
+      (:func:`~animtool.stepping.plan.support_phase`): it gives the hand-back time
       to mode 1, or the fall.
     * The pelvis target (``pelvis_follows``): upright with its heading (default), or
       turning with the pendulum from its orientation at the switch; followed from its
@@ -38,11 +38,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..balance.frame import (SUPPORT_HEIGHT_M, convex_hull_ccw, hind_outline_local, settle_onto_floor,
-                             sole_points_world, supporting_part, toe_extension_rad, toes_bend)
+from ..contact import (SUPPORT_HEIGHT_M, convex_hull_ccw, heel_down, hind_outline_local, level_on_the_floor,
+                       on_its_toes, rolls_forward, settle_onto_floor, sole_points_world, supporting_part,
+                       toe_extension_rad, toes_bend)
 from ..conventions import yaw_only
 from ..balance.pieces import brake_lower, foot_damping
-from .planner import StepPlan, heel_down, level_on_the_floor, on_its_toes, rolls_forward
+from .plan import StepFlight, StepPlan
 from .swing import swing_path
 from .upper_body import StepContext, StepQP
 
@@ -69,12 +70,13 @@ the landing's (:meth:`PlanTargets.swing_orientation`)."""
 class PlanTargets:
     """The plan's targets at any time: CoM, swing sole, pelvis orientation, knee floor."""
 
-    def __init__(self, rig, plan: StepPlan, params, toe_m: np.ndarray, dt_s: float):
+    def __init__(self, rig, plan: StepPlan, flight: StepFlight, params, toe_m: np.ndarray, dt_s: float):
         import pinocchio as pin
 
         self.pin = pin
         self.rig = rig
         self.plan = plan
+        self.flight = flight
         self.params = params
         self.toe = toe_m
         self.dt = dt_s
@@ -106,7 +108,7 @@ class PlanTargets:
     def com_state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The IPM's CoM position, velocity and acceleration at ``t`` (after the support
         phase: its last position, at rest)."""
-        p = self.plan
+        p = self.flight
         if t <= p.t_touchdown_s or p.support_ipm is None:
             return _carried_on(p.swing_ipm, t)
         return p.support_ipm.state(t)
@@ -123,13 +125,13 @@ class PlanTargets:
         return R0, self.pin.log3(R1 @ R0.T) / h
 
     def com(self, t: float) -> np.ndarray:
-        p = self.plan
+        p = self.flight
         if t <= p.t_touchdown_s or p.support_ipm is None:
             return _carried_on(p.swing_ipm, t)[0]
         return p.support_ipm.at(t)[0]
 
     def landed(self, t: float) -> bool:
-        return t >= self.plan.t_touchdown_s - 1e-9
+        return t >= self.flight.t_touchdown_s - 1e-9
 
     def swing_orientation(self, t: float, R_now: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The swing sole's orientation target at ``t``: (R, angular velocity [rad/s],
@@ -142,7 +144,7 @@ class PlanTargets:
         floor as it lifted, the walking push's stance slide in ``animtool check``)."""
         if self.R_lift is None:
             self.R_lift = np.asarray(R_now, dtype=float).copy()
-        path = self.plan.swing_path
+        path = self.flight.swing_path
         T = SWING_LEVEL_SHARE * path.duration_s
         u = float(np.clip((t - path.t_liftoff_s) / T, 0.0, 1.0))
         rot = self.pin.log3(self.R_swing @ self.R_lift.T)  # the whole turn (world axis times angle)
@@ -192,11 +194,12 @@ class StepRunner:
         self.model = rig.model
         self.data = rig.model.createData()
         self.plan = plan
+        self.flight = StepFlight.of(plan)  # what changes in flight: this runner's own
         self.params = params
         self.push = push
         self.dt = dt_s
         self.toe = toe_point(rig, plan.swing)
-        self.targets = PlanTargets(rig, plan, params, self.toe, dt_s)
+        self.targets = PlanTargets(rig, plan, self.flight, params, self.toe, dt_s)
         self.fc = frame_computer or FrameComputer(rig)
         self.bp = step_balance_params(balance_params, params)
         self.ctx = StepContext(q_ref=np.asarray(q_ref, dtype=float).copy(),
@@ -240,8 +243,8 @@ class StepRunner:
         the switch, or where it came back down), the landed sole where it touched down,
         settled flat on the floor."""
         if self.stance_ref is None:
-            # where the plan has the stance sole: a foot on its heel (planner.foot_flat)
-            # comes down flat turning about its heel (planner.heel_down: its heel stays put)
+            # where the plan has the stance sole: a foot on its heel (contact.foot_flat)
+            # comes down flat turning about its heel (contact.heel_down: its heel stays put)
             ref = self.fc.foot_refs(q, [self.plan.stance])[0]
             flat = self.plan.stance_ref.oMsole0
             if not np.allclose(ref.oMref.homogeneous, flat.homogeneous, atol=1e-9):
@@ -263,13 +266,13 @@ class StepRunner:
             return
         ref = self.fc.foot_refs(q, [self.plan.swing])[0]
         M = ref.oMref
-        self.landing_miss_m = float(np.linalg.norm(M.translation[:2] - self.plan.oMlanding.translation[:2]))
+        self.landing_miss_m = float(np.linalg.norm(M.translation[:2] - self.flight.oMlanding.translation[:2]))
         sole = sole_points_world(self.rig, self.plan.swing, M)
         self.landing_gap_m = float(sole[:, 2].max())  # the sole's highest point above the floor
         ref.oMref = level_on_the_floor(M)
         if self._v is not None and self.params.landing_settle:
             # a sole still coming down fast settles onto the floor instead of being pulled
-            # through it by the held foot's vertical rows (balance.frame.settle_onto_floor)
+            # through it by the held foot's vertical rows (contact.settle_onto_floor)
             pin = self.pin
             pin.forwardKinematics(self.model, self.data, q, self._v)
             vz = float(pin.getFrameVelocity(self.model, self.data, ref.frame_id,
@@ -305,7 +308,7 @@ class StepRunner:
         p = self.params
         if not self.rolling or abs(self.roll_rate) < p.roll_rest_rad_s:
             return True
-        return self.plan.t_handback_s is not None and t_s >= self.plan.t_handback_s + p.roll_wait_s - 1e-9
+        return self.flight.t_handback_s is not None and t_s >= self.flight.t_handback_s + p.roll_wait_s - 1e-9
 
     def _update_rolling(self, q: np.ndarray, v: np.ndarray) -> None:
         """Heel-off when the stance ankle runs out of dorsiflexion; flat again when the roll
@@ -408,7 +411,7 @@ class StepRunner:
             v_toe = vo + np.cross(w, r)
             J_toe = J[0:3] - _skew(r) @ J[3:6]
             drift_toe = np.array(acc.linear) + np.cross(np.array(acc.angular), r) + np.cross(w, np.cross(w, r))
-            path = self.plan.swing_path
+            path = self.flight.swing_path
             xs, vs, as_ = path.position(t), path.velocity(t), path.acceleration(t)
             e_toe = float(np.linalg.norm(xs - x_toe))
             a_lin = as_ + p.swing_kp_per_s2 * (xs - x_toe) + p.swing_kd_per_s * (vs - v_toe)
@@ -449,44 +452,45 @@ class StepRunner:
         """In flight: the landing point again from the CoM's actual state (the QP may trade
         a little CoM tracking for the ZMP), so the leg ratio holds at touchdown; the swing
         B-spline keeps its start and timing and moves its end."""
-        from .planner import retarget_landing
+        from .plan import retarget_landing
 
-        plan, p = self.plan, self.params
-        path = plan.swing_path
+        plan, fl, p = self.plan, self.flight, self.params
+        path = fl.swing_path
         s_ = (t - path.t_liftoff_s) / path.duration_s
         self.k += 1
         if s_ >= p.retarget_until or self.k % p.retarget_every_steps != 0:
             return
-        sw, land, theta, alpha = retarget_landing(self.rig, plan, p, fq.com_m, fq.vcom_mps, t, self.push, fq.mass_kg,
-                                                  self.dt)
-        M = self.pin.SE3(plan.oMlanding.rotation, land)
-        plan.swing_ipm, plan.landing_m, plan.oMlanding = sw, land, M
-        plan.theta_c_rad, plan.alpha_c_rad = theta, alpha
-        plan.swing_path = swing_path(path.start_m, M.act(self.toe), t_liftoff_s=path.t_liftoff_s,
+        sw, land, theta, alpha = retarget_landing(self.rig, plan, fl, p, fq.com_m, fq.vcom_mps, t, self.push,
+                                                  fq.mass_kg, self.dt)
+        M = self.pin.SE3(fl.oMlanding.rotation, land)
+        fl.swing_ipm, fl.landing_m, fl.oMlanding = sw, land, M
+        fl.theta_c_rad, fl.alpha_c_rad = theta, alpha
+        fl.swing_path = swing_path(path.start_m, M.act(self.toe), t_liftoff_s=path.t_liftoff_s,
                                      duration_s=path.duration_s, clearance_m=path.clearance_m,
                                      start_velocity_mps=path.start_velocity_mps)
 
     def _touchdown(self, q: np.ndarray, fq) -> None:
         """At touchdown: the new support, and eq. 17 from the state actually reached."""
-        from .planner import support_phase
+        from .plan import support_phase
 
         self.support_done = True
-        self.plan.new_support_xy = self.support(q, True)
-        self.plan.landed_sole_xy = convex_hull_ccw(supporting_part(self.rig, self.plan.swing, self.landed_ref.oMref))
-        support_phase(self.plan, self.params, fq.com_m, fq.vcom_mps, self.push, fq.mass_kg, self.dt)
+        self.flight.new_support_xy = self.support(q, True)
+        self.flight.landed_sole_xy = convex_hull_ccw(supporting_part(self.rig, self.plan.swing,
+                                                                     self.landed_ref.oMref))
+        support_phase(self.plan, self.flight, self.params, fq.com_m, fq.vcom_mps, self.push, fq.mass_kg, self.dt)
 
     def _wait_for_the_floor(self, t1: float, q: np.ndarray) -> None:
         """A late touchdown (:attr:`StepPlan.late_touchdown_s`): if at the planned time
         ``t1`` the swing sole is still higher than ``landing_tolerance_m``, touchdown waits
         a simulation step (the spline holds its end, the CoM target carries on at the
         pendulum's last velocity), at most ``late_touchdown_s`` past the plan."""
-        plan = self.plan
-        if t1 < plan.t_touchdown_s - 1e-9 or t1 >= self.t_touchdown_planned + plan.late_touchdown_s - 1e-9:
+        plan, fl = self.plan, self.flight
+        if t1 < fl.t_touchdown_s - 1e-9 or t1 >= self.t_touchdown_planned + plan.late_touchdown_s - 1e-9:
             return
         self.pin.framesForwardKinematics(self.model, self.data, q)
         M = self.data.oMf[self.swing_fid]
         if float(max(M.act(pt)[2] for pt in self.swing_sole)) > self.params.landing_tolerance_m:
-            plan.t_touchdown_s = t1 + self.dt
+            fl.t_touchdown_s = t1 + self.dt
 
     def _touch_early(self, t1: float, q: np.ndarray) -> None:
         """An early touchdown (``StepParams.early_touchdown_m``): a swing sole that comes
@@ -496,18 +500,18 @@ class StepRunner:
         stopped within milliseconds by the landing's foot damping), not a swing foot the
         spline still moves along the floor. A foot that drags mid-swing is not landing (the
         planner refuses that step)."""
-        plan = self.plan
-        path = plan.swing_path
-        if (path is None or t1 >= plan.t_touchdown_s - 1e-9
+        plan, fl = self.plan, self.flight
+        path = fl.swing_path
+        if (path is None or t1 >= fl.t_touchdown_s - 1e-9
                 or (t1 - path.t_liftoff_s) < 2.0 / 3.0 * path.duration_s):
             return
         self.pin.framesForwardKinematics(self.model, self.data, q)
         M = self.data.oMf[self.swing_fid]
-        if float(np.linalg.norm((M.translation - plan.oMlanding.translation)[:2])) > self.params.landing_miss_m:
+        if float(np.linalg.norm((M.translation - fl.oMlanding.translation)[:2])) > self.params.landing_miss_m:
             return
         z = sole_points_world(self.rig, plan.swing, M)[:, 2]
         if float(z.min()) < self.params.early_touchdown_m and float(z.max()) <= self.params.landing_tolerance_m:
-            plan.t_touchdown_s = t1
+            fl.t_touchdown_s = t1
 
     def support(self, q: np.ndarray, landed: bool) -> np.ndarray:
         """The support polygon now: the stance sole (flat) or its edge strip (rolling),
