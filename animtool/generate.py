@@ -520,14 +520,14 @@ def after_step_params(params, sp):
     """Planted balance's parameters on a stepped stance. Eq. 9's knee/ankle symmetry
     assumes side-by-side feet: not on a stepped stance. The capture point may still be out
     (the step's slack): the QP, not the pendulum's bound, decides from here (a fall if it
-    finds no solution). The CoM may stay as low as the lunge left it; the feet are held
-    with the step's contact gains; the trunk's uprightness and yaw damping are the step's."""
-    return replace(params, symmetry=False, require_capture_point_in_support=False,
-                   max_com_drop_m=max(params.max_com_drop_m, sp.lunge_max_com_drop_m),
-                   foot_kp_per_s2=sp.foot_kp_per_s2, foot_kd_per_s=sp.foot_kd_per_s,
-                   foot_kd_vertical_per_s=sp.foot_kd_vertical_per_s,
-                   w_trunk_upright=sp.w_trunk_upright_after_step,
-                   trunk_yaw_kd_per_s=sp.trunk_yaw_kd_per_s)
+    finds no solution). The CoM may stay as low as the lunge left it; the trunk is brought
+    upright with the step's weight; the feet's hold and the trunk's yaw damping are the
+    step's own balance values (:func:`~animtool.stepping.params.step_balance`)."""
+    from .stepping.params import step_balance
+
+    return step_balance(replace(params, symmetry=False, require_capture_point_in_support=False,
+                                max_com_drop_m=max(params.max_com_drop_m, sp.lunge_max_com_drop_m),
+                                w_trunk_upright=sp.w_trunk_upright_after_step), sp, after_step=True)
 
 
 def settled_on_the_floor(rig, refs, flat_roll_rad: float):

@@ -21,7 +21,8 @@ from . import paths
 from .balance.params import COM_LAWS, BalanceParams
 from .errors import PresetError, choices
 from .push import FROM_DIRECTIONS_DEG, PROFILES, PushSpec, direction_from_deg
-from .stepping.params import FIRST_FOOT_RULES, FOOT_RULES, LANDING_RULES, PELVIS_TARGETS, TILT_PIVOTS, StepParams
+from .stepping.params import (FIRST_FOOT_RULES, FOOT_RULES, LANDING_RULES, PELVIS_TARGETS, STEP_BALANCE, TILT_PIVOTS,
+                              StepParams)
 from .yamlio import Lines, as_number, as_vector, check_keys, load_yaml
 
 SOLVERS = ("qpoases", "daqp", "ipopt", "osqp")
@@ -249,7 +250,8 @@ def _strategies_from(raw: Any, step_raw: dict, lines: Lines) -> tuple[tuple[str,
             raise E(f"strategies[{i}] must be a non-empty mapping of step keys, got {item!r}", path=lines.path,
                     line=lines.of("strategies", i))
         try:
-            check_keys(item, set(StepParams.field_names()) - {"enabled"}, lines, "strategies", error=E)
+            check_keys(item, (set(StepParams.field_names()) | set(STEP_BALANCE)) - {"enabled"}, lines, "strategies",
+                       error=E)
             sp = _dataclass_from(StepParams, {**step_raw, **item}, lines, "step")
             _validate_step(sp, lines)
         except PresetError as e:
@@ -258,14 +260,52 @@ def _strategies_from(raw: Any, step_raw: dict, lines: Lines) -> tuple[tuple[str,
     return tuple(out)
 
 
+def _step_balance_aliases(raw: Any) -> Any:
+    """``step`` keys that name a balance parameter the step sets for itself
+    (``step.foot_kp_per_s2``) moved into ``step.balance``, where they live."""
+    if not isinstance(raw, dict) or not any(k in STEP_BALANCE for k in raw):
+        return raw
+    out = {k: v for k, v in raw.items() if k not in STEP_BALANCE}
+    bal = dict(raw.get("balance") or {}) if isinstance(raw.get("balance") or {}, dict) else raw.get("balance")
+    if isinstance(bal, dict):
+        bal.update({k: v for k, v in raw.items() if k in STEP_BALANCE})
+    out["balance"] = bal
+    return out
+
+
+def _step_balance_from(v: Any, lines: Lines) -> dict:
+    """``step.balance`` merged over :data:`STEP_BALANCE`: its keys, numbers >= 0 (null for
+    ``foot_kd_vertical_per_s``: ``foot_kd_per_s`` vertically too)."""
+    E = PresetError
+    if not isinstance(v, dict):
+        raise E(f"step.balance must be a mapping, got {v!r}", path=lines.path, line=lines.of("step", "balance"))
+    check_keys(v, set(STEP_BALANCE), lines, "step.balance", error=E)
+    merged = dict(STEP_BALANCE)
+    for k, x in v.items():
+        if x is None and k == "foot_kd_vertical_per_s":
+            merged[k] = None
+            continue
+        val = as_number(x, lines, "step", k, error=E)
+        if val < 0:
+            raise E(f"step.balance.{k} must be >= 0" + (" or null" if k == "foot_kd_vertical_per_s" else "")
+                    + f", got {x!r}", path=lines.path, line=lines.of("step", k))
+        merged[k] = val
+    return merged
+
+
 def _dataclass_from(cls, raw: Any, lines: Lines, section: str):
     E = PresetError
+    if cls is StepParams:
+        raw = _step_balance_aliases(raw)
     valid = {f.name: f for f in fields(cls)}
     check_keys(raw, set(valid), lines, section, error=E)
     kwargs = {}
     defaults = cls()
     for k, v in raw.items():
         d = getattr(defaults, k)
+        if cls is StepParams and k == "balance":
+            kwargs[k] = _step_balance_from(v, lines)
+            continue
         if v is None and "None" in str(valid[k].type):  # an optional setting, unset
             kwargs[k] = None
             continue
@@ -356,11 +396,9 @@ def _validate_step(st: StepParams, lines: Lines) -> None:
                 "capture_margin_m",
                 "flat_roll_rad", "pelvis_kp_per_s2", "pelvis_kd_per_s", "w_com_track", "w_swing",
                 "w_swing_orientation", "w_pelvis", "w_swing_knee", "swing_knee_rad", "w_leg_twist", "com_kp_per_s2", "com_kd_per_s", "swing_kp_per_s2",
-                "swing_kd_per_s", "w_yaw_momentum", "yaw_momentum_decay_per_s", "w_trunk_upright_after_step", "trunk_yaw_kd_per_s"):
+                "swing_kd_per_s", "w_yaw_momentum", "yaw_momentum_decay_per_s", "w_trunk_upright_after_step"):
         if getattr(st, key) < 0:
             bad(key, f"must be >= 0, got {getattr(st, key)}")
-    if st.foot_kd_vertical_per_s is not None and st.foot_kd_vertical_per_s < 0:
-        bad("foot_kd_vertical_per_s", f"must be >= 0 or null, got {st.foot_kd_vertical_per_s}")
     for key in ("min_leg_fraction",):
         if not 0 < getattr(st, key) <= 1:
             bad(key, f"must be in (0, 1], got {getattr(st, key)}")

@@ -307,7 +307,7 @@ def test_a_sole_landing_fast_settles_onto_the_floor_instead_of_through_it():
     from animtool.stepping.params import StepParams
 
     p, dt = StepParams(), 1 / 240
-    kp, kd = p.foot_kp_per_s2, p.foot_kd_vertical_per_s
+    kp, kd = p.balance["foot_kp_per_s2"], p.balance["foot_kd_vertical_per_s"]
     assert kd == pytest.approx(2.0 * np.sqrt(kp))  # critically damped: omega = sqrt(kp)
 
     def land(h0, u0, settle):

@@ -107,8 +107,8 @@ class BalanceParams:
     trunk_yaw_kd_per_s: float = 0.0
     """EXTENSION: with ``w_trunk_upright`` on, the pelvis's turn about the vertical is
     damped at this rate [1/s] (a third row, ``-kd omega_z``, no stiffness: the heading
-    it ends at is free); 0: its yaw is left to the posture return. Mode 1 after a step
-    takes ``step.trunk_yaw_kd_per_s``."""
+    it ends at is free); 0: its yaw is left to the posture return. On a stepped stance the
+    step's value holds (``step.balance``, :func:`animtool.stepping.params.step_balance`)."""
     joint_brake_rad_s2: float = 60.0
     """Joint deceleration assumed available to stop before a range limit [rad/s^2]: the
     joint-limit bound lets a joint move only as fast as it can still stop in range."""
@@ -125,7 +125,7 @@ class BalanceParams:
     near the end of a joint's range does."""
     max_joint_accel_rad_s2: float = math.inf
     """EXTENSION: no joint accelerates faster than this [rad/s^2] (inf: no bound; the
-    step sets its own, ``StepParams.max_joint_accel_rad_s2``)."""
+    step's QP takes the lower of this and ``step.balance``'s)."""
     max_joint_speed_rad_s: float = math.inf
     """EXTENSION: no joint turns faster than this [rad/s] (inf: no bound)."""
     joint_speed_limits_rad_s: dict = field(default_factory=lambda: dict(HUMAN_JOINT_SPEEDS_RAD_S))
@@ -161,7 +161,7 @@ class BalanceParams:
     """[1/s], critical for ``foot_kp_per_s2``."""
     foot_kd_vertical_per_s: float | None = None
     """[1/s] the same damping for the feet's vertical motion alone (None: ``foot_kd_per_s``);
-    the step sets its own (``StepParams.foot_kd_vertical_per_s``)."""
+    the step sets its own feet gains (``step.balance``)."""
     require_com_over_support: bool = True
     """EXTENSION: planted balance is declared lost (a step is needed) when the CoM's ground
     projection leaves the support polygon, even if a QP solution still exists: with the

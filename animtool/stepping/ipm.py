@@ -268,7 +268,7 @@ def simulate_ipm(com0_m, vel0_mps, pivot_m, *, t0_s: float, duration_s: float, d
         push_force_N: force on the CoM [N] as a function of time [s] (the push).
         stop: optional ``stop(com, vel) -> bool`` checked after every step (ends early).
         min_vertical_N: EXTENSION: the stance force's vertical part never drops below this
-            [N] (the step's QP bound, ``StepParams.min_vertical_force_bw``): where the rigid
+            [N] (the step's QP bound, ``StepParams.balance``'s ``min_vertical_force_bw``): where the rigid
             leg would need less (a fast vault: the 120 Ns walking push's pendulum needed
             -0.3 body weights, a leg pulling the body down), the force stays at the bound
             and the CoM rises off the leg's sphere, the stance foot rolling up on its toes,

@@ -7,13 +7,70 @@ EXTENSION with its reason. A preset's ``step:`` section overrides any of them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+import math
+from dataclasses import dataclass, field, fields, replace
 
 FOOT_RULES = ("auto", "left", "right")
 FIRST_FOOT_RULES = ("rules", "trailing", "leading")
 TILT_PIVOTS = ("ball", "cop", "ankle")
 PELVIS_TARGETS = ("upright", "pendulum")
 LANDING_RULES = ("capture", "leg_ratio")
+
+
+STEP_BALANCE: dict = {
+    "foot_kp_per_s2": 1600.0,
+    "foot_kd_per_s": 240.0,
+    "foot_kd_vertical_per_s": 80.0,
+    "min_vertical_force_bw": 0.2,
+    "max_joint_accel_rad_s2": math.inf,
+    "trunk_yaw_kd_per_s": 20.0,
+}
+"""The balance parameters (:class:`~animtool.balance.params.BalanceParams`, where each is
+defined) that the step, its landing and the stepped stance set for themselves
+(``StepParams.balance``; :func:`step_balance`), and their values there."""
+
+STEP_BALANCE_WHY: dict = {
+    "foot_kp_per_s2": "EXTENSION: foot-hold feedback during and after the step (planted balance's is 400): the "
+                      "lunge's large joint speeds make the landed foot creep 2 mm over 0.4 s at 400 (1.4 mm at 1600).",
+    "foot_kd_per_s": "three times critical: a sole's velocity along the floor dies within a few milliseconds (a "
+                     "foot's impact is inelastic, the heel pad and shoe absorb it in about 10 ms) while its small "
+                     "offset returns slowly. At critical damping (80) a landing foot still moving 0.1-0.3 m/s (its "
+                     "swing lags its spline at touchdown) crept 1-4 mm after touchdown: the 120 Ns walking push's "
+                     "landing 1.10 mm in animtool check (limit 1 mm), 0.71 mm at 240.",
+    "foot_kd_vertical_per_s": "critical for foot_kp_per_s2 (null: foot_kd_per_s). A foot touches down up to "
+                              "landing_tolerance_m above the floor (the swing's hover keeps a moving sole 5.5 mm up), "
+                              "and at three times critical its landed sole came down with a 0.14 s time constant: "
+                              "2.5 mm up 30 ms after touchdown, 1.2 mm 0.13 s after (the 55 Ns step). The impact's "
+                              "inelastic stop is along the floor.",
+    "min_vertical_force_bw": "EXTENSION: during the step the vertical ground force stays above this many body "
+                             "weights (planted balance's bound is 0.05; the higher of the two holds): near zero the "
+                             "ZMP becomes hypersensitive and the QP can meet its ZMP row by unloading the stance leg, "
+                             "a motion whose ZMP no recomputation from the clip follows. Not higher: a rigid-leg "
+                             "pendulum falling fast sinks at up to 5 m/s^2 (0.5 body weights), and at 0.5 the walking "
+                             "push's first step could not follow its pendulum (the CoM 3.9 cm off its path).",
+    "max_joint_accel_rad_s2": "EXTENSION: joint acceleration bound in the step's QP (the lower of the two holds; "
+                              "inf: none).",
+    "trunk_yaw_kd_per_s": "EXTENSION: planted balance on the stepped stance damps the pelvis's turn about the "
+                          "vertical at this rate (0: off); standing still, planted balance leaves it free.",
+}
+"""Why each :data:`STEP_BALANCE` value differs from planted balance's (the parameter table)."""
+
+
+def step_balance(params, step: "StepParams", *, after_step: bool):
+    """Planted balance's parameters ``params`` with the step's own values
+    (``step.balance``), the one place they are applied. In the step and its landing (the
+    step's QP): the feet's hold gains, the vertical force floor (the higher of the two) and
+    the joint acceleration bound (the lower). On the stepped stance after the hand-back
+    (``after_step``): the feet's hold gains and the trunk's yaw damping; its force floor and
+    acceleration bound are planted balance's again (a body coming to rest)."""
+    v = step.balance
+    feet = {"foot_kp_per_s2": v["foot_kp_per_s2"], "foot_kd_per_s": v["foot_kd_per_s"],
+            "foot_kd_vertical_per_s": v["foot_kd_vertical_per_s"]}
+    if after_step:
+        return replace(params, **feet, trunk_yaw_kd_per_s=v["trunk_yaw_kd_per_s"])
+    return replace(params, **feet,
+                   min_vertical_force_bw=max(params.min_vertical_force_bw, v["min_vertical_force_bw"]),
+                   max_joint_accel_rad_s2=min(params.max_joint_accel_rad_s2, v["max_joint_accel_rad_s2"]))
 
 
 @dataclass(frozen=True)
@@ -110,13 +167,11 @@ class StepParams:
     collapse)."""
     leg_fraction_step: float = 0.025
     """The planner tries the stance leg's length fraction from 1 down in these steps [-]."""
-    min_vertical_force_bw: float = 0.2
-    """EXTENSION: during the step the vertical ground force stays above this many body
-    weights (mode 1's bound is 0.05): near zero the ZMP becomes hypersensitive and the QP
-    can meet its ZMP row by unloading the stance leg, a motion whose ZMP no recomputation
-    from the clip follows. Not higher: a rigid-leg pendulum falling fast sinks at up to
-    5 m/s^2 (0.5 body weights), and at 0.5 the walking push's first step could not follow
-    its pendulum (the CoM 3.9 cm off its path)."""
+    balance: dict = field(default_factory=lambda: dict(STEP_BALANCE))
+    """The balance parameters the step, its landing and the stepped stance set for
+    themselves (:data:`STEP_BALANCE`, why: :data:`STEP_BALANCE_WHY`; applied by
+    :func:`step_balance`). In a preset ``step: {balance: {foot_kp_per_s2: 2000}}``; the
+    same keys directly under ``step`` are read as aliases (``step.foot_kp_per_s2``)."""
     swing_force_floor: bool = True
     """EXTENSION: the swing's pendulum (eq. 16) keeps its vertical stance force at least
     ``min_vertical_force_bw`` (:func:`~animtool.stepping.ipm.simulate_ipm`'s
@@ -131,23 +186,6 @@ class StepParams:
     10-22 rad/s with 500-1100 rad/s^2, which `animtool check` cannot reproduce from the
     frames (120 Ns: 4 frames up to 11 cm out); at 3 the trunk and legs share the work
     (2 frames, 1.6 cm), at 10 the CoM lags the pendulum more (3 frames, 2.9 cm)."""
-    foot_kp_per_s2: float = 1600.0
-    """EXTENSION: foot-hold feedback during and after the step [1/s^2] (mode 1's is 400):
-    the lunge's large joint speeds make the landed foot creep 2 mm over 0.4 s at 400
-    (1.4 mm at 1600) ..."""
-    foot_kd_per_s: float = 240.0
-    """... and this damping [1/s], three times critical: a sole's velocity along the floor
-    dies within a few milliseconds (a foot's impact is inelastic, the heel pad and shoe
-    absorb it in about 10 ms) while its small offset returns slowly. At critical damping
-    (80) a landing foot still moving 0.1-0.3 m/s (its swing lags its spline at touchdown)
-    crept 1-4 mm after touchdown: the 120 Ns walking push's landing 1.10 mm in ``animtool
-    check`` (limit 1 mm), 0.71 mm at 240."""
-    foot_kd_vertical_per_s: float | None = 80.0
-    """... except vertically [1/s]: critical for ``foot_kp_per_s2`` (None: ``foot_kd_per_s``).
-    A foot touches down up to ``landing_tolerance_m`` above the floor (the swing's hover
-    keeps a moving sole 5.5 mm up), and at three times critical its landed sole came down
-    with a 0.14 s time constant: 2.5 mm up 30 ms after touchdown, 1.2 mm 0.13 s after
-    (the 55 Ns step). The impact's inelastic stop is along the floor."""
     landing_settle: bool = True
     """EXTENSION: a landed sole still coming down faster than its vertical rows can stop it
     above the floor (the PD on its height overshoots from ``h0`` at speed ``u`` when ``u``
@@ -157,8 +195,6 @@ class StepParams:
     floor. Without it (``landing_settle: false``) a sole landing 3.3 mm up at 0.5 m/s
     went 2.1 mm under the floor (CMU 07_03 mid-stance, 120 Ns from the front; README,
     "Fall clips that failed check")."""
-    max_joint_accel_rad_s2: float = float("inf")
-    """EXTENSION: joint acceleration bound in the step's QP [rad/s^2] (inf: none)."""
     max_roll_rad: float = 1.2
     """EXTENSION: the stance foot rolls over the sole edge the body falls over (heel-off
     when falling forward) once its ankle runs out of dorsiflexion, up to this angle [rad]
@@ -275,9 +311,6 @@ class StepParams:
     ones who fall whose trunk keeps flexing (trip recoveries: Pavol et al. 2001). The
     fold during the landing itself (the table's "trunk max", 45-80 deg) is before the
     hand-back and unchanged."""
-    trunk_yaw_kd_per_s: float = 20.0
-    """EXTENSION: mode 1 on the stepped stance damps the pelvis's turn about the vertical
-    at this rate [1/s] (``balance.trunk_yaw_kd_per_s``); 0: off."""
     w_pelvis: float = 1.0e2
     """Weight of the pelvis orientation task [per (rad/s^2)^2]."""
     com_kp_per_s2: float = 400.0

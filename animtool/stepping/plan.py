@@ -154,8 +154,10 @@ SWING_FORCE_ROOM_BW = 0.1
 
 def swing_min_vertical_N(params: StepParams, mass_kg: float) -> float | None:
     """The swing pendulum's least vertical stance force [N]: the step QP's bound
-    (``min_vertical_force_bw``) when ``swing_force_floor`` is on, else None (eq. 16)."""
-    return (params.min_vertical_force_bw + SWING_FORCE_ROOM_BW) * mass_kg * 9.81 if params.swing_force_floor else None
+    (``balance.min_vertical_force_bw``) when ``swing_force_floor`` is on, else None (eq. 16)."""
+    if not params.swing_force_floor:
+        return None
+    return (params.balance["min_vertical_force_bw"] + SWING_FORCE_ROOM_BW) * mass_kg * 9.81
 
 
 def support_phase(plan: StepPlan, flight: StepFlight, params: StepParams, c_td: np.ndarray, v_td: np.ndarray, push,

@@ -306,27 +306,22 @@ class StepQP(BalanceQP):
 
 
 def step_balance_params(params, step):
-    """Mode 1's params as the step's QP uses them: without the viability checks, and
-    the ground carrying at least ``step.min_vertical_force_bw`` (near zero vertical
-    force the ZMP is hypersensitive and the QP would hold it in the toe strip by
-    unloading the stance leg: seen, 0.05-0.3 body weights for 50 ms in the late swing,
-    a ZMP no recomputation from the clip reproduces)."""
+    """Mode 1's params as the step's QP uses them: without the viability checks, the
+    shoulders' effort weight the step's (``step.shoulder_effort_weight``), and the step's own
+    balance values (:func:`~animtool.stepping.params.step_balance`: the feet's hold, the
+    ground carrying at least ``step.balance.min_vertical_force_bw``; near zero vertical
+    force the ZMP is hypersensitive and the QP would hold it in the toe strip by unloading
+    the stance leg: seen, 0.05-0.3 body weights for 50 ms in the late swing, a ZMP no
+    recomputation from the clip reproduces)."""
+    from .params import step_balance
+
     params = without_viability(params)
-    names = {f.name for f in fields(params)}
-    if "min_vertical_force_bw" in names:
-        params = replace(params, min_vertical_force_bw=max(params.min_vertical_force_bw, step.min_vertical_force_bw))
-    if step.shoulder_effort_weight is not None and "effort_weights" in names:
+    if step.shoulder_effort_weight is not None:
         w = dict(params.effort_weights)
         for k in SHOULDERS:
             w[k] = float(step.shoulder_effort_weight)
         params = replace(params, effort_weights=w)
-    if "foot_kp_per_s2" in names:
-        params = replace(params, foot_kp_per_s2=step.foot_kp_per_s2, foot_kd_per_s=step.foot_kd_per_s,
-                         foot_kd_vertical_per_s=step.foot_kd_vertical_per_s)
-    if "max_joint_accel_rad_s2" in names:
-        params = replace(params, max_joint_accel_rad_s2=min(params.max_joint_accel_rad_s2,
-                                                            step.max_joint_accel_rad_s2))
-    return params
+    return step_balance(params, step, after_step=False)
 
 
 def without_viability(params):
