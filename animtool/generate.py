@@ -38,9 +38,6 @@ from .state import State
 OUTCOMES = ("planted", "stepped", "fell", "needs_step", "stepping")
 """``stepping``: the clip ended before the step was over (make it longer)."""
 
-PlantedPhase = PlantedQP
-"""The planted balance QP of one stance (:class:`animtool.phases.PlantedQP`)."""
-
 
 @dataclass
 class GenerateResult:

@@ -31,7 +31,7 @@ class Start:
         q, v: configuration and velocity at ``t_s``.
         push: the resolved push.
         q_rest: the pose whose upper body the posture returns to after a step.
-        feet_down: the feet on the floor (None: every foot the frame computer finds down;
+        feet_down: the feet on the floor (None: every foot of the rig;
             one foot: single support, the other foot's step is continued at once).
         prefer_foot: the foot planned first for the first step (a walker's trailing
             foot, about to swing); None: the planner's rules.

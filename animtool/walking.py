@@ -9,9 +9,11 @@ Problem
 Strategy
     1. :func:`animtool.retarget.retarget` puts the walk on the rig at the clip's frame
        rate, with its velocities (low-passed differences) and contacts (foot lock).
-    2. The frame nearest the push start is the takeover; frames before it are the
-       retargeted walk (mode ``walking``).
-    3. :func:`animtool.generate.generate` runs from that state: with both feet down mode 1
+    2. The frame nearest the push start is the takeover: :func:`walk_start` makes the
+       :class:`~animtool.start.Start` there (pose, velocity, feet down, the trailing foot,
+       the time left to the airborne foot's heel strike); the frames before it are the
+       retargeted walk (mode ``walking``), the start's lead-in (:class:`WalkLeadIn`).
+    3. :func:`animtool.generate.generate` runs from that start: with both feet down mode 1
        tries first, and the step it may need is planned for the trailing foot first (the
        one about to swing; the leading foot steps if only its step can stop the body);
        with one foot down the foot in the air steps at once (mode 2), its landing point
@@ -245,10 +247,10 @@ def walk_figures(rig, walk, res, t_at: float, down: list[str], yaw: float, sourc
     out = {"source": source, "map": walk.name_map.name, "takeover_s": round(t_at, 6), "takeover_frame": i,
            "feet_down": down, "heading_deg": round(math.degrees(yaw), 2),
            "walk_speed_mps": round(float(pelvis_v @ u), 4), "cadence_steps_per_s": round(walk.cadence_steps_per_s, 4)}
-    steps = [s for s in res.steps if s.get("touchdown_s") is not None]
+    steps = [s for s in res.steps if s.touchdown_s is not None]
     if steps:
         st = steps[0]
-        foot = st["foot"]
+        foot = st.foot
         nxt = [s for s in walk.steps if s.foot == foot and s.time_s > t_at]
         out["stepping_foot"] = foot
         out["unperturbed_step_length_m"] = round(float(nxt[0].length_m), 4) if nxt else None
@@ -256,11 +258,11 @@ def walk_figures(rig, walk, res, t_at: float, down: list[str], yaw: float, sourc
         import pinocchio as pin
 
         d = rig.model.createData()
-        k = int(round((st["touchdown_s"] - t_at) * walk.fps))
+        k = int(round((st.touchdown_s - t_at) * walk.fps))
         q_td = res.clip.q[min(i + k, res.clip.frames - 1)]
         pin.framesForwardKinematics(rig.model, d, q_td)
         stance = next(f.name for f in rig.feet if f.name != foot)
         p_st = d.oMf[rig.sole_frame(stance)].translation[:2]
-        p_land = np.asarray(st["landing_position_m"][:2])
+        p_land = np.asarray(st.landing_position_m[:2])
         out["pushed_step_length_m"] = round(float((p_land - p_st) @ u), 4)
     return out

@@ -512,8 +512,8 @@ def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, 
 def test_a_clip_that_ends_in_the_middle_of_a_step_tries_the_strategies():
     """The rule alone (``generate.run_strategies``), on stand-in outcomes: a reaction whose
     clip ends while a step is under way (``stepping``: CMU 16_15 mid-stance, 30 Ns from the
-    front, on an earlier generator: stood after one step, drifted off its support over 2.5 s and began
-    a second step 30 ms before the clip's end) has not settled, so the strategies are tried
+    front, on an earlier generator: stood after one step, drifted off its support over 2.5 s
+    and began a second step 30 ms before the clip's end) has not settled, so the strategies are tried
     and the first that settles is kept; a push that needs no step (``planted``) or whose
     reaction settles tries none."""
     from animtool.generate import GenerateResult, run_strategies
@@ -522,10 +522,13 @@ def test_a_clip_that_ends_in_the_middle_of_a_step_tries_the_strategies():
     preset = load_preset("walk-push-behind-120Ns")
     labels = [label for label, _ in preset.strategies]
 
+    from animtool.records import Metrics, StepRecord
+
     def result(outcome, speed, steps):
+        landed = StepRecord(foot="RightFoot", rule="", candidates=[], pivot_m=[0.0, 0.0, 0.0], planned_landing_m=None,
+                            leg_fraction=1.0, landing_rule="leg_ratio", tolerance_note=None, touchdown_s=1.0)
         return GenerateResult(clip=None, outcome=outcome, switch_time_s=None, switch_frame=None, switch_reason=None,
-                              metrics={"final_com_speed_mps": speed}, solver={},
-                              steps=[{"touchdown_s": 1.0}] * steps)
+                              metrics=Metrics(0.0, 0.0, 0.0, 0.0, speed, 0.0), solver={}, steps=[landed] * steps)
 
     def runs(first, settles_with):
         asked = []
