@@ -86,3 +86,47 @@ def test_the_integrator_is_exact_for_a_constant_acceleration(rig):
     assert np.allclose(v, v0 + a * t, atol=1e-12)
     assert np.allclose(q[7:], q0[7:] + v0[6:] * t + 0.5 * a[6:] * t * t, atol=1e-12)
     assert math.isclose(float(np.linalg.norm(q[3:7])), 1.0, abs_tol=1e-12)
+
+
+@pytest.mark.slow
+def test_a_fall_hands_its_state_and_direction_to_the_falling_slot(rig):
+    """Pushed 120 Ns from the front, one step back cannot stop the body: the machine goes
+    to the falling slot, and with no falling phase the clip ends there. The result carries
+    the state at the fall (its time the fall's) and the direction the CoM moves in then:
+    horizontal, unit, backwards (along the push)."""
+    import pinocchio as pin
+
+    from animtool.generate import generate
+    from animtool.presets import load_preset
+
+    r = generate(rig, load_preset("push-front-120Ns", ["strategies=[]"]), rig.pose_q("standing"))
+    assert r.outcome == "fell" and r.final_state is not None
+    assert r.final_state.t == pytest.approx(r.fall_time_s, abs=1e-9)
+    d = r.fall_direction
+    assert d[2] == 0.0 and np.linalg.norm(d) == pytest.approx(1.0)
+    push = np.asarray(r.clip.push.force_vector_N, dtype=float)
+    assert float(d @ push) > 0.0  # the body falls the way it was pushed
+    data = rig.model.createData()
+    pin.centerOfMass(rig.model, data, r.final_state.q, r.final_state.v)
+    assert float(np.asarray(data.vcom[0])[:2] @ d[:2]) > 0.0
+
+
+def test_a_start_with_no_foot_down_is_a_user_error(rig):
+    """A start in the air (no foot down) cannot be balanced: an AnimtoolError (exit 2, one
+    line), not an internal error; so is a step setting that names no foot."""
+    from animtool.errors import AnimtoolError
+    from animtool.generate import generate
+    from animtool.presets import load_preset
+    from animtool.start import StartError
+    from animtool.stepping.planner import plan_step
+
+    preset = load_preset("push-behind-30Ns")
+    start = replace(standing_start(rig, preset, rig.pose_q("standing")), feet_down=())
+    with pytest.raises(StartError) as e:
+        generate(rig, preset, start)
+    assert isinstance(e.value, AnimtoolError) and e.value.exit_code == 2 and "\n" not in str(e.value)
+    q = rig.pose_q("standing")
+    with pytest.raises(StartError, match="step.foot"):
+        plan_step(rig, replace(preset.step, foot="middle"), t_s=0.0, q=q, v=np.zeros(rig.model.nv),
+                  zmp_m=np.zeros(3), push=None, mass_kg=rig.total_mass(), dt_s=1 / 240, q_ref=q,
+                  balance=preset.balance)
