@@ -1115,6 +1115,7 @@ def parse_jobs(value: str | int | None) -> int:
 
 __all__ = ["BatchOptions", "BatchPlan", "BatchSummary", "JobResult", "JobSpec", "PlannedJob", "code_fingerprint",
            "commit_job", "expand_presets", "format_table", "job_hash", "parse_jobs", "plan_batch", "prepare_out_dir",
-           "interrupts_that_stick", "run_batch", "run_job", "signals_deferred", "source_fingerprint", "split_timings", "sweep_partials"]
+           "interrupts_that_stick", "run_batch", "run_job", "signals_deferred", "source_fingerprint", "split_timings",
+           "sweep_partials"]
 
 code_fingerprint()  # at import: the fingerprint of the code this process loaded, not of later edits

@@ -49,7 +49,8 @@ def _check_range(name: str, val: float | None, lo: float, hi: float) -> None:
 @click.option("--rig", "rigs", multiple=True, metavar="RIG", shell_complete=_complete_rigs,
               help="Rig name in rigs/ or a YAML path (repeatable; default: humanoid).")
 @click.option("--clip", "clips", multiple=True, metavar="CLIP",
-              help="Start clip (a walking BVH) for every job (repeatable; needs walking starts).")
+              help="Start clip (a walking BVH) for every job, pushed at the preset's push.start_s as "
+                   "generate --clip does (repeatable; --duration is then the whole clip's).")
 @click.option("-o", "--out", "out_dir", default="out/batch", show_default=True,
               help="Output folder: {preset}__{rig}[__{clip}].bvh/.usda/.json per job, and batch.json.")
 @click.option("-j", "--jobs", default="auto", show_default=True, metavar="N",
@@ -93,6 +94,7 @@ def batch(presets, rigs, clips, out_dir, jobs, scheduler, height, mass, pose, fp
       animtool batch 'push-*' --rig humanoid --rig tall.yaml -o out/all --jobs 2
       animtool batch push-behind-30Ns --set force_N=250 --json
       animtool batch 'push-*' --scheduler tcp://127.0.0.1:8786
+      animtool batch walk-push-behind-120Ns --clip walk.bvh -o out/walk
     """
     from .batch import BatchOptions, format_table, parse_jobs, plan_batch, run_batch
 

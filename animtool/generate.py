@@ -508,7 +508,8 @@ def step_record(plan) -> StepRecord:
     """The report's record of a planned step (before it lifts off)."""
     return StepRecord(foot=plan.swing, rule=plan.rule, candidates=plan.tried,
                       pivot_m=[round(float(x), 4) for x in plan.pivot_m],
-                      planned_landing_m=None if plan.landing_m is None else [round(float(x), 4) for x in plan.landing_m],
+                      planned_landing_m=None if plan.landing_m is None else
+                      [round(float(x), 4) for x in plan.landing_m],
                       leg_fraction=round(plan.leg_fraction, 3), landing_rule=plan.landing_rule,
                       tolerance_note=plan.tolerance_note)
 

@@ -395,7 +395,8 @@ def _validate_step(st: StepParams, lines: Lines) -> None:
     for key in ("k_b_N_per_m", "landing_damping_ratio", "swing_clearance_m", "pivot_inset_m", "max_roll_rad",
                 "capture_margin_m",
                 "flat_roll_rad", "pelvis_kp_per_s2", "pelvis_kd_per_s", "w_com_track", "w_swing",
-                "w_swing_orientation", "w_pelvis", "w_swing_knee", "swing_knee_rad", "w_leg_twist", "com_kp_per_s2", "com_kd_per_s", "swing_kp_per_s2",
+                "w_swing_orientation", "w_pelvis", "w_swing_knee", "swing_knee_rad", "w_leg_twist", "com_kp_per_s2",
+                "com_kd_per_s", "swing_kp_per_s2",
                 "swing_kd_per_s", "w_yaw_momentum", "yaw_momentum_decay_per_s", "w_trunk_upright_after_step"):
         if getattr(st, key) < 0:
             bad(key, f"must be >= 0, got {getattr(st, key)}")

@@ -195,7 +195,8 @@ def walk_start(rig, preset: Preset, walk, *, at_s: float | None = None, duration
     if total <= t_at + 2.0 / fps:
         raise InputError(f"the clip ({total:g} s) must last beyond the push at {t_at:.3f} s", path=source)
     return Start(t_s=t_at, q=q0, v=v0, push=push, q_rest=resolve_pose_arg(rig, "standing"), feet_down=tuple(down),
-                 prefer_foot=trailing_foot(rig, q0, down, yaw), first_swing_s=time_to_heel_strike(rig, walk, t_at, down),
+                 prefer_foot=trailing_foot(rig, q0, down, yaw),
+                 first_swing_s=time_to_heel_strike(rig, walk, t_at, down),
                  in_motion=True, pose_name=f"walk:{Path(source).name}@{t_at:.3f}s", fps=fps,
                  duration_s=total - t_at,
                  lead_in=WalkLeadIn(walk=walk, takeover_frame=i, t_at_s=t_at, feet_down=tuple(down), yaw_rad=yaw,

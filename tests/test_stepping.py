@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from animtool.records import EventKind
 from animtool.stepping.ik import LowerBodyIK, StanceRef, damped_pinv, pseudo_inverse_ik
 from animtool.stepping.ipm import simulate_ipm, small_angle_theta, tilt_angle
 from animtool.stepping.legs import Leg
@@ -583,7 +584,7 @@ def test_planted_balance_is_tried_first(rig, clips):
         assert r.switch_time_s >= r.clip.push.start_s + 0.2 - 1e-9  # planted balance had its go
         assert all(m == "planted" for m in r.clip.mode[:k + 1]) and r.clip.mode[k + 2] == "stepping"
         d = rig.model.createData()
-        td = next(e["time_s"] for e in r.events if e["kind"] == "touchdown")
+        td = next(e.time_s for e in r.events if e.kind is EventKind.TOUCHDOWN)
         swing = range(k, int(round(td * r.clip.fps)) + 1)
         i = max(swing, key=lambda j: rig.angles(Q[j], "Spine")[0])  # the most bent frame of the swing
         c = pin.centerOfMass(rig.model, d, Q[i])
@@ -591,7 +592,7 @@ def test_planted_balance_is_tried_first(rig, clips):
         assert c[0] - Q[i][0] > 0.05  # the pelvis (hips) behind the CoM
         arm_up = max(rig.angles(Q[i], "LeftArm")[1] - rig.angles(Q[0], "LeftArm")[1] for i in range(k, len(Q)))
         assert arm_up > math.radians(10)  # the arms come forward
-        ev = [e["kind"] for e in r.events]
+        ev = [e.kind.value for e in r.events]
         assert ev.index("planted_infeasible") < ev.index("liftoff") < ev.index("touchdown") < ev.index("handback")
     # 55 Ns: the planted reaction is visible before the foot lifts (fig. 14's posture)
     r = clips["push-behind-55Ns"]

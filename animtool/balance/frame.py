@@ -92,7 +92,8 @@ class FrameComputer:
         self._push_frame = {}
         self._support_cache: dict = {}
 
-    def compute(self, t_s: float, q: np.ndarray, v: np.ndarray, feet: list[FootRef], push, push_force_N) -> FrameQuantities:
+    def compute(self, t_s: float, q: np.ndarray, v: np.ndarray, feet: list[FootRef], push,
+                push_force_N) -> FrameQuantities:
         pin = self.pin
         model, data = self.model, self.data
         # Ag from computeCentroidalMap; the drift as the momentum rate at qdd = 0. (The

@@ -184,7 +184,8 @@ def _accel(c: np.ndarray, v: np.ndarray, t: float, *, pivot: np.ndarray, mass: f
            landing: np.ndarray | None, k_b: float, c_b: float, rest: float | None, leg_damping: float,
            push: Callable[[float], np.ndarray] | None, leg: LegProfile | None,
            unilateral: bool, cop: np.ndarray | None = None,
-           landing_cop: np.ndarray | None = None, min_vertical_N: float | None = None) -> tuple[np.ndarray, float, float]:
+           landing_cop: np.ndarray | None = None,
+           min_vertical_N: float | None = None) -> tuple[np.ndarray, float, float]:
     """CoM acceleration and the two leg forces (stance, spring) at one state."""
     a_ext = GRAVITY_VECTOR.copy()
     if push is not None:

@@ -58,7 +58,8 @@ class LegSolution:
     """Angles of one leg (hip 3, knee 1, ankle 3, in the rig's axis order and signs) [rad].
 
     ``reach_excess_m``: how far the ankle target lies beyond the leg's reach (0 when
-    reached); ``reach_margin_m``: the signed room left (reach minus distance). ``limit_excess_rad``: the largest excursion beyond a joint range (0 when
+    reached); ``reach_margin_m``: the signed room left (reach minus distance).
+    ``limit_excess_rad``: the largest excursion beyond a joint range (0 when
     all are in range); ``worst``: that joint's name.
     """
 

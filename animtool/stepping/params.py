@@ -232,7 +232,8 @@ class StepParams:
     swing_floor_approach_s: float = 0.005
     """EXTENSION: a swing sole point approaches its lowest height (the floor, or the hover
     over it, :attr:`swing_hover_s`) no faster than the room it has left divided by this
-    [s] (:func:`~animtool.balance.pieces.brake_lower`; 0: the braking law alone). The braking law allows ``sqrt(2 brake room)``, still
+    [s] (:func:`~animtool.balance.pieces.brake_lower`; 0: the braking law alone). The braking
+    law allows ``sqrt(2 brake room)``, still
     0.3 m/s 1.5 mm above the hover, so a sole came onto the hover's cap moving, and the
     rows' position bound then sent it back up as fast: an elastic bounce (logged per
     simulation step: CMU 05_01 before toe-off, 120 Ns from the front, down onto
@@ -468,7 +469,8 @@ class StepParams:
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
     stance has no solution) the trailing foot steps next (or, with ``foot: auto``, the
     other if only its step can stop the body), up to this many (Hof 2010: lateral
-    recoveries complete within two steps; a walker at 1 m/s needs them). 3: with the other foot allowed to step again, a third step stops three more pushes
+    recoveries complete within two steps; a walker at 1 m/s needs them). 3: with the other
+    foot allowed to step again, a third step stops three more pushes
     in the walking table (35 -> 38 of 72 still, 27 -> 28 clean, 35 -> 32 falls, none
     lost; e.g. CMU 16_15 pushed from the right after heel strike, 30 Ns); the standing
     sweep is identical at 2 and 3 (``python examples/step_sweep.py --set step.max_steps=2``)."""

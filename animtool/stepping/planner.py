@@ -249,7 +249,8 @@ def _plan_one(rig, params: StepParams, *, t_s, q, v, zmp_m, push, mass_kg, dt_s,
     # the generator re-runs the step from the initial plan (it is deterministic); the
     # rollout's outcome of the landing decides whether this step saves the fall
     if plan.late_touchdown_s > 0.0:
-        late = f"the foot reaches the floor {rolled.t_touchdown_s - plan.t_touchdown_s:.3f} s after the planned touchdown"
+        late = (f"the foot reaches the floor {rolled.t_touchdown_s - plan.t_touchdown_s:.3f} s after the planned "
+                "touchdown")
         note = f"{note}; {late}" if note else late
     return replace(plan, **{key: getattr(rolled, key) for key in ("outcome", "fall_time_s", "reason", "t_handback_s",
                                                                   "capture_point_m", "new_support_xy")},
@@ -411,8 +412,8 @@ class _Candidates:
                                           swing, self.hull, slack=self.landing_rule == "capture")
         oMland = pin.SE3(R_land, land)
         trial = StepPlan(swing=swing, stance=self.stance, rule="", t_liftoff_s=t_s, t_touchdown_s=self.t_td,
-                         pivot_m=self.pivot, stance_ref=self.stance_ref, leg_fraction=frac, swing_ipm=sw, landing_m=land,
-                         oMlanding=oMland,
+                         pivot_m=self.pivot, stance_ref=self.stance_ref, leg_fraction=frac, swing_ipm=sw,
+                         landing_m=land, oMlanding=oMland,
                          swing_path=swing_path(self.oMsw0.act(self.toe), oMland.act(self.toe), t_liftoff_s=t_s,
                                                duration_s=params.t_step_s, clearance_m=params.swing_clearance_m,
                                                start_velocity_mps=self.v_toe0),
@@ -467,7 +468,8 @@ class _Candidates:
                 self.first = (initial, why, initial if self.lost_at is not None else None, self.lost_at)
             if why is None:
                 return (initial, rolled), near
-            if rolled is not None and self.severity <= params.rollout_slack and (near is None or self.severity < near[0]):
+            nearer = near is None or self.severity < near[0]
+            if rolled is not None and self.severity <= params.rollout_slack and nearer:
                 near = (self.severity, initial, rolled, why)
         return None, near
 

@@ -18,7 +18,8 @@ Strategy
     IK targets enter at the acceleration level, as the paper's IK tasks in resolved-
     acceleration form: the CoM on the IPM path, the swing foot's toe on its B-spline
     (and the foot level), the pelvis orientation, each with a PD on its error, heavily
-    weighted, the legs' ab/adduction and rotation back towards the start pose, and a light swing-knee flexion profile (a straight knee
+    weighted, the legs' ab/adduction and rotation back towards the start pose, and a light
+    swing-knee flexion profile (a straight knee
     cannot lift a foot: it must bend first, as in walking); the stance sole is a hard constraint. The upper body
     carries eq. 20's effort ``C`` (mode 1's ``A_theta``) and the posture return, and
     eq. 21 is hard. Where the ZMP can stay inside, the tasks are met and the upper body
