@@ -224,9 +224,22 @@ def presets_show(name, overrides, as_json):
 
     resolved = load_preset(name, list(overrides)).resolved_dict()
     if as_json:
-        emit_json(resolved)
+        emit_json(_finite_or_text(resolved))  # strict JSON: an unbounded value reads "inf"
     else:
         click.echo(yaml.safe_dump(resolved, sort_keys=False, default_flow_style=None, width=110), nl=False)
+
+
+def _finite_or_text(node):
+    """``node`` with every non-finite float written as text (``inf``): strict JSON has none."""
+    import math
+
+    if isinstance(node, dict):
+        return {k: _finite_or_text(v) for k, v in node.items()}
+    if isinstance(node, (list, tuple)):
+        return [_finite_or_text(v) for v in node]
+    if isinstance(node, float) and not math.isfinite(node):
+        return str(node)
+    return node
 
 
 @click.command(context_settings=CONTEXT)

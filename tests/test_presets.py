@@ -185,3 +185,66 @@ def test_strategies_apply_over_the_step_section(tmp_path):
     t03 = dict(load_preset(p, ["strategies=standard"]).strategies)["t_step_s=0.3"]
     assert (t03.t_step_s, t03.max_steps) == (0.3, 2)  # over the preset's own step section
     assert load_preset("paper").strategies == ()  # the literal model: no additions
+
+
+def test_the_step_sets_its_own_balance_values_in_one_group(tmp_path):
+    """The six balance parameters the step sets for itself are defined once (balance) and
+    given for the step as ``step.balance``; ``step.KEY`` is read as an alias, in a preset,
+    an override and a strategy; a key the group does not hold and a negative value are
+    one-line errors naming the key."""
+    from animtool.balance.params import BalanceParams
+    from animtool.stepping.params import STEP_BALANCE, STEP_BALANCE_WHY, StepParams
+
+    assert set(STEP_BALANCE) <= set(BalanceParams.field_names())
+    assert not set(STEP_BALANCE) & set(StepParams.field_names())  # not defined twice
+    assert set(STEP_BALANCE_WHY) == set(STEP_BALANCE)
+    p = write(tmp_path, """
+        push: {force_N: 300, from: behind, duration_s: 0.1}
+        step: {foot_kp_per_s2: 2000, balance: {trunk_yaw_kd_per_s: 10}}
+        strategies: [{foot_kd_per_s: 300}]
+    """)
+    pr = load_preset(p, ["step.balance.min_vertical_force_bw=0.3"])
+    assert pr.step.balance == {**STEP_BALANCE, "foot_kp_per_s2": 2000.0, "trunk_yaw_kd_per_s": 10.0,
+                               "min_vertical_force_bw": 0.3}
+    (_, sp), = pr.strategies
+    assert sp.balance["foot_kd_per_s"] == 300.0 and sp.balance["foot_kp_per_s2"] == 2000.0
+    assert pr.balance.foot_kp_per_s2 == BalanceParams().foot_kp_per_s2  # planted balance keeps its own
+    with pytest.raises(PresetError, match="unknown key 'k_s_per_s2' in step.balance"):
+        load_preset(p, ["step.balance.k_s_per_s2=-10"])
+    with pytest.raises(PresetError, match="step.balance.foot_kd_vertical_per_s must be >= 0 or null"):
+        load_preset(p, ["step.foot_kd_vertical_per_s=-1"])
+    assert load_preset(p, ["step.foot_kd_vertical_per_s=null"]).step.balance["foot_kd_vertical_per_s"] is None
+
+
+def test_presets_show_prints_the_resolved_values_as_strict_json(tmp_path):
+    import json
+
+    from cli_helpers import animtool
+
+    r = animtool("presets", "show", "push-behind-120Ns", "--set", "step.foot_kp_per_s2=2000", "--json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+
+    def no_constants(c):
+        raise ValueError(c)
+
+    d = json.loads(r.stdout, parse_constant=no_constants)
+    assert d["step"]["balance"]["foot_kp_per_s2"] == 2000.0 and d["step"]["balance"]["max_joint_accel_rad_s2"] == "inf"
+    assert d["push"]["force_N"] == 300 and d["clip"]["fps"] == 30.0 and "k_s_per_s2" in d["balance"]
+    y = animtool("presets", "show", "push-behind-120Ns", cwd=tmp_path)
+    assert y.returncode == 0 and "balance:" in y.stdout and "strategies:" in y.stdout
+
+
+def test_the_parameter_table_is_up_to_date():
+    """docs/parameters.md is what tools/param_table.py writes from the code: every
+    parameter with its unit, default and why (rerun the tool after changing a parameter)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    r = subprocess.run([sys.executable, str(root / "tools" / "param_table.py"), "--check"], capture_output=True,
+                       text=True, cwd=root)
+    assert r.returncode == 0, r.stdout + r.stderr
+    text = (root / "docs" / "parameters.md").read_text()
+    assert "| `step.balance.foot_kp_per_s2` | 1/s^2 | 1600 |" in text
+    assert "| `balance.foot_kp_per_s2` | 1/s^2 | 400 |" in text
