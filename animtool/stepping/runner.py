@@ -10,8 +10,8 @@ Strategy
     (:class:`PlanTargets`) and turned into accelerations with a PD on each task's error
     (resolved-acceleration form of the IK's tasks); :class:`~animtool.stepping.upper_body.StepQP`
     chooses the accelerations (see its docstring for why the tasks enter there and not as
-    a fixed lower body); mode 1's integrator advances the state
-    (``q = integrate(q, (v + a dt / 2) dt)``, ``v += a dt``, ``pinocchio.integrate``).
+    a fixed lower body); the one integrator advances the state
+    (:func:`animtool.state.integrate`: ``q = integrate(q, (v + a dt / 2) dt)``, ``v += a dt``).
 
     * The stance foot is held flat (mode 1's feet-fixed rows) until its ankle reaches
       its dorsiflexion limit; then it rolls over the sole edge the body falls over
@@ -42,6 +42,7 @@ from ..contact import (SUPPORT_HEIGHT_M, convex_hull_ccw, heel_down, hind_outlin
                        on_its_toes, rolls_forward, settle_onto_floor, sole_points_world, supporting_part,
                        toe_extension_rad, toes_bend)
 from ..conventions import yaw_only
+from ..state import integrate
 from ..balance.pieces import brake_lower, foot_damping
 from .plan import StepFlight, StepPlan
 from .swing import swing_path
@@ -535,9 +536,8 @@ class StepRunner:
         """Advance one simulation step from time ``t``: returns (q, v, StepState, result)."""
         from dataclasses import replace
 
-        from ..balance.frame import polygon_edges
+        from ..contact import polygon_edges
 
-        pin = self.pin
         dt = self.dt
         landed = self.targets.landed(t)
         self._t = t
@@ -561,8 +561,7 @@ class StepRunner:
         res = qp.solve(fq, self.ctx)
         a = res.qdd
         if res.success:
-            q = pin.integrate(self.model, q, (v + 0.5 * a * dt) * dt)
-            v = v + a * dt
+            q, v = integrate(self.model, q, v, a, dt)
             self.ctx.qdd_prev = a.copy()
             if not landed and self.plan.late_touchdown_s > 0.0:
                 self._wait_for_the_floor(t + dt, q)
