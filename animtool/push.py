@@ -77,7 +77,10 @@ class PushSpec:
 
     def mean_force_over(self, t0_s: float, t1_s: float) -> np.ndarray:
         """Mean force over [t0, t1) [N], exactly: what a step of the integrator must feel
-        for the impulse to be right when the push starts or ends inside the step."""
+        for the impulse to be right when the push starts or ends inside the step. Every
+        phase's simulation step samples the push this way (planted balance over its planted
+        step, the step's QP over a simulation step); :meth:`force_at` is the force as a
+        function of time, for the pendulum models that integrate it themselves."""
         h = t1_s - t0_s
         if h <= 0:
             return self.force_at(t0_s)
