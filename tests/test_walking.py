@@ -89,7 +89,7 @@ def test_a_trailing_foot_still_on_the_floor_is_down_at_the_takeover(rig, walks):
     the mask alone made it a swing that no step could lift (its first QP infeasible)."""
     import pinocchio as pin
 
-    from animtool.stepping.planner import sole_points_world
+    from animtool.contact import sole_points_world
     from animtool.walking import TAKEOVER_CONTACT_HEIGHT_M, feet_down_at
 
     w = walks["cmu_07_03_walk_daz43"]
@@ -189,7 +189,7 @@ def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(
 
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
-    from animtool.stepping import planner
+    from animtool import contact
     from animtool.contact import HEEL_STRIKE_MAX_RAD, low_edge_ahead, sole_tilt
     from animtool.walking import generate_from_walk
 
@@ -217,7 +217,7 @@ def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(
     # foot); the right foot, which came down flat, does not slide
     skid = [v for v in a.violations if re.match(r"foot slides (0\.\d+|1\.[0-4]\d*) mm during contact \(LeftFoot", v)]
     assert [v for v in a.violations if v not in skid] == [], a.violations
-    monkeypatch.setattr(planner, "HEEL_STRIKE_MAX_RAD", math.radians(20.0))
+    monkeypatch.setattr(contact, "HEEL_STRIKE_MAX_RAD", math.radians(20.0))
     res20 = generate_from_walk(rig, pre, w, at_s=at, source="cmu_16_15")
     pin.framesForwardKinematics(rig.model, d, res20.clip.q[min(k + 6, res20.clip.frames - 1)])
     assert math.degrees(sole_tilt(d.oMf[rig.sole_frame(rig.segment("RightFoot"))])) > 20.0  # still on its heel
