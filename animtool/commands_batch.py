@@ -1,4 +1,4 @@
-"""``animtool batch`` and ``animtool preview``.
+"""``animtool batch``, ``animtool preview``, ``animtool presets show`` and ``animtool phases``.
 
 Registered on the ``animtool`` group by the last line of :mod:`animtool.cli`
 (import ``animtool.cli``, not this module first: it needs the group's helpers).
@@ -49,7 +49,8 @@ def _check_range(name: str, val: float | None, lo: float, hi: float) -> None:
 @click.option("--rig", "rigs", multiple=True, metavar="RIG", shell_complete=_complete_rigs,
               help="Rig name in rigs/ or a YAML path (repeatable; default: humanoid).")
 @click.option("--clip", "clips", multiple=True, metavar="CLIP",
-              help="Start clip (a walking BVH) for every job (repeatable; needs walking starts).")
+              help="Start clip (a walking BVH) for every job, pushed at the preset's push.start_s as "
+                   "generate --clip does (repeatable; --duration is then the whole clip's).")
 @click.option("-o", "--out", "out_dir", default="out/batch", show_default=True,
               help="Output folder: {preset}__{rig}[__{clip}].bvh/.usda/.json per job, and batch.json.")
 @click.option("-j", "--jobs", default="auto", show_default=True, metavar="N",
@@ -93,6 +94,7 @@ def batch(presets, rigs, clips, out_dir, jobs, scheduler, height, mass, pose, fp
       animtool batch 'push-*' --rig humanoid --rig tall.yaml -o out/all --jobs 2
       animtool batch push-behind-30Ns --set force_N=250 --json
       animtool batch 'push-*' --scheduler tcp://127.0.0.1:8786
+      animtool batch walk-push-behind-120Ns --clip walk.bvh -o out/walk
     """
     from .batch import BatchOptions, format_table, parse_jobs, plan_batch, run_batch
 
@@ -201,10 +203,61 @@ def preview(clip, out, gif, n_frames, rig_name, push_name, force, as_json):
         emit_json(drawn)
 
 
+# --------------------------------------------------------------------------- presets show, phases
+
+
+@click.command("show", context_settings=CONTEXT)
+@click.argument("name", shell_complete=_complete_presets)
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a preset value (repeatable).")
+@click.option("--json", "as_json", is_flag=True, help="JSON on stdout.")
+def presets_show(name, overrides, as_json):
+    """Print a preset's resolved values: every section with the defaults filled in.
+
+    \b
+    Examples:
+      animtool presets show push-behind-120Ns
+      animtool presets show walk-push-behind-120Ns --set step.t_step_s=0.3 --json
+    """
+    import yaml
+
+    from .presets import load_preset
+
+    resolved = load_preset(name, list(overrides)).resolved_dict()
+    if as_json:
+        emit_json(_finite_or_text(resolved))  # strict JSON: an unbounded value reads "inf"
+    else:
+        click.echo(yaml.safe_dump(resolved, sort_keys=False, default_flow_style=None, width=110), nl=False)
+
+
+def _finite_or_text(node):
+    """``node`` with every non-finite float written as text (``inf``): strict JSON has none."""
+    import math
+
+    if isinstance(node, dict):
+        return {k: _finite_or_text(v) for k, v in node.items()}
+    if isinstance(node, (list, tuple)):
+        return [_finite_or_text(v) for v in node]
+    if isinstance(node, float) and not math.isfinite(node):
+        return str(node)
+    return node
+
+
+@click.command(context_settings=CONTEXT)
+def phases():
+    """Print the generator's phases and the transitions between them."""
+    from .phases import phase_table
+
+    click.echo(phase_table())
+
+
 def register(group: click.Group) -> None:
-    """Add ``batch`` and ``preview`` to the ``animtool`` group."""
+    """Add ``batch``, ``preview``, ``presets show`` and ``phases`` to the ``animtool`` group."""
     group.add_command(batch)
     group.add_command(preview)
+    group.add_command(phases)
+    presets_group = group.commands.get("presets")
+    if isinstance(presets_group, click.Group):
+        presets_group.add_command(presets_show)
 
 
-__all__ = ["batch", "preview", "register"]
+__all__ = ["batch", "phases", "presets_show", "preview", "register"]

@@ -7,13 +7,70 @@ EXTENSION with its reason. A preset's ``step:`` section overrides any of them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+import math
+from dataclasses import dataclass, field, fields, replace
 
 FOOT_RULES = ("auto", "left", "right")
 FIRST_FOOT_RULES = ("rules", "trailing", "leading")
 TILT_PIVOTS = ("ball", "cop", "ankle")
 PELVIS_TARGETS = ("upright", "pendulum")
 LANDING_RULES = ("capture", "leg_ratio")
+
+
+STEP_BALANCE: dict = {
+    "foot_kp_per_s2": 1600.0,
+    "foot_kd_per_s": 240.0,
+    "foot_kd_vertical_per_s": 80.0,
+    "min_vertical_force_bw": 0.2,
+    "max_joint_accel_rad_s2": math.inf,
+    "trunk_yaw_kd_per_s": 20.0,
+}
+"""The balance parameters (:class:`~animtool.balance.params.BalanceParams`, where each is
+defined) that the step, its landing and the stepped stance set for themselves
+(``StepParams.balance``; :func:`step_balance`), and their values there."""
+
+STEP_BALANCE_WHY: dict = {
+    "foot_kp_per_s2": "EXTENSION: foot-hold feedback during and after the step (planted balance's is 400): the "
+                      "lunge's large joint speeds make the landed foot creep 2 mm over 0.4 s at 400 (1.4 mm at 1600).",
+    "foot_kd_per_s": "three times critical: a sole's velocity along the floor dies within a few milliseconds (a "
+                     "foot's impact is inelastic, the heel pad and shoe absorb it in about 10 ms) while its small "
+                     "offset returns slowly. At critical damping (80) a landing foot still moving 0.1-0.3 m/s (its "
+                     "swing lags its spline at touchdown) crept 1-4 mm after touchdown: the 120 Ns walking push's "
+                     "landing 1.10 mm in animtool check (limit 1 mm), 0.71 mm at 240.",
+    "foot_kd_vertical_per_s": "critical for foot_kp_per_s2 (null: foot_kd_per_s). A foot touches down up to "
+                              "landing_tolerance_m above the floor (the swing's hover keeps a moving sole 5.5 mm up), "
+                              "and at three times critical its landed sole came down with a 0.14 s time constant: "
+                              "2.5 mm up 30 ms after touchdown, 1.2 mm 0.13 s after (the 55 Ns step). The impact's "
+                              "inelastic stop is along the floor.",
+    "min_vertical_force_bw": "EXTENSION: during the step the vertical ground force stays above this many body "
+                             "weights (planted balance's bound is 0.05; the higher of the two holds): near zero the "
+                             "ZMP becomes hypersensitive and the QP can meet its ZMP row by unloading the stance leg, "
+                             "a motion whose ZMP no recomputation from the clip follows. Not higher: a rigid-leg "
+                             "pendulum falling fast sinks at up to 5 m/s^2 (0.5 body weights), and at 0.5 the walking "
+                             "push's first step could not follow its pendulum (the CoM 3.9 cm off its path).",
+    "max_joint_accel_rad_s2": "EXTENSION: joint acceleration bound in the step's QP (the lower of the two holds; "
+                              "inf: none).",
+    "trunk_yaw_kd_per_s": "EXTENSION: planted balance on the stepped stance damps the pelvis's turn about the "
+                          "vertical at this rate (0: off); standing still, planted balance leaves it free.",
+}
+"""Why each :data:`STEP_BALANCE` value differs from planted balance's (the parameter table)."""
+
+
+def step_balance(params, step: "StepParams", *, after_step: bool):
+    """Planted balance's parameters ``params`` with the step's own values
+    (``step.balance``), the one place they are applied. In the step and its landing (the
+    step's QP): the feet's hold gains, the vertical force floor (the higher of the two) and
+    the joint acceleration bound (the lower). On the stepped stance after the hand-back
+    (``after_step``): the feet's hold gains and the trunk's yaw damping; its force floor and
+    acceleration bound are planted balance's again (a body coming to rest)."""
+    v = step.balance
+    feet = {"foot_kp_per_s2": v["foot_kp_per_s2"], "foot_kd_per_s": v["foot_kd_per_s"],
+            "foot_kd_vertical_per_s": v["foot_kd_vertical_per_s"]}
+    if after_step:
+        return replace(params, **feet, trunk_yaw_kd_per_s=v["trunk_yaw_kd_per_s"])
+    return replace(params, **feet,
+                   min_vertical_force_bw=max(params.min_vertical_force_bw, v["min_vertical_force_bw"]),
+                   max_joint_accel_rad_s2=min(params.max_joint_accel_rad_s2, v["max_joint_accel_rad_s2"]))
 
 
 @dataclass(frozen=True)
@@ -38,7 +95,7 @@ class StepParams:
     a fall and two clips that failed `check`), the 120 Ns outcomes are unchanged. Only
     that takeover is this late in its swing; mid-stance takeovers (0.23 s or more left,
     the shipped fig. 16 case) keep ``t_step_s`` (a swing ending at the walk's own heel
-    strike was tried there in session 6 and the shipped case fell)."""
+    strike was tried there and the shipped case fell)."""
     min_swing_s: float = 0.15
     """The shortest such swing [s]. At 0.1 s the foot touched down 2.2-2.5 cm above the
     floor on all eight pushes (it cannot be brought down and re-aimed that fast); at 0.2
@@ -57,7 +114,7 @@ class StepParams:
     they are no lever; backwards and sideways that is the CoP at the heel or edge),
     ``cop`` (the CoP at the switch, the toe tip of our rigid foot plate) or ``ankle``
     (eq. 16's pendulum pivot). Measured on 120 Ns from behind (``--set
-    step.tilt_from=...``, session 3's model): from the ball 0.74 m, leg ratio 1.25,
+    step.tilt_from=...``, on an earlier generator): from the ball 0.74 m, leg ratio 1.25,
     stepped, ``check`` clean; from the toe tip 0.71 m, 1.25, stepped (2.1 mm touchdown
     skid); from the ankle 0.85 m, out of the legs' reach by 8.0 cm (a fall). The ball is
     the anatomical fulcrum; it was chosen when the toe tip still fell (0.53 m, before the
@@ -110,13 +167,11 @@ class StepParams:
     collapse)."""
     leg_fraction_step: float = 0.025
     """The planner tries the stance leg's length fraction from 1 down in these steps [-]."""
-    min_vertical_force_bw: float = 0.2
-    """EXTENSION: during the step the vertical ground force stays above this many body
-    weights (mode 1's bound is 0.05): near zero the ZMP becomes hypersensitive and the QP
-    can meet its ZMP row by unloading the stance leg, a motion whose ZMP no recomputation
-    from the clip follows. Not higher: a rigid-leg pendulum falling fast sinks at up to
-    5 m/s^2 (0.5 body weights), and at 0.5 the walking push's first step could not follow
-    its pendulum (the CoM 3.9 cm off its path)."""
+    balance: dict = field(default_factory=lambda: dict(STEP_BALANCE))
+    """The balance parameters the step, its landing and the stepped stance set for
+    themselves (:data:`STEP_BALANCE`, why: :data:`STEP_BALANCE_WHY`; applied by
+    :func:`step_balance`). In a preset ``step: {balance: {foot_kp_per_s2: 2000}}``; the
+    same keys directly under ``step`` are read as aliases (``step.foot_kp_per_s2``)."""
     swing_force_floor: bool = True
     """EXTENSION: the swing's pendulum (eq. 16) keeps its vertical stance force at least
     ``min_vertical_force_bw`` (:func:`~animtool.stepping.ipm.simulate_ipm`'s
@@ -131,41 +186,22 @@ class StepParams:
     10-22 rad/s with 500-1100 rad/s^2, which `animtool check` cannot reproduce from the
     frames (120 Ns: 4 frames up to 11 cm out); at 3 the trunk and legs share the work
     (2 frames, 1.6 cm), at 10 the CoM lags the pendulum more (3 frames, 2.9 cm)."""
-    foot_kp_per_s2: float = 1600.0
-    """EXTENSION: foot-hold feedback during and after the step [1/s^2] (mode 1's is 400):
-    the lunge's large joint speeds make the landed foot creep 2 mm over 0.4 s at 400
-    (1.4 mm at 1600) ..."""
-    foot_kd_per_s: float = 240.0
-    """... and this damping [1/s], three times critical: a sole's velocity along the floor
-    dies within a few milliseconds (a foot's impact is inelastic, the heel pad and shoe
-    absorb it in about 10 ms) while its small offset returns slowly. At critical damping
-    (80) a landing foot still moving 0.1-0.3 m/s (its swing lags its spline at touchdown)
-    crept 1-4 mm after touchdown: the 120 Ns walking push's landing 1.10 mm in ``animtool
-    check`` (limit 1 mm), 0.71 mm at 240."""
-    foot_kd_vertical_per_s: float | None = 80.0
-    """... except vertically [1/s]: critical for ``foot_kp_per_s2`` (None: ``foot_kd_per_s``).
-    A foot touches down up to ``landing_tolerance_m`` above the floor (the swing's hover
-    keeps a moving sole 5.5 mm up), and at three times critical its landed sole came down
-    with a 0.14 s time constant: 2.5 mm up 30 ms after touchdown, 1.2 mm 0.13 s after
-    (the 55 Ns step). The impact's inelastic stop is along the floor."""
     landing_settle: bool = True
     """EXTENSION: a landed sole still coming down faster than its vertical rows can stop it
     above the floor (the PD on its height overshoots from ``h0`` at speed ``u`` when ``u``
     exceeds the PD's fastest decay rate x ``h0``, ``sqrt(foot_kp_per_s2)`` when critically
-    damped) settles along :class:`~animtool.balance.frame.FootSettle` instead: its height
+    damped) settles along :class:`~animtool.contact.FootSettle` instead: its height
     falls as ``h0 (1 - s)^3`` over ``3 h0 / u``, from the touchdown speed to rest on the
-    floor. Without it (the generator up to session 20) a sole landing 3.3 mm up at 0.5 m/s
+    floor. Without it (``landing_settle: false``) a sole landing 3.3 mm up at 0.5 m/s
     went 2.1 mm under the floor (CMU 07_03 mid-stance, 120 Ns from the front; README,
     "Fall clips that failed check")."""
-    max_joint_accel_rad_s2: float = float("inf")
-    """EXTENSION: joint acceleration bound in the step's QP [rad/s^2] (inf: none)."""
     max_roll_rad: float = 1.2
     """EXTENSION: the stance foot rolls over the sole edge the body falls over (heel-off
     when falling forward) once its ankle runs out of dorsiflexion, up to this angle [rad]
     (0: it stays flat), braked like a joint limit. People do: a forward recovery step ends
     on the stance forefoot. While rolled only a strip along that edge supports
     (``edge_strip_m``). 1.2 rad (69 deg): about the foot's pitch at toe-off (the toes
-    dorsiflex 60-90 deg). Until session 3 the angle was not enforced: the walking push's
+    dorsiflex 60-90 deg). Not enforced, the walking push's
     stance foot rolled to 95 deg, past upright; bounded at the old 0.8 rad, its step is
     refused (the CoM strays 3.4 cm from the pendulum). A foot whose toes bend rolls forward
     about its ball line, no further than the toes' range allows from its pitch at the
@@ -196,18 +232,18 @@ class StepParams:
     swing_floor_approach_s: float = 0.005
     """EXTENSION: a swing sole point approaches its lowest height (the floor, or the hover
     over it, :attr:`swing_hover_s`) no faster than the room it has left divided by this
-    [s] (:func:`~animtool.balance.pieces.brake_lower`; 0: the braking law alone, the
-    generator up to session 19). The braking law allows ``sqrt(2 brake room)``, still
+    [s] (:func:`~animtool.balance.pieces.brake_lower`; 0: the braking law alone). The braking
+    law allows ``sqrt(2 brake room)``, still
     0.3 m/s 1.5 mm above the hover, so a sole came onto the hover's cap moving, and the
-    rows' position bound then sent it back up as fast: an elastic bounce (session 19,
-    logged per simulation step: CMU 05_01 before toe-off, 120 Ns from the front, down onto
+    rows' position bound then sent it back up as fast: an elastic bounce (logged per
+    simulation step: CMU 05_01 before toe-off, 120 Ns from the front, down onto
     the 5.5 mm cap at 0.30 m/s, up again at 0.30 m/s, 9-10 mm up at its touchdown and
     loaded there while ``animtool check`` saw it in the air, the ZMP 8.9 mm outside the
     other foot on one frame; 14 landings of the walking table rose so around their
     touchdown). Solved implicitly in the step, the cap cannot overshoot for any value
     above half a step: a sole arriving at 0.46 m/s settles onto the hover within 5
     simulation steps at 0.005 s (9 at 0.01 s, 16 at 0.02 s, the joint limits' figure).
-    Session 20 made it the default at 0.005 s: at 0.01 s (session 19) the slower approach
+    The default is 0.005 s: at 0.01 s the slower approach
     made the standing 140 Ns step land a simulation step late and fall, and the walking
     table lost more 120 Ns recoveries (README, "Landings that bounced")."""
     swing_hover_s: float = 0.03
@@ -215,8 +251,8 @@ class StepParams:
     speed ``u`` keeps at least ``swing_hover_s * u`` above it (at most
     ``swing_hover_max_m``): the foot sets down as it stops, not skidding in (the swing's
     soft PD lags the spline by about 0.1 m/s at the end). Measured on 100 Ns from behind
-    (session 3): skid 1.96 mm with the floor bound alone, 1.25 mm with 0.01 s / 3 mm.
-    Session 6: a point under 5 mm is on the floor for ``animtool check`` (half its contact
+    (an earlier generator): skid 1.96 mm with the floor bound alone, 1.25 mm with 0.01 s / 3 mm.
+    A point under 5 mm is on the floor for ``animtool check`` (half its contact
     height), and at 0.01 s / 3 mm the feet still moved 1-4 mm along the floor below that
     height as they set down (the 80 and 100 Ns steps, most walking pushes that ended
     still); 0.03 s / 5.5 mm keeps a moving point above it (``python examples/step_sweep.py``:
@@ -276,9 +312,6 @@ class StepParams:
     ones who fall whose trunk keeps flexing (trip recoveries: Pavol et al. 2001). The
     fold during the landing itself (the table's "trunk max", 45-80 deg) is before the
     hand-back and unchanged."""
-    trunk_yaw_kd_per_s: float = 20.0
-    """EXTENSION: mode 1 on the stepped stance damps the pelvis's turn about the vertical
-    at this rate [1/s] (``balance.trunk_yaw_kd_per_s``); 0: off."""
     w_pelvis: float = 1.0e2
     """Weight of the pelvis orientation task [per (rad/s^2)^2]."""
     com_kp_per_s2: float = 400.0
@@ -320,17 +353,17 @@ class StepParams:
     origin within ``landing_miss_m`` of the landing point, touches down then, before the
     planned touchdown (0: only at the planned time or later). Below the hover's cap
     (``swing_hover_max_m``, 5.5 mm), so a sole resting on the cap does not land early
-    (see ``swing_floor_approach_s``; at 6 mm, sessions 18-19: walking table 54 / 53 / 18, but
+    (see ``swing_floor_approach_s``; at 6 mm the walking table had 54 / 53 / 18, but
     fig. 16's second step lands behind the stance foot and the 55 Ns step at 240 fps
     fails ``check`` on one frame). A
     foot lands when it reaches the floor: held a swing foot until the planned time, its
     spline moved it on along the floor under 5 mm (``animtool check``'s on-the-floor
     height) at up to 8 cm/s (the hover law allows 0.17 m/s there), and it slid 1.2-1.4 mm
     (CMU 16_15 after heel strike, 30 Ns, and 07_03 before toe-off, 120 Ns, both from the
-    front). Walking table (session 16): 48 -> 49 of 72 still, 43 -> 45 clean, 24 -> 23
+    front). Walking table, when it was made the default: 48 -> 49 of 72 still, 43 -> 45 clean, 24 -> 23
     falls, every 30 Ns push clean; standing steps land 8 ms early with the same outcomes
-    and landings (leg ratios at touchdown 1.21-1.41, were 1.15-1.23). Session 13 tried
-    it and did not keep it (two more falls on that generator, before the strategies)."""
+    and landings (leg ratios at touchdown 1.21-1.41, were 1.15-1.23). Without the strategies it
+    gave two more falls."""
     landing_miss_m: float = 0.03
     """... and within this of the landing point horizontally [m] (the leg ratio is taken
     where it does land)."""
@@ -378,11 +411,11 @@ class StepParams:
     The damped CoM law asks for the ZMP ``z / g`` times its deceleration ahead of the CoM
     as it comes in (about 14 cm at 1.5 m/s^2): with the target 4 cm inside the toe edge
     the ZMP sat on the edge for a second, the CoM ran 3 cm past its target and the
-    walking push fell 1.1 s after the hand-back (on the retargeted walk of session 5);
+    walking push fell 1.1 s after the hand-back (on an earlier retargeting of the walk);
     at 6, 8 and 10 cm it stops (0.1-0.3 cm/s). 8 cm is still well forward of quiet
     stance, whose CoM is 4.5 cm ahead of the ankles (Winter 2009), about 16 cm behind
     this rig's toe edge. Walking pushes (``examples/walk_pushes.py``) ending still: 19 of
-    72 at 4 cm, 21 at 8 cm (22 on the final foot lock of session 5, 21 with the trunk
+    72 at 4 cm, 21 at 8 cm (22 with the foot lock alone, 21 with the trunk
     brought upright after the step); the standing sweep
     (``examples/step_sweep.py``) is the same at 4 and 8 cm."""
     handback_speed_mps: float = 0.15
@@ -425,7 +458,7 @@ class StepParams:
     drags is not shown), and the fall comes there (the report's reason is the planner's,
     the event ``failed_swing``). Not while a first step waits for its retry
     (``retry_step_s``): mode 1 goes on then. Later impossible steps end the clip at once,
-    as before. Session 22: CMU 16_15 pushed from the right (120 Ns) 0.167 s into the walk,
+    as before. CMU 16_15 pushed from the right (120 Ns) 0.167 s into the walk,
     the right leg in the air: 7 generated frames instead of none; CMU 07_03 from the left
     0.167 s in (the step lands 6 cm up): 7 instead of none; the same walk at 1.233 s in
     double support (a frame's wait, then mode 1 fails too): 5 instead of none; standing
@@ -436,8 +469,8 @@ class StepParams:
     cannot stop the body (the pendulum after touchdown says so, or mode 1 on the new
     stance has no solution) the trailing foot steps next (or, with ``foot: auto``, the
     other if only its step can stop the body), up to this many (Hof 2010: lateral
-    recoveries complete within two steps; a walker at 1 m/s needs them). 3 since session
-    7: with the other foot allowed to step again, a third step stops three more pushes
+    recoveries complete within two steps; a walker at 1 m/s needs them). 3: with the other
+    foot allowed to step again, a third step stops three more pushes
     in the walking table (35 -> 38 of 72 still, 27 -> 28 clean, 35 -> 32 falls, none
     lost; e.g. CMU 16_15 pushed from the right after heel strike, 30 Ns); the standing
     sweep is identical at 2 and 3 (``python examples/step_sweep.py --set step.max_steps=2``)."""
@@ -448,7 +481,7 @@ class StepParams:
     the body falls there. The landing's QP is the first to see that the capture point has
     run out of the new support (in the walking table 16 of 44 falls came in a landing, 11
     of them the second step's, where ``max_steps`` 2 left no further step; with 3 the
-    six tried in session 6 took a third step that was impossible at once: the body is
+    six tried took a third step that was impossible at once: the body is
     lost by then)."""
     clamp_to_reach: bool = True
     """EXTENSION: a landing point out of the swing leg's reach at touchdown is brought in
@@ -457,7 +490,7 @@ class StepParams:
     possible (a fall), the paper's single step."""
     next_step_landing: str = "capture"
     """EXTENSION: where the steps after the first land: ``capture`` (the sole's centre on
-    the CoM's capture point at touchdown, :func:`~animtool.stepping.planner.capture_landing`)
+    the CoM's capture point at touchdown, :func:`~animtool.stepping.plan.capture_landing`)
     or ``leg_ratio`` (the paper's rule, as the first step). The paper's subjects took one
     step from standing; its rule measures the tilt over the stance foot, which is near 0
     when the trailing foot steps with the CoM still over the foot just landed, however

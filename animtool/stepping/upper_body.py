@@ -18,7 +18,8 @@ Strategy
     IK targets enter at the acceleration level, as the paper's IK tasks in resolved-
     acceleration form: the CoM on the IPM path, the swing foot's toe on its B-spline
     (and the foot level), the pelvis orientation, each with a PD on its error, heavily
-    weighted, the legs' ab/adduction and rotation back towards the start pose, and a light swing-knee flexion profile (a straight knee
+    weighted, the legs' ab/adduction and rotation back towards the start pose, and a light
+    swing-knee flexion profile (a straight knee
     cannot lift a foot: it must bend first, as in walking); the stance sole is a hard constraint. The upper body
     carries eq. 20's effort ``C`` (mode 1's ``A_theta``) and the posture return, and
     eq. 21 is hard. Where the ZMP can stay inside, the tasks are met and the upper body
@@ -306,27 +307,22 @@ class StepQP(BalanceQP):
 
 
 def step_balance_params(params, step):
-    """Mode 1's params as the step's QP uses them: without the viability checks, and
-    the ground carrying at least ``step.min_vertical_force_bw`` (near zero vertical
-    force the ZMP is hypersensitive and the QP would hold it in the toe strip by
-    unloading the stance leg: seen, 0.05-0.3 body weights for 50 ms in the late swing,
-    a ZMP no recomputation from the clip reproduces)."""
+    """Mode 1's params as the step's QP uses them: without the viability checks, the
+    shoulders' effort weight the step's (``step.shoulder_effort_weight``), and the step's own
+    balance values (:func:`~animtool.stepping.params.step_balance`: the feet's hold, the
+    ground carrying at least ``step.balance.min_vertical_force_bw``; near zero vertical
+    force the ZMP is hypersensitive and the QP would hold it in the toe strip by unloading
+    the stance leg: seen, 0.05-0.3 body weights for 50 ms in the late swing, a ZMP no
+    recomputation from the clip reproduces)."""
+    from .params import step_balance
+
     params = without_viability(params)
-    names = {f.name for f in fields(params)}
-    if "min_vertical_force_bw" in names:
-        params = replace(params, min_vertical_force_bw=max(params.min_vertical_force_bw, step.min_vertical_force_bw))
-    if step.shoulder_effort_weight is not None and "effort_weights" in names:
+    if step.shoulder_effort_weight is not None:
         w = dict(params.effort_weights)
         for k in SHOULDERS:
             w[k] = float(step.shoulder_effort_weight)
         params = replace(params, effort_weights=w)
-    if "foot_kp_per_s2" in names:
-        params = replace(params, foot_kp_per_s2=step.foot_kp_per_s2, foot_kd_per_s=step.foot_kd_per_s,
-                         foot_kd_vertical_per_s=step.foot_kd_vertical_per_s)
-    if "max_joint_accel_rad_s2" in names:
-        params = replace(params, max_joint_accel_rad_s2=min(params.max_joint_accel_rad_s2,
-                                                            step.max_joint_accel_rad_s2))
-    return params
+    return step_balance(params, step, after_step=False)
 
 
 def without_viability(params):
