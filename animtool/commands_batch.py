@@ -11,7 +11,7 @@ from pathlib import Path
 
 import click
 
-from .cli import CONTEXT, STATE, _use_color, emit_json, info, verbosity
+from .cliutil import CONTEXT, STATE, _use_color, emit_json, info, verbosity
 from .errors import InputError, OutputError
 
 _STATUS_COLORS = {"done": "green", "skipped": "cyan", "failed": "red"}

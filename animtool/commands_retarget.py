@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from .cli import CONTEXT, _prepare_dir, emit_json, info, verbosity
+from .cliutil import CONTEXT, _prepare_dir, emit_json, info, verbosity
 from .errors import InputError, outputs_exist
 
 _UNITS = {"auto": None, "m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}

@@ -382,7 +382,7 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def _flatten_rotation(R: np.ndarray) -> np.ndarray:
     """Rotations (F,3,3) turning each sole normal (third column) up, smallest turn."""
-    from .retarget import swing
+    from .rotations import swing
 
     return swing(R[:, :, 2], np.array([0.0, 0.0, 1.0]))
 
@@ -397,7 +397,7 @@ def _deroll(R: np.ndarray) -> np.ndarray:
 
 def _partial(Rc: np.ndarray, w: np.ndarray) -> np.ndarray:
     """``w`` (F,) of the way along rotations Rc (F,3,3) (scaled rotation vectors)."""
-    from .retarget import axis_angle_matrix, rotation_angle
+    from .rotations import axis_angle_matrix, rotation_angle
 
     ang = rotation_angle(Rc)
     axis = np.stack([Rc[:, 2, 1] - Rc[:, 1, 2], Rc[:, 0, 2] - Rc[:, 2, 0], Rc[:, 1, 0] - Rc[:, 0, 1]], -1)
@@ -683,7 +683,7 @@ def _clear_floor(kin: _Kin, q: np.ndarray, k: int, max_deg: float = 60.0) -> np.
     import pinocchio as pin
 
     from .bvh import angles_for_axes
-    from .retarget import axis_angle_matrix
+    from .rotations import axis_angle_matrix
 
     model, data = kin.model, kin.data
     L = kin.legs[k]
@@ -1049,7 +1049,7 @@ def _calibrate_feet(kin: _Kin, Q: np.ndarray, flat: np.ndarray) -> tuple[np.ndar
     from exporters.skeleton import segment_local_rotations as local_rotations
 
     from .bvh import angle_tracks_for_axes
-    from .retarget import axis_angle_matrix, rotation_angle
+    from .rotations import axis_angle_matrix, rotation_angle
 
     rig = kin.rig
     soles = kin.soles(Q)

@@ -29,3 +29,4 @@ balance:
   joint_speed_limits_rad_s: {Spine: 1000, Head: 1000, LeftArm: 1000, RightArm: 1000, LeftForeArm: 1000,
                              RightForeArm: 1000, LeftHand: 1000, RightHand: 1000}
   joint_limit_approach_s: 0.0
+  root_angular_speed_rad_s: 1000.0
