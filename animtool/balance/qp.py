@@ -16,8 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import PresetError, SolverError, choices
-from ..quiet import silence_stdout
+from .compiled import DenseFunction
 from .frame import FrameQuantities, signed_distance_inside
+from .solvers import make_solver
 from .params import BalanceParams
 from .pieces import Context, Cost, Piece, Rows, Symbols, centroidal_fill, default_pieces, joint_accel_bounds
 
@@ -61,10 +62,23 @@ class BalanceResult:
 
 
 class BalanceQP:
-    """Mode 1 QP over qdd. Build once per clip (``reset`` rebuilds the solver's state)."""
+    """Mode 1 QP over qdd. Build once per clip (``reset`` drops the solver's warm start).
+
+    The pieces' costs and rows are summed once, symbolically, and turned into one
+    function of the packed step data ``z = [p, lbg, ubg, lbx, ubx]`` (parameters, row
+    bounds, variable bounds) whose output holds the dense QP
+
+        min 1/2 x' H x + c' x + f0   s.t.  lbA <= A x <= ubA,  lbx <= x <= ubx
+
+    (``A = dg/dx``, ``lbA = lbg - g(0)``) plus the ground wrench and CoM acceleration as
+    linear maps of ``x``. That function runs as compiled C where a compiler is present
+    (:class:`~animtool.balance.compiled.DenseFunction`, cached across runs), else through
+    CasADi. The solver is called directly on those arrays, and the residual check,
+    objective and wrench are computed from the same arrays with numpy.
+    """
 
     def __init__(self, rig, params: BalanceParams, solver: str = "qpoases", n_feet: int | None = None,
-                 pieces: list[Piece] | None = None):
+                 pieces: list[Piece] | None = None, compile: bool = True):
         import casadi as ca
 
         if solver not in SOLVERS:
@@ -101,13 +115,14 @@ class BalanceQP:
         self.f_sym = f
         self._p_layout = [(name, shape) for name, shape, _ in S.params]
         self.n_params = int(self.p_sym.numel())
-        # numeric evaluators for the independent check (same expressions, no solver)
+        # numeric evaluators of the symbols themselves (tests, tools; the step uses the arrays)
         self._g_fun = ca.Function("g", [S.x, self.p_sym], [self.g_sym])
         self._aux = ca.Function("aux", [S.x, self.p_sym], [S.F, S.M, S.cdd])
-        # one call after each solve: rows, objective, ground wrench and CoM acceleration
-        self._post = ca.Function("post", [S.x, self.p_sym],
-                                 [ca.vertcat(self.g_sym, self.f_sym, S.F, S.M, S.cdd)])
-        self._build_solver()
+        self._build_data(compile)
+        self._fill_pieces = [(piece, next((sl for p, sl, _ in self.row_slices if p is piece), None))
+                             for piece in self.pieces]
+        self._filled_once = False
+        self._solver = make_solver(solver, S.nv, self.n_rows)
         self._x_prev = np.zeros(S.nv)
         # per-joint speed bounds (velocity indices, limits); an unknown joint is a RigError
         iv_lim, v_lim = [], []
@@ -125,37 +140,66 @@ class BalanceQP:
             v_lim += [w_root] * 3
         self._speed_iv = np.array(iv_lim, dtype=int)
         self._speed_lim = np.array(v_lim, dtype=float)
+        self._joint_iq = np.concatenate([np.arange(s.idx_q, s.idx_q + s.nq) for s in rig.joints])
+        self._joint_iv = np.concatenate([np.arange(s.idx_v, s.idx_v + s.nq) for s in rig.joints])
         self.lbx = np.full(S.nv, -np.inf)
         self.ubx = np.full(S.nv, np.inf)
 
     # ------------------------------------------------------------------ building
-    def _build_solver(self) -> None:
-        self._fresh = True
-        ca = self.ca
-        prob = {"x": self.S.x, "p": self.p_sym, "f": self.f_sym, "g": self.g_sym}
-        with silence_stdout():  # qpOASES prints its licence banner on construction
-            self._make_solver(ca, prob)
+    def _build_data(self, compile: bool) -> None:
+        """The QP's arrays as one function of the packed step data (see the class docstring)."""
+        ca, S = self.ca, self.S
+        x, nv, nr = S.x, S.nv, self.n_rows
+        lbg, ubg = ca.SX.sym("lbg", nr), ca.SX.sym("ubg", nr)
+        lbx, ubx = ca.SX.sym("lbx", nv), ca.SX.sym("ubx", nv)
+        x0 = ca.DM.zeros(nv)
+        f = ca.SX(self.f_sym)
+        H = ca.hessian(f, x)[0]
+        c = ca.substitute(ca.gradient(f, x), x, x0)
+        f0 = ca.substitute(f, x, x0)
+        lin = ca.vertcat(self.g_sym, S.F, S.M, S.cdd)  # rows, then the wrench and cdd: all linear in x
+        J = ca.jacobian(lin, x)
+        if ca.depends_on(H, x) or ca.depends_on(J, x):
+            raise SolverError("the balance pieces do not form a QP (a cost above quadratic or a nonlinear row)")
+        r0 = ca.substitute(lin, x, x0)
+        b0 = r0[:nr]
+        out = ca.vertcat(ca.vec(ca.densify(H).T), c, ca.vec(ca.densify(J).T), r0, lbg - b0, ubg - b0,
+                         lbx, ubx, f0)
+        z = ca.vertcat(self.p_sym, lbg, ubg, lbx, ubx)
+        self.data = DenseFunction(ca.Function("animtool_qp_data", [z], [ca.densify(out)]), compile=compile)
+        zb, ob = self.data.z, self.data.out
+        # views on the input: each parameter block (column-major, as ca.vec lays it), the bounds
+        self._p_views = {}
+        o = 0
+        for name, (r, k) in self._p_layout:
+            self._p_views[name] = zb[o:o + r * k].reshape(k, r).T if k > 1 else zb[o:o + r]
+            o += r * k
+        self._z_p = zb[:o]
+        self._z_lbg, self._z_ubg = zb[o:o + nr], zb[o + nr:o + 2 * nr]
+        self._z_lbx, self._z_ubx = zb[o + 2 * nr:o + 2 * nr + nv], zb[o + 2 * nr + nv:o + 2 * nr + 2 * nv]
+        # views on the output
+        nl = nr + 9
+        k = 0
 
-    def _make_solver(self, ca, prob) -> None:
-        if self.solver_name == "qpoases":
-            opts = {"printLevel": "none", "error_on_fail": False, "sparse": False, "enableRegularisation": True}
-            self.solver = ca.qpsol("balance_qp", "qpoases", prob, opts)
-        elif self.solver_name == "daqp":
-            # (CasADi's jit of the QP data was measured: no gain, the solve stays 0.48 ms)
-            self.solver = ca.qpsol("balance_qp", "daqp", prob, {"error_on_fail": False})
-        elif self.solver_name == "osqp":
-            opts = {"error_on_fail": False, "osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7,
-                                                     "max_iter": 20000, "polish": True}}
-            self.solver = ca.qpsol("balance_qp", "osqp", prob, opts)
-        else:
-            opts = {"error_on_fail": False, "print_time": False,
-                    "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 500}}
-            self.solver = ca.nlpsol("balance_qp", "ipopt", prob, opts)
+        def take(size, shape=None):
+            nonlocal k
+            v = ob[k:k + size]
+            k += size
+            return v.reshape(shape) if shape else v
+
+        self.H = take(nv * nv, (nv, nv))
+        self.c = take(nv)
+        self._J = take(nl * nv, (nl, nv))
+        self._r0 = take(nl)
+        self.lbA, self.ubA = take(nr), take(nr)
+        self.lbx_qp, self.ubx_qp = take(nv), take(nv)
+        self._f0 = take(1)
+        self.A = self._J[:nr]
 
     def reset(self) -> None:
         """Drop the solver's internal state (qpOASES hot-starts from its last working
         set; after an infeasible solve that state misleads the next problem)."""
-        self._build_solver()
+        self._solver.reset()
         self._x_prev = np.zeros(self.S.nv)
 
     def describe(self) -> dict:
@@ -166,36 +210,57 @@ class BalanceQP:
                 "rows_by_piece": {p.name: s.stop - s.start for p, s, _ in self.row_slices}}
 
     # ------------------------------------------------------------------ solving
-    def pack(self, fq: FrameQuantities, ctx: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Parameter vector, row bounds and variable bounds for one step."""
-        values = centroidal_fill(fq)
-        lbg = np.empty(self.n_rows)
-        ubg = np.empty(self.n_rows)
-        for piece, sl, _ in self.row_slices:
+    def _pack_into(self, fq: FrameQuantities, ctx: Context) -> None:
+        """Fill the packed step data (parameters, row bounds, variable bounds) in place."""
+        views = self._p_views
+        filled = set() if not self._filled_once else None
+        for name, value in centroidal_fill(fq).items():
+            self._put(name, value, views, filled)
+        for piece, sl in self._fill_pieces:
             fill = piece.fill(fq, ctx)
-            values.update(fill.params)
-            lbg[sl] = fill.lb
-            ubg[sl] = fill.ub
-        for piece in self.pieces:
-            if not any(piece is p for p, _, _ in self.row_slices):
-                values.update(piece.fill(fq, ctx).params)
-        parts = []
-        for name, shape in self._p_layout:
-            v = np.asarray(values[name], dtype=float)
-            if v.size != shape[0] * shape[1]:
-                raise ValueError(f"parameter {name}: expected {shape}, got {v.shape}")
-            parts.append(v.reshape(shape).ravel(order="F"))
-        p = np.concatenate(parts)
+            for name, value in fill.params.items():
+                self._put(name, value, views, filled)
+            if sl is not None:
+                self._z_lbg[sl] = fill.lb
+                self._z_ubg[sl] = fill.ub
+        if filled is not None:
+            missing = [name for name in views if name not in filled]
+            if missing:
+                raise ValueError(f"parameters never filled: {', '.join(missing)}")
+            self._filled_once = True
         lbx, ubx = self.variable_bounds(fq, ctx)
-        return p, lbg, ubg, lbx, ubx
+        self._z_lbx[:] = lbx
+        self._z_ubx[:] = ubx
+
+    @staticmethod
+    def _put(name, value, views, filled) -> None:
+        view = views[name]
+        v = np.asarray(value, dtype=float)
+        if v.size != view.size:
+            raise ValueError(f"parameter {name}: expected {view.shape}, got {v.shape}")
+        view[...] = v.reshape(view.shape)
+        if filled is not None:
+            filled.add(name)
+
+    def pack(self, fq: FrameQuantities, ctx: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Parameter vector, row bounds and variable bounds for one step (copies)."""
+        self._pack_into(fq, ctx)
+        return (self._z_p.copy(), self._z_lbg.copy(), self._z_ubg.copy(), self._z_lbx.copy(),
+                self._z_ubx.copy())
+
+    def qp_arrays(self, fq: FrameQuantities, ctx: Context) -> dict[str, np.ndarray]:
+        """The dense QP of one step (copies): H, c, A, lbA, ubA, lbx, ubx (see the class docstring)."""
+        self._pack_into(fq, ctx)
+        self.data()
+        return {"H": self.H.copy(), "c": self.c.copy(), "A": self.A.copy(), "lbA": self.lbA.copy(),
+                "ubA": self.ubA.copy(), "lbx": self.lbx_qp.copy(), "ubx": self.ubx_qp.copy()}
 
     def variable_bounds(self, fq: FrameQuantities, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         """Joint accelerations that keep every joint within its range (braking bound)."""
         rig = self.rig
         lbx = np.full(rig.nv, -np.inf)
         ubx = np.full(rig.nv, np.inf)
-        iq = np.concatenate([np.arange(s.idx_q, s.idx_q + s.nq) for s in rig.joints])
-        iv = np.concatenate([np.arange(s.idx_v, s.idx_v + s.nq) for s in rig.joints])
+        iq, iv = self._joint_iq, self._joint_iv
         lb, ub = joint_accel_bounds(fq.q[iq], fq.v[iv], rig.lower_q[iq], rig.upper_q[iq],
                                     ctx.params.joint_brake_rad_s2, ctx.dt_s,
                                     approach_s=ctx.params.joint_limit_approach_s)
@@ -221,24 +286,18 @@ class BalanceQP:
         return lbx, ubx
 
     def solve(self, fq: FrameQuantities, ctx: Context) -> BalanceResult:
-        p, lbg, ubg, lbx, ubx = self.pack(fq, ctx)
+        self._pack_into(fq, ctx)
+        self.data()
+        lbx, ubx = self.lbx_qp, self.ubx_qp
         x0 = np.clip(self._x_prev, np.where(np.isfinite(lbx), lbx, -1e6), np.where(np.isfinite(ubx), ubx, 1e6))
         t0 = time.perf_counter()
-        if self._fresh:  # the first call may create C solver state (and print)
-            with silence_stdout():
-                sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-            self._fresh = False
-        else:
-            sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        x, ok_status, status_str = self._solver.solve(self.H, self.c, self.A, self.lbA, self.ubA, lbx, ubx, x0)
         dt = time.perf_counter() - t0
-        stats = self.solver.stats()
-        x = np.array(sol["x"]).ravel()
-        status_str = str(stats.get("return_status", ""))
-        ok_status = bool(stats.get("success", False))
-        post = np.asarray(self._post(x, p)).ravel()
         n = self.n_rows
-        g, f_val, F, M, cdd = post[:n], float(post[n]), post[n + 1:n + 4], post[n + 4:n + 7], post[n + 7:n + 10]
-        res = self.check(x, p, lbg, ubg, lbx, ubx, g=g)
+        lin = self._J @ x + self._r0  # the rows at x, then F, M, cdd
+        g, F, M, cdd = lin[:n], lin[n:n + 3], lin[n + 3:n + 6], lin[n + 6:n + 9]
+        f_val = float(0.5 * x @ (self.H @ x) + self.c @ x + self._f0[0])
+        res = self.check(x, None, self._z_lbg, self._z_ubg, lbx, ubx, g=g)
         feasible = ok_status and res["max"] <= 1.0 and np.all(np.isfinite(x))
         zmp = zmp_from_wrench(fq.com_m, F, M)
         margin = signed_distance_inside(fq.edges, zmp[:2]) if len(fq.edges) else -math.inf
