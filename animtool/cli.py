@@ -229,7 +229,7 @@ def resolve_pose(rig, pose: str):
 @click.option("--fps", type=float, default=None, help="Clip frame rate [1/s] (default: the preset's).")
 @click.option("--duration", type=float, default=None, help="Clip length [s] (default: the preset's).")
 @click.option("--solver", type=click.Choice(["qpoases", "daqp", "ipopt", "osqp"]), default=None,
-              help="QP solver (default: the preset's, qpoases).")
+              help="QP solver (default: the preset's, daqp).")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a preset value, e.g. push.force_N=250 (repeatable).")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON on stdout.")

@@ -25,7 +25,7 @@ from .stepping.params import FIRST_FOOT_RULES, FOOT_RULES, LANDING_RULES, PELVIS
 from .yamlio import Lines, as_number, as_vector, check_keys, load_yaml
 
 SOLVERS = ("qpoases", "daqp", "ipopt", "osqp")
-DEFAULT_SOLVER = "qpoases"
+DEFAULT_SOLVER = "daqp"
 DEFAULT_PRESET = "push-behind-30Ns"
 
 PUSH_KEYS = {"force_N", "from", "direction_deg", "force_vector_N", "start_s", "duration_s", "body",

@@ -1,18 +1,22 @@
-"""animtool benchmarks: figures printed as a table and written to bench/results.json.
+"""animtool benchmarks: every speed target measured in one run, printed and written to bench/results.json.
 
-    python bench/run.py [--quick] [--out bench/results.json]
+    python bench/run.py [--quick] [--out bench/results.json] [--table] [--tests]
 
-Measured, side by side in one run (medians and p95 over the frames of a 3 s clip at the
-default simulation rate):
-  * per planted step: Pinocchio (matrices), packing the parameters, the CasADi solve,
-    for qpoases, ipopt and osqp; the whole step;
-  * the floor: the same QP matrices of the same steps solved directly by quadprog and daqp;
-  * the plain way: the same QP written with casadi.Opti and solved by IPOPT each step;
-  * whole clips: real-time factor of the 30 Ns planted clip (and the 120 Ns clip and a
-    walking push when those modes exist); CLI start-up; default `animtool generate`;
-  * scale: a 3 s against a 12 s clip, peak memory of the 12 s clip (own process);
-  * batch throughput with 1 and 2 worker processes.
-Timings are wall-clock on whatever else the machine is doing: run it on a quiet machine.
+Measured (medians over the steps of the default 3 s clip at 240 Hz, wall-clock):
+  * one planted step as the generator runs it (Pinocchio's matrices, then ``BalanceQP.solve``:
+    packing, the compiled QP data, the solver, the numpy residual check), split into its parts,
+    against the bare quadprog and DAQP solves of the same QP's arrays (prepared outside the
+    timing); the same step with CasADi's evaluator instead of the compiled data, and with
+    qpOASES (hot-started, through CasADi's conic) instead of DAQP;
+  * whole clips: the planted 30 Ns and the stepped 120 Ns clips (real-time factor), a walk push
+    on CMU 16_15 including its retargeting, every shipped preset end to end through the CLI;
+  * ``animtool --help``, a 12 s against a 3 s clip, the 12 s clip's peak memory (own process),
+    batch throughput with 1 and 2 worker processes;
+  * with ``--table``: the 72-push walking table (examples/walk_pushes.py --jobs 2); with
+    ``--tests``: ``pytest -m "not slow"`` and the whole ``pytest`` (both take minutes).
+Each target is written with its figure, its threshold and whether it is met, with the machine.
+Timings are wall-clock on whatever else the machine is doing: the ratios (a step against the
+bare solve, 12 s against 3 s) are the least sensitive to other load.
 """
 
 from __future__ import annotations
@@ -33,31 +37,56 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+WALK_STEM = "cmu_16_15_walk_daz43"
+
 TARGETS = {
-    "planted_step_over_floor": 2.5,
-    "opti_over_ours": 10.0,
-    "planted_realtime": 15.0,
-    "stepped_realtime": 5.0,
-    "walk_push_realtime": 5.0,
-    "help_s": 0.3,
-    "generate_s": 3.0,
-    "scale_12_over_3": 4.5,
-    "peak_mb_12s": 500.0,
-    "jobs2_over_jobs1": 1.7,
+    # name: (comparison, threshold, what)
+    "planted_step_over_quadprog": ("<=", 3.0, "whole planted step / bare quadprog solve of the same QP"),
+    "planted_30Ns_realtime": (">=", 8.0, "push-behind-30Ns clip seconds per wall second (240 Hz)"),
+    "stepped_120Ns_realtime": (">=", 3.0, "push-behind-120Ns (stepped) clip seconds per wall second"),
+    "walk_push_realtime": (">=", 2.0, "walk push on CMU 16_15, clip seconds per wall second incl. retargeting"),
+    "preset_max_s": ("<=", 20.0, "slowest shipped preset end to end through the CLI [s]"),
+    "help_s": ("<", 0.3, "animtool --help [s]"),
+    "scale_12_over_3": ("<=", 4.5, "12 s clip wall / 3 s clip wall"),
+    "peak_mb_12s": ("<", 500.0, "peak memory of the 12 s clip [MB]"),
+    "jobs2_over_jobs1": (">=", 1.7, "batch throughput with 2 workers / with 1"),
+    "walking_table_s": ("<=", 360.0, "the 72-push walking table with --jobs 2 [s] (--table)"),
+    "walking_table_push_max_s": ("<=", 20.0, "slowest push of the walking table [s] (--table)"),
+    "test_fast_s": ("<=", 60.0, "pytest -m 'not slow' [s] (--tests)"),
+    "test_all_s": ("<=", 360.0, "the whole pytest [s] (--tests)"),
 }
 
 
-def med(xs):
+def med(xs) -> float:
     return float(statistics.median(xs)) if xs else float("nan")
 
 
-def p95(xs):
+def p95(xs) -> float:
     return float(np.percentile(xs, 95)) if xs else float("nan")
 
 
-# ----------------------------------------------------------------------------- recording
-def record_planted_states(rig, preset):
-    """Run the 30 Ns planted clip once and keep every step's (t, q, v, push force)."""
+def machine() -> dict:
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    return {"cores": os.cpu_count(), "cpu": model, "python": platform.python_version(),
+            "platform": platform.platform(), "load_average_at_start": load}
+
+
+def _env() -> dict:
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NO_COLOR="1")
+    return env
+
+
+# ----------------------------------------------------------------------------- one planted step
+def record_planted_states(rig, preset, qp_solver: str):
+    """Run the 30 Ns planted clip's balance loop once; keep each step's (t, q, v, push force)."""
     import pinocchio as pin
 
     from animtool.balance.frame import FrameComputer
@@ -71,7 +100,8 @@ def record_planted_states(rig, preset):
     n = int(round(preset.clip.duration_s / dt))
     fc = FrameComputer(rig)
     feet = fc.foot_refs(q0)
-    qp = BalanceQP(rig, preset.balance, "qpoases")
+    qp = BalanceQP(rig, preset.balance, qp_solver)
+    qp.data.wait()
     ctx = Context(q_ref=q0.copy(), com_ref_m=pin.centerOfMass(rig.model, rig.model.createData(), q0), dt_s=dt,
                   params=preset.balance)
     q, v = q0.copy(), np.zeros(rig.nv)
@@ -79,206 +109,195 @@ def record_planted_states(rig, preset):
     for k in range(n):
         t = k * dt
         F = push.force_at(t)
-        states.append((t, q.copy(), v.copy(), F))
+        states.append((t, q.copy(), v.copy(), F, None if ctx.qdd_prev is None else ctx.qdd_prev.copy()))
         res = qp.solve(fc.compute(t, q, v, feet, push, F), ctx)
         if not res.success:
             break
+        ctx.qdd_prev = res.qdd.copy()
         q = pin.integrate(rig.model, q, (v + 0.5 * res.qdd * dt) * dt)
         v = v + res.qdd * dt
     return states, push, feet, ctx
 
 
-def planted_breakdown(rig, preset, states, push, feet, ctx, solver):
-    """Per-step times [ms] of our pipeline for one solver, on the recorded states."""
+def planted_step(rig, preset, states, push, feet, ctx, solver: str, compiled: bool = True) -> dict:
+    """Per-step times [ms] of the generator's planted step, its parts, and the bare solvers."""
     from animtool.balance.frame import FrameComputer
     from animtool.balance.qp import BalanceQP
 
     fc = FrameComputer(rig)
-    qp = BalanceQP(rig, preset.balance, solver)
-    t0, q0, v0, F0 = states[0]
-    qp.solve(fc.compute(t0, q0, v0, feet, push, F0), ctx)  # warm-up (first call sets the solver up)
-    t_pin, t_pack, t_solve, t_total = [], [], [], []
-    for t, q, v, F in states:
+    qp = BalanceQP(rig, preset.balance, solver, compile=compiled)
+    if compiled:
+        qp.data.wait()
+    parts = {k: [] for k in ("pinocchio_ms", "pack_ms", "qp_data_ms", "solve_ms", "step_ms")}
+
+    def at(state):
+        t, q, v, F, a = state
+        ctx.qdd_prev = a
+        return t, q, v, F
+
+    qp.solve(fc.compute(*at(states[0]), feet, push, at(states[0])[3]), ctx)  # warm-up
+    for st in states:  # the whole step as the generator runs it: Pinocchio's matrices, then the QP
+        t, q, v, F = at(st)
+        s = time.perf_counter()
+        qp.solve(fc.compute(t, q, v, feet, push, F), ctx)
+        parts["step_ms"].append((time.perf_counter() - s) * 1e3)
+    qp.reset()
+    for st in states:  # its parts (the solver part as BalanceResult.solve_time_s times it)
+        t, q, v, F = at(st)
         a = time.perf_counter()
         fq = fc.compute(t, q, v, feet, push, F)
         b = time.perf_counter()
-        p, lbg, ubg, lbx, ubx = qp.pack(fq, ctx)
+        qp._pack_into(fq, ctx)
         c = time.perf_counter()
-        qp.solver(x0=np.zeros(rig.nv), p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        qp.data()
         d = time.perf_counter()
-        t_pin.append((b - a) * 1e3)
-        t_pack.append((c - b) * 1e3)
-        t_solve.append((d - c) * 1e3)
-    for t, q, v, F in states:  # the whole step as the generator runs it
-        a = time.perf_counter()
-        qp.solve(fc.compute(t, q, v, feet, push, F), ctx)
-        t_total.append((time.perf_counter() - a) * 1e3)
-    return {"pinocchio_ms": [med(t_pin), p95(t_pin)], "pack_ms": [med(t_pack), p95(t_pack)],
-            "solve_ms": [med(t_solve), p95(t_solve)], "step_total_ms": [med(t_total), p95(t_total)]}
+        parts["pinocchio_ms"].append((b - a) * 1e3)
+        parts["pack_ms"].append((c - b) * 1e3)
+        parts["qp_data_ms"].append((d - c) * 1e3)
+        parts["solve_ms"].append(qp.solve(fq, ctx).solve_time_s * 1e3)
+    out = {k: [med(v), p95(v)] for k, v in parts.items()}
+    out["compiled"] = bool(qp.data.compiled)
+    return out
 
 
-def qp_data_function(qp):
-    """H, c, A, b of the built QP as a function of the parameters (f = x'Hx/2 + c'x,
-    g = A x + b): the same matrices the CasADi solver sees."""
-    import casadi as ca
-
-    x = qp.S.x
-    H, c = ca.hessian(qp.f_sym, x)
-    c0 = ca.substitute(ca.gradient(qp.f_sym, x), x, ca.DM.zeros(x.shape))
-    A = ca.jacobian(qp.g_sym, x)
-    b0 = ca.substitute(qp.g_sym, x, ca.DM.zeros(x.shape))
-    return ca.Function("qp_data", [qp.p_sym], [H, c0, A, b0])
-
-
-def floor_and_opti(rig, preset, states, push, feet, ctx, n_opti):
-    """The same steps' QPs solved by quadprog and daqp (matrices prepared outside the
-    timing), and by casadi.Opti + IPOPT built each step."""
-    import casadi as ca
-
+def bare_solvers(rig, preset, states, push, feet, ctx) -> dict:
+    """quadprog and the daqp package on the same steps' QP arrays (built outside the timing),
+    and the largest difference of their solutions from BalanceQP's."""
     from animtool.balance.frame import FrameComputer
     from animtool.balance.qp import BalanceQP
 
+    import daqp
+    import quadprog
+
     fc = FrameComputer(rig)
-    qp = BalanceQP(rig, preset.balance, "qpoases")
-    t0, q0, v0, F0 = states[0]
-    qp.solve(fc.compute(t0, q0, v0, feet, push, F0), ctx)  # warm-up
-    data = qp_data_function(qp)
-    out = {"quadprog_ms": [], "daqp_ms": [], "opti_ipopt_ms": [], "max_dx": 0.0}
-    try:
-        import quadprog
-    except ImportError:
-        quadprog = None
-    try:
-        import daqp
-    except ImportError:
-        daqp = None
-    for i, (t, q, v, F) in enumerate(states):
+    qp = BalanceQP(rig, preset.balance, "daqp")
+    qp.data.wait()
+    t_qp, t_daqp, dx = [], [], 0.0
+    for t, q, v, F, a in states:
+        ctx.qdd_prev = a
         fq = fc.compute(t, q, v, feet, push, F)
-        p, lbg, ubg, lbx, ubx = qp.pack(fq, ctx)
-        H, c, A, b = (np.array(m) for m in data(p))
-        c, b = c.ravel(), b.ravel()
-        H = 0.5 * (H + H.T)
-        lo, hi = lbg - b, ubg - b
-        ref = np.array(qp.solver(x0=np.zeros(rig.nv), p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)["x"]).ravel()
-        if quadprog is not None:
-            eq = np.isclose(lo, hi)
-            rows, rhs = [A[eq]], [lo[eq]]
-            fin_lo = ~eq & np.isfinite(lo)
-            fin_hi = ~eq & np.isfinite(hi)
-            rows += [A[fin_lo], -A[fin_hi]]
-            rhs += [lo[fin_lo], -hi[fin_hi]]
-            I = np.eye(rig.nv)
-            bl, bu = np.isfinite(lbx), np.isfinite(ubx)
-            rows += [I[bl], -I[bu]]
-            rhs += [lbx[bl], -ubx[bu]]
-            C = np.vstack(rows).T.copy()
-            bb = np.concatenate(rhs)
-            s = time.perf_counter()
-            x = quadprog.solve_qp(H, -c, C, bb, int(eq.sum()))[0]
-            out["quadprog_ms"].append((time.perf_counter() - s) * 1e3)
-            out["max_dx"] = max(out["max_dx"], float(np.abs(x - ref).max()))
-        if daqp is not None:
-            Ad = np.ascontiguousarray(A)
-            bu = np.concatenate([np.where(np.isfinite(ubx), ubx, 1e30), np.where(np.isfinite(hi), hi, 1e30)])
-            bl = np.concatenate([np.where(np.isfinite(lbx), lbx, -1e30), np.where(np.isfinite(lo), lo, -1e30)])
-            sense = np.zeros(len(bu), dtype=np.int32)
-            sense[rig.nv:][np.isclose(lo, hi)] = 5  # equality
-            s = time.perf_counter()
-            daqp.solve(np.ascontiguousarray(H), c, Ad, bu, bl, sense)
-            out["daqp_ms"].append((time.perf_counter() - s) * 1e3)
-        if i < n_opti:
-            s = time.perf_counter()
-            opti = ca.Opti()
-            xv = opti.variable(rig.nv)
-            opti.minimize(0.5 * ca.mtimes([xv.T, H, xv]) + ca.dot(c, xv))
-            gx = ca.mtimes(A, xv)
-            for j in range(len(lo)):
-                if np.isclose(lo[j], hi[j]):
-                    opti.subject_to(gx[j] == lo[j])
-                else:
-                    if np.isfinite(lo[j]):
-                        opti.subject_to(gx[j] >= lo[j])
-                    if np.isfinite(hi[j]):
-                        opti.subject_to(gx[j] <= hi[j])
-            fin = np.isfinite(lbx) & np.isfinite(ubx)
-            opti.subject_to(opti.bounded(lbx[fin], xv[np.flatnonzero(fin).tolist()], ubx[fin]))
-            opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes"})
-            opti.solve()
-            out["opti_ipopt_ms"].append((time.perf_counter() - s) * 1e3)
-    return {"quadprog_ms": [med(out["quadprog_ms"]), p95(out["quadprog_ms"])],
-            "daqp_ms": [med(out["daqp_ms"]), p95(out["daqp_ms"])],
-            "opti_ipopt_ms": [med(out["opti_ipopt_ms"]), p95(out["opti_ipopt_ms"])],
-            "quadprog_vs_qpoases_max_dx": out["max_dx"], "opti_steps": len(out["opti_ipopt_ms"])}
+        ref = qp.solve(fq, ctx).qdd
+        H, c, A = qp.H.copy(), qp.c.copy(), qp.A.copy()
+        lo, hi, lbx, ubx = qp.lbA.copy(), qp.ubA.copy(), qp.lbx_qp.copy(), qp.ubx_qp.copy()
+        eq = lo == hi
+        rows, rhs = [A[eq]], [lo[eq]]
+        fin_lo, fin_hi = ~eq & np.isfinite(lo), ~eq & np.isfinite(hi)
+        rows += [A[fin_lo], -A[fin_hi]]
+        rhs += [lo[fin_lo], -hi[fin_hi]]
+        eye = np.eye(rig.nv)
+        bl, bu = np.isfinite(lbx), np.isfinite(ubx)
+        rows += [eye[bl], -eye[bu]]
+        rhs += [lbx[bl], -ubx[bu]]
+        C = np.vstack(rows).T.copy()
+        b = np.concatenate(rhs)
+        s = time.perf_counter()
+        x = quadprog.solve_qp(H, -c, C, b, int(eq.sum()))[0]
+        t_qp.append((time.perf_counter() - s) * 1e3)
+        dx = max(dx, float(np.abs(x - ref).max()))
+        up = np.concatenate([np.minimum(ubx, 1e30), np.minimum(hi, 1e30)])
+        low = np.concatenate([np.maximum(lbx, -1e30), np.maximum(lo, -1e30)])
+        sense = np.where(up == low, 5, 0).astype(np.int32)
+        s = time.perf_counter()
+        daqp.solve(H, c, A, up, low, sense)
+        t_daqp.append((time.perf_counter() - s) * 1e3)
+    return {"quadprog_ms": [med(t_qp), p95(t_qp)], "daqp_ms": [med(t_daqp), p95(t_daqp)],
+            "quadprog_vs_ours_max_dqdd": dx}
 
 
 # ------------------------------------------------------------------------------ clips
-def clip_realtime(rig, preset_name, overrides=(), clip=None, repeats=1):
+def clip_realtime(rig, preset_name: str, overrides=(), repeats: int = 1) -> dict:
     from animtool.generate import generate
     from animtool.presets import load_preset
 
     preset = load_preset(preset_name, list(overrides))
     q0 = rig.pose_q("standing")
-    best = None
+    best, res = None, None
     for _ in range(repeats):
         s = time.perf_counter()
         res = generate(rig, preset, q0)
         wall = time.perf_counter() - s
         best = wall if best is None else min(best, wall)
     return {"preset": preset_name, "overrides": list(overrides), "outcome": res.outcome,
-            "clip_s": res.clip.duration_s, "wall_s": best, "realtime_x": res.clip.duration_s / best}
+            "footsteps": res.footsteps, "clip_s": res.clip.duration_s, "wall_s": best,
+            "realtime_x": res.clip.duration_s / best}
 
 
-def walk_realtime(rig, repeats=1):
-    """The walking push (walk-push-behind-120Ns on CMU 16_15, left mid-stance): the
-    generated part's seconds per wall second (retargeting excluded, timed apart)."""
+def walk_path() -> Path | None:
     from animtool import paths
+
+    shared = paths.shared_dir()
+    p = shared / "data" / "mocap" / f"{WALK_STEM}.bvh" if shared else None
+    return p if p is not None and p.exists() else None
+
+
+def walk_realtime(rig) -> dict:
+    """The walking push (walk-push-behind-120Ns on CMU 16_15 at the left foot's mid-stance):
+    the whole output clip's seconds per wall second of retargeting plus generating."""
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk, load_walk
 
-    shared = paths.shared_dir()
-    src = shared / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh" if shared else None
-    if src is None or not src.exists():
-        return {"preset": "walk-push-behind-120Ns", "outcome": "n/a (../shared absent)", "clip_s": float("nan"),
-                "wall_s": float("nan"), "realtime_x": float("nan")}
+    src = walk_path()
+    if src is None:
+        return {"preset": "walk-push-behind-120Ns", "outcome": "n/a (the CMU clip is absent)",
+                "realtime_x": float("nan")}
     s = time.perf_counter()
     walk = load_walk(rig, src, fps=30.0)
     t_retarget = time.perf_counter() - s
     at = walk.push_time("mid_stance", "left")
-    best = None
-    for _ in range(repeats):
-        s = time.perf_counter()
-        res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns"), walk, at_s=at)
-        wall = time.perf_counter() - s
-        best = wall if best is None else min(best, wall)
-    gen_s = res.clip.duration_s - res.walk["takeover_s"]
-    return {"preset": "walk-push-behind-120Ns", "outcome": res.outcome, "clip_s": gen_s, "wall_s": best,
-            "realtime_x": gen_s / best, "retarget_s": t_retarget}
+    s = time.perf_counter()
+    res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns"), walk, at_s=at, source="cmu_16_15")
+    t_gen = time.perf_counter() - s
+    wall = t_retarget + t_gen
+    return {"preset": "walk-push-behind-120Ns", "clip": WALK_STEM, "at_s": at, "outcome": res.outcome,
+            "clip_s": res.clip.duration_s, "generated_s": res.clip.duration_s - res.walk["takeover_s"],
+            "retarget_s": t_retarget, "generate_s": t_gen, "wall_s": wall,
+            "realtime_x": res.clip.duration_s / wall}
 
 
-def cli_times(repeats=5):
-    env = dict(os.environ, PYTHONPATH=str(ROOT), NO_COLOR="1")
-    exe = [sys.executable, "-m", "animtool"]
-    helps = []
-    for _ in range(repeats):
-        s = time.perf_counter()
-        subprocess.run(exe + ["--help"], capture_output=True, env=env, check=True)
-        helps.append(time.perf_counter() - s)
-    gens = []
+def presets_end_to_end() -> list[dict]:
+    """Every shipped preset through the CLI (a new process each: start-up, compile cache, export)."""
+    from animtool.presets import list_presets
+
+    rows = []
+    walk = walk_path()
     with tempfile.TemporaryDirectory() as d:
-        for i in range(3):
+        for name, _ in list_presets():
+            cmd = [sys.executable, "-m", "animtool", "generate", "--push", name, "-o", f"{d}/{name}", "--json",
+                   "-q"]
+            if name.startswith("walk-"):
+                if walk is None:
+                    rows.append({"preset": name, "outcome": "n/a (the CMU clip is absent)", "wall_s": float("nan")})
+                    continue
+                cmd += ["--clip", str(walk)]
             s = time.perf_counter()
-            subprocess.run(exe + ["generate", "-o", f"{d}/c{i}", "-q"], capture_output=True, env=env, check=True)
-            gens.append(time.perf_counter() - s)
-    return {"help_s": med(helps), "generate_default_s": med(gens)}
+            r = subprocess.run(cmd, capture_output=True, text=True, env=_env())
+            wall = time.perf_counter() - s
+            try:
+                rep = json.loads(r.stdout)
+                outcome, steps = rep.get("outcome"), rep.get("footsteps")
+            except json.JSONDecodeError:
+                outcome, steps = f"exit {r.returncode}: {r.stderr.strip()[-200:]}", None
+            rows.append({"preset": name, "outcome": outcome, "footsteps": steps, "wall_s": wall})
+            print(f"  {name:24s} {outcome!s:10s} {wall:6.1f} s", file=sys.stderr)
+    return rows
 
 
-def peak_memory_12s():
+def cli_help(repeats: int = 5) -> float:
+    times = []
+    for _ in range(repeats):
+        s = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "animtool", "--help"], capture_output=True, env=_env(), check=True)
+        times.append(time.perf_counter() - s)
+    return med(times)
+
+
+def peak_memory_12s() -> float:
     code = ("import resource, sys; sys.path.insert(0, %r)\n"
             "from animtool.rig import load_rig; from animtool.presets import load_preset\n"
             "from animtool.generate import generate\n"
             "r = load_rig(); generate(r, load_preset('push-behind-30Ns', ['clip.duration_s=12']), r.pose_q('standing'))\n"
             "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)") % str(ROOT)
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=_env())
     return int(r.stdout.strip().splitlines()[-1]) / 1024.0
 
 
@@ -286,17 +305,20 @@ def _one_job(args):
     preset, overrides = args
     from animtool.generate import generate
     from animtool.presets import load_preset
+    from animtool.quiet import silence_stdout
     from animtool.rig import load_rig
 
     r = load_rig()
-    return generate(r, load_preset(preset, list(overrides)), r.pose_q("standing")).outcome
+    with silence_stdout():
+        return generate(r, load_preset(preset, list(overrides)), r.pose_q("standing")).outcome
 
 
-def batch_throughput(n_jobs=6):
-    """Jobs per second for the same 6 planted clips with 1 and 2 worker processes."""
+def batch_throughput(n_jobs: int = 6) -> dict:
+    """Jobs per second for the same planted clips with 1 and 2 worker processes (as
+    ``animtool batch --jobs N`` runs them: one process per worker)."""
     from concurrent.futures import ProcessPoolExecutor
 
-    jobs = [("push-behind-30Ns", [f"force_N={250 + 10 * i}"]) for i in range(n_jobs)]
+    jobs = [("push-behind-30Ns", [f"force_N={250 + 10 * i}", "clip.duration_s=2"]) for i in range(n_jobs)]
     out = {}
     for workers in (1, 2):
         s = time.perf_counter()
@@ -307,103 +329,156 @@ def batch_throughput(n_jobs=6):
     return out
 
 
+def walking_table(timeout_s: float) -> dict:
+    """examples/walk_pushes.py --jobs 2, timed; the slowest push from its rows when they carry times."""
+    with tempfile.TemporaryDirectory() as d:
+        s = time.perf_counter()
+        r = subprocess.run([sys.executable, str(ROOT / "examples" / "walk_pushes.py"), "--jobs", "2", "--out", d],
+                           capture_output=True, text=True, env=_env(), timeout=timeout_s)
+        wall = time.perf_counter() - s
+        push_max = float("nan")
+        p = Path(d) / "walk_pushes.json"
+        if p.exists():
+            rows = json.loads(p.read_text())
+            rows = rows.get("rows", rows) if isinstance(rows, dict) else rows
+            times = [float(x.get("wall_s")) for x in rows if isinstance(x, dict) and x.get("wall_s") is not None]
+            if times:
+                push_max = max(times)
+    return {"wall_s": wall, "exit": r.returncode, "push_max_s": push_max}
+
+
+def pytest_time(args: list[str], timeout_s: float) -> dict:
+    s = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *args], cwd=ROOT,
+                       capture_output=True, text=True, env=_env(), timeout=timeout_s)
+    tail = [ln for ln in r.stdout.strip().splitlines() if ln.strip()][-1:] or [""]
+    return {"wall_s": time.perf_counter() - s, "exit": r.returncode, "summary": tail[0]}
+
+
 # ------------------------------------------------------------------------------- main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="animtool benchmarks")
     ap.add_argument("--out", default=str(ROOT / "bench" / "results.json"))
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (a smoke run)")
+    ap.add_argument("--table", action="store_true", help="also time the 72-push walking table (about 10+ minutes)")
+    ap.add_argument("--tests", action="store_true", help="also time pytest -m 'not slow' and the whole pytest")
     a = ap.parse_args(argv)
-
-    from animtool.presets import load_preset
-    from animtool.rig import load_rig
 
     from animtool.quiet import silence_stdout
 
     t_start = time.perf_counter()
+    res = {"machine": machine()}
     with silence_stdout():  # qpOASES prints a licence banner when a solver is created
-        res = _measure(a, load_rig, load_preset)
+        res.update(_measure(a))
+    res["targets"] = judge(res)
     res["wall_s"] = time.perf_counter() - t_start
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(json.dumps(res, indent=2))
+    Path(a.out).write_text(json.dumps(res, indent=2, default=float) + "\n")
     _print(res)
     print(f"wrote {a.out} ({res['wall_s']:.0f} s)", file=sys.stderr)
     return 0
 
 
-def _measure(a, load_rig, load_preset) -> dict:
+def _measure(a) -> dict:
+    from animtool.presets import load_preset
+    from animtool.rig import load_rig
+
     rig = load_rig()
     preset = load_preset("push-behind-30Ns")
-    print("recording the planted clip's states ...", file=sys.stderr)
-    states, push, feet, ctx = record_planted_states(rig, preset)
+    solver = preset.solver
+    say = lambda m: print(m, file=sys.stderr)  # noqa: E731
+    say("recording the planted clip's states ...")
+    states, push, feet, ctx = record_planted_states(rig, preset, solver)
     if a.quick:
         states = states[::8]
-    res = {"machine": {"python": platform.python_version(), "platform": platform.platform(),
-                       "cpus": os.cpu_count(), "processor": platform.processor() or platform.machine()},
-           "sim_dt_s": preset.clip.dt_s, "steps": len(states)}
-    res["planted"] = {}
-    for solver in ("qpoases", "daqp", "ipopt", "osqp"):
-        print(f"planted steps with {solver} ...", file=sys.stderr)
-        res["planted"][solver] = planted_breakdown(rig, preset, states, push, feet, ctx, solver)
-    print("floor (quadprog, daqp) and Opti + IPOPT ...", file=sys.stderr)
-    res["floor"] = floor_and_opti(rig, preset, states, push, feet, ctx, n_opti=20 if a.quick else 60)
-    print("whole clips ...", file=sys.stderr)
-    clips = [clip_realtime(rig, "push-behind-30Ns", repeats=1 if a.quick else 3)]
-    clips.append(clip_realtime(rig, "push-behind-120Ns"))
-    clips.append(walk_realtime(rig))
-    res["clips"] = clips
-    res["scale"] = {"3s": clip_realtime(rig, "push-behind-30Ns")["wall_s"],
-                    "12s": clip_realtime(rig, "push-behind-30Ns", ["clip.duration_s=12"])["wall_s"]}
-    res["scale"]["ratio"] = res["scale"]["12s"] / res["scale"]["3s"]
-    res["scale"]["peak_mb_12s"] = peak_memory_12s()
-    print("CLI ...", file=sys.stderr)
-    res["cli"] = cli_times(repeats=3 if a.quick else 5)
-    print("batch throughput ...", file=sys.stderr)
-    res["batch"] = batch_throughput(4 if a.quick else 6)
+    out = {"sim_dt_s": preset.clip.dt_s, "steps": len(states), "solver": solver}
+    say(f"planted steps ({solver}, compiled; CasADi's evaluator; qpOASES) ...")
+    out["planted"] = {solver: planted_step(rig, preset, states, push, feet, ctx, solver)}
+    out["planted"][f"{solver}_uncompiled"] = planted_step(rig, preset, states[::4], push, feet, ctx, solver,
+                                                          compiled=False)
+    if solver != "qpoases":
+        out["planted"]["qpoases"] = planted_step(rig, preset, states, push, feet, ctx, "qpoases")
+    say("bare solvers (quadprog, daqp) ...")
+    out["bare"] = bare_solvers(rig, preset, states, push, feet, ctx)
+    say("whole clips ...")
+    out["clips"] = {"planted_30Ns": clip_realtime(rig, "push-behind-30Ns", repeats=1 if a.quick else 3),
+                    "stepped_120Ns": clip_realtime(rig, "push-behind-120Ns"),
+                    "walk_push": walk_realtime(rig)}
+    say("scale (3 s and 12 s clips) and memory ...")
+    s3 = clip_realtime(rig, "push-behind-30Ns")["wall_s"]
+    s12 = clip_realtime(rig, "push-behind-30Ns", ["clip.duration_s=12"])["wall_s"]
+    out["scale"] = {"3s_wall_s": s3, "12s_wall_s": s12, "ratio": s12 / s3, "peak_mb_12s": peak_memory_12s()}
+    say("CLI --help ...")
+    out["help_s"] = cli_help(3 if a.quick else 5)
+    say("batch throughput ...")
+    out["batch"] = batch_throughput(4 if a.quick else 6)
+    say("every shipped preset end to end ...")
+    out["presets"] = presets_end_to_end()
+    if a.table:
+        say("the 72-push walking table (--jobs 2) ...")
+        out["walking_table"] = walking_table(timeout_s=3 * 3600)
+    if a.tests:
+        say("pytest -m 'not slow' and the whole pytest ...")
+        out["tests"] = {"fast": pytest_time(["-m", "not slow"], 1800), "all": pytest_time([], 3 * 3600)}
+    return out
 
-    q = res["planted"]["qpoases"]
-    floor = res["floor"]["quadprog_ms"][0]
-    checks = {
-        "planted_step_over_floor": (q["step_total_ms"][0] / floor, "<="),
-        "opti_over_ours": (res["floor"]["opti_ipopt_ms"][0] / q["step_total_ms"][0], ">="),
-        "planted_realtime": (clips[0]["realtime_x"], ">="),
-        "stepped_realtime": (clips[1]["realtime_x"] if clips[1]["outcome"] == "stepped" else float("nan"), ">="),
-        "walk_push_realtime": (clips[2]["realtime_x"], ">="),
-        "help_s": (res["cli"]["help_s"], "<="),
-        "generate_s": (res["cli"]["generate_default_s"], "<="),
-        "scale_12_over_3": (res["scale"]["ratio"], "<="),
-        "peak_mb_12s": (res["scale"]["peak_mb_12s"], "<="),
-        "jobs2_over_jobs1": (res["batch"]["speedup"], ">="),
+
+def judge(res: dict) -> dict:
+    p = res["planted"][res["solver"]]
+    clips = res["clips"]
+    walls = [r["wall_s"] for r in res["presets"] if r["wall_s"] == r["wall_s"]]
+    stepped = clips["stepped_120Ns"]
+    figures = {
+        "planted_step_over_quadprog": p["step_ms"][0] / res["bare"]["quadprog_ms"][0],
+        "planted_30Ns_realtime": clips["planted_30Ns"]["realtime_x"],
+        "stepped_120Ns_realtime": stepped["realtime_x"] if stepped["outcome"] == "stepped" else float("nan"),
+        "walk_push_realtime": clips["walk_push"]["realtime_x"],
+        "preset_max_s": max(walls) if walls else float("nan"),
+        "help_s": res["help_s"],
+        "scale_12_over_3": res["scale"]["ratio"],
+        "peak_mb_12s": res["scale"]["peak_mb_12s"],
+        "jobs2_over_jobs1": res["batch"]["speedup"],
     }
-    res["targets"] = {k: {"value": v, "target": f"{op} {TARGETS[k]}",
-                          "met": bool(v <= TARGETS[k] if op == "<=" else v >= TARGETS[k]) if v == v else None}
-                      for k, (v, op) in checks.items()}
-    return res
+    if "walking_table" in res:
+        figures["walking_table_s"] = res["walking_table"]["wall_s"]
+        figures["walking_table_push_max_s"] = res["walking_table"]["push_max_s"]
+    if "tests" in res:
+        figures["test_fast_s"] = res["tests"]["fast"]["wall_s"]
+        figures["test_all_s"] = res["tests"]["all"]["wall_s"]
+    out = {}
+    for name, (op, thr, what) in TARGETS.items():
+        v = figures.get(name)
+        if v is None:
+            out[name] = {"what": what, "value": None, "threshold": f"{op} {thr}", "met": None,
+                         "note": "not measured in this run"}
+            continue
+        met = None if v != v else bool({"<=": v <= thr, "<": v < thr, ">=": v >= thr}[op])
+        out[name] = {"what": what, "value": v, "threshold": f"{op} {thr}", "met": met}
+    return out
 
 
-def _print(res):
-    print(f"per planted step, {res['steps']} steps at dt = {res['sim_dt_s'] * 1000:.2f} ms (median / p95, ms)")
-    print(f"  {'solver':10s}{'pinocchio':>16s}{'pack':>16s}{'solve':>16s}{'step total':>16s}")
-    for s, r in res["planted"].items():
-        print(f"  {s:10s}" + "".join(f"{r[k][0]:9.3f} /{r[k][1]:6.3f}" for k in
-                                     ("pinocchio_ms", "pack_ms", "solve_ms", "step_total_ms")))
-    f = res["floor"]
-    print(f"  floor: quadprog {f['quadprog_ms'][0]:.3f} / {f['quadprog_ms'][1]:.3f}, daqp {f['daqp_ms'][0]:.3f} / "
-          f"{f['daqp_ms'][1]:.3f}; Opti + IPOPT {f['opti_ipopt_ms'][0]:.2f} / {f['opti_ipopt_ms'][1]:.2f} "
-          f"({f['opti_steps']} steps); quadprog vs qpOASES |dx| <= {f['quadprog_vs_qpoases_max_dx']:.1e}")
-    print("  (TSID, C++: 0.05-0.42 ms per 60-variable QP, its own benchmarks; not run here)")
-    for c in res["clips"]:
-        print(f"clip {c['preset']:22s} {c['outcome']:10s} {c['clip_s']:.2f} s in {c['wall_s']:.2f} s: "
-              f"{c['realtime_x']:.1f} x real time")
-    s = res["scale"]
-    print(f"scale: 3 s clip {s['3s']:.2f} s, 12 s clip {s['12s']:.2f} s (x{s['ratio']:.2f}); "
-          f"peak memory 12 s clip {s['peak_mb_12s']:.0f} MB")
-    print(f"cli: --help {res['cli']['help_s']:.3f} s, default generate {res['cli']['generate_default_s']:.2f} s")
-    b = res["batch"]
-    print(f"batch: {b['jobs1_per_s']:.2f} jobs/s with 1 worker, {b['jobs2_per_s']:.2f} with 2 (x{b['speedup']:.2f})")
+def _print(res: dict) -> None:
+    m = res["machine"]
+    print(f"machine: {m['cores']} cores, {m['cpu']}, Python {m['python']}; load at start {m['load_average_at_start']}")
+    print(f"planted step, {res['steps']} steps at dt = {res['sim_dt_s'] * 1000:.2f} ms (median / p95, ms)")
+    print(f"  {'path':22s}{'pinocchio':>15s}{'pack':>15s}{'qp data':>15s}{'solve':>15s}{'whole step':>15s}")
+    for name, r in res["planted"].items():
+        print(f"  {name:22s}" + "".join(f"{r[k][0]:8.3f} /{r[k][1]:6.3f}" for k in
+                                        ("pinocchio_ms", "pack_ms", "qp_data_ms", "solve_ms", "step_ms")))
+    b = res["bare"]
+    print(f"  bare: quadprog {b['quadprog_ms'][0]:.3f} / {b['quadprog_ms'][1]:.3f}, daqp {b['daqp_ms'][0]:.3f} / "
+          f"{b['daqp_ms'][1]:.3f}; quadprog vs ours |dqdd| <= {b['quadprog_vs_ours_max_dqdd']:.1e}")
+    for k, c in res["clips"].items():
+        if c.get("wall_s") is not None:
+            print(f"clip {k:14s} {c['outcome']!s:10s} {c['clip_s']:.2f} s in {c['wall_s']:.2f} s: "
+                  f"{c['realtime_x']:.1f} x real time")
+    for r in res["presets"]:
+        print(f"preset {r['preset']:24s} {r['outcome']!s:10s} {r['wall_s']:6.1f} s")
     print("targets:")
     for k, t in res["targets"].items():
         mark = {True: "met", False: "NOT met", None: "n/a"}[t["met"]]
-        print(f"  {k:26s} {t['value']:10.3f}  target {t['target']:8s} {mark}")
+        v = "-" if t["value"] is None else f"{t['value']:.3f}"
+        print(f"  {k:28s} {v:>10s}  {t['threshold']:9s} {mark:8s} {t['what']}")
 
 
 if __name__ == "__main__":

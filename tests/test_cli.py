@@ -31,7 +31,7 @@ def test_generate_writes_bvh_and_report(tmp_path):
     assert rep["frames"] == 31 and rep["fps"] == 30
     for key in ("zmp_margin_min_m", "com_drop_max_m", "foot_slide_max_m", "final_com_speed_mps"):
         assert key in rep["metrics"]
-    assert rep["solver"]["name"] == "qpoases" and rep["solver"]["median_solve_ms"] > 0
+    assert rep["solver"]["name"] == "daqp" and rep["solver"]["median_solve_ms"] > 0
     assert (tmp_path / "clip.bvh").exists() and (tmp_path / "clip.json").exists()
     assert json.loads((tmp_path / "clip.json").read_text())["settings_hash"] == rep["settings_hash"]
     assert "wrote" in r.stderr

@@ -164,7 +164,7 @@ class DenseFunction:
                   f" && mv -f {q(str(part))} {q(str(self.path))}; rc=$?; rm -f {q(str(lock))};"
                   f" [ $rc -eq 0 ] && rm -rf {q(str(work))}; exit $rc")
         proc = subprocess.Popen(["/bin/sh", "-c", script], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, start_new_session=True)
+                                stderr=subprocess.DEVNULL, process_group=0)
         self._pending = (proc, time.time() + STALE_LOCK_S)
         COMPILES.append(self.key)
         _say(f"compiling the QP's data ({self.n_in} inputs) into {self.path} (CasADi evaluates it meanwhile)")

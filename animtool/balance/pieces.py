@@ -31,6 +31,13 @@ MAX_EDGES = 16
 """Support polygon rows in the QP (unused rows are padded with a harmless F_z >= 0)."""
 
 
+def constant(values) -> np.ndarray:
+    """A read-only float array: bounds that never change, shared by every step's fill."""
+    a = np.array(values, dtype=float)
+    a.flags.writeable = False
+    return a
+
+
 @dataclass
 class Cost:
     """A cost expression (CasADi SX scalar)."""
@@ -178,7 +185,11 @@ class ZmpInSupport(Piece):
         return Rows(zmp_rows(S.param("edges", (MAX_EDGES, 3)), S.com, S.F, S.M), MAX_EDGES, tol=1e-4)
 
     def fill(self, fq, ctx):
-        return Fill({"edges": support_edges(fq, ctx)}, lb=np.zeros(MAX_EDGES), ub=np.full(MAX_EDGES, np.inf))
+        return Fill({"edges": support_edges(fq, ctx)}, lb=_ZERO_EDGES, ub=_INF_EDGES)
+
+
+_ZERO_EDGES = constant(np.zeros(MAX_EDGES))
+_INF_EDGES = constant(np.full(MAX_EDGES, np.inf))
 
 
 def zmp_rows(E, c, F, M):
@@ -250,6 +261,8 @@ class WrenchAtStepEnd(Piece):
         self.model = rig.model
         self.data = rig.model.createData()
         self.mu = mu
+        self._lb = np.concatenate([np.zeros(MAX_EDGES), [0.0], np.full(FRICTION_SIDES, -np.inf)])
+        self._ub = np.concatenate([np.full(MAX_EDGES, np.inf), [0.0], np.zeros(FRICTION_SIDES)])
 
     def build(self, S):
         ca = S.ca
@@ -278,8 +291,8 @@ class WrenchAtStepEnd(Piece):
     def fill(self, fq, ctx):
         B, b, c1 = self.end_state(fq, ctx)
         f_lo, f_hi = vertical_force_bounds(fq, ctx)
-        lb = np.concatenate([np.zeros(MAX_EDGES), [f_lo], np.full(FRICTION_SIDES, -np.inf)])
-        ub = np.concatenate([np.full(MAX_EDGES, np.inf), [f_hi], np.zeros(FRICTION_SIDES)])
+        lb, ub = self._lb.copy(), self._ub.copy()
+        lb[MAX_EDGES], ub[MAX_EDGES] = f_lo, f_hi
         return Fill({"end_B": B, "end_b": b, "end_com": c1, "edges": support_edges(fq, ctx)}, lb=lb, ub=ub)
 
 
@@ -296,6 +309,10 @@ class VerticalForce(Piece):
         return Fill(lb=np.array([f_lo]), ub=np.array([f_hi]))
 
 
+_FRICTION_LB = constant(np.full(FRICTION_SIDES, -np.inf))
+_FRICTION_UB = constant(np.zeros(FRICTION_SIDES))
+
+
 class Friction(Piece):
     """EXTENSION: |F_h| <= mu F_z (the inscribed pyramid of :data:`FRICTION_SIDES` rows) [N]."""
 
@@ -308,7 +325,7 @@ class Friction(Piece):
         return Rows(friction_rows(S.ca, S.F, self.mu), FRICTION_SIDES, tol=1e-4)
 
     def fill(self, fq, ctx):
-        return Fill(lb=np.full(FRICTION_SIDES, -np.inf), ub=np.zeros(FRICTION_SIDES))
+        return Fill(lb=_FRICTION_LB, ub=_FRICTION_UB)
 
 
 class ComLawExact(Piece):

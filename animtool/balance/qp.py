@@ -1,10 +1,13 @@
-"""The planted-feet balance QP: built once with CasADi, solved per step.
+"""The planted-feet balance QP: built once with CasADi, evaluated as compiled code per step.
 
 ``BalanceQP(rig, params, solver)`` sums the pieces of :mod:`animtool.balance.pieces`
-symbolically into one ``casadi`` solver whose parameters are the per-step matrices (the
-QP's structure is fixed; only numbers change). ``solve(fq, ctx)`` fills the parameters,
-solves, and decides feasibility from the solver status AND an independent residual
-check of every row against its bounds; it returns a :class:`BalanceResult`.
+symbolically, once; their parameters are the per-step matrices (the QP's structure is
+fixed, only numbers change). ``solve(fq, ctx)`` packs one step's parameters and bounds
+into a preallocated vector, evaluates the dense QP from it in one call of a compiled
+CasADi function (:mod:`animtool.balance.compiled`), calls the solver directly on those
+arrays (:mod:`animtool.balance.solvers`; DAQP by default) and decides feasibility from
+the solver status AND an independent residual check of every row against its bounds on
+the same arrays; it returns a :class:`BalanceResult`.
 """
 
 from __future__ import annotations
@@ -77,7 +80,7 @@ class BalanceQP:
     objective and wrench are computed from the same arrays with numpy.
     """
 
-    def __init__(self, rig, params: BalanceParams, solver: str = "qpoases", n_feet: int | None = None,
+    def __init__(self, rig, params: BalanceParams, solver: str = "daqp", n_feet: int | None = None,
                  pieces: list[Piece] | None = None, compile: bool = True):
         import casadi as ca
 
@@ -235,10 +238,12 @@ class BalanceQP:
     @staticmethod
     def _put(name, value, views, filled) -> None:
         view = views[name]
-        v = np.asarray(value, dtype=float)
-        if v.size != view.size:
-            raise ValueError(f"parameter {name}: expected {view.shape}, got {v.shape}")
-        view[...] = v.reshape(view.shape)
+        shape = np.shape(value)
+        if shape != view.shape:
+            if int(np.prod(shape)) != view.size:
+                raise ValueError(f"parameter {name}: expected {view.shape}, got {shape}")
+            value = np.reshape(value, view.shape)
+        view[...] = value
         if filled is not None:
             filled.add(name)
 
