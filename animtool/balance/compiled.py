@@ -39,8 +39,9 @@ CFLAGS = ("-O1", "-fPIC", "-shared", "-ffp-contract=off")
 within 10 % of -O3 (straight-line arithmetic, nothing to vectorise); no contraction of
 ``a * b + c`` into one rounding, so the results equal CasADi's evaluator's."""
 
-STALE_LOCK_S = 600.0
-"""A compile lock older than this [s] is taken to be left by a compile that died."""
+STALE_LOCK_S = 300.0
+"""A compile lock older than this [s] is taken to be left by a compile that died (one
+compile takes 5-15 s alone, a few times that on a loaded machine)."""
 
 POLL_EVERY = 32
 """Calls between two looks at a pending compile (a look is one ``waitpid`` or ``stat``)."""
@@ -87,29 +88,38 @@ class DenseFunction:
     column output, on this object's arrays ``z`` (fill it) and ``out`` (read it).
 
     Args:
-        fun: the function (one input, one output, both dense).
+        fun: the function (one input, one output, both dense), or with ``spec``, a
+            callable that builds it (called only when the function itself is needed: to
+            compile it or to evaluate it without a library).
         compile: use the compiled path when it is (or becomes) available.
+        spec: (name, n_in, n_out, identity bytes) of a lazily built ``fun``: the cache key
+            is the hash of the identity, which must determine the function (e.g. the
+            serialised expressions it is derived from and the derivation's source).
     Attributes:
         key: the cache key (hash) of the function; path: its library in the cache.
     """
 
-    def __init__(self, fun, compile: bool = True):
+    def __init__(self, fun, compile: bool = True, spec: tuple[str, int, int, bytes] | None = None):
         import casadi as ca
 
-        if fun.n_in() != 1 or fun.n_out() != 1:
-            raise ValueError("DenseFunction takes one input and one output")
-        if not (fun.sparsity_in(0).is_dense() and fun.sparsity_out(0).is_dense()):
-            raise ValueError("DenseFunction needs a dense input and a dense output")
-        self.fun = fun
-        self.n_in = int(fun.nnz_in(0))
-        self.n_out = int(fun.nnz_out(0))
+        if spec is None:
+            self._fun = fun
+            self._build = None
+            self.name = fun.name()
+            self._check(fun)
+            self.n_in, self.n_out = int(fun.nnz_in(0)), int(fun.nnz_out(0))
+            identity = fun.serialize().encode()
+        else:
+            self._fun = None
+            self._build = fun
+            self.name, self.n_in, self.n_out, identity = spec
         self.z = np.zeros(self.n_in)
         self.out = np.zeros(self.n_out)
-        blob = fun.serialize().encode() + ca.__version__.encode() + " ".join(CFLAGS).encode()
+        blob = identity + ca.__version__.encode() + " ".join(CFLAGS).encode()
         self.key = hashlib.sha256(blob).hexdigest()[:24]
-        self.path = cache_dir() / f"{fun.name()}-{self.key}.so"
+        self.path = cache_dir() / f"{self.name}-{self.key}.so"
         self._call = None
-        self._pending = None  # (Popen or None, deadline) while a compile runs
+        self._pending = None  # (compiler process or None, waiting for the slot) until the library is there
         self._countdown = POLL_EVERY
         self.error: str | None = None
         if compile and os.environ.get("ANIMTOOL_NO_COMPILE", "") not in ("1", "true", "yes"):
@@ -120,6 +130,24 @@ class DenseFunction:
                     self._start_compile()
             except Exception as e:  # noqa: BLE001 - any failure: the CasADi evaluator, same numbers
                 self._give_up(e)
+
+    @staticmethod
+    def _check(fun) -> None:
+        if fun.n_in() != 1 or fun.n_out() != 1:
+            raise ValueError("DenseFunction takes one input and one output")
+        if not (fun.sparsity_in(0).is_dense() and fun.sparsity_out(0).is_dense()):
+            raise ValueError("DenseFunction needs a dense input and a dense output")
+
+    @property
+    def fun(self):
+        """The CasADi function (built on first use when it was given as a builder)."""
+        if self._fun is None:
+            fun = self._build()
+            self._check(fun)
+            if (fun.name(), int(fun.nnz_in(0)), int(fun.nnz_out(0))) != (self.name, self.n_in, self.n_out):
+                raise ValueError(f"the built function {fun.name()} does not match its spec")
+            self._fun = fun
+        return self._fun
 
     @property
     def compiled(self) -> bool:
@@ -133,8 +161,10 @@ class DenseFunction:
         _say(f"compiled QP data unavailable ({self.error}); using CasADi's evaluator")
 
     def _start_compile(self) -> None:
-        """Write the C source and start a detached compiler that puts the library in
-        the cache (atomically); one compile per function at a time (a lock file)."""
+        """Write the C source and start a detached, niced compiler that puts the library
+        in the cache (atomically). One compile at a time per cache (a lock file): a QP's
+        compile takes a core for 5-15 s and the clip being generated needs it too; a
+        function waiting for its turn keeps CasADi's evaluator and tries again later."""
         import casadi as ca
 
         cc = compiler()
@@ -142,38 +172,49 @@ class DenseFunction:
             raise RuntimeError("no C compiler (cc, gcc or $CC)")
         d = self.path.parent
         d.mkdir(parents=True, exist_ok=True)
-        lock = self.path.with_suffix(".lock")
+        slot = d / "compiling.lock"
         try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-            os.close(fd)
-        except FileExistsError:  # another process compiles it: wait for its library
-            if time.time() - lock.stat().st_mtime < STALE_LOCK_S:
-                self._pending = (None, time.time() + STALE_LOCK_S)
+            os.close(os.open(slot, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:  # another compile runs: wait for the slot
+            try:
+                if time.time() - slot.stat().st_mtime > STALE_LOCK_S:  # left by a compile that died
+                    slot.unlink(missing_ok=True)
+            except OSError:
+                pass
+            self._pending = None, True
+            return
+        try:
+            if self.path.exists():  # compiled by another process meanwhile
+                slot.unlink(missing_ok=True)
+                self._pending = None, True
                 return
-            lock.unlink(missing_ok=True)
-            return self._start_compile()
-        work = d / f"{self.fun.name()}-{self.key}.build"
-        shutil.rmtree(work, ignore_errors=True)
-        work.mkdir()
-        cg = ca.CodeGenerator(f"{self.fun.name()}.c", {"with_header": False})
-        cg.add(self.fun)
-        src = Path(cg.generate(str(work) + os.sep))
+            work = d / f"{self.name}-{self.key}.build"
+            shutil.rmtree(work, ignore_errors=True)
+            work.mkdir()
+            cg = ca.CodeGenerator(f"{self.name}.c", {"with_header": False})
+            cg.add(self.fun)
+            src = Path(cg.generate(str(work) + os.sep))
+        except BaseException:
+            slot.unlink(missing_ok=True)
+            raise
         part = work / "lib.so"
         q = shlex.quote
-        script = (f"{q(cc)} {' '.join(CFLAGS)} -o {q(str(part))} {q(str(src))} -lm > {q(str(work / 'log'))} 2>&1"
-                  f" && mv -f {q(str(part))} {q(str(self.path))}; rc=$?; rm -f {q(str(lock))};"
+        nice = "nice -n 10 " if shutil.which("nice") else ""
+        script = (f"{nice}{q(cc)} {' '.join(CFLAGS)} -o {q(str(part))} {q(str(src))} -lm > {q(str(work / 'log'))}"
+                  f" 2>&1 && mv -f {q(str(part))} {q(str(self.path))}; rc=$?; rm -f {q(str(slot))};"
                   f" [ $rc -eq 0 ] && rm -rf {q(str(work))}; exit $rc")
         proc = subprocess.Popen(["/bin/sh", "-c", script], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, process_group=0)
-        self._pending = (proc, time.time() + STALE_LOCK_S)
+        self._pending = proc, False
         COMPILES.append(self.key)
         _say(f"compiling the QP's data ({self.n_in} inputs) into {self.path} (CasADi evaluates it meanwhile)")
 
     def _poll(self, block: bool = False) -> None:
-        """Bind the library if its compile has finished (``block``: wait for it)."""
-        proc, deadline = self._pending
+        """Bind the library if its compile has finished, start the compile if the slot
+        is free (``block``: until the library is there or the compile failed)."""
         try:
             while True:
+                proc, waiting = self._pending
                 if proc is not None:
                     rc = proc.wait() if block else proc.poll()
                     if rc is not None:
@@ -184,8 +225,10 @@ class DenseFunction:
                         break
                 elif self.path.exists():
                     break
-                elif time.time() > deadline:
-                    raise RuntimeError("the compile of another process never finished")
+                elif waiting:
+                    self._start_compile()
+                    if self._pending[0] is not None:
+                        continue
                 if not block:
                     return
                 time.sleep(0.05)
@@ -205,14 +248,25 @@ class DenseFunction:
         if lib is None:
             lib = ctypes.CDLL(str(self.path))
             _LOADED[self.key] = lib
-        fn = getattr(lib, self.fun.name())  # RTLD_LOCAL: one name in many libraries is fine
+        fn = getattr(lib, self.name)  # RTLD_LOCAL: one name in many libraries is fine
         fn.restype = ctypes.c_int
         fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
-        f = self.fun
-        self._iw = np.zeros(max(int(f.sz_iw()), 1), dtype=np.int64)
-        self._w = np.zeros(max(int(f.sz_w()), 1))
-        arg = (ctypes.c_void_p * max(int(f.sz_arg()), 1))()
-        res = (ctypes.c_void_p * max(int(f.sz_res()), 1))()
+        # the work sizes, from the library itself (the function need not be built)
+        work = getattr(lib, f"{self.name}_work")
+        work.restype = ctypes.c_int
+        sz = [ctypes.c_longlong(0) for _ in range(4)]
+        if work(*[ctypes.byref(x) for x in sz]) != 0:
+            raise RuntimeError("the compiled function reports no work sizes")
+        sz_arg, sz_res, sz_iw, sz_w = (int(x.value) for x in sz)
+        n_in = getattr(lib, f"{self.name}_n_in")
+        n_out = getattr(lib, f"{self.name}_n_out")
+        n_in.restype = n_out.restype = ctypes.c_longlong
+        if (n_in(), n_out()) != (1, 1):
+            raise RuntimeError("the cached library is not a one-input, one-output function")
+        self._iw = np.zeros(max(sz_iw, 1), dtype=np.int64)
+        self._w = np.zeros(max(sz_w, 1))
+        arg = (ctypes.c_void_p * max(sz_arg, 1))()
+        res = (ctypes.c_void_p * max(sz_res, 1))()
         arg[0] = self.z.ctypes.data
         res[0] = self.out.ctypes.data
         iw, w = self._iw.ctypes.data, self._w.ctypes.data

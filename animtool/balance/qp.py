@@ -122,6 +122,7 @@ class BalanceQP:
         self._g_fun = ca.Function("g", [S.x, self.p_sym], [self.g_sym])
         self._aux = ca.Function("aux", [S.x, self.p_sym], [S.F, S.M, S.cdd])
         self._build_data(compile)
+        self._views()
         self._fill_pieces = [(piece, next((sl for p, sl, _ in self.row_slices if p is piece), None))
                              for piece in self.pieces]
         self._filled_once = False
@@ -150,7 +151,30 @@ class BalanceQP:
 
     # ------------------------------------------------------------------ building
     def _build_data(self, compile: bool) -> None:
-        """The QP's arrays as one function of the packed step data (see the class docstring)."""
+        """The QP's arrays as one function of the packed step data (see the class docstring).
+
+        The function is identified by the pieces' own expressions (cost, rows, wrench) and
+        the source of :meth:`_data_function` that derives the arrays from them: with its
+        library in the cache the derivatives are never formed here."""
+        import inspect
+
+        ca, S = self.ca, self.S
+        nv, nr = S.nv, self.n_rows
+        source = ca.Function("animtool_qp_source", [S.x, self.p_sym], [self.f_sym, self.g_sym, S.F, S.M, S.cdd])
+        try:
+            derivation = inspect.getsource(BalanceQP._data_function)
+        except OSError:  # no source shipped: its byte code, constants and names
+            code = BalanceQP._data_function.__code__
+            derivation = f"{code.co_code.hex()} {code.co_consts!r} {code.co_names!r}"
+        identity = (source.serialize() + derivation).encode()
+        n_in = self.n_params + 2 * nr + 2 * nv
+        n_out = nv * nv + nv + (nr + 9) * nv + (nr + 9) + 2 * nr + 2 * nv + 1
+        self.data = DenseFunction(self._data_function, compile=compile,
+                                  spec=("animtool_qp_data", n_in, n_out, identity))
+
+    def _data_function(self):
+        """``z = [p, lbg, ubg, lbx, ubx]`` -> ``[vec(H'), c, vec(J'), r0, lbA, ubA, lbx, ubx, f0]``
+        with ``J``, ``r0`` the linear map of the rows then F, M, cdd (``lin = J x + r0``)."""
         ca, S = self.ca, self.S
         x, nv, nr = S.x, S.nv, self.n_rows
         lbg, ubg = ca.SX.sym("lbg", nr), ca.SX.sym("ubg", nr)
@@ -169,7 +193,12 @@ class BalanceQP:
         out = ca.vertcat(ca.vec(ca.densify(H).T), c, ca.vec(ca.densify(J).T), r0, lbg - b0, ubg - b0,
                          lbx, ubx, f0)
         z = ca.vertcat(self.p_sym, lbg, ubg, lbx, ubx)
-        self.data = DenseFunction(ca.Function("animtool_qp_data", [z], [ca.densify(out)]), compile=compile)
+        return ca.Function("animtool_qp_data", [z], [ca.densify(out)])
+
+    def _views(self) -> None:
+        """Views on the packed input and on the output (fixed arrays: their addresses never change)."""
+        S = self.S
+        nv, nr = S.nv, self.n_rows
         zb, ob = self.data.z, self.data.out
         # views on the input: each parameter block (column-major, as ca.vec lays it), the bounds
         self._p_views = {}
