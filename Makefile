@@ -1,4 +1,5 @@
-# animtool: `make demo` sets up .venv and runs the default job; `make test` runs the tests.
+# animtool: `make demo` sets up .venv and runs the default job; `make test` runs the tests, `make test-fast`
+# those not marked slow; `make bench` the speed targets (BENCH_ARGS="--table --tests": also the long ones).
 PY ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
@@ -29,7 +30,7 @@ test-blender: $(STAMP) blender-venv
 
 bench: $(STAMP)
 	$(BIN)/python -m pip install -q -e '.[bench]'
-	$(BIN)/python bench/run.py
+	$(BIN)/python bench/run.py $(BENCH_ARGS)
 
 clean:
 	rm -rf $(VENV) .venv-blender out build *.egg-info

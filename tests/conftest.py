@@ -6,25 +6,45 @@ import pytest
 os.environ.setdefault("NO_COLOR", "1")
 
 
-@pytest.fixture(scope="session")
+# "package" scope in this folder's conftest: one instance for every test under tests/ in a run.
+
+
+@pytest.fixture(scope="package")
 def rig():
     from animtool.rig import load_rig
 
     return load_rig()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def standing(rig):
     return rig.pose_q("standing")
 
 
-@pytest.fixture(scope="session")
-def default_run(rig, standing):
-    """The default job (30 Ns from behind, 3 s), run once for the session."""
+@pytest.fixture(scope="package")
+def run_of(rig, standing):
+    """``run_of(preset, *overrides, duration_s=None)``: the generated clip of a preset from
+    the standing pose (a GenerateResult), made once per test run and shared by every test
+    that asks for the same arguments (read it, do not change it)."""
     from animtool.generate import generate
     from animtool.presets import load_preset
 
-    return generate(rig, load_preset("push-behind-30Ns"), standing)
+    made = {}
+
+    def get(name: str, *overrides: str, duration_s: float | None = None):
+        key = (name, overrides, duration_s)
+        if key not in made:
+            kw = {} if duration_s is None else {"duration_s": duration_s}
+            made[key] = generate(rig, load_preset(name, list(overrides)), standing, **kw)
+        return made[key]
+
+    return get
+
+
+@pytest.fixture(scope="package")
+def default_run(run_of):
+    """The default job (30 Ns from behind, 3 s), generated once per test run."""
+    return run_of("push-behind-30Ns")
 
 
 @pytest.fixture()

@@ -163,6 +163,7 @@ def test_split_timings_and_footsteps():
 # --------------------------------------------------------------------------- running
 
 
+@pytest.mark.slow
 def test_serial_batch_outputs_and_summary(serial_run):
     r, out, _, _ = serial_run
     assert r.returncode == 0, r.stderr
@@ -185,6 +186,7 @@ def test_serial_batch_outputs_and_summary(serial_run):
     assert "push-front-30Ns__tall" in r.stderr and "30.0 Ns" in r.stderr and "4 done, 0 up to date, 0 failed" in r.stderr
 
 
+@pytest.mark.slow
 def test_parallel_batch_is_byte_identical_and_reruns_skip(serial_run, tall_rig, tmp_path):
     r0, ref, t_serial, fp = serial_run
     assert r0.returncode == 0, r0.stderr
@@ -219,6 +221,7 @@ def test_parallel_batch_is_byte_identical_and_reruns_skip(serial_run, tall_rig, 
     assert json.loads((out / "push-behind-30Ns__humanoid.json").read_text())["impulse_Ns"] == pytest.approx(25.0)
 
 
+@pytest.mark.slow
 def test_a_failing_job_does_not_stop_the_others(tmp_path):
     out = tmp_path / "o"
     out.mkdir()
@@ -236,6 +239,7 @@ def test_a_failing_job_does_not_stop_the_others(tmp_path):
     assert not list(out.glob(".*.part"))
 
 
+@pytest.mark.slow
 def test_leftovers_of_a_killed_run_are_swept(tmp_path):
     out = tmp_path / "o"
     out.mkdir()
@@ -248,6 +252,7 @@ def test_leftovers_of_a_killed_run_are_swept(tmp_path):
     assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
 
 
+@pytest.mark.slow
 def test_foreign_files_are_not_overwritten(tmp_path):
     out = tmp_path / "o"
     out.mkdir()
@@ -267,6 +272,7 @@ def _crash_on_front(spec):
     return run_job(spec)
 
 
+@pytest.mark.slow
 def test_a_dying_worker_fails_only_its_job(tmp_path, stable_source):
     plan = plan_batch(["push-behind-30Ns", "push-front-30Ns", "push-behind-120Ns"], ["humanoid"], tmp_path,
                       BatchOptions(duration_s=0.2, formats=("bvh",)))

@@ -72,11 +72,8 @@ def bpy_python() -> Path:
 
 
 @pytest.fixture(scope="module")
-def clip(rig, standing):
-    from animtool.generate import generate
-    from animtool.presets import load_preset
-
-    return generate(rig, load_preset("push-behind-30Ns"), standing, duration_s=0.5).clip
+def clip(run_of):
+    return run_of("push-behind-30Ns", duration_s=0.5).clip
 
 
 @pytest.fixture(scope="module")

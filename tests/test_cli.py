@@ -52,6 +52,7 @@ def test_a_dot_inside_the_stem_is_not_a_file_type(tmp_path):
                           ".bvh")
 
 
+@pytest.mark.slow
 def test_needs_step_is_reported(tmp_path):
     r = animtool("generate", "--push", "push-behind-120Ns", "-o", str(tmp_path / "big.bvh"), "--json",
                  "--set", "step.enabled=false")
@@ -155,6 +156,7 @@ def test_listings():
     assert json.loads(r.stdout)[0]["name"] == "humanoid"
 
 
+@pytest.mark.slow
 def test_threshold_json():
     r = animtool("threshold", "--from", "behind", "--tol", "4", "--json")
     assert r.returncode == 0, r.stderr

@@ -401,10 +401,12 @@ def clips(rig, standing):
 REGIMES = ("push-behind-30Ns", "push-behind-55Ns", "push-behind-120Ns", "push-behind-180Ns")
 
 
+@pytest.mark.slow
 def test_regimes_from_behind_in_order(clips):
     assert [clips[n].outcome for n in REGIMES] == ["planted", "stepped", "stepped", "fell"]
 
 
+@pytest.mark.slow
 def test_fig15_push_steps_once_as_the_paper(rig, clips):
     """300 N for 0.4 s from behind: one step of about 250 ms, leg ratio within the
     paper's 1.20 +- 0.256, still by 3 s."""
@@ -424,6 +426,7 @@ def test_fig15_push_steps_once_as_the_paper(rig, clips):
     assert s["joint_limit_excess_max_deg"] <= 0.5
 
 
+@pytest.mark.slow
 def test_stepped_clip_figures(rig, clips):
     from animtool.audit import audit_clip
 
@@ -457,6 +460,7 @@ def test_stepped_clip_figures(rig, clips):
 
 
 @pytest.mark.parametrize("name", ["push-behind-55Ns", "push-behind-120Ns"])
+@pytest.mark.slow
 def test_a_stepped_body_ends_upright(rig, clips, name):
     """After the step, mode 1 brings the pelvis and the trunk back up (``TrunkUpright``):
     the clip ends with both within 12 deg of upright (without it: trunk 29 / 47 deg,
@@ -508,6 +512,7 @@ def test_a_rolled_foot_rows_match_its_motion(rig, standing):
     assert math.isclose(rows.roll_rad, roll, abs_tol=1e-9)
 
 
+@pytest.mark.slow
 def test_stepped_clip_passes_the_30fps_check(rig, clips):
     """Issue 4's bar: the 120 Ns clip's own dynamics (RNEA on its 30 fps differences) keep
     the ZMP in the support, the feet still, friction and joint ranges kept."""
@@ -519,6 +524,7 @@ def test_stepped_clip_passes_the_30fps_check(rig, clips):
     assert a.summary["final_com_speed_mps"] < 0.02
 
 
+@pytest.mark.slow
 def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
     """30 Ns from the front is within people's stepping range (table 3: 36.7 Ns stepped):
     two steps back stop it with the step settings alone, still by 3 s, and the clip passes
@@ -547,6 +553,7 @@ def test_the_shipped_front_push_is_stopped_by_stepping(rig, standing):
     assert r0.metrics["final_com_speed_mps"] > 4.0 * max(r.metrics["final_com_speed_mps"], 0.001)
 
 
+@pytest.mark.slow
 def test_the_30fps_audit_follows_the_simulated_motion(rig, clips):
     """The 55 Ns step is physical at its own rate (its 240 Hz frames pass the audit); its
     30 fps subsample must pass too. RNEA evaluated at each 30 fps frame puts one frame of
@@ -565,6 +572,7 @@ def test_the_30fps_audit_follows_the_simulated_motion(rig, clips):
     assert not rnea.clean and rnea.summary["zmp_outside_frames"] <= 2
 
 
+@pytest.mark.slow
 def test_planted_balance_is_tried_first(rig, clips):
     """Fig. 15's order: mode 1 holds on planted feet from the push until its capture point
     leaves the feet (the switch), then the step; during the step the trunk bends forward
@@ -596,6 +604,7 @@ def test_planted_balance_is_tried_first(rig, clips):
     assert rig.angles(q, "LeftArm")[1] - rig.angles(q0, "LeftArm")[1] > math.radians(30)
 
 
+@pytest.mark.slow
 def test_one_step_too_few_is_a_clean_fall(clips):
     r = clips["push-behind-180Ns"]
     rep = r.report()
@@ -623,6 +632,7 @@ def test_step_presets_and_parameters():
         load_preset("push-behind-55Ns", ["step.foot=both"])
 
 
+@pytest.mark.slow
 def test_cli_says_so_plainly(tmp_path):
     """The generate command reports the step, or the fall with its time and reason."""
     import json

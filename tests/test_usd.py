@@ -48,12 +48,9 @@ ROT_TOL = 1e-5     # matrix entries (quatf is float32)
 
 
 @pytest.fixture(scope="module")
-def clip(rig, standing):
+def clip(run_of):
     """A real generated clip: 0.5 s at 30 fps (16 frames), push from behind at 0.2 s."""
-    from animtool.generate import generate
-    from animtool.presets import load_preset
-
-    c = generate(rig, load_preset("push-behind-30Ns"), standing, duration_s=0.5).clip
+    c = run_of("push-behind-30Ns", duration_s=0.5).clip
     assert c.frames == 16 and c.fps == 30
     return c
 

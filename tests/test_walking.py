@@ -47,6 +47,7 @@ def fig16(rig, walks):
     return w, generate_from_walk(rig, load_preset("walk-push-behind-120Ns"), w, at_s=at, source="cmu_16_15")
 
 
+@pytest.mark.slow
 def test_takeover_velocity_stops_the_planted_soles(rig, walks):
     """The walk's low-passed velocity gives a planted trailing foot some speed; at the
     takeover the planted legs' joint velocities are changed so the soles stand still, the
@@ -82,6 +83,7 @@ def test_takeover_velocity_stops_the_planted_soles(rig, walks):
     assert np.array_equal(v2[~legs], v[~legs])
 
 
+@pytest.mark.slow
 def test_a_trailing_foot_still_on_the_floor_is_down_at_the_takeover(rig, walks):
     """The walk's contact mask ends CMU 07_03's stance of the right foot a frame early (the
     rig's rigid plate cannot stay on its toes); 50 ms after the left heel strike that foot
@@ -109,6 +111,7 @@ def test_a_trailing_foot_still_on_the_floor_is_down_at_the_takeover(rig, walks):
     assert feet_down_at(rig, w.q[k], mask) == mask == ["LeftFoot"]
 
 
+@pytest.mark.slow
 def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
     """CMU 05_01 pushed from the front 50 ms before the left toe-off (double support,
     30 Ns, one step allowed): the trailing (left) foot's leg-ratio step is not possible;
@@ -141,6 +144,7 @@ def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
     assert a.clean, a.violations
 
 
+@pytest.mark.slow
 def test_a_walker_pushed_sideways_after_heel_strike_side_steps_and_stops(rig, walks):
     """CMU 05_01 pushed from the left 50 ms after the left heel strike (30 Ns): the
     leading left foot, on its heel, comes down flat about its heel; the trailing right
@@ -177,6 +181,7 @@ def _right_heel_strike(w, after_frame: int) -> int:
     return next(e.frame for e in w.events if e.kind == "heel_strike" and e.foot == "RightFoot" and e.frame > after_frame)
 
 
+@pytest.mark.slow
 def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(rig, walks, monkeypatch):
     """CMU 16_15 one frame before the right heel strike the retarget marks (30 fps),
     pushed from the front (30 Ns): the right foot is on its heel, 23 deg toes-up, the
@@ -225,6 +230,7 @@ def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(
     assert math.degrees(sole_tilt(d.oMf[rig.sole_frame(rig.segment("RightFoot"))])) > 20.0  # still on its heel
 
 
+@pytest.mark.slow
 def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     """CMU 16_15 two frames (67 ms) before the right heel strike: the right foot is in the
     air, the left on its toes. Its step lands after ``step.min_swing_s`` (0.15 s), not a
@@ -267,6 +273,7 @@ def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     assert on["steps"][0]["touchdown_s"] - on["steps"][0]["liftoff_s"] == pytest.approx(pre.step.t_step_s, abs=0.02)
 
 
+@pytest.mark.slow
 def test_frames_before_the_push_are_the_retargeted_walk(fig16):
     w, r = fig16
     i = r.walk["takeover_frame"]
@@ -285,6 +292,7 @@ def test_frames_before_the_push_are_the_retargeted_walk(fig16):
     assert F[0] > 0.99 * np.linalg.norm(F) * math.cos(math.radians(10))
 
 
+@pytest.mark.slow
 def test_single_support_push_continues_the_swing_leg_with_a_longer_step(fig16):
     w, r = fig16
     rep = r.report()
@@ -311,6 +319,7 @@ def test_single_support_push_continues_the_swing_leg_with_a_longer_step(fig16):
         assert "cannot stop" in rep["fall_reason"] or "did not stop" in rep["fall_reason"]
 
 
+@pytest.mark.slow
 def test_a_landing_sole_settles_onto_its_hover_instead_of_bouncing(rig, walks, fig16):
     """Fig. 16's long step, on the 30 fps frames from the one before its touchdown to
     three after (the right sole's lowest point): with the defaults it only comes down
@@ -336,6 +345,7 @@ def test_a_landing_sole_settles_onto_its_hover_instead_of_bouncing(rig, walks, f
     assert rise(landing_lows(r0)) > 0.001
 
 
+@pytest.mark.slow
 def test_the_trailing_foot_steps_when_the_capture_point_is_out(fig16):
     """After the long step the walker's capture point is well outside the new support
     (the landing's pendulum would have handed back to mode 1 with 10 cm of slack): the
@@ -349,6 +359,7 @@ def test_the_trailing_foot_steps_when_the_capture_point_is_out(fig16):
     assert "capture point" in ev["reason"]
 
 
+@pytest.mark.slow
 def test_fig16_walker_is_stopped_and_the_frames_after_the_push_pass_the_check(rig, fig16):
     """Issue 5's shipped case: the walker (1 m/s) pushed 120 Ns from behind in single
     support takes the long step, then a capture-point step with the trailing foot, and
@@ -370,6 +381,7 @@ def test_fig16_walker_is_stopped_and_the_frames_after_the_push_pass_the_check(ri
 
 @pytest.mark.parametrize("stem", WALKS)
 @pytest.mark.parametrize("moment", ["after_heel_strike", "mid_stance", "before_toe_off"])
+@pytest.mark.slow
 def test_every_gait_phase_gives_a_valid_outcome(rig, walks, stem, moment):
     """Pushes from behind at three gait phases on each clip: an outcome with its reason,
     a clip that ends where the report says, finite frames."""
@@ -384,6 +396,7 @@ def test_every_gait_phase_gives_a_valid_outcome(rig, walks, stem, moment):
 
 
 @pytest.mark.parametrize("side", ["front", "left", "right"])
+@pytest.mark.slow
 def test_pushes_from_each_side_give_a_valid_outcome(rig, walks, side):
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
@@ -418,6 +431,7 @@ def test_cli_walk_errors_are_one_line(tmp_path):
                           "not found")
 
 
+@pytest.mark.slow
 def test_cli_walk_push_writes_and_reports(tmp_path):
     import json
 
@@ -441,6 +455,7 @@ def test_cli_walk_push_writes_and_reports(tmp_path):
     assert_one_line_error(animtool("check", str(tmp_path / "w.bvh"), "--from", "50"), "--from")
 
 
+@pytest.mark.slow
 def test_a_fall_is_tried_again_with_the_presets_strategies(rig, walks):
     """CMU 07_03 pushed from behind (30 Ns) 50 ms after the left heel strike: with the step
     section it takes three steps and falls in the third landing (no motion keeps the ZMP
@@ -475,6 +490,7 @@ def test_a_fall_is_tried_again_with_the_presets_strategies(rig, walks):
     assert r0.outcome == "fell" and r0.strategy is None
 
 
+@pytest.mark.slow
 def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, walks):
     """CMU 07_03 pushed from the front (30 Ns) 50 ms before the left toe-off: the step
     section stops the body only with the planner's third step (the left foot lands beside
@@ -544,6 +560,7 @@ def test_a_clip_that_ends_in_the_middle_of_a_step_tries_the_strategies():
         assert run_strategies(preset, run_one) is first and len(asked) == 1
 
 
+@pytest.mark.slow
 def test_a_reaction_that_settles_tries_no_strategy(fig16):
     """The shipped walk preset lists strategies; the fig. 16 push stops with the step
     section, so no other reaction is generated."""
@@ -554,6 +571,7 @@ def test_a_reaction_that_settles_tries_no_strategy(fig16):
     assert sg["used"] == "step" and len(sg["tried"]) == 1
 
 
+@pytest.mark.slow
 def test_cli_says_which_strategy_it_kept(tmp_path):
     import json
 
@@ -568,6 +586,7 @@ def test_cli_says_which_strategy_it_kept(tmp_path):
     assert json.loads((tmp_path / "w.json").read_text())["strategy"] == rep["strategy"]
 
 
+@pytest.mark.slow
 def test_first_foot_applies_to_a_double_support_takeover_only(rig, walks):
     """``step.first_foot: leading`` in the step section: at a double-support takeover the
     leading foot steps first; at a single-support one the foot in the air steps as ever
@@ -585,6 +604,7 @@ def test_first_foot_applies_to_a_double_support_takeover_only(rig, walks):
     assert len(ss["walk"]["feet_down"]) == 1 and ss["steps"][0]["foot"] not in ss["walk"]["feet_down"]
 
 
+@pytest.mark.slow
 def test_a_step_whose_swing_foot_would_drag_is_refused(rig, walks):
     """CMU 16_15 pushed from the right (120 Ns) 50 ms after the left heel strike, the
     leading foot stepping first: the trailing foot, left on its toes, cannot swing 0.9 m
@@ -609,6 +629,7 @@ def test_a_step_whose_swing_foot_would_drag_is_refused(rig, walks):
     assert a.summary["swing_clearance_min_m"] < 0.01
 
 
+@pytest.mark.slow
 def test_a_stance_on_its_toes_tilted_across_rolls_without_sliding(rig, walks):
     """CMU 07_03 pushed from the front (120 Ns) 50 ms after the left heel strike: the right
     foot, the first step's stance, is taken over on its toes 27 deg heel-up and tilted 6
@@ -635,6 +656,7 @@ def test_a_stance_on_its_toes_tilted_across_rolls_without_sliding(rig, walks):
     assert a.clean, a.violations
 
 
+@pytest.mark.slow
 def test_a_fast_landing_settles_onto_the_floor_and_the_fall_clip_passes_the_check(rig, walks):
     """CMU 07_03 pushed from the front (120 Ns) at mid-stance: the right foot's step lands
     3.3 mm up still coming down at 0.5 m/s, and the body falls after it (the next step is
@@ -658,6 +680,7 @@ def test_a_fast_landing_settles_onto_the_floor_and_the_fall_clip_passes_the_chec
     assert a.summary["penetration_max_m"] < 0.0005, a.summary["penetration_max_m"]
 
 
+@pytest.mark.slow
 def test_the_zmp_check_judges_a_light_frame_by_its_moment(rig, walks):
     """CMU 07_03 pushed from the right (120 Ns) 50 ms before the left toe-off: mid-swing
     of the first step the stance foot carries a third of body weight, and the 30 fps
@@ -688,6 +711,7 @@ def test_the_zmp_check_judges_a_light_frame_by_its_moment(rig, walks):
     assert all(a.per_frame["zmp_outside_at_load_m"][k] <= 0.005 for k in light)
 
 
+@pytest.mark.slow
 def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balance_holds(rig, walks):
     """CMU 16_15 pushed from the right (120 Ns) 50 ms after the left heel strike: at the
     takeover (double support) the capture point is past the soles and no step is
@@ -735,6 +759,7 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
     ("cmu_16_15_walk_daz43", "right", "LeftFoot", "no motion keeps the ZMP"),
     ("cmu_07_03_walk_daz43", "left", "RightFoot", "the foot touches down"),
 ])
+@pytest.mark.slow
 def test_a_swing_that_can_make_no_step_is_shown_as_far_as_the_stance_foot_holds(rig, walks, stem, side, stance, why):
     """A walk pushed (120 Ns) 5 frames in, in single support, the other leg in the air:
     CMU 16_15 from the right (the stance foot loses the ZMP 0.25 s after the takeover, at
@@ -772,6 +797,7 @@ def test_a_swing_that_can_make_no_step_is_shown_as_far_as_the_stance_foot_holds(
     assert r0.outcome == "fell" and r0.clip.frames - 1 - r0.report()["walk"]["takeover_frame"] == 0
 
 
+@pytest.mark.slow
 def test_a_step_begun_at_a_touchdown_stands_on_the_floor(rig, walks):
     """CMU 05_01 pushed from the left (120 Ns) 50 ms before the left toe-off, the leading
     foot stepping first: the second step's capture point is out at its touchdown and the
@@ -836,6 +862,7 @@ def _sole_points(rig, clip, foot: str, frames) -> np.ndarray:
     return np.array(P)
 
 
+@pytest.mark.slow
 def test_a_swing_foot_that_reaches_the_floor_early_lands_there(rig):
     """The standing 55 Ns step: the swing sole comes within 5 mm of the floor 8 ms before
     its planned touchdown (lift-off + 0.25 s). It touches down then
@@ -858,6 +885,7 @@ def test_a_swing_foot_that_reaches_the_floor_early_lands_there(rig):
     assert skid0 > 0.0003, skid0
 
 
+@pytest.mark.slow
 def test_the_first_landing_after_a_push_at_heel_strike_does_not_skid(rig, walks):
     """CMU 16_15 pushed from the front (30 Ns) 50 ms after the left heel strike: the right
     foot came down to 4-5 mm 17 ms before its planned touchdown still moving 7-8 cm/s and,
@@ -888,6 +916,7 @@ def test_the_first_landing_after_a_push_at_heel_strike_does_not_skid(rig, walks)
                           "step.swing_floor_approach_s=0"]) > 0.001
 
 
+@pytest.mark.slow
 def test_the_walking_table_keeps_each_push_to_be_judged_again(tmp_path, rig):
     """``python examples/walk_pushes.py --clips DIR`` keeps each push's configurations and
     report: judged again from the file, the motion gets the table row's verdict."""
