@@ -601,7 +601,8 @@ class TrunkUpright(Piece):
             R = data.oMf[fid].rotation
             f = R[:, 0] - R[2, 0] * z  # the heading, level (conventions.yaw_only, without the angle)
             f = f / max(float(np.linalg.norm(f)), 1e-9)
-            e = pin.log3(np.column_stack([f, np.cross(z, f), z]) @ R.T)
+            zxf = np.array([-f[1], f[0], 0.0])  # z x f (np.cross costs 20 us a call)
+            e = pin.log3(np.column_stack([f, zxf, z]) @ R.T)
             w = pin.getFrameVelocity(model, data, fid, LWA).angular
             drift = pin.getFrameClassicalAcceleration(model, data, fid, LWA).angular
             Jf = pin.getFrameJacobian(model, data, fid, LWA)
