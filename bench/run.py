@@ -135,7 +135,8 @@ def planted_step(rig, preset, states, push, feet, ctx, solver: str, compiled: bo
         ctx.qdd_prev = a
         return t, q, v, F
 
-    qp.solve(fc.compute(*at(states[0]), feet, push, at(states[0])[3]), ctx)  # warm-up
+    t, q, v, F = at(states[0])
+    qp.solve(fc.compute(t, q, v, feet, push, F), ctx)  # warm-up
     for st in states:  # the whole step as the generator runs it: Pinocchio's matrices, then the QP
         t, q, v, F = at(st)
         s = time.perf_counter()

@@ -323,9 +323,9 @@ class BalanceQP:
         self._pack_into(fq, ctx)
         self.data()
         lbx, ubx = self.lbx_qp, self.ubx_qp
-        x0 = np.clip(self._x_prev, np.where(np.isfinite(lbx), lbx, -1e6), np.where(np.isfinite(ubx), ubx, 1e6))
         t0 = time.perf_counter()
-        x, ok_status, status_str = self._solver.solve(self.H, self.c, self.A, self.lbA, self.ubA, lbx, ubx, x0)
+        x, ok_status, status_str = self._solver.solve(self.H, self.c, self.A, self.lbA, self.ubA, lbx, ubx,
+                                                      self._x_prev)
         dt = time.perf_counter() - t0
         n = self.n_rows
         lin = self._J @ x + self._r0  # the rows at x, then F, M, cdd

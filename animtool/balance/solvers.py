@@ -2,7 +2,8 @@
 
 Each solver takes ``min 1/2 x' H x + c' x  s.t.  lbA <= A x <= ubA, lbx <= x <= ubx``
 (numpy arrays; ``-inf`` / ``inf`` for a free side; a row with ``lbA == ubA`` is an
-equality) and returns ``(x, success, status string)``. ``reset()`` drops any warm start.
+equality) and the previous step's solution (a starting point for the solvers that take
+one), and returns ``(x, success, status string)``. ``reset()`` drops any warm start.
 
 * ``qpoases``: qpOASES through CasADi's ``conic`` interface on the fixed dense sparsity,
   hot-started from the previous step's working set (the QP changes little between
@@ -35,7 +36,8 @@ class ConicSolver:
             self.f = ca.conic("balance_qp", self.plugin, sp, dict(self.opts))
         self._fresh = True
 
-    def solve(self, H, c, A, lbA, ubA, lbx, ubx, x0) -> tuple[np.ndarray, bool, str]:
+    def solve(self, H, c, A, lbA, ubA, lbx, ubx, x_prev) -> tuple[np.ndarray, bool, str]:
+        x0 = np.clip(x_prev, np.where(np.isfinite(lbx), lbx, -1e6), np.where(np.isfinite(ubx), ubx, 1e6))
         args = {"h": H, "g": c, "a": A, "lba": lbA, "uba": ubA, "lbx": lbx, "ubx": ubx, "x0": x0}
         if self._fresh:  # the first call may create the C solver's state (and print)
             with silence_stdout():
@@ -67,7 +69,7 @@ class DaqpSolver:
     def reset(self) -> None:
         pass
 
-    def solve(self, H, c, A, lbA, ubA, lbx, ubx, x0) -> tuple[np.ndarray, bool, str]:
+    def solve(self, H, c, A, lbA, ubA, lbx, ubx, x_prev) -> tuple[np.ndarray, bool, str]:
         nv = self.nv
         bu, bl, sense = self._bu, self._bl, self._sense
         np.minimum(ubx, self.INF, out=bu[:nv])
