@@ -168,6 +168,7 @@ def test_threshold_json():
     assert 38.4 <= out["threshold_Ns"] <= 45.0
 
 
+@pytest.mark.slow
 def test_check_reads_the_report_beside_the_clip(tmp_path):
     r = animtool("generate", "-o", str(tmp_path / "c.bvh"), "--duration", "1.5")
     assert r.returncode == 0, r.stderr
@@ -183,6 +184,7 @@ def test_check_reads_the_report_beside_the_clip(tmp_path):
     assert_one_line_error(r, f"{bad}:4")
 
 
+@pytest.mark.slow
 def test_pose_from_a_bvh_frame(tmp_path):
     r = animtool("generate", "-o", str(tmp_path / "first.bvh"), "--duration", "1.0")
     assert r.returncode == 0, r.stderr

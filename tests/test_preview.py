@@ -138,12 +138,14 @@ def clip_on_disk(tmp_path_factory):
     return d, json.loads(r.stdout)
 
 
+@pytest.mark.slow
 def test_generate_preview_writes_png_beside_the_outputs(clip_on_disk):
     d, rep = clip_on_disk
     assert (d / "c.png").read_bytes().startswith(b"\x89PNG")
     assert str(d / "c.png") in rep["outputs"]
 
 
+@pytest.mark.slow
 def test_preview_command(clip_on_disk, tmp_path):
     d, _ = clip_on_disk
     out = tmp_path / "p.png"
@@ -156,6 +158,7 @@ def test_preview_command(clip_on_disk, tmp_path):
     assert animtool("preview", str(d / "c.bvh"), "-o", str(out), "--force", "-q").returncode == 0
 
 
+@pytest.mark.slow
 def test_preview_gif_command(clip_on_disk, tmp_path):
     d, _ = clip_on_disk
     r = animtool("preview", str(d / "c.bvh"), "-o", str(tmp_path / "c.gif"))
@@ -163,6 +166,7 @@ def test_preview_gif_command(clip_on_disk, tmp_path):
     assert Image.open(tmp_path / "c.gif").n_frames > 5
 
 
+@pytest.mark.slow
 def test_preview_bad_input(clip_on_disk, tmp_path):
     d, _ = clip_on_disk
     assert_one_line_error(animtool("preview", str(tmp_path / "none.bvh")), "none.bvh", "file not found")

@@ -564,6 +564,7 @@ def _cli(*args, cwd=None):
                           env=env, timeout=300)
 
 
+@pytest.mark.slow
 def test_cli_retarget_writes_bvh_and_report(rig, walk, tmp_path):
     src = tmp_path / "mixamo_walk.bvh"
     src.write_text(scheme_bvh(rig, walk, "mixamo"))
@@ -621,6 +622,7 @@ def walks(rig):
 
 
 @pytest.mark.parametrize("stem", sorted(WALKS))
+@pytest.mark.slow
 def test_cmu_walk(rig, walks, stem):
     motion, res = walks(stem)
     speed, rise, tol = WALKS[stem]

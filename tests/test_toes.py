@@ -121,6 +121,7 @@ def test_a_foot_on_toes_tilted_sideways_rolls_about_its_ball_line(foot):
     assert np.allclose(e_l, [mid_l[0], mid_l[1], 0.0]) and np.allclose(axis_l, [0.0, 1.0, 0.0])
 
 
+@pytest.mark.slow
 def test_the_retargeted_push_off_rolls_over_the_ball_with_the_toes_down():
     """On the retargeted CMU 16_15 walk (120 fps), every frame a foot is down on its toes
     (toe contact, heel up) has its ball line and toes on the floor (within 2.5 mm: the
