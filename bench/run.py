@@ -16,7 +16,9 @@ Measured (medians over the steps of the default 3 s clip at 240 Hz, wall-clock):
     ``--tests``: ``pytest -m "not slow"`` and the whole ``pytest`` (both take minutes).
 Each target is written with its figure, its threshold and whether it is met, with the machine.
 Timings are wall-clock on whatever else the machine is doing: the ratios (a step against the
-bare solve, 12 s against 3 s) are the least sensitive to other load.
+bare solve, 12 s against 3 s) are the least sensitive to other load, and the clip figures are
+also given from the process's CPU time (``value_cpu_time``: what an idle machine would show
+for single-threaded work), with the load average at the start.
 """
 
 from __future__ import annotations
@@ -212,15 +214,16 @@ def clip_realtime(rig, preset_name: str, overrides=(), repeats: int = 1) -> dict
 
     preset = load_preset(preset_name, list(overrides))
     q0 = rig.pose_q("standing")
-    best, res = None, None
+    best, cpu, res = None, None, None
     for _ in range(repeats):
-        s = time.perf_counter()
+        s, c = time.perf_counter(), time.process_time()
         res = generate(rig, preset, q0)
-        wall = time.perf_counter() - s
+        wall, used = time.perf_counter() - s, time.process_time() - c
         best = wall if best is None else min(best, wall)
+        cpu = used if cpu is None else min(cpu, used)
     return {"preset": preset_name, "overrides": list(overrides), "outcome": res.outcome,
-            "footsteps": res.footsteps, "clip_s": res.clip.duration_s, "wall_s": best,
-            "realtime_x": res.clip.duration_s / best}
+            "footsteps": res.footsteps, "clip_s": res.clip.duration_s, "wall_s": best, "cpu_s": cpu,
+            "realtime_x": res.clip.duration_s / best, "realtime_x_cpu": res.clip.duration_s / cpu}
 
 
 def walk_path() -> Path | None:
@@ -241,18 +244,18 @@ def walk_realtime(rig) -> dict:
     if src is None:
         return {"preset": "walk-push-behind-120Ns", "outcome": "n/a (the CMU clip is absent)",
                 "realtime_x": float("nan")}
-    s = time.perf_counter()
+    s, c = time.perf_counter(), time.process_time()
     walk = load_walk(rig, src, fps=30.0)
     t_retarget = time.perf_counter() - s
     at = walk.push_time("mid_stance", "left")
-    s = time.perf_counter()
+    s2 = time.perf_counter()
     res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns"), walk, at_s=at, source="cmu_16_15")
-    t_gen = time.perf_counter() - s
-    wall = t_retarget + t_gen
+    t_gen = time.perf_counter() - s2
+    wall, cpu = t_retarget + t_gen, time.process_time() - c
     return {"preset": "walk-push-behind-120Ns", "clip": WALK_STEM, "at_s": at, "outcome": res.outcome,
             "clip_s": res.clip.duration_s, "generated_s": res.clip.duration_s - res.walk["takeover_s"],
-            "retarget_s": t_retarget, "generate_s": t_gen, "wall_s": wall,
-            "realtime_x": res.clip.duration_s / wall}
+            "retarget_s": t_retarget, "generate_s": t_gen, "wall_s": wall, "cpu_s": cpu,
+            "realtime_x": res.clip.duration_s / wall, "realtime_x_cpu": res.clip.duration_s / cpu}
 
 
 def wait_for_compiles(timeout_s: float = 600.0) -> float:
@@ -271,14 +274,20 @@ def _cli_generate(name: str, out: str, walk: Path | None) -> dict:
     cmd = [sys.executable, "-m", "animtool", "generate", "--push", name, "-o", out, "--json", "-q", "--force"]
     if name.startswith("walk-"):
         cmd += ["--clip", str(walk)]
+    import resource
+
     s = time.perf_counter()
+    c = resource.getrusage(resource.RUSAGE_CHILDREN)
     r = subprocess.run(cmd, capture_output=True, text=True, env=_env())
     wall = time.perf_counter() - s
+    c2 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (c2.ru_utime - c.ru_utime) + (c2.ru_stime - c.ru_stime)
     try:
         rep = json.loads(r.stdout)
-        return {"outcome": rep.get("outcome"), "footsteps": rep.get("footsteps"), "wall_s": wall}
+        return {"outcome": rep.get("outcome"), "footsteps": rep.get("footsteps"), "wall_s": wall, "cpu_s": cpu}
     except json.JSONDecodeError:
-        return {"outcome": f"exit {r.returncode}: {r.stderr.strip()[-200:]}", "footsteps": None, "wall_s": wall}
+        return {"outcome": f"exit {r.returncode}: {r.stderr.strip()[-200:]}", "footsteps": None, "wall_s": wall,
+                "cpu_s": cpu}
 
 
 def presets_end_to_end() -> list[dict]:
@@ -370,11 +379,16 @@ def walking_table(timeout_s: float) -> dict:
 
 
 def pytest_time(args: list[str], timeout_s: float) -> dict:
+    import resource
+
     s = time.perf_counter()
+    c = resource.getrusage(resource.RUSAGE_CHILDREN)
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *args], cwd=ROOT,
                        capture_output=True, text=True, env=_env(), timeout=timeout_s)
+    c2 = resource.getrusage(resource.RUSAGE_CHILDREN)
     tail = [ln for ln in r.stdout.strip().splitlines() if ln.strip()][-1:] or [""]
-    return {"wall_s": time.perf_counter() - s, "exit": r.returncode, "summary": tail[0]}
+    return {"wall_s": time.perf_counter() - s, "exit": r.returncode, "summary": tail[0],
+            "cpu_s": (c2.ru_utime - c.ru_utime) + (c2.ru_stime - c.ru_stime)}
 
 
 # ------------------------------------------------------------------------------- main
@@ -431,9 +445,10 @@ def _measure(a) -> dict:
                     "stepped_120Ns": clip_realtime(rig, "push-behind-120Ns"),
                     "walk_push": walk_realtime(rig)}
     say("scale (3 s and 12 s clips) and memory ...")
-    s3 = clip_realtime(rig, "push-behind-30Ns")["wall_s"]
-    s12 = clip_realtime(rig, "push-behind-30Ns", ["clip.duration_s=12"])["wall_s"]
-    out["scale"] = {"3s_wall_s": s3, "12s_wall_s": s12, "ratio": s12 / s3, "peak_mb_12s": peak_memory_12s()}
+    c3 = clip_realtime(rig, "push-behind-30Ns")
+    c12 = clip_realtime(rig, "push-behind-30Ns", ["clip.duration_s=12"])
+    out["scale"] = {"3s_wall_s": c3["wall_s"], "12s_wall_s": c12["wall_s"], "ratio": c12["wall_s"] / c3["wall_s"],
+                    "ratio_cpu": c12["cpu_s"] / c3["cpu_s"], "peak_mb_12s": peak_memory_12s()}
     say("CLI --help ...")
     out["help_s"] = cli_help(3 if a.quick else 5)
     say("batch throughput ...")
@@ -471,6 +486,16 @@ def judge(res: dict) -> dict:
     if "tests" in res:
         figures["test_fast_s"] = res["tests"]["fast"]["wall_s"]
         figures["test_all_s"] = res["tests"]["all"]["wall_s"]
+    cpus = [r["cpu_s"] for r in res["presets"] if r.get("cpu_s") is not None]
+    by_cpu = {  # the same figures from CPU time: what an otherwise idle machine would show
+        "planted_30Ns_realtime": clips["planted_30Ns"].get("realtime_x_cpu"),
+        "stepped_120Ns_realtime": stepped.get("realtime_x_cpu") if stepped["outcome"] == "stepped" else None,
+        "walk_push_realtime": clips["walk_push"].get("realtime_x_cpu"),
+        "preset_max_s": max(cpus) if cpus else None,
+        "scale_12_over_3": res["scale"].get("ratio_cpu"),
+        "test_fast_s": res.get("tests", {}).get("fast", {}).get("cpu_s"),
+        "test_all_s": res.get("tests", {}).get("all", {}).get("cpu_s"),
+    }
     out = {}
     for name, (op, thr, what) in TARGETS.items():
         v = figures.get(name)
@@ -480,6 +505,10 @@ def judge(res: dict) -> dict:
             continue
         met = None if v != v else bool({"<=": v <= thr, "<": v < thr, ">=": v >= thr}[op])
         out[name] = {"what": what, "value": v, "threshold": f"{op} {thr}", "met": met}
+        if by_cpu.get(name) is not None:
+            vc = by_cpu[name]
+            out[name]["value_cpu_time"] = vc
+            out[name]["met_by_cpu_time"] = bool({"<=": vc <= thr, "<": vc < thr, ">=": vc >= thr}[op])
     return out
 
 
@@ -497,15 +526,18 @@ def _print(res: dict) -> None:
     for k, c in res["clips"].items():
         if c.get("wall_s") is not None:
             print(f"clip {k:14s} {c['outcome']!s:10s} {c['clip_s']:.2f} s in {c['wall_s']:.2f} s: "
-                  f"{c['realtime_x']:.1f} x real time")
+                  f"{c['realtime_x']:.1f} x real time ({c['realtime_x_cpu']:.1f} x by CPU time)")
     for r in res["presets"]:
         print(f"preset {r['preset']:24s} {r['outcome']!s:10s} {r['wall_s']:6.1f} s"
-              + (f" (first run {r['first_wall_s']:.1f} s)" if "first_wall_s" in r else ""))
+              + (f" (CPU {r['cpu_s']:.1f} s; first run {r['first_wall_s']:.1f} s)" if "first_wall_s" in r else ""))
     print("targets:")
     for k, t in res["targets"].items():
         mark = {True: "met", False: "NOT met", None: "n/a"}[t["met"]]
         v = "-" if t["value"] is None else f"{t['value']:.3f}"
-        print(f"  {k:28s} {v:>10s}  {t['threshold']:9s} {mark:8s} {t['what']}")
+        cpu = ""
+        if "value_cpu_time" in t:
+            cpu = f" (by CPU time {t['value_cpu_time']:.3f}: {'met' if t['met_by_cpu_time'] else 'NOT met'})"
+        print(f"  {k:28s} {v:>10s}  {t['threshold']:9s} {mark:8s} {t['what']}{cpu}")
 
 
 if __name__ == "__main__":
