@@ -1,11 +1,11 @@
 """cProfile of a planted and a stepped clip, written beside this file.
 
-    python bench/profile.py [--presets push-behind-30Ns,push-behind-120Ns]
+    python bench/profiles.py [--presets push-behind-30Ns,push-behind-120Ns]
 
 Each preset is generated once unprofiled (so its QP data is compiled and cached), then
 once under cProfile; ``bench/profile_<preset>.txt`` gets the functions by own time and
-by cumulative time, and who calls Pinocchio's kinematics (how many passes a simulation
-step makes).
+by cumulative time. Pinocchio's functions (Boost.Python) do not appear in cProfile: their
+time is in their caller's own time (``FrameComputer.compute``, ``WrenchAtStepEnd.end_state``).
 """
 
 from __future__ import annotations
@@ -20,11 +20,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-
-KINEMATICS = ("forwardKinematics|computeJointJacobians|updateFramePlacements|framesForwardKinematics|"
-              "computeCentroidalMap|computeCentroidalMomentumTimeVariation|computeCentroidalDynamicsDerivatives|"
-              "centerOfMass")
-
 
 def profile(name: str) -> Path:
     from animtool.balance.compiled import cache_dir
@@ -50,7 +45,6 @@ def profile(name: str) -> Path:
     st = pstats.Stats(pr, stream=s)
     st.sort_stats("tottime").print_stats(30)
     st.sort_stats("cumulative").print_stats(40)
-    st.print_callers(KINEMATICS)
     out = Path(__file__).resolve().parent / f"profile_{name}.txt"
     out.write_text(s.getvalue())
     return out
