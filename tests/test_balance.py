@@ -277,6 +277,7 @@ def test_infeasible_is_detected_named_and_reset(rig, standing):
     assert qp.solve(fc.compute(0.0, standing, np.zeros(rig.nv), feet, push, np.zeros(3)), ctx).success
 
 
+@pytest.mark.slow
 def test_planted_limit_from_behind_between_the_human_figures(rig, standing):
     """The planted mode's limit from behind lies between the humans' 38.4 Ns held and
     43.5 Ns stepped (0.1 s pushes at the lower back)."""

@@ -58,7 +58,8 @@ def test_fig14_features_come_out_of_the_optimisation(rig, standing, default_run)
     assert t[np.argmin(hips_x)] > t[np.argmax(chest_x)] - 0.5  # the hips pull back while bent
 
 
-@pytest.mark.parametrize("solver", [pytest.param("ipopt", marks=pytest.mark.slow), "qpoases"])
+@pytest.mark.slow
+@pytest.mark.parametrize("solver", ["ipopt", "qpoases"])
 def test_solvers_agree_on_the_default_clip(rig, standing, default_run, solver):
     res = generate(rig, load_preset("push-behind-30Ns"), standing, solver=solver)
     assert res.outcome == "planted" and res.solver["name"] == solver

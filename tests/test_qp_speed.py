@@ -192,3 +192,19 @@ def test_a_failing_compile_falls_back_silently(tmp_path, monkeypatch, capsys):
     assert np.isfinite(f()).all()
     out = capsys.readouterr()
     assert out.out == "" and out.err == ""
+
+
+def test_a_damaged_library_is_not_used_and_is_compiled_again(tmp_path, monkeypatch):
+    if compiled.compiler() is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("ANIMTOOL_CACHE_DIR", str(tmp_path))
+    fun = _small_function(4.0)
+    probe = DenseFunction(fun, compile=False)
+    probe.path.parent.mkdir(parents=True, exist_ok=True)
+    probe.path.write_bytes(b"not a shared library")
+    f = DenseFunction(fun)
+    assert not f.compiled and "OSError" in f.error and not probe.path.exists()
+    f.z[:] = 0.5
+    assert np.isfinite(f()).all()
+    again = DenseFunction(fun)  # compiles it anew
+    assert again.wait() and again.path.exists()

@@ -688,6 +688,7 @@ def test_cmu_walk(rig, walks, stem):
 
 
 @pytest.mark.parametrize("stem", sorted(WALKS))
+@pytest.mark.slow
 def test_cmu_walk_at_30_fps_keeps_the_leg_directions(rig, stem):
     """What ``generate --clip`` takes over from: the walk retargeted at 30 fps keeps the
     thigh and shin within 2 deg of the source's on 95 % of the frames (measured p95
@@ -700,6 +701,7 @@ def test_cmu_walk_at_30_fps_keeps_the_leg_directions(rig, stem):
     assert max(s.slide_m for s in res.stances) < 0.01
 
 
+@pytest.mark.slow
 def test_cmu_walk_summary_is_json(rig, walks):
     _, res = walks("cmu_16_15_walk_daz43")
     s = json.loads(json.dumps(res.summary(), default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))

@@ -420,6 +420,7 @@ def _valid(r):
         assert r.clip.duration_s == pytest.approx(i / r.clip.fps + 3.0, abs=1 / r.clip.fps + 1e-9)
 
 
+@pytest.mark.slow
 def test_cli_walk_errors_are_one_line(tmp_path):
     p = _walk_path("cmu_16_15_walk_daz43")
     r = animtool("generate", "--clip", str(p), "--push", "walk-push-behind-120Ns", "--at", "99",

@@ -246,7 +246,11 @@ class DenseFunction:
     def _bind(self) -> None:
         lib = _LOADED.get(self.key)
         if lib is None:
-            lib = ctypes.CDLL(str(self.path))
+            try:
+                lib = ctypes.CDLL(str(self.path))
+            except OSError:  # a damaged library (a full disk, say): removed, so a later run compiles it again
+                self.path.unlink(missing_ok=True)
+                raise
             _LOADED[self.key] = lib
         fn = getattr(lib, self.name)  # RTLD_LOCAL: one name in many libraries is fine
         fn.restype = ctypes.c_int
