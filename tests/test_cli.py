@@ -31,7 +31,7 @@ def test_generate_writes_bvh_and_report(tmp_path):
     assert rep["frames"] == 31 and rep["fps"] == 30
     for key in ("zmp_margin_min_m", "com_drop_max_m", "foot_slide_max_m", "final_com_speed_mps"):
         assert key in rep["metrics"]
-    assert rep["solver"]["name"] == "qpoases" and rep["solver"]["median_solve_ms"] > 0
+    assert rep["solver"]["name"] == "daqp" and rep["solver"]["median_solve_ms"] > 0
     assert (tmp_path / "clip.bvh").exists() and (tmp_path / "clip.json").exists()
     assert json.loads((tmp_path / "clip.json").read_text())["settings_hash"] == rep["settings_hash"]
     assert "wrote" in r.stderr
@@ -52,6 +52,7 @@ def test_a_dot_inside_the_stem_is_not_a_file_type(tmp_path):
                           ".bvh")
 
 
+@pytest.mark.slow
 def test_needs_step_is_reported(tmp_path):
     r = animtool("generate", "--push", "push-behind-120Ns", "-o", str(tmp_path / "big.bvh"), "--json",
                  "--set", "step.enabled=false")
@@ -155,6 +156,7 @@ def test_listings():
     assert json.loads(r.stdout)[0]["name"] == "humanoid"
 
 
+@pytest.mark.slow
 def test_threshold_json():
     r = animtool("threshold", "--from", "behind", "--tol", "4", "--json")
     assert r.returncode == 0, r.stderr
@@ -166,6 +168,7 @@ def test_threshold_json():
     assert 38.4 <= out["threshold_Ns"] <= 45.0
 
 
+@pytest.mark.slow
 def test_check_reads_the_report_beside_the_clip(tmp_path):
     r = animtool("generate", "-o", str(tmp_path / "c.bvh"), "--duration", "1.5")
     assert r.returncode == 0, r.stderr
@@ -181,6 +184,7 @@ def test_check_reads_the_report_beside_the_clip(tmp_path):
     assert_one_line_error(r, f"{bad}:4")
 
 
+@pytest.mark.slow
 def test_pose_from_a_bvh_frame(tmp_path):
     r = animtool("generate", "-o", str(tmp_path / "first.bvh"), "--duration", "1.0")
     assert r.returncode == 0, r.stderr
