@@ -1,0 +1,383 @@
+"""Walk on: blend from a recovered state into the looped captured walk and continue it.
+
+Problem
+    After the recovery steps the character stands in some pose, with some velocity, on
+    one foot or both, off the walk's path and maybe turned. It should return into the
+    captured walk with no visible seam: the stance foot stays where it is, the pose and
+    its velocity run continuously into the walk's, no foot slides or sinks into the floor,
+    no joint moves faster than the walk itself moves it; then the walk goes on.
+
+Strategy (:func:`walk_on`)
+    1. Match (:class:`animtool.walkon.match.Matcher`): the cycle frame that best matches
+       the state (its pose, motion and feet down) starts the looped walk
+       (:func:`animtool.walkon.cycle.loop`).
+    2. Place the walk (a planar move): turned so it travels along the target heading
+       (``heading="walk"``: the walk's own heading from before the push, the default, as
+       a walker pushed aside steers back onto the direction they were going; or
+       ``"keep"``: the character's current heading, facing where the recovery left it),
+       and shifted so that its stance foot lies where the character's stance foot is
+       (each foot's flat placement, :mod:`animtool.walkon.planted`).
+    3. Inertialization (Bollo 2016, "Inertialization: High-Performance Animation
+       Transitions in Gears of War", GDC; 2018 "High Performance Animation in Gears of
+       War 4", SIGGRAPH talk): the offset between the state and the walk's first frame,
+       in the tangent space of each joint (:func:`pinocchio.difference`, the root's six
+       axes and every hinge), and the offset of their velocities, decay to zero by
+       Bollo's quintic (zero offset, velocity and acceleration at the blend time; the
+       blend time shortened per axis where the offset would overshoot); each frame is
+       the walk's frame with the remaining offset added (:func:`pinocchio.integrate`).
+       Source and target need no sampling of the source after the switch: the state is
+       all the source there is.
+    4. Feet (:func:`animtool.walkon.kin.fix_feet`): the stance foot is held where it is
+       (its flat placement and heading), rolling over its heel or ball line with the
+       walk's pitch (the state's own pitch decaying into the walk's), until the walk
+       lifts it; a foot the walk puts down during the blend is held where the blended
+       pose put it, rolling with the walk's pitch; swings carry the corrections smoothly
+       into the walk's own foot path; a sole pushed below the floor is lifted. The legs
+       take the corrections (a leg IK from hip to ankle); the root and the upper body
+       keep the blended pose.
+    5. The blend time is the shortest of :data:`BLEND_STEPS` steps for which no joint
+       moves faster in the blended frames than the walk's fastest (per joint): the blend
+       must be invisible, and a longer blend spreads the same offset over more time.
+    6. After the last corrected frame, the looped walk itself (mode ``walk``).
+
+Units: SI; times in the caller's clock (the state's ``t``); world frame of the state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from .cycle import GaitCycle, loop
+from .kin import Kin, Planar, fix_feet, joint_speeds, move_q, quat_xyzw_to_matrix, root_yaw, wrap
+from .match import Matcher
+from .planted import SoleGeometry, pitch_yaw
+
+BLEND_STEPS = (1.0, 1.5, 2.0)
+"""Blend times tried, in steps (half the cycle's period), shortest first. At least one
+step: the swing foot of the state lands once within the blend, so the walk's next foot
+placement is chosen by the blended pose, not forced on it; at most two: recovery from a
+perturbation while walking completes within two steps (Hof et al. 2010, J Exp Biol
+213:2655), and a longer blend would leave the character visibly off its walk."""
+SPEED_WINDOW_S = 0.5
+"""The end speed and heading are measured over this last stretch [s] (about one step, so
+the sway within a stride averages out)."""
+HEADINGS = ("walk", "keep")
+LAND_HEIGHT_M = 0.005
+"""A foot the walk puts down during the blend lands once its sole's lowest point is this
+close to the floor [m] (half the audit's contact height): the offset still carried may
+hold it above the floor a frame or two after the walk's heel strike."""
+SPEED_MARGIN = 1.0
+"""The blended frames' joint speeds may reach this fraction of the walk's own maxima."""
+
+
+@dataclass(frozen=True)
+class State:
+    """A body state: time ``t`` [s], configuration ``q`` (nq) and velocity ``v`` (nv) in
+    Pinocchio's layout."""
+
+    t: float
+    q: np.ndarray
+    v: np.ndarray
+
+
+@dataclass(frozen=True)
+class WalkOn:
+    """The walk-on frames from the state on.
+
+    Attributes:
+        fps: frame rate [1/s]; frame ``i`` is at ``t0_s + i / fps``; frame 0 is the state.
+        t0_s: the state's time [s].
+        q: (N, nq) configurations.
+        modes: per frame ``"blend"`` (the state blending into the walk, feet corrected)
+            or ``"walk"`` (the looped captured walk itself).
+        contacts: (N, n_feet) feet on the floor (held still there), columns ``feet``.
+        feet: the rig's feet.
+        matched_frame: the cycle phase the walk starts from.
+        matched_walk_frame: the same frame in the retargeted walk.
+        match_cost: its matching cost.
+        stance_foot: the foot held at the start.
+        blend_start_s, blend_end_s: the blend's times [s] (end: the first frame that is
+            the walk's own).
+        blend_time_s: the inertialization's decay time [s].
+        heading: ``"walk"`` or ``"keep"``.
+        target_heading_rad: the heading the walk was placed along [rad].
+        speed_before_mps, heading_before_rad: the walk's speed and heading before the
+            push (the caller's, or the cycle's).
+        speed_end_mps, heading_end_rad: the root's horizontal speed and travel direction
+            over the last :data:`SPEED_WINDOW_S`.
+        joint_speed_ratio_max: the blended frames' largest joint speed over the walk's
+            maximum for that joint.
+        ik_error_max_m: the foot IK's largest residual.
+    """
+
+    fps: float
+    t0_s: float
+    q: np.ndarray = field(repr=False)
+    modes: tuple[str, ...] = field(repr=False)
+    contacts: np.ndarray = field(repr=False)
+    feet: tuple[str, ...]
+    matched_frame: int
+    matched_walk_frame: int
+    match_cost: float
+    stance_foot: str
+    blend_start_s: float
+    blend_end_s: float
+    blend_time_s: float
+    heading: str
+    target_heading_rad: float
+    speed_before_mps: float
+    heading_before_rad: float
+    speed_end_mps: float
+    heading_end_rad: float
+    joint_speed_ratio_max: float
+    ik_error_max_m: float
+
+    @property
+    def frames(self) -> int:
+        return int(self.q.shape[0])
+
+    @property
+    def times_s(self) -> np.ndarray:
+        return self.t0_s + np.arange(self.frames) / self.fps
+
+    def report(self) -> dict:
+        """The report's ``walk_on`` section (strict-JSON types)."""
+        return {
+            "end": "walk",
+            "heading": self.heading,
+            "matched_frame": int(self.matched_frame),
+            "matched_walk_frame": int(self.matched_walk_frame),
+            "match_cost": round(float(self.match_cost), 6),
+            "stance_foot": self.stance_foot,
+            "blend_start_s": round(float(self.blend_start_s), 6),
+            "blend_end_s": round(float(self.blend_end_s), 6),
+            "blend_time_s": round(float(self.blend_time_s), 6),
+            "speed_before_mps": round(float(self.speed_before_mps), 4),
+            "heading_before_deg": round(math.degrees(self.heading_before_rad), 2),
+            "speed_end_mps": round(float(self.speed_end_mps), 4),
+            "heading_end_deg": round(math.degrees(self.heading_end_rad), 2),
+            "joint_speed_ratio_max": round(float(self.joint_speed_ratio_max), 4),
+        }
+
+
+def quintic_decay(x0: float, v0: float, t1: float, t: np.ndarray) -> np.ndarray:
+    """Bollo's inertialization polynomial: the offset at times ``t`` [s] of a scalar
+    offset ``x0`` moving at ``v0`` [1/s] that reaches zero with zero velocity and
+    acceleration at ``t1`` [s] (0 after). ``t1`` is shortened to ``-5 x0 / v0`` where the
+    offset already moves toward zero fast enough to overshoot, and the initial
+    acceleration is Bollo's ``max(0, (-8 v0 t1 - 20 x0) / t1^2)`` (for ``x0 >= 0``; the
+    sign is flipped for a negative offset)."""
+    t = np.asarray(t, dtype=float)
+    sgn = -1.0 if x0 < 0.0 else 1.0
+    x0, v0 = sgn * x0, sgn * v0
+    if v0 < 0.0 and x0 > 0.0:
+        t1 = min(t1, -5.0 * x0 / v0)
+    if t1 <= 1e-9:
+        return np.zeros_like(t)
+    a0 = max(0.0, (-8.0 * v0 * t1 - 20.0 * x0) / (t1 * t1))
+    A = -(a0 * t1 ** 2 + 6.0 * v0 * t1 + 12.0 * x0) / (2.0 * t1 ** 5)
+    B = (3.0 * a0 * t1 ** 2 + 16.0 * v0 * t1 + 30.0 * x0) / (2.0 * t1 ** 4)
+    C = -(3.0 * a0 * t1 ** 2 + 12.0 * v0 * t1 + 20.0 * x0) / (2.0 * t1 ** 3)
+    x = A * t ** 5 + B * t ** 4 + C * t ** 3 + 0.5 * a0 * t ** 2 + v0 * t + x0
+    return sgn * np.where(t < t1, x, 0.0)
+
+
+def walk_speed_max(rig, cycle: GaitCycle) -> tuple[list[str], np.ndarray]:
+    """The walk's largest speed per joint over one looped cycle (see
+    :func:`animtool.walkon.kin.joint_speeds`)."""
+    L = loop(cycle, 0, cycle.period_frames + 1)
+    names, s = joint_speeds(rig, L.q, cycle.fps)
+    return names, s.max(axis=0)
+
+
+def _run_from(mask: np.ndarray, i: int) -> int:
+    n = 0
+    while i + n < len(mask) and mask[i + n]:
+        n += 1
+    return n
+
+
+def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: float, *, heading: str = "walk",
+            walk_heading_rad: float | None = None, speed_before_mps: float | None = None,
+            matcher: Matcher | None = None) -> WalkOn:
+    """Blend from ``state`` (feet ``feet_down`` on the floor) into the looped ``cycle`` and
+    walk on to ``end_s`` [s]; see the module's strategy.
+
+    Args:
+        rig: the rig.
+        cycle: the walk's gait cycle (:func:`animtool.walkon.cycle.extract_cycle`, in the
+            walk's world frame, which is the state's).
+        state: the recovered state (:class:`State`).
+        feet_down: names of the feet on the floor at the state.
+        end_s: the last frame's time [s] (a whole number of frames from ``state.t``).
+        fps: the frame rate [1/s]; must be the cycle's (retarget the walk at the clip's
+            rate).
+        heading: ``"walk"`` (turn toward ``walk_heading_rad``) or ``"keep"`` (the state's
+            own heading).
+        walk_heading_rad: the walk's heading before the push [rad] (None: the cycle's).
+        speed_before_mps: the walk's speed before the push [m/s] (None: the cycle's).
+        matcher: a :class:`Matcher` built on ``cycle`` (None: built here).
+    """
+    import pinocchio as pin
+
+    if heading not in HEADINGS:
+        raise InputError(f"unknown walk-on heading {heading!r}; valid: {', '.join(HEADINGS)}")
+    if not (math.isfinite(float(fps)) and abs(float(fps) - cycle.fps) < 1e-9):
+        raise InputError(f"the walk-on runs at the walk's {cycle.fps:g} fps, asked for {fps!r}: "
+                         "retarget the walk at the clip's frame rate")
+    feet = tuple(cycle.feet)
+    down = [f for f in feet if f in set(feet_down)]
+    if set(feet_down) - set(feet):
+        raise InputError(f"unknown foot {sorted(set(feet_down) - set(feet))[0]!r}; feet: {', '.join(feet)}")
+    if not down:
+        raise InputError("the walk-on starts from a stance: no foot is down at the state")
+    n = int(round((float(end_s) - float(state.t)) * fps)) + 1
+    if n < 2:
+        raise InputError(f"the walk-on end {end_s:g} s must come after the state at {state.t:g} s")
+    q_s = np.asarray(state.q, dtype=float)
+    v_s = np.asarray(state.v, dtype=float)
+    kin = Kin(rig)
+    matcher = matcher if matcher is not None else Matcher(rig, cycle)
+    walk_heading = cycle.heading_rad if walk_heading_rad is None else float(walk_heading_rad)
+    target = walk_heading if heading == "walk" else root_yaw(q_s)
+    # 1. match (the trajectory asks for the target heading one horizon ahead)
+    m = matcher.match(q_s, v_s, down, target_heading_rad=target)
+    L = loop(cycle, m.frame, n)
+    cont = L.contacts.copy()
+    # the stance foot: a foot down in both, the one the walk keeps down longest
+    both = [f for f in down if cont[0, feet.index(f)]]
+    stance = max(both or down, key=lambda f: _run_from(cont[:, feet.index(f)], 0))
+    js = feet.index(stance)
+    for j, f in enumerate(feet):  # a foot in the air at the state is not put down at frame 0
+        if f not in down:
+            cont[0, j] = False
+    ns = max(1, _run_from(cont[:, js], 0))
+    cont[:ns, js] = True
+    # 2. place the walk: turned to the target heading, its stance foot onto the state's
+    geo = {f: SoleGeometry(rig.segment(f)) for f in feet}
+    yaw_turn = wrap(target - cycle.heading_rad) if heading == "walk" else wrap(target - root_yaw(L.q[0]))
+    rot = Planar(0.0, 0.0, yaw_turn)
+    xy_w, _ = geo[stance].flat_of(kin.sole(move_q(L.q[0], rot), stance))
+    M_state = kin.sole(q_s, stance)
+    xy_s, yaw_s = geo[stance].flat_of(M_state)
+    A = rot.then(Planar(float(xy_s[0] - xy_w[0]), float(xy_s[1] - xy_w[1]), 0.0))
+    Qw = np.array([move_q(q, A) for q in L.q])
+    Vw = L.v
+    # 3. offsets at the state. The root's horizontal position is the walk's placement on
+    # the floor, not a pose: its offset decays (the root returns over its stance foot as
+    # the walk has it) but the lag from a velocity deficit is kept (a slowed walker comes
+    # back up to speed; it does not run to catch up with where the walk would have been).
+    Rw, Rs = quat_xyzw_to_matrix(Qw[0][3:7]), quat_xyzw_to_matrix(q_s[3:7])
+    p_off = np.array([q_s[0] - Qw[0][0], q_s[1] - Qw[0][1]])
+    v_lag = (Rs @ v_s[0:3] - Rw @ Vw[0][0:3])[:2]
+    x0 = pin.difference(rig.model, move_q(Qw[0], Planar(float(p_off[0]), float(p_off[1]), 0.0)), q_s)
+    v_in = v_s.copy()
+    v_in[0:3] = Rw.T @ Rs @ v_s[0:3]
+    v_in[3:6] = Rw.T @ Rs @ v_s[3:6]
+    dv0 = v_in - Vw[0]
+    dv0[0:3] = Rw.T @ np.array([0.0, 0.0, float((Rs @ v_s[0:3] - Rw @ Vw[0][0:3])[2])])
+    t = np.arange(n) / fps
+    names, vmax = walk_speed_max(rig, cycle)
+    step_s = cycle.period_s / 2.0
+    best = None
+    for steps in BLEND_STEPS:
+        t1 = max(steps * step_s, 2.0 / fps)
+        out = _blend(rig, kin, geo, Qw, cont, x0, dv0, p_off, v_lag, t, t1, stance, M_state, yaw_s, xy_s, n)
+        Q, info, blended, cont_b = out
+        nb = int(np.flatnonzero(blended)[-1]) + 1 if blended.any() else 1
+        _, sp = joint_speeds(rig, Q[:min(nb + 1, n)], fps)
+        ratio = float((sp / np.maximum(vmax, 1e-9)).max()) if len(sp) else 0.0
+        cand = (ratio, t1, Q, info, blended, nb, cont_b)
+        if best is None or ratio < best[0]:
+            best = cand
+        if ratio <= SPEED_MARGIN:
+            best = cand
+            break
+    ratio, t1, Q, info, blended, nb, cont = best
+    Q[0] = q_s
+    modes = tuple("blend" if i < nb else "walk" for i in range(n))
+    w = min(n - 1, max(1, int(round(SPEED_WINDOW_S * fps))))
+    d = Q[-1, :2] - Q[-1 - w, :2]
+    a, _ = cycle.walk_frames
+    return WalkOn(fps=float(fps), t0_s=float(state.t), q=Q, modes=modes, contacts=cont, feet=feet,
+                  matched_frame=int(m.frame), matched_walk_frame=int(a + m.frame), match_cost=float(m.cost),
+                  stance_foot=stance, blend_start_s=float(state.t), blend_end_s=float(state.t) + nb / fps,
+                  blend_time_s=float(t1), heading=heading, target_heading_rad=float(target),
+                  speed_before_mps=float(cycle.speed_mps if speed_before_mps is None else speed_before_mps),
+                  heading_before_rad=float(walk_heading),
+                  speed_end_mps=float(np.linalg.norm(d)) * fps / w, heading_end_rad=math.atan2(d[1], d[0]),
+                  joint_speed_ratio_max=ratio, ik_error_max_m=float(info["ik_error_max_m"]))
+
+
+def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.ndarray, dv0: np.ndarray,
+           p_off: np.ndarray, v_lag: np.ndarray, t: np.ndarray, t1: float, stance: str, M_state, yaw_s: float,
+           xy_s: np.ndarray, n: int):
+    """The inertialized frames with the feet held (strategy steps 3-4) for blend time
+    ``t1``: (Q, fix info, (n,) which frames differ from the walk). ``p_off`` the root's
+    horizontal offset [m] (decays), ``v_lag`` its horizontal velocity offset [m/s] (decays
+    as a velocity: the distance it makes is kept, the walk shifted by it)."""
+    import pinocchio as pin
+
+    feet = kin.feet
+    off = np.array([quintic_decay(float(x0[i]), float(dv0[i]), t1, t) for i in range(len(x0))]).T  # (n, nv)
+    shape = quintic_decay(1.0, 0.0, t1, t)  # 1 -> 0 over the blend, zero slope at both ends
+    # the velocity offset's distance: v_lag times the integral of the shape (1/2 of t1 in all)
+    u = np.clip(t / t1, 0.0, 1.0)
+    area = t1 * (u - 2.5 * u ** 4 + 3.0 * u ** 5 - u ** 6)  # integral of 1 - 10u^3 + 15u^4 - 6u^5
+    lag = np.outer(area, v_lag)
+    shift = np.array([quintic_decay(float(p_off[i]), 0.0, t1, t) for i in range(2)]).T + lag
+    Qs = np.array([move_q(Qw[j], Planar(float(shift[j, 0]), float(shift[j, 1]), 0.0)) for j in range(n)])
+    Qw = Qs
+    Q = np.array([pin.integrate(rig.model, Qw[j], off[j]) if np.any(off[j] != 0.0) else Qw[j].copy()
+                  for j in range(n)])
+    # a foot lands (its walk contact run starts) only once the blended pose brings it
+    # within LAND_HEIGHT_M of the floor: the walk's schedule may put it down a frame or
+    # two before the character's foot gets there
+    cont = cont.copy()
+    for jf, f in enumerate(feet):
+        i = 1
+        while i < n and t[i] <= t1:
+            if cont[i, jf] and not cont[i - 1, jf]:
+                while i < n and cont[i, jf] and min(kin.sole_points_of(f, kin.sole(Q[i], f))[:, 2]) > LAND_HEIGHT_M:
+                    cont[i, jf] = False
+                    i += 1
+            i += 1
+    targets: dict[str, list] = {f: [None] * n for f in feet}
+    js = feet.index(stance)
+    ns = _run_from(cont[:, js], 0)
+    p_state, _ = pitch_yaw(M_state)
+    p_walk0, _ = pitch_yaw(kin.sole(Qw[0], stance))
+    for j in range(ns):
+        pw, _ = pitch_yaw(kin.sole(Qw[j], stance))
+        targets[stance][j] = geo[stance].placement(xy_s, yaw_s, pw + (p_state - p_walk0) * shape[j])
+    t_end_off = t1
+    for jf, f in enumerate(feet):
+        runs = []
+        i = 0
+        while i < n:
+            if cont[i, jf] and (i == 0 or not cont[i - 1, jf]):
+                runs.append((i, i + _run_from(cont[:, jf], i)))
+            i += 1
+        for a, b in runs:
+            if f == stance and a == 0:
+                continue
+            if a > 0 and t[a] > t_end_off:
+                break  # landed after the offsets ended: the walk's own (planted) foot
+            Mb = kin.sole(Q[a], f)
+            xy, yaw = geo[f].flat_of(Mb)
+            for k in range(a, b):
+                pw, _ = pitch_yaw(kin.sole(Qw[k], f))
+                targets[f][k] = geo[f].placement(xy, yaw, pw)
+    from .kin import FootFix
+
+    Qf, info = fix_feet(kin, Q, cont, targets, end_fix={f: FootFix.identity() for f in feet})
+    # a frame is the walk's own once it is the (shifted) walk exactly and the shift no
+    # longer changes
+    moving = np.r_[np.linalg.norm(np.diff(lag, axis=0), axis=1) > 1e-12, False]
+    blended = np.array([float(np.abs(pin.difference(rig.model, Qw[j], Qf[j])).max()) > 1e-9 or moving[j]
+                        for j in range(n)])
+    return Qf, info, blended, cont
