@@ -71,6 +71,11 @@ LAND_HEIGHT_M = 0.005
 close to the floor [m] (half the audit's contact height): the offset still carried may
 hold it above the floor a frame or two after the walk's heel strike."""
 SPEED_MARGIN = 1.0
+PACE_RANGE = (0.5, 1.5)
+"""The pace (time scale) the walk may start at relative to its own [1]: walkers vary their
+cadence from about half to one and a half times their preferred one (slow to fast walking,
+Grieve & Gear 1966); beyond that a state is not a slowed or hurried walk and the
+velocity offset is left to the inertialization."""
 """The blended frames' joint speeds may reach this fraction of the walk's own maxima."""
 
 
@@ -186,6 +191,27 @@ def quintic_decay(x0: float, v0: float, t1: float, t: np.ndarray) -> np.ndarray:
     return sgn * np.where(t < t1, x, 0.0)
 
 
+def _quintic_accel_peak() -> float:
+    """The largest |acceleration| of :func:`quintic_decay` from (x0 = 0, v0 = 1) over t1 = 1."""
+    tt = np.linspace(0.0, 1.0, 2001)
+    x = quintic_decay(0.0, 1.0, 1.0, tt)
+    return float(np.abs(np.gradient(np.gradient(x, tt), tt))[5:-5].max())
+
+
+QUINTIC_ACCEL_PEAK = _quintic_accel_peak()
+"""Peak deceleration of the velocity decay per unit v0 / t1 (about 3.9)."""
+
+
+def walk_accel_max(rig, cycle: GaitCycle) -> np.ndarray:
+    """(nv,) the walk's largest acceleration per velocity axis over one looped cycle
+    [m/s^2, rad/s^2] (second differences on the manifold)."""
+    import pinocchio as pin
+
+    L = loop(cycle, 0, cycle.period_frames + 2)
+    d = np.array([pin.difference(rig.model, L.q[i], L.q[i + 1]) for i in range(len(L.q) - 1)]) * cycle.fps
+    return np.abs(np.diff(d, axis=0)).max(axis=0) * cycle.fps
+
+
 def walk_speed_max(rig, cycle: GaitCycle) -> tuple[list[str], np.ndarray]:
     """The walk's largest speed per joint over one looped cycle (see
     :func:`animtool.walkon.kin.joint_speeds`)."""
@@ -246,59 +272,23 @@ def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: f
     target = walk_heading if heading == "walk" else root_yaw(q_s)
     # 1. match (the trajectory asks for the target heading one horizon ahead)
     m = matcher.match(q_s, v_s, down, target_heading_rad=target)
-    L = loop(cycle, m.frame, n)
-    cont = L.contacts.copy()
-    # the stance foot: a foot down in both, the one the walk keeps down longest
-    both = [f for f in down if cont[0, feet.index(f)]]
-    stance = max(both or down, key=lambda f: _run_from(cont[:, feet.index(f)], 0))
-    js = feet.index(stance)
-    for j, f in enumerate(feet):  # a foot in the air at the state is not put down at frame 0
-        if f not in down:
-            cont[0, j] = False
-    ns = max(1, _run_from(cont[:, js], 0))
-    cont[:ns, js] = True
-    # 2. place the walk: turned to the target heading, its stance foot onto the state's
+    r0 = pace_ratio(kin, cycle, m.frame, q_s, v_s)
     geo = {f: SoleGeometry(rig.segment(f)) for f in feet}
-    yaw_turn = wrap(target - cycle.heading_rad) if heading == "walk" else wrap(target - root_yaw(L.q[0]))
-    rot = Planar(0.0, 0.0, yaw_turn)
-    xy_w, _ = geo[stance].flat_of(kin.sole(move_q(L.q[0], rot), stance))
-    M_state = kin.sole(q_s, stance)
-    xy_s, yaw_s = geo[stance].flat_of(M_state)
-    A = rot.then(Planar(float(xy_s[0] - xy_w[0]), float(xy_s[1] - xy_w[1]), 0.0))
-    Qw = np.array([move_q(q, A) for q in L.q])
-    Vw = L.v
-    # 3. offsets at the state. The root's horizontal position is the walk's placement on
-    # the floor, not a pose: its offset decays (the root returns over its stance foot as
-    # the walk has it) but the lag from a velocity deficit is kept (a slowed walker comes
-    # back up to speed; it does not run to catch up with where the walk would have been).
-    Rw, Rs = quat_xyzw_to_matrix(Qw[0][3:7]), quat_xyzw_to_matrix(q_s[3:7])
-    p_off = np.array([q_s[0] - Qw[0][0], q_s[1] - Qw[0][1]])
-    v_lag = (Rs @ v_s[0:3] - Rw @ Vw[0][0:3])[:2]
-    x0 = pin.difference(rig.model, move_q(Qw[0], Planar(float(p_off[0]), float(p_off[1]), 0.0)), q_s)
-    v_in = v_s.copy()
-    v_in[0:3] = Rw.T @ Rs @ v_s[0:3]
-    v_in[3:6] = Rw.T @ Rs @ v_s[3:6]
-    dv0 = v_in - Vw[0]
-    dv0[0:3] = Rw.T @ np.array([0.0, 0.0, float((Rs @ v_s[0:3] - Rw @ Vw[0][0:3])[2])])
-    t = np.arange(n) / fps
     names, vmax = walk_speed_max(rig, cycle)
     step_s = cycle.period_s / 2.0
     best = None
     for steps in BLEND_STEPS:
-        t1 = max(steps * step_s, 2.0 / fps)
-        out = _blend(rig, kin, geo, Qw, cont, x0, dv0, p_off, v_lag, t, t1, stance, M_state, yaw_s, xy_s, n)
-        Q, info, blended, cont_b = out
-        nb = int(np.flatnonzero(blended)[-1]) + 1 if blended.any() else 1
+        n1 = max(2, int(round(steps * step_s * fps)))
+        cand = _attempt(rig, kin, geo, cycle, m.frame, n, fps, n1, r0, q_s, v_s, down, heading, target)
+        Q, nb = cand["Q"], cand["nb"]
         _, sp = joint_speeds(rig, Q[:min(nb + 1, n)], fps)
-        ratio = float((sp / np.maximum(vmax, 1e-9)).max()) if len(sp) else 0.0
-        cand = (ratio, t1, Q, info, blended, nb, cont_b)
-        if best is None or ratio < best[0]:
+        cand["ratio"] = float((sp / np.maximum(vmax, 1e-9)).max()) if len(sp) else 0.0
+        if best is None or cand["ratio"] < best["ratio"]:
             best = cand
-        if ratio <= SPEED_MARGIN:
+        if cand["ratio"] <= SPEED_MARGIN:
             best = cand
             break
-    ratio, t1, Q, info, blended, nb, cont = best
-    Q[0] = q_s
+    Q, nb, cont, stance, t1, info, ratio = (best[k] for k in ("Q", "nb", "cont", "stance", "t1", "info", "ratio"))
     modes = tuple("blend" if i < nb else "walk" for i in range(n))
     w = min(n - 1, max(1, int(round(SPEED_WINDOW_S * fps))))
     d = Q[-1, :2] - Q[-1 - w, :2]
@@ -313,9 +303,103 @@ def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: f
                   joint_speed_ratio_max=ratio, ik_error_max_m=float(info["ik_error_max_m"]))
 
 
+def pace_ratio(kin: Kin, cycle: GaitCycle, k0: int, q_s: np.ndarray, v_s: np.ndarray) -> float:
+    """How fast the state walks relative to the cycle at its matched frame ``k0``: its
+    horizontal CoM velocity projected on the walk's there, over the walk's squared
+    (clamped to :data:`PACE_RANGE`)."""
+    cw = kin.com_velocity(cycle.q[k0], cycle.v[k0])[:2]
+    cs = kin.com_velocity(q_s, v_s)[:2]
+    r = float(cs @ cw) / max(float(cw @ cw), 1e-12)
+    return float(np.clip(r, PACE_RANGE[0], PACE_RANGE[1]))
+
+
+def warped_phases(k0: int, n: int, fps: float, n1: int, r0: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Cycle phases [frames] of the output frames when the walk plays at ``r0`` times its
+    pace at the start and returns to its own pace over ``n1`` frames (the pace's offset
+    decaying by the quintic shape), and the pace per frame. ``r0`` is rounded so that the
+    phase advance over the blend is a whole number of frames (the frames after it are the
+    walk's own); returns (phases, paces, the rounded r0)."""
+    t1 = n1 / fps
+    adv = int(round(n1 * (1.0 + r0) / 2.0))
+    r0 = 2.0 * adv / n1 - 1.0
+    t = np.arange(n) / fps
+    u = np.clip(t / t1, 0.0, 1.0)
+    area = t1 * (u - 2.5 * u ** 4 + 3.0 * u ** 5 - u ** 6)
+    phase = k0 + fps * (t - (1.0 - r0) * area)
+    pace = 1.0 - (1.0 - r0) * quintic_decay(1.0, 0.0, t1, t)
+    return phase, pace, r0
+
+
+def _sample(model, cycle: GaitCycle, phases: np.ndarray, paces: np.ndarray):
+    """The looped cycle at fractional phases: q interpolated on the manifold, v scaled by
+    the pace, contacts of the nearest frame."""
+    import pinocchio as pin
+
+    P = cycle.period_frames
+    Q, V, C = [], [], []
+    for ph, r in zip(phases, paces):
+        i = int(math.floor(ph + 1e-9))
+        u = float(ph - i)
+        qa = cycle.q_at(i)
+        if u > 1e-9:
+            Q.append(pin.interpolate(model, qa, cycle.q_at(i + 1), u))
+        else:
+            Q.append(qa)
+        V.append(r * ((1.0 - u) * cycle.v[i % P] + u * cycle.v[(i + 1) % P]))
+        C.append(cycle.contacts[int(math.floor(ph + 0.5)) % P])
+    return np.array(Q), np.array(V), np.array(C, dtype=bool)
+
+
+def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: float, n1: int, r0: float,
+             q_s: np.ndarray, v_s: np.ndarray, down: list[str], heading: str, target: float) -> dict:
+    """One blend of ``n1`` frames (strategy steps 2-4)."""
+    import pinocchio as pin
+
+    feet = kin.feet
+    t1 = n1 / fps
+    phases, paces, r0 = warped_phases(k0, n, fps, n1, r0)
+    Lq, Lv, cont = _sample(rig.model, cycle, phases, paces)
+    # the stance foot: a foot down in both, the one the walk keeps down longest
+    both = [f for f in down if cont[0, feet.index(f)]]
+    stance = max(both or down, key=lambda f: _run_from(cont[:, feet.index(f)], 0))
+    js = feet.index(stance)
+    for j, f in enumerate(feet):  # a foot in the air at the state is not put down at frame 0
+        if f not in down:
+            cont[0, j] = False
+    ns = max(1, _run_from(cont[:, js], 0))
+    cont[:ns, js] = True
+    # 2. place the walk: turned to the target heading, its stance foot onto the state's
+    yaw_turn = wrap(target - cycle.heading_rad) if heading == "walk" else wrap(target - root_yaw(Lq[0]))
+    rot = Planar(0.0, 0.0, yaw_turn)
+    xy_w, _ = geo[stance].flat_of(kin.sole(move_q(Lq[0], rot), stance))
+    M_state = kin.sole(q_s, stance)
+    xy_s, yaw_s = geo[stance].flat_of(M_state)
+    A = rot.then(Planar(float(xy_s[0] - xy_w[0]), float(xy_s[1] - xy_w[1]), 0.0))
+    Qw = np.array([move_q(q, A) for q in Lq])
+    Vw = Lv
+    # 3. offsets at the state. The root's horizontal position is the walk's placement on
+    # the floor, not a pose: its offset decays (the root returns over its stance foot as
+    # the walk has it) but the distance a remaining velocity offset makes is kept
+    Rw, Rs = quat_xyzw_to_matrix(Qw[0][3:7]), quat_xyzw_to_matrix(q_s[3:7])
+    p_off = np.array([q_s[0] - Qw[0][0], q_s[1] - Qw[0][1]])
+    dvw = Rs @ v_s[0:3] - Rw @ Vw[0][0:3]
+    x0 = pin.difference(rig.model, move_q(Qw[0], Planar(float(p_off[0]), float(p_off[1]), 0.0)), q_s)
+    v_in = v_s.copy()
+    v_in[0:3] = Rw.T @ Rs @ v_s[0:3]
+    v_in[3:6] = Rw.T @ Rs @ v_s[3:6]
+    dv0 = v_in - Vw[0]
+    dv0[0:3] = Rw.T @ np.array([0.0, 0.0, float(dvw[2])])
+    t = np.arange(n) / fps
+    Q, info, blended, cont = _blend(rig, kin, geo, Qw, cont, x0, dv0, p_off, dvw[:2], t, t1, stance, M_state,
+                                    yaw_s, xy_s, n, walk_accel_max(rig, cycle))
+    Q[0] = q_s
+    nb = int(np.flatnonzero(blended)[-1]) + 1 if blended.any() else 1
+    return {"Q": Q, "nb": nb, "cont": cont, "stance": stance, "t1": t1, "info": info, "r0": r0}
+
+
 def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.ndarray, dv0: np.ndarray,
            p_off: np.ndarray, v_lag: np.ndarray, t: np.ndarray, t1: float, stance: str, M_state, yaw_s: float,
-           xy_s: np.ndarray, n: int):
+           xy_s: np.ndarray, n: int, a_max: np.ndarray):
     """The inertialized frames with the feet held (strategy steps 3-4) for blend time
     ``t1``: (Q, fix info, (n,) which frames differ from the walk). ``p_off`` the root's
     horizontal offset [m] (decays), ``v_lag`` its horizontal velocity offset [m/s] (decays
@@ -323,7 +407,15 @@ def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.nd
     import pinocchio as pin
 
     feet = kin.feet
-    off = np.array([quintic_decay(float(x0[i]), float(dv0[i]), t1, t) for i in range(len(x0))]).T  # (n, nv)
+    # the pose offset decays over the blend; the velocity offset over the time the walk
+    # itself would take to change that joint's velocity by as much (its largest
+    # acceleration), so no joint accelerates harder than in the walk and a large velocity
+    # offset does not swing the pose out (a quintic started at a velocity away from zero
+    # overshoots by about a quarter of v0 t1)
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    tv = np.clip(QUINTIC_ACCEL_PEAK * np.abs(dv0) / np.maximum(a_max, 1e-9), 2.0 * dt, t1)
+    off = np.array([quintic_decay(float(x0[i]), 0.0, t1, t) + quintic_decay(0.0, float(dv0[i]), float(tv[i]), t)
+                    for i in range(len(x0))]).T  # (n, nv)
     shape = quintic_decay(1.0, 0.0, t1, t)  # 1 -> 0 over the blend, zero slope at both ends
     # the velocity offset's distance: v_lag times the integral of the shape (1/2 of t1 in all)
     u = np.clip(t / t1, 0.0, 1.0)

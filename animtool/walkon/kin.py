@@ -175,27 +175,46 @@ class Kin:
         """``q`` with the leg of ``foot`` (hip to ankle joints) changed so its sole frame is
         at the SE3 ``target``, the root and every other joint kept: damped Gauss-Newton on
         the sole's 6-D error (log of the placement error, LOCAL frame), joint limits
-        enforced by clamping. Returns (q, final position error [m])."""
+        enforced as an active set (a joint at its limit is held there and the others solve
+for the rest); the best iterate is kept. Returns (q, its position error [m])."""
         pin = self.pin
         q = np.array(q, dtype=float, copy=True)
         fid = self.sole_ids[foot]
         cols, qi = self.leg_cols[foot], self.leg_qidx[foot]
         lo, hi = self.rig.lower_q[qi], self.rig.upper_q[qi]
-        err_p = math.inf
-        for _ in range(LEG_IK_ITERS):
+        best_q, best_cost, best_err = q.copy(), math.inf, math.inf
+        for _ in range(LEG_IK_ITERS + 1):
             pin.framesForwardKinematics(self.model, self.data, q)
             M = self.data.oMf[fid]
             e = pin.log6(M.actInv(target)).vector  # LOCAL frame error
             err_p = float(np.linalg.norm(target.translation - M.translation))
+            cost = err_p + 0.1 * float(np.linalg.norm(e[3:]))  # rotation over a 0.1 m lever
+            if cost < best_cost:
+                best_q, best_cost, best_err = q.copy(), cost, err_p
             if err_p < LEG_IK_TOL_M and float(np.linalg.norm(e[3:])) * 0.1 < LEG_IK_TOL_M:
                 break
             J = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.ReferenceFrame.LOCAL)[:, cols]
             Jl = pin.Jlog6(M.actInv(target))
             A = Jl @ J
-            dq = np.linalg.solve(A.T @ A + LEG_IK_DAMPING * np.eye(len(cols)), A.T @ (Jl @ e))
-            # the leg's joints are all revolute hinges: q and v entries line up one to one
+            b = Jl @ e
+            # the leg's joints are all revolute hinges: q and v entries line up one to one.
+            # A joint the step would push through its limit is held there and the step
+            # solved again without it, so the other joints take up its share.
+            free = np.ones(len(cols), dtype=bool)
+            dq = np.zeros(len(cols))
+            for _ in range(len(cols)):
+                Af = A[:, free]
+                dq = np.zeros(len(cols))
+                dq[free] = np.linalg.solve(Af.T @ Af + LEG_IK_DAMPING * np.eye(int(free.sum())), Af.T @ b)
+                x = q[qi] + dq
+                out = free & (((x < lo) & (dq < 0)) | ((x > hi) & (dq > 0)))
+                if not out.any():
+                    break
+                free &= ~out
+                if not free.any():
+                    break
             q[qi] = np.clip(q[qi] + dq, lo, hi)
-        return q, err_p
+        return best_q, best_err
 
 
 def sole_height_min(kin: Kin, q: np.ndarray) -> dict[str, float]:

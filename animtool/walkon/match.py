@@ -30,6 +30,9 @@ and Holden et al. 2020, "Learned Motion Matching", ACM TOG 39(4):53)
                               turn within a stride; for the query the turn to the target
     ==================  ====  ==============================================================
 
+    A query's velocity groups are first scaled to the cycle's speed (by its CoM speed,
+    at most :data:`SPEED_NORMALISE_MAX` either way): with one cycle of one speed, a
+    slowed state must not match the phase where the walk happens to be slowest.
     Each group is divided by the mean standard deviation of its dimensions over the
     cycle (Holden's normalisation: groups of different units weigh alike, the relative
     scale inside a group kept), floored by :data:`STD_FLOOR` (a group that hardly varies
@@ -76,6 +79,10 @@ STD_FLOOR = {
 }
 """Lowest normalising scale per group [m, m/s, 1, 1]: 1 cm and 5 cm/s are the noise of the
 captured walks after low-passing (30 fps), 2 deg the wander of a straight walk's pelvis."""
+SPEED_NORMALISE_MAX = 2.0
+"""A query's velocities are scaled to the cycle's speed by at most this factor (either way):
+a state at half the walk's speed or twice it is still a walker, one nearly standing has
+no velocity pattern to compare."""
 TRAJECTORY_AHEAD_S = 0.5
 """How far ahead the trajectory heading looks [s]: about one step (Clavet samples 0.33-1 s
 ahead; one step is the horizon the next foot placement decides)."""
@@ -192,7 +199,16 @@ class Matcher:
             turn = float(w_world[2]) * TRAJECTORY_AHEAD_S
         else:
             turn = math.remainder(float(target_heading_rad) - root_yaw(q), 2 * math.pi)
-        return frame_features(self.kin, q, v, c, turn, com_velocity)
+        x = frame_features(self.kin, q, v, c, turn, com_velocity)
+        # one cycle has one speed: a slower or faster state is compared at the walk's
+        # speed (its velocities scaled), so that its speed does not pick the phase where
+        # the walk happens to be slowest or fastest; bringing the speed back is the
+        # blend's work
+        cv = np.linalg.norm(x[self.slices["com_velocity"]])
+        k = float(np.clip(self.cycle.speed_mps / max(cv, 1e-9), 1.0 / SPEED_NORMALISE_MAX, SPEED_NORMALISE_MAX))
+        for g in ("foot_velocities", "hip_velocity", "com_velocity"):
+            x[self.slices[g]] *= k
+        return x
 
     def match(self, q: np.ndarray, v: np.ndarray, feet_down, com_velocity=None,
               target_heading_rad: float | None = None) -> MatchResult:
