@@ -377,20 +377,19 @@ def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: f
     A = rot.then(Planar(float(xy_s[0] - xy_w[0]), float(xy_s[1] - xy_w[1]), 0.0))
     Qw = np.array([move_q(q, A) for q in Lq])
     Vw = Lv
-    # 3. offsets at the state. The root's horizontal position is the walk's placement on
-    # the floor, not a pose: its offset decays (the root returns over its stance foot as
-    # the walk has it) but the distance a remaining velocity offset makes is kept
+    # 3. offsets at the state. The root's horizontal offset is taken in the world (the
+    # walk's placement on the floor): it decays as the root returns over its stance foot
+    # as the walk has it; the pace of the walk already matches the state's speed, the
+    # velocity offset left decays with the others
     Rw, Rs = quat_xyzw_to_matrix(Qw[0][3:7]), quat_xyzw_to_matrix(q_s[3:7])
     p_off = np.array([q_s[0] - Qw[0][0], q_s[1] - Qw[0][1]])
-    dvw = Rs @ v_s[0:3] - Rw @ Vw[0][0:3]
     x0 = pin.difference(rig.model, move_q(Qw[0], Planar(float(p_off[0]), float(p_off[1]), 0.0)), q_s)
     v_in = v_s.copy()
     v_in[0:3] = Rw.T @ Rs @ v_s[0:3]
     v_in[3:6] = Rw.T @ Rs @ v_s[3:6]
     dv0 = v_in - Vw[0]
-    dv0[0:3] = Rw.T @ np.array([0.0, 0.0, float(dvw[2])])
     t = np.arange(n) / fps
-    Q, info, blended, cont = _blend(rig, kin, geo, Qw, cont, x0, dv0, p_off, dvw[:2], t, t1, stance, M_state,
+    Q, info, blended, cont = _blend(rig, kin, geo, Qw, cont, x0, dv0, p_off, np.zeros(2), t, t1, stance, M_state,
                                     yaw_s, xy_s, n, walk_accel_max(rig, cycle))
     Q[0] = q_s
     nb = int(np.flatnonzero(blended)[-1]) + 1 if blended.any() else 1
@@ -439,31 +438,35 @@ def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.nd
                     i += 1
             i += 1
     targets: dict[str, list] = {f: [None] * n for f in feet}
-    js = feet.index(stance)
-    ns = _run_from(cont[:, js], 0)
-    p_state, _ = pitch_yaw(M_state)
-    p_walk0, _ = pitch_yaw(kin.sole(Qw[0], stance))
-    for j in range(ns):
-        pw, _ = pitch_yaw(kin.sole(Qw[j], stance))
-        targets[stance][j] = geo[stance].placement(xy_s, yaw_s, pw + (p_state - p_walk0) * shape[j])
     t_end_off = t1
     for jf, f in enumerate(feet):
         runs = []
-        i = 0
-        while i < n:
+        for i in range(n):
             if cont[i, jf] and (i == 0 or not cont[i - 1, jf]):
                 runs.append((i, i + _run_from(cont[:, jf], i)))
-            i += 1
         for a, b in runs:
-            if f == stance and a == 0:
-                continue
             if a > 0 and t[a] > t_end_off:
                 break  # landed after the offsets ended: the walk's own (planted) foot
-            Mb = kin.sole(Q[a], f)
+            # held where it is at the run's start (the state's foot, or where the blended
+            # pose lands it), rolling with the walk's pitch; a foot down at the state
+            # starts at its own pitch, the difference decaying with the blend
+            Mb = M_state if (a == 0 and f == stance) else kin.sole(Q[a], f)
             xy, yaw = geo[f].flat_of(Mb)
+            dp = (pitch_yaw(Mb)[0] - pitch_yaw(kin.sole(Qw[0], f))[0]) if a == 0 else 0.0
             for k in range(a, b):
                 pw, _ = pitch_yaw(kin.sole(Qw[k], f))
-                targets[f][k] = geo[f].placement(xy, yaw, pw)
+                targets[f][k] = geo[f].placement(xy, yaw, pw + dp * shape[k])
+            if a == 0:
+                # what the flat-placement-and-pitch form leaves out of the state's sole (its
+                # roll, its height at the pivot) decays too, turned about the pivot line so
+                # the planted point stays put
+                T0 = targets[f][0]
+                dR0 = np.asarray(Mb.rotation) @ np.asarray(T0.rotation).T
+                dc0 = geo[f].pivot_of(Mb) - geo[f].pivot_of(T0)
+                w0 = pin.log3(dR0)
+                for k in range(a, b):
+                    if shape[k] > 0.0:
+                        targets[f][k] = geo[f].turned_about_pivot(targets[f][k], pin.exp3(shape[k] * w0), shape[k] * dc0)
     from .kin import FootFix
 
     Qf, info = fix_feet(kin, Q, cont, targets, end_fix={f: FootFix.identity() for f in feet})

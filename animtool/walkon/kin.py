@@ -24,9 +24,17 @@ ROLL_RETRY_ERROR_M = 1e-4
 """A planted foot the leg cannot reach within this [m] (its ankle at a range limit, or
 the leg stretched) rolls further over the line it stands on (:func:`_roll_further`)."""
 ROLL_RETRY_MAX_RAD = math.radians(25.0)
-"""... by at most this much more pitch, in steps of one degree: a foot rolling over its ball
+"""... by at most this much more pitch: a foot rolling over its ball
 or heel line does not slide, so the pitch can give way where the joints cannot (the foot
 lock of the retarget lets a toe-held foot's pitch give way for the same reason)."""
+ROLL_RETRY_STEP_RAD = math.radians(0.5)
+"""... in steps of this much (a 30 fps frame of push-off rolls the foot by 5-10 deg)."""
+LEG_IK_REST = 0.5
+"""Each iteration moves the leg this fraction of the way back toward the pose given, inside
+the null space of the sole's task: a leg from hip to ankle has seven hinges for the
+sole's six coordinates, and without a preference the spare one (the twist between hip and
+ankle) wandered from frame to frame (the ankle's turn jumped by 10 deg between 30 fps
+frames); in the null space the pull costs the task nothing."""
 LEG_IK_DAMPING = 1e-4
 """Levenberg damping of the leg IK [m^2]: keeps a nearly straight knee from asking for
 huge joint steps; small against a leg's squared Jacobian entries (about 0.1-1 m^2)."""
@@ -182,6 +190,7 @@ for the rest); the best iterate is kept. Returns (q, its position error [m])."""
         fid = self.sole_ids[foot]
         cols, qi = self.leg_cols[foot], self.leg_qidx[foot]
         lo, hi = self.rig.lower_q[qi], self.rig.upper_q[qi]
+        q_ref = q[qi].copy()
         best_q, best_cost, best_err = q.copy(), math.inf, math.inf
         for _ in range(LEG_IK_ITERS + 1):
             pin.framesForwardKinematics(self.model, self.data, q)
@@ -205,7 +214,9 @@ for the rest); the best iterate is kept. Returns (q, its position error [m])."""
             for _ in range(len(cols)):
                 Af = A[:, free]
                 dq = np.zeros(len(cols))
-                dq[free] = np.linalg.solve(Af.T @ Af + LEG_IK_DAMPING * np.eye(int(free.sum())), Af.T @ b)
+                task = np.linalg.solve(Af.T @ Af + LEG_IK_DAMPING * np.eye(int(free.sum())), Af.T @ b)
+                N = np.eye(int(free.sum())) - np.linalg.pinv(Af, rcond=1e-6) @ Af
+                dq[free] = task + N @ (LEG_IK_REST * (q_ref - q[qi])[free])
                 x = q[qi] + dq
                 out = free & (((x < lo) & (dq < 0)) | ((x > hi) & (dq > 0)))
                 if not out.any():
@@ -351,41 +362,55 @@ def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, li
             n = s1 - s0 + 1
             for k in range(s0, s1):
                 fixes[k] = f0.mix(f1, smoothstep((k - s0 + 1) / n))
+        extra = 0.0  # the further roll a planted foot has needed so far in its contact
         for k in range(F):
             fx = fixes[k]
             M = kin.sole(Q[k], foot)
             T = fx.apply(M) if fx is not None else M
             zmin = float(kin.sole_points_of(foot, T)[:, 2].min())
             lift = zmin < 0.0 and not contact[k, j]
+            if not contact[k, j]:
+                extra = 0.0
             if lift:
                 import pinocchio as pin
 
                 T = pin.SE3(T.rotation, T.translation + np.array([0.0, 0.0, -zmin]))
-            if not lift and (fx is None or fx.is_identity(1e-7)):
+            if not lift and (fx is None or fx.is_identity(1e-7)) and extra == 0.0:
                 continue
+            if extra > 0.0:
+                T = _rolled(kin, foot, T, extra)
             qk, e = kin.solve_leg(Q[k], foot, T)
             if e > ROLL_RETRY_ERROR_M and contact[k, j]:
-                qk, e = _roll_further(kin, Q[k], foot, T, qk, e)
+                qk, e, more = _roll_further(kin, Q[k], foot, T, qk, e)
+                extra += more
             Q[k] = qk
             err_max = max(err_max, e)
     return Q, {"ik_error_max_m": err_max}
 
 
-def _roll_further(kin: Kin, q: np.ndarray, foot: str, target, q_best: np.ndarray, e_best: float):
-    """Retry a planted foot's IK with the sole rolled further about the pivot line it stands
-    on (its ball line toe down, its heel line toe up), one degree at a time up to
-    :data:`ROLL_RETRY_MAX_RAD`; the first pitch the leg reaches (or the best)."""
+def _rolled(kin: Kin, foot: str, target, d_rad: float):
+    """``target`` rolled ``d_rad`` further over the pivot line it stands on."""
     from .planted import SoleGeometry, pitch_yaw
 
     geo = SoleGeometry(kin.rig.segment(foot))
     pitch, _ = pitch_yaw(target)
     xy, yaw = geo.flat_of(target)
-    sgn = 1.0 if pitch >= 0.0 else -1.0
-    for k in range(1, int(round(math.degrees(ROLL_RETRY_MAX_RAD))) + 1):
-        T = geo.placement(xy, yaw, pitch + sgn * math.radians(k))
-        qk, e = kin.solve_leg(q_best, foot, T)
+    return geo.placement(xy, yaw, pitch + (1.0 if pitch >= 0.0 else -1.0) * d_rad)
+
+
+def _roll_further(kin: Kin, q: np.ndarray, foot: str, target, q_best: np.ndarray, e_best: float):
+    """Retry a planted foot's IK with the sole rolled further about the pivot line it stands
+    on (its ball line toe down, its heel line toe up), in steps of :data:`ROLL_RETRY_STEP_RAD`
+    up to :data:`ROLL_RETRY_MAX_RAD`; the first pitch the leg reaches (or the best):
+    (q, error, the further roll). A foot keeps the roll it needed for the rest of its
+    contact (the caller carries it), so its pitch changes smoothly, not back and forth."""
+    d_best = 0.0
+    steps = int(round(ROLL_RETRY_MAX_RAD / ROLL_RETRY_STEP_RAD))
+    for k in range(1, steps + 1):
+        d = k * ROLL_RETRY_STEP_RAD
+        qk, e = kin.solve_leg(q_best, foot, _rolled(kin, foot, target, d))
         if e < e_best:
-            q_best, e_best = qk, e
+            q_best, e_best, d_best = qk, e, d
         if e < ROLL_RETRY_ERROR_M:
             break
-    return q_best, e_best
+    return q_best, e_best, d_best

@@ -68,6 +68,20 @@ class SoleGeometry:
         o = p[:2] - (_rz(yaw) @ np.array([x, self.y_mid, 0.0]))[:2]
         return o, yaw
 
+    def pivot_of(self, M) -> np.ndarray:
+        """The middle of the pivot line (heel line toe up, ball line toe down) of a sole at
+        placement ``M``, world [m]."""
+        x = self.pivot_x(pitch_yaw(M)[0])
+        return np.asarray(M.rotation) @ np.array([x, self.y_mid, 0.0]) + np.asarray(M.translation)
+
+    def turned_about_pivot(self, M, dR: np.ndarray, dp: np.ndarray):
+        """``M`` turned by ``dR`` about its pivot line's middle, then shifted by ``dp``."""
+        import pinocchio as pin
+
+        c = self.pivot_of(M)
+        R = np.asarray(dR) @ np.asarray(M.rotation)
+        return pin.SE3(R, c + np.asarray(dR) @ (np.asarray(M.translation) - c) + np.asarray(dp))
+
     def placement(self, xy: np.ndarray, yaw: float, pitch: float):
         """The sole placement (pin.SE3) of a foot flat at ``xy``, ``yaw``, turned by ``pitch``
         about the pivot line for that pitch (clamped to the toes' range)."""
