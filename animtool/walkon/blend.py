@@ -213,8 +213,10 @@ def walk_accel_max(rig, cycle: GaitCycle) -> np.ndarray:
 
 
 def walk_speed_max(rig, cycle: GaitCycle) -> tuple[list[str], np.ndarray]:
-    """The walk's largest speed per joint over one looped cycle (see
-    :func:`animtool.walkon.kin.joint_speeds`)."""
+    """The walk's largest speed per joint (:attr:`GaitCycle.speed_max`, its steady part;
+    see :func:`animtool.walkon.kin.joint_speeds`)."""
+    if cycle.speed_max is not None:
+        return list(cycle.speed_names), np.asarray(cycle.speed_max)
     L = loop(cycle, 0, cycle.period_frames + 1)
     names, s = joint_speeds(rig, L.q, cycle.fps)
     return names, s.max(axis=0)
@@ -469,7 +471,7 @@ def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.nd
                         targets[f][k] = geo[f].turned_about_pivot(targets[f][k], pin.exp3(shape[k] * w0), shape[k] * dc0)
     from .kin import FootFix
 
-    Qf, info = fix_feet(kin, Q, cont, targets, end_fix={f: FootFix.identity() for f in feet})
+    Qf, info = fix_feet(kin, Q, cont, targets, end_fix={f: FootFix.identity() for f in feet}, fps_hint=1.0 / dt)
     # a frame is the walk's own once it is the (shifted) walk exactly and the shift no
     # longer changes
     moving = np.r_[np.linalg.norm(np.diff(lag, axis=0), axis=1) > 1e-12, False]

@@ -45,7 +45,7 @@ import numpy as np
 
 from ..errors import InputError
 from .planted import SoleGeometry, stance_targets
-from .kin import Kin, Planar, fix_feet, move_q, planar_between, root_yaw, smoothstep, velocities, wrap
+from .kin import Kin, Planar, fix_feet, joint_speeds, move_q, planar_between, root_yaw, smoothstep, velocities, wrap
 
 STEADY_SPEED_TOL = 0.10
 """A frame is steady while the stride-averaged speed is within this fraction of the walk's
@@ -88,6 +88,7 @@ class GaitCycle:
         foot: the foot whose heel strikes start and end the cycle.
         walk_frames: the walk frames ``(a, b)`` of those heel strikes.
         speed_mps: stride length / period.
+        speed_names, speed_max: the walk's own largest joint speeds (steady part).
         heading_rad: the direction of the stride's root displacement.
         steady: the walk's steady part.
         loop_mismatch: the tangent norm of ``r`` spread over the cycle (rad and m mixed:
@@ -110,6 +111,11 @@ class GaitCycle:
     steady: SteadyPart
     loop_mismatch: float
     ik_error_max_m: float
+    speed_names: tuple[str, ...] = ()
+    speed_max: np.ndarray = field(default=None, repr=False)
+    """The walk's largest speed per joint over its steady part (all its strides: one
+    stride's maxima differ from another's by a median 15-37 % in the CMU walks), named as
+    :func:`animtool.walkon.kin.joint_speeds` names them."""
 
     @property
     def period_frames(self) -> int:
@@ -299,22 +305,17 @@ def extract_cycle(rig, walk, *, straight: bool = False) -> GaitCycle:
         targets[other][k] = _moved_se3(tg[k - mc], turn(thetas[mc]))
     for k in range(L):
         targets[other][k] = _moved_se3(tg[P - mc + k], Tinv)
-    Qf, info = fix_feet(kin, Ql, cont, targets,
-                        end_fix={f: _identity_fix() for f in feet})
+    Qf, info = fix_feet(kin, Ql, cont, targets, periodic=True, fps_hint=float(walk.fps))
     V = _periodic_velocities(rig, Qf, stride, float(walk.fps))
     p0 = Qf[0, :2]
     p1 = stride.apply_point(np.array([p0[0], p0[1], 0.0]))[:2]
     d = p1 - p0
+    names, sp = joint_speeds(rig, Q[steady.start:steady.end], float(walk.fps))
     return GaitCycle(fps=float(walk.fps), feet=feet, q=Qf, v=V, contacts=cont, stride=stride,
                      heading_change_rad=float(dyaw), straight=bool(straight), foot=foot, walk_frames=(int(a), int(b)),
                      speed_mps=float(np.linalg.norm(d)) * float(walk.fps) / P, heading_rad=math.atan2(d[1], d[0]),
-                     steady=steady, loop_mismatch=mis, ik_error_max_m=float(info["ik_error_max_m"]))
-
-
-def _identity_fix():
-    from .kin import FootFix
-
-    return FootFix.identity()
+                     steady=steady, loop_mismatch=mis, ik_error_max_m=float(info["ik_error_max_m"]),
+                     speed_names=tuple(names), speed_max=sp.max(axis=0))
 
 
 def _periodic_velocities(rig, Qc: np.ndarray, stride: Planar, fps: float) -> np.ndarray:

@@ -27,6 +27,15 @@ ROLL_RETRY_MAX_RAD = math.radians(25.0)
 """... by at most this much more pitch: a foot rolling over its ball
 or heel line does not slide, so the pitch can give way where the joints cannot (the foot
 lock of the retarget lets a toe-held foot's pitch give way for the same reason)."""
+ROLL_RATE_RAD_S = math.radians(90.0)
+"""The further roll is spread over the contact's frames at most this fast [rad/s]: a third
+of the foot's own roll rate at push-off in walking (about 300 deg/s, Perry 1992), so the
+extra roll reads as part of the push-off, not as a snap."""
+ROLL_RETRY_DEV_RAD = math.radians(5.0)
+"""... and also where the leg reaches it only by turning a joint this much from the pose
+given: with the ankle at its dorsiflexion limit late in a stance, the IK reached the
+sole by twisting hip and ankle 11 deg the other ways and snapped back at toe-off (the
+hip's speed 8 times the walk's); rolling over the ball is what the foot does."""
 ROLL_RETRY_STEP_RAD = math.radians(0.5)
 """... in steps of this much (a 30 fps frame of push-off rolls the foot by 5-10 deg)."""
 LEG_IK_REST = 0.5
@@ -319,7 +328,8 @@ class FootFix:
 
 
 def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, list],
-             end_fix: dict[str, FootFix] | None = None) -> tuple[np.ndarray, dict]:
+             end_fix: dict[str, FootFix] | None = None, periodic: bool = False,
+             fps_hint: float | None = None) -> tuple[np.ndarray, dict]:
     """``Q`` (F, nq) with each foot held at its ``targets[foot][k]`` (pin.SE3 or None) in
     the frames of its contact runs, and its swings carried smoothly from the correction
     at the end of one run to the correction at the start of the next (smoothstep over the
@@ -327,8 +337,11 @@ def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, li
 
     A contact frame whose target is None keeps the foot where ``Q`` has it (no
     correction). A swing after the last run fades to ``end_fix[foot]`` (given: the fix
-    the next frame after the clip has, e.g. identity where a loop repeats) or keeps the
-    last run's correction. A swing before the first run starts from no correction. A sole
+    the next frame after the clip has) or keeps the last run's correction; ``periodic``
+    (frames that repeat, the frame after the last being the first): to the first frame's.
+    A planted foot the leg cannot reach rolls further over its pivot line
+    (:func:`_roll_further`), that roll spread over its contact at :data:`ROLL_RATE_RAD_S`
+    (``fps_hint`` the frame rate, default 30). A swing before the first run starts from no correction. A sole
     a correction would push below the floor is lifted onto it.
     Returns (Q, {"ik_error_max_m": ...}).
     """
@@ -355,6 +368,8 @@ def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, li
             f0 = fixes[prev_end - 1] if prev_end is not None else FootFix.identity()
             if next_start is not None:
                 f1 = fixes[next_start]
+            elif periodic and fixes[0] is not None:
+                f1 = fixes[0]
             elif end_fix is not None and foot in end_fix:
                 f1 = end_fix[foot]
             else:
@@ -362,28 +377,40 @@ def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, li
             n = s1 - s0 + 1
             for k in range(s0, s1):
                 fixes[k] = f0.mix(f1, smoothstep((k - s0 + 1) / n))
-        extra = 0.0  # the further roll a planted foot has needed so far in its contact
+        Qin = Q.copy()
+        goals: list = [None] * F
         for k in range(F):
             fx = fixes[k]
-            M = kin.sole(Q[k], foot)
+            M = kin.sole(Qin[k], foot)
             T = fx.apply(M) if fx is not None else M
             zmin = float(kin.sole_points_of(foot, T)[:, 2].min())
             lift = zmin < 0.0 and not contact[k, j]
-            if not contact[k, j]:
-                extra = 0.0
             if lift:
                 import pinocchio as pin
 
                 T = pin.SE3(T.rotation, T.translation + np.array([0.0, 0.0, -zmin]))
-            if not lift and (fx is None or fx.is_identity(1e-7)) and extra == 0.0:
+            if lift or not (fx is None or fx.is_identity(1e-7)):
+                goals[k] = T
+        # first pass: the further roll each planted frame needs; then that roll spread so
+        # it changes by at most ROLL_RATE_RAD_S (a foot does not snap over its ball line)
+        need = np.zeros(F)
+        for k in range(F):
+            if goals[k] is None or not contact[k, j]:
                 continue
-            if extra > 0.0:
-                T = _rolled(kin, foot, T, extra)
-            qk, e = kin.solve_leg(Q[k], foot, T)
-            if e > ROLL_RETRY_ERROR_M and contact[k, j]:
-                qk, e, more = _roll_further(kin, Q[k], foot, T, qk, e)
-                extra += more
-            Q[k] = qk
+            qk, e = kin.solve_leg(Qin[k], foot, goals[k])
+            dev = float(np.abs(qk[kin.leg_qidx[foot]] - Qin[k][kin.leg_qidx[foot]]).max())
+            if e > ROLL_RETRY_ERROR_M or dev > ROLL_RETRY_DEV_RAD:
+                _, _, need[k] = _roll_further(kin, Qin[k], foot, goals[k], qk, e)
+        dt = 1.0 / fps_hint if fps_hint else 1.0 / 30.0
+        roll = np.zeros(F)
+        for a, b in runs:
+            for k in range(a, b):
+                roll[k] = max([need[i] - ROLL_RATE_RAD_S * dt * abs(k - i) for i in range(a, b)] + [0.0])
+        for k in range(F):
+            if goals[k] is None:
+                continue
+            T = _rolled(kin, foot, goals[k], roll[k]) if roll[k] > 0.0 else goals[k]
+            Q[k], e = kin.solve_leg(Qin[k], foot, T)
             err_max = max(err_max, e)
     return Q, {"ik_error_max_m": err_max}
 
@@ -401,16 +428,23 @@ def _rolled(kin: Kin, foot: str, target, d_rad: float):
 def _roll_further(kin: Kin, q: np.ndarray, foot: str, target, q_best: np.ndarray, e_best: float):
     """Retry a planted foot's IK with the sole rolled further about the pivot line it stands
     on (its ball line toe down, its heel line toe up), in steps of :data:`ROLL_RETRY_STEP_RAD`
-    up to :data:`ROLL_RETRY_MAX_RAD`; the first pitch the leg reaches (or the best):
-    (q, error, the further roll). A foot keeps the roll it needed for the rest of its
-    contact (the caller carries it), so its pitch changes smoothly, not back and forth."""
-    d_best = 0.0
+    up to :data:`ROLL_RETRY_MAX_RAD`, for the first roll the leg reaches without turning
+    any joint more than :data:`ROLL_RETRY_DEV_RAD` from the pose given (or the best):
+    (q, error, the further roll)."""
+    qi = kin.leg_qidx[foot]
+
+    def score(qk, e):
+        dev = float(np.abs(qk[qi] - q[qi]).max())
+        return (e > ROLL_RETRY_ERROR_M, dev if e <= ROLL_RETRY_ERROR_M else e)
+
+    best = (score(q_best, e_best), q_best, e_best, 0.0)
     steps = int(round(ROLL_RETRY_MAX_RAD / ROLL_RETRY_STEP_RAD))
     for k in range(1, steps + 1):
         d = k * ROLL_RETRY_STEP_RAD
-        qk, e = kin.solve_leg(q_best, foot, _rolled(kin, foot, target, d))
-        if e < e_best:
-            q_best, e_best, d_best = qk, e, d
-        if e < ROLL_RETRY_ERROR_M:
+        qk, e = kin.solve_leg(q, foot, _rolled(kin, foot, target, d))
+        sc = score(qk, e)
+        if sc < best[0]:
+            best = (sc, qk, e, d)
+        if not sc[0] and sc[1] <= ROLL_RETRY_DEV_RAD:
             break
-    return q_best, e_best, d_best
+    return best[1], best[2], best[3]

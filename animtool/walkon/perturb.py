@@ -4,7 +4,10 @@ Used by the tests and the demo to exercise the walk-on without the generator: a 
 the walk with its root shifted sideways (the planted feet held where they are by the leg
 IK, the swing leg carried with the body), its velocity scaled (a slowed walker), and the
 planted soles' velocities made consistent with them standing still
-(:func:`animtool.walking.contact_consistent_velocity`).
+(:func:`animtool.walking.contact_consistent_velocity`). The planted feet are put on the
+floor as a recovery leaves them (:mod:`animtool.walkon.planted`: flat where they lie,
+at their own pitch about their heel or ball line), not with the retargeted walk's few
+millimetres of roll and dip.
 """
 
 from __future__ import annotations
@@ -26,7 +29,16 @@ def perturbed_state(rig, walk, frame: int, *, lateral_m: float = 0.10, speed_fac
     kin = Kin(rig)
     q = np.array(walk.q[frame], dtype=float)
     down = feet_down_at(rig, q, [f for j, f in enumerate(walk.feet) if walk.contacts[frame, j]])
-    soles = {f: kin.sole(q, f) for f in down}
+    # the feet down as a recovery leaves them: on the floor (the walk's sole placed flat
+    # where it lies and rolled to its own pitch about its pivot line, no roll or dip)
+    from .planted import SoleGeometry, pitch_yaw
+
+    soles = {}
+    for f in down:
+        geo = SoleGeometry(rig.segment(f))
+        M = kin.sole(q, f)
+        xy, yaw = geo.flat_of(M)
+        soles[f] = geo.placement(xy, yaw, pitch_yaw(M)[0])
     yaw = root_yaw(q)
     q[0] += -math.sin(yaw) * lateral_m
     q[1] += math.cos(yaw) * lateral_m
