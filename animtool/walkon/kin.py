@@ -37,6 +37,9 @@ given: with the ankle at its dorsiflexion limit late in a stance, the IK reached
 sole by twisting hip and ankle 11 deg the other ways and snapped back at toe-off (the
 hip's speed 8 times the walk's); rolling over the ball is what the foot does."""
 ROLL_RETRY_STEP_RAD = math.radians(0.5)
+ROOT_FIX_ITERS = 3
+"""Root shifts toward a planted foot the leg still cannot reach, at most this many per frame
+(each takes the remaining residual: two or three leave under 0.1 mm)."""
 """... in steps of this much (a 30 fps frame of push-off rolls the foot by 5-10 deg)."""
 LEG_IK_REST = 0.5
 """Each iteration moves the leg this fraction of the way back toward the pose given, inside
@@ -348,6 +351,7 @@ def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, li
     Q = np.array(Q, dtype=float, copy=True)
     F = len(Q)
     err_max = 0.0
+    goals_all: dict[int, dict] = {}
     for j, foot in enumerate(kin.feet):
         fixes: list[FootFix | None] = [None] * F
         runs = _runs(contact[:, j])
@@ -410,8 +414,26 @@ def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, li
             if goals[k] is None:
                 continue
             T = _rolled(kin, foot, goals[k], roll[k]) if roll[k] > 0.0 else goals[k]
+            goals_all.setdefault(k, {})[foot] = (T, bool(contact[k, j]))
             Q[k], e = kin.solve_leg(Qin[k], foot, T)
-            err_max = max(err_max, e)
+    # where a planted foot is still out of its leg's reach, the root moves toward it by the
+    # residual (the body is carried by the feet, not the feet dragged by the body)
+    for k, g in goals_all.items():
+        for _ in range(ROOT_FIX_ITERS):
+            res = []
+            for foot, (T, planted) in g.items():
+                if planted:
+                    d = np.asarray(T.translation) - np.asarray(kin.sole(Q[k], foot).translation)
+                    if float(np.linalg.norm(d)) > ROLL_RETRY_ERROR_M:
+                        res.append(d)
+            if not res:
+                break
+            Q[k][0:3] += np.mean(res, axis=0)
+            for foot, (T, _) in g.items():
+                Q[k], _ = kin.solve_leg(Q[k], foot, T)
+        for foot, (T, _) in g.items():
+            err_max = max(err_max, float(np.linalg.norm(np.asarray(T.translation)
+                                                        - np.asarray(kin.sole(Q[k], foot).translation))))
     return Q, {"ik_error_max_m": err_max}
 
 

@@ -17,13 +17,19 @@ import math
 import numpy as np
 
 from .blend import State
-from .kin import Kin, root_yaw
+from .kin import Kin, fix_feet, root_yaw
 
 
 def perturbed_state(rig, walk, frame: int, *, lateral_m: float = 0.10, speed_factor: float = 0.6,
-                    t_s: float = 0.0) -> tuple[State, list[str]]:
-    """The walk's frame ``frame`` with the root moved ``lateral_m`` [m] to its left (negative:
-    right), the feet down held, the velocity times ``speed_factor``; (state, feet down)."""
+                    t_s: float = 0.0, toward_stance: bool = True) -> tuple[State, list[str]]:
+    """The walk's frame ``frame`` with the root moved ``lateral_m`` [m] sideways, the feet
+    down held, the velocity times ``speed_factor``; (state, feet down).
+
+    ``toward_stance``: the root moves toward the side of the foot down (in double support
+    the right-hand one of the rig's feet order's last), as a sideways push from the other
+    side leaves a walker caught on that leg; otherwise ``lateral_m`` > 0 is to the left.
+    (Moved 10 cm away from a single stance foot, the hip of the CMU walkers' narrow gait
+    is out of the leg's reach.)"""
     from ..walking import contact_consistent_velocity, feet_down_at
 
     kin = Kin(rig)
@@ -40,10 +46,19 @@ def perturbed_state(rig, walk, frame: int, *, lateral_m: float = 0.10, speed_fac
         xy, yaw = geo.flat_of(M)
         soles[f] = geo.placement(xy, yaw, pitch_yaw(M)[0])
     yaw = root_yaw(q)
-    q[0] += -math.sin(yaw) * lateral_m
-    q[1] += math.cos(yaw) * lateral_m
-    for f in down:
-        q, _ = kin.solve_leg(q, f, soles[f])
+    side = float(lateral_m)
+    if toward_stance and down:
+        left = (-math.sin(yaw), math.cos(yaw))
+        M = kin.sole(q, down[-1])
+        rel = (M.translation[0] - q[0]) * left[0] + (M.translation[1] - q[1]) * left[1]
+        side = abs(side) * (1.0 if rel > 0 else -1.0)
+    q[0] += -math.sin(yaw) * side
+    q[1] += math.cos(yaw) * side
+    # the legs reach the held soles (rolling further over their pivot line where the
+    # shifted hip needs it, as the blend's foot holding does)
+    cont = np.array([[f in down for f in kin.feet]])
+    Q, _ = fix_feet(kin, q[None, :], cont, {f: [soles[f]] for f in down})
+    q = Q[0]
     v = np.asarray(walk.v[frame], dtype=float) * float(speed_factor)
     v = contact_consistent_velocity(rig, q, v, down)
     return State(float(t_s), q, v), down
