@@ -66,11 +66,21 @@ SPEED_WINDOW_S = 0.5
 """The end speed and heading are measured over this last stretch [s] (about one step, so
 the sway within a stride averages out)."""
 HEADINGS = ("walk", "keep")
+LAND_AHEAD_S = 0.15
+"""A foot down at the state that the matched walk frame has in the air but landing within
+this time [s] (about half a double support plus a frame at 30 fps: 100-120 ms of double
+support in walking, Perry 1992) is held down from the start; one the walk lifted is let
+go."""
 LAND_HEIGHT_M = 0.005
 """A foot the walk puts down during the blend lands once its sole's lowest point is this
 close to the floor [m] (half the audit's contact height): the offset still carried may
 hold it above the floor a frame or two after the walk's heel strike."""
-SPEED_MARGIN = 1.0
+SPEED_MARGIN = 1.05
+"""The blended frames' joint speeds may reach this fraction of the walk's own maxima (over
+its steady part). The walk's own strides differ in their per-joint maxima by a median
+15-37 % and at least 1.6-3.3 % (the CMU walks, 30 fps): 5 % over the largest of all its
+strides is within what the walk itself does from one stride to the next, and leaves room
+for the leg IK's corrections of the looped stride (up to 4.7 % at CMU 16_15's swing knee)."""
 PACE_RANGE = (0.5, 1.5)
 """The pace (time scale) the walk may start at relative to its own [1]: walkers vary their
 cadence from about half to one and a half times their preferred one (slow to fast walking,
@@ -112,8 +122,9 @@ class WalkOn:
         target_heading_rad: the heading the walk was placed along [rad].
         speed_before_mps, heading_before_rad: the walk's speed and heading before the
             push (the caller's, or the cycle's).
-        speed_end_mps, heading_end_rad: the root's horizontal speed and travel direction
-            over the last :data:`SPEED_WINDOW_S`.
+        speed_end_mps: the root's horizontal speed over the last :data:`SPEED_WINDOW_S`.
+        heading_end_rad: the root's travel direction over the last stride (one cycle
+            period: over half a second the pelvis's sway turns it by up to 14 deg).
         joint_speed_ratio_max: the blended frames' largest joint speed over the walk's
             maximum for that joint.
         ik_error_max_m: the foot IK's largest residual.
@@ -294,6 +305,11 @@ def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: f
     modes = tuple("blend" if i < nb else "walk" for i in range(n))
     w = min(n - 1, max(1, int(round(SPEED_WINDOW_S * fps))))
     d = Q[-1, :2] - Q[-1 - w, :2]
+    # the heading over the last stride: over half a second the pelvis's sideways sway
+    # swings the travel direction by up to 14 deg either way in the walk itself (the CMU
+    # loops), over a whole stride it cancels
+    ws = min(n - 1, cycle.period_frames)
+    dh = Q[-1, :2] - Q[-1 - ws, :2]
     a, _ = cycle.walk_frames
     return WalkOn(fps=float(fps), t0_s=float(state.t), q=Q, modes=modes, contacts=cont, feet=feet,
                   matched_frame=int(m.frame), matched_walk_frame=int(a + m.frame), match_cost=float(m.cost),
@@ -301,7 +317,7 @@ def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: f
                   blend_time_s=float(t1), heading=heading, target_heading_rad=float(target),
                   speed_before_mps=float(cycle.speed_mps if speed_before_mps is None else speed_before_mps),
                   heading_before_rad=float(walk_heading),
-                  speed_end_mps=float(np.linalg.norm(d)) * fps / w, heading_end_rad=math.atan2(d[1], d[0]),
+                  speed_end_mps=float(np.linalg.norm(d)) * fps / w, heading_end_rad=math.atan2(dh[1], dh[0]),
                   joint_speed_ratio_max=ratio, ik_error_max_m=float(info["ik_error_max_m"]))
 
 
@@ -368,6 +384,12 @@ def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: f
     for j, f in enumerate(feet):  # a foot in the air at the state is not put down at frame 0
         if f not in down:
             cont[0, j] = False
+        elif not cont[0, j]:
+            # down at the state, about to land in the walk: it stays down from the start
+            # (lifting it to set it down again a few frames later would move a planted foot)
+            nxt = _run_from(~cont[:, j], 0)
+            if nxt < n and nxt / fps <= LAND_AHEAD_S:
+                cont[:nxt, j] = True
     ns = max(1, _run_from(cont[:, js], 0))
     cont[:ns, js] = True
     # 2. place the walk: turned to the target heading, its stance foot onto the state's

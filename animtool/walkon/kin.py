@@ -414,8 +414,13 @@ def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, li
             if goals[k] is None:
                 continue
             T = _rolled(kin, foot, goals[k], roll[k]) if roll[k] > 0.0 else goals[k]
+            qk, e = kin.solve_leg(Qin[k], foot, T)
+            if e > ROLL_RETRY_ERROR_M and not contact[k, j]:
+                # a swing sole lifted onto the floor that the leg cannot reach: turned about
+                # its pivot (the leg's ankle at a range limit) and lifted again
+                qk, e, T = _swing_clear(kin, Qin[k], foot, T, qk, e)
             goals_all.setdefault(k, {})[foot] = (T, bool(contact[k, j]))
-            Q[k], e = kin.solve_leg(Qin[k], foot, T)
+            Q[k] = qk
     # where a planted foot is still out of its leg's reach, the root moves toward it by the
     # residual (the body is carried by the feet, not the feet dragged by the body)
     for k, g in goals_all.items():
@@ -435,6 +440,28 @@ def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, li
             err_max = max(err_max, float(np.linalg.norm(np.asarray(T.translation)
                                                         - np.asarray(kin.sole(Q[k], foot).translation))))
     return Q, {"ik_error_max_m": err_max}
+
+
+def _swing_clear(kin: Kin, q: np.ndarray, foot: str, target, q_best: np.ndarray, e_best: float):
+    """A lifted swing sole's IK retried turned about its pivot line by up to
+    :data:`ROLL_RETRY_MAX_RAD` either way (each lifted onto the floor again): the reachable
+    one turned least, or the best; (q, error, target)."""
+    import pinocchio as pin
+
+    best = (e_best, q_best, target)
+    steps = int(round(ROLL_RETRY_MAX_RAD / ROLL_RETRY_STEP_RAD))
+    for k in range(1, steps + 1):
+        for sgn in (-1.0, 1.0):
+            T = _rolled(kin, foot, target, sgn * k * ROLL_RETRY_STEP_RAD)
+            zmin = float(kin.sole_points_of(foot, T)[:, 2].min())
+            if zmin < 0.0:
+                T = pin.SE3(T.rotation, T.translation + np.array([0.0, 0.0, -zmin]))
+            qk, e = kin.solve_leg(q, foot, T)
+            if e < best[0]:
+                best = (e, qk, T)
+        if best[0] < ROLL_RETRY_ERROR_M:
+            break
+    return best[1], best[0], best[2]
 
 
 def _rolled(kin: Kin, foot: str, target, d_rad: float):

@@ -30,9 +30,11 @@ and Holden et al. 2020, "Learned Motion Matching", ACM TOG 39(4):53)
                               turn within a stride; for the query the turn to the target
     ==================  ====  ==============================================================
 
-    A query's velocity groups are first scaled to the cycle's speed (by its CoM speed,
-    at most :data:`SPEED_NORMALISE_MAX` either way): with one cycle of one speed, a
-    slowed state must not match the phase where the walk happens to be slowest.
+    A query whose horizontal CoM speed lies outside the range the walk's CoM speed covers
+    over its stride has its velocity groups scaled onto the range's nearer end (at most
+    :data:`SPEED_NORMALISE_MAX` either way): with one cycle of one speed, a slowed state
+    must not match the phase where the walk happens to be slowest; one inside the range is
+    compared as it is.
     Each group is divided by the mean standard deviation of its dimensions over the
     cycle (Holden's normalisation: groups of different units weigh alike, the relative
     scale inside a group kept), floored by :data:`STD_FLOOR` (a group that hardly varies
@@ -177,6 +179,9 @@ class Matcher:
             self.scale[s] = max(float(sd[s].mean()), STD_FLOOR[g])
             self.weight[s] = WEIGHTS[g]
         self._norm = self.features / self.scale
+        cs = np.linalg.norm(self.features[:, self.slices["com_velocity"]], axis=1)
+        self.com_speed_range = (float(cs.min()), float(cs.max()))
+        """The horizontal CoM speeds the walk has over its stride [m/s]."""
 
     def query_features(self, q: np.ndarray, v: np.ndarray, feet_down, com_velocity=None,
                        target_heading_rad: float | None = None) -> np.ndarray:
@@ -201,11 +206,13 @@ class Matcher:
             turn = math.remainder(float(target_heading_rad) - root_yaw(q), 2 * math.pi)
         x = frame_features(self.kin, q, v, c, turn, com_velocity)
         # one cycle has one speed: a slower or faster state is compared at the walk's
-        # speed (its velocities scaled), so that its speed does not pick the phase where
-        # the walk happens to be slowest or fastest; bringing the speed back is the
-        # blend's work
-        cv = np.linalg.norm(x[self.slices["com_velocity"]])
-        k = float(np.clip(self.cycle.speed_mps / max(cv, 1e-9), 1.0 / SPEED_NORMALISE_MAX, SPEED_NORMALISE_MAX))
+        # speeds (its velocities scaled onto their range), so that its speed does not
+        # pick the phase where the walk happens to be slowest or fastest; bringing the
+        # speed back is the blend's work
+        cv = float(np.linalg.norm(x[self.slices["com_velocity"]]))
+        lo, hi = self.com_speed_range
+        k = 1.0 if lo <= cv <= hi else (lo if cv < lo else hi) / max(cv, 1e-9)
+        k = float(np.clip(k, 1.0 / SPEED_NORMALISE_MAX, SPEED_NORMALISE_MAX))
         for g in ("foot_velocities", "hip_velocity", "com_velocity"):
             x[self.slices[g]] *= k
         return x
