@@ -9,36 +9,44 @@ Problem
 
 Strategy (:func:`walk_on`)
     1. Match (:class:`animtool.walkon.match.Matcher`): the cycle frame that best matches
-       the state (its pose, motion and feet down) starts the looped walk
-       (:func:`animtool.walkon.cycle.loop`).
-    2. Place the walk (a planar move): turned so it travels along the target heading
+       the state (its pose, motion and feet down) starts the looped walk.
+    2. Pace (:func:`pace_ratio`, :func:`warped_phases`): a slowed walker walks slower
+       (lower cadence), it does not lag its own pose; the walk starts at the state's pace
+       (its CoM velocity over the walk's at the matched frame, within
+       :data:`PACE_RANGE`) and returns to its own over the blend, the walk's frames
+       sampled at the warped phases (:func:`pinocchio.interpolate`); the phase advance
+       over the blend is a whole number of frames, so the frames after it are the walk's.
+    3. Place the walk (a planar move): turned so it travels along the target heading
        (``heading="walk"``: the walk's own heading from before the push, the default, as
        a walker pushed aside steers back onto the direction they were going; or
        ``"keep"``: the character's current heading, facing where the recovery left it),
        and shifted so that its stance foot lies where the character's stance foot is
        (each foot's flat placement, :mod:`animtool.walkon.planted`).
-    3. Inertialization (Bollo 2016, "Inertialization: High-Performance Animation
+    4. Inertialization (Bollo 2016, "Inertialization: High-Performance Animation
        Transitions in Gears of War", GDC; 2018 "High Performance Animation in Gears of
        War 4", SIGGRAPH talk): the offset between the state and the walk's first frame,
-       in the tangent space of each joint (:func:`pinocchio.difference`, the root's six
-       axes and every hinge), and the offset of their velocities, decay to zero by
-       Bollo's quintic (zero offset, velocity and acceleration at the blend time; the
-       blend time shortened per axis where the offset would overshoot); each frame is
-       the walk's frame with the remaining offset added (:func:`pinocchio.integrate`).
-       Source and target need no sampling of the source after the switch: the state is
-       all the source there is.
-    4. Feet (:func:`animtool.walkon.kin.fix_feet`): the stance foot is held where it is
-       (its flat placement and heading), rolling over its heel or ball line with the
-       walk's pitch (the state's own pitch decaying into the walk's), until the walk
-       lifts it; a foot the walk puts down during the blend is held where the blended
-       pose put it, rolling with the walk's pitch; swings carry the corrections smoothly
-       into the walk's own foot path; a sole pushed below the floor is lifted. The legs
-       take the corrections (a leg IK from hip to ankle); the root and the upper body
-       keep the blended pose.
-    5. The blend time is the shortest of :data:`BLEND_STEPS` steps for which no joint
-       moves faster in the blended frames than the walk's fastest (per joint): the blend
-       must be invisible, and a longer blend spreads the same offset over more time.
-    6. After the last corrected frame, the looped walk itself (mode ``walk``).
+       per axis in each joint's tangent space (:func:`pinocchio.difference`: the root's
+       six axes, every hinge; the root's horizontal offset in the world), decays by
+       Bollo's quintic to zero offset, velocity and acceleration at the blend time; the
+       velocity offset left after the pace decays by the same polynomial over the time
+       the walk itself would need to change that joint's velocity by as much (its largest
+       acceleration, :data:`QUINTIC_ACCEL_PEAK`), so it neither swings the pose out nor
+       accelerates a joint harder than the walk. Each frame is the walk's frame with the
+       remaining offset added (:func:`pinocchio.integrate`).
+    5. Feet (:func:`animtool.walkon.kin.fix_feet`): a foot down at the state is held where
+       it is (its flat placement and heading; its own pitch, roll and height decaying into
+       the walk's pitch about its pivot line) until the walk lifts it; one the walk is
+       about to land (within :data:`LAND_AHEAD_S`) stays down. A foot the walk puts down
+       during the blend lands once the blended pose brings it to the floor
+       (:data:`LAND_HEIGHT_M`) and is held where it landed, rolling with the walk's pitch.
+       Swings carry the corrections smoothly into the walk's own foot path; a swing sole
+       pushed below the floor is lifted. The legs take the corrections (a hip-to-ankle
+       IK); a planted foot the leg cannot reach rolls further over its ball or heel line,
+       and if that is not enough the root moves toward it.
+    6. The blend time is the shortest of :data:`BLEND_STEPS` steps for which no joint
+       moves faster in the blended frames than the walk's fastest (per joint, within
+       :data:`SPEED_MARGIN`); if none does, the one with the smallest excess.
+    7. After the last corrected frame, the looped walk itself (mode ``walk``).
 
 Units: SI; times in the caller's clock (the state's ``t``); world frame of the state.
 """
@@ -52,7 +60,16 @@ import numpy as np
 
 from ..errors import InputError
 from .cycle import GaitCycle, loop
-from .kin import Kin, Planar, fix_feet, joint_speeds, move_q, quat_xyzw_to_matrix, root_yaw, wrap
+from .kin import (
+    Kin,
+    Planar,
+    fix_feet,
+    joint_speeds,
+    move_q,
+    quat_xyzw_to_matrix,
+    root_yaw,
+    wrap,
+)
 from .match import Matcher
 from .planted import SoleGeometry, pitch_yaw
 
@@ -261,7 +278,6 @@ def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: f
         speed_before_mps: the walk's speed before the push [m/s] (None: the cycle's).
         matcher: a :class:`Matcher` built on ``cycle`` (None: built here).
     """
-    import pinocchio as pin
 
     if heading not in HEADINGS:
         raise InputError(f"unknown walk-on heading {heading!r}; valid: {', '.join(HEADINGS)}")
@@ -271,10 +287,10 @@ def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: f
     feet = tuple(cycle.feet)
     down = [f for f in feet if f in set(feet_down)]
     if set(feet_down) - set(feet):
-        raise InputError(f"unknown foot {sorted(set(feet_down) - set(feet))[0]!r}; feet: {', '.join(feet)}")
+        raise InputError(f"unknown foot {min(set(feet_down) - set(feet))!r}; feet: {', '.join(feet)}")
     if not down:
         raise InputError("the walk-on starts from a stance: no foot is down at the state")
-    n = int(round((float(end_s) - float(state.t)) * fps)) + 1
+    n = round((float(end_s) - float(state.t)) * fps) + 1
     if n < 2:
         raise InputError(f"the walk-on end {end_s:g} s must come after the state at {state.t:g} s")
     q_s = np.asarray(state.q, dtype=float)
@@ -287,11 +303,11 @@ def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: f
     m = matcher.match(q_s, v_s, down, target_heading_rad=target)
     r0 = pace_ratio(kin, cycle, m.frame, q_s, v_s)
     geo = {f: SoleGeometry(rig.segment(f)) for f in feet}
-    names, vmax = walk_speed_max(rig, cycle)
+    _names, vmax = walk_speed_max(rig, cycle)
     step_s = cycle.period_s / 2.0
     best = None
     for steps in BLEND_STEPS:
-        n1 = max(2, int(round(steps * step_s * fps)))
+        n1 = max(2, round(steps * step_s * fps))
         cand = _attempt(rig, kin, geo, cycle, m.frame, n, fps, n1, r0, q_s, v_s, down, heading, target)
         Q, nb = cand["Q"], cand["nb"]
         _, sp = joint_speeds(rig, Q[:min(nb + 1, n)], fps)
@@ -303,7 +319,7 @@ def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: f
             break
     Q, nb, cont, stance, t1, info, ratio = (best[k] for k in ("Q", "nb", "cont", "stance", "t1", "info", "ratio"))
     modes = tuple("blend" if i < nb else "walk" for i in range(n))
-    w = min(n - 1, max(1, int(round(SPEED_WINDOW_S * fps))))
+    w = min(n - 1, max(1, round(SPEED_WINDOW_S * fps)))
     d = Q[-1, :2] - Q[-1 - w, :2]
     # the heading over the last stride: over half a second the pelvis's sideways sway
     # swings the travel direction by up to 14 deg either way in the walk itself (the CMU
@@ -338,7 +354,7 @@ def warped_phases(k0: int, n: int, fps: float, n1: int, r0: float) -> tuple[np.n
     phase advance over the blend is a whole number of frames (the frames after it are the
     walk's own); returns (phases, paces, the rounded r0)."""
     t1 = n1 / fps
-    adv = int(round(n1 * (1.0 + r0) / 2.0))
+    adv = round(n1 * (1.0 + r0) / 2.0)
     r0 = 2.0 * adv / n1 - 1.0
     t = np.arange(n) / fps
     u = np.clip(t / t1, 0.0, 1.0)
@@ -356,7 +372,7 @@ def _sample(model, cycle: GaitCycle, phases: np.ndarray, paces: np.ndarray):
     P = cycle.period_frames
     Q, V, C = [], [], []
     for ph, r in zip(phases, paces):
-        i = int(math.floor(ph + 1e-9))
+        i = math.floor(ph + 1e-9)
         u = float(ph - i)
         qa = cycle.q_at(i)
         if u > 1e-9:
@@ -364,7 +380,7 @@ def _sample(model, cycle: GaitCycle, phases: np.ndarray, paces: np.ndarray):
         else:
             Q.append(qa)
         V.append(r * ((1.0 - u) * cycle.v[i % P] + u * cycle.v[(i + 1) % P]))
-        C.append(cycle.contacts[int(math.floor(ph + 0.5)) % P])
+        C.append(cycle.contacts[math.floor(ph + 0.5) % P])
     return np.array(Q), np.array(V), np.array(C, dtype=bool)
 
 
@@ -490,7 +506,8 @@ def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.nd
                 w0 = pin.log3(dR0)
                 for k in range(a, b):
                     if shape[k] > 0.0:
-                        targets[f][k] = geo[f].turned_about_pivot(targets[f][k], pin.exp3(shape[k] * w0), shape[k] * dc0)
+                        targets[f][k] = geo[f].turned_about_pivot(targets[f][k], pin.exp3(shape[k] * w0),
+                                                                  shape[k] * dc0)
     from .kin import FootFix
 
     Qf, info = fix_feet(kin, Q, cont, targets, end_fix={f: FootFix.identity() for f in feet}, fps_hint=1.0 / dt)

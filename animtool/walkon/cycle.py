@@ -12,8 +12,8 @@ Strategy (:func:`extract_cycle`)
        direction, each over one stride (so the sway within a stride averages out), stay
        within :data:`STEADY_SPEED_TOL` of the walk's median speed and turn slower than
        :data:`STEADY_TURN_RATE_RAD_S`.
-    2. Candidate cycles: two consecutive heel strikes of the same foot (``foot``, at walk
-       frames ``a`` and ``b``) inside the steady part, the other foot landing once in
+    2. Candidate cycles: two consecutive heel strikes (contact onsets) of the same foot
+       (``foot``, at walk frames ``a`` and ``b``) inside the steady part, the other foot landing once in
        between. Of these the one whose end pose ``q[b]`` is nearest to its start pose
        carried by the stride is kept (the smallest loop mismatch).
     3. The stride ``T``: the planar move taking the other foot's sole (planted across the
@@ -38,14 +38,26 @@ Units: SI; frames at the walk's ``fps``; world frame of the walk.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import InputError
+from .kin import (
+    Kin,
+    Planar,
+    fix_feet,
+    joint_speeds,
+    move_q,
+    planar_between,
+    root_yaw,
+    smoothstep,
+    velocities,
+    wrap,
+)
 from .planted import SoleGeometry, stance_targets
-from .kin import Kin, Planar, fix_feet, joint_speeds, move_q, planar_between, root_yaw, smoothstep, velocities, wrap
 
 STEADY_SPEED_TOL = 0.10
 """A frame is steady while the stride-averaged speed is within this fraction of the walk's
@@ -167,7 +179,7 @@ def _stride_frames(walk) -> float:
 def steady_part(walk) -> SteadyPart:
     """The longest run of steady walking in ``walk`` (see :data:`STEADY_SPEED_TOL`)."""
     F, fps = walk.frames, float(walk.fps)
-    h = max(1, int(round(0.5 * _stride_frames(walk))))
+    h = max(1, round(0.5 * _stride_frames(walk)))
     p = np.asarray(walk.q[:, :2], dtype=float)
     ok = np.zeros(F, dtype=bool)
     speed = np.full(F, np.nan)
@@ -218,6 +230,12 @@ def _moved_se3(M, m: Planar):
     return pin.SE3(m.rotation() @ np.asarray(M.rotation), m.apply_point(np.asarray(M.translation)))
 
 
+def _onsets(mask: np.ndarray) -> list[int]:
+    """Frames where a run of True starts (not frame 0: a run there may have begun before)."""
+    m = np.asarray(mask, dtype=bool)
+    return [int(i) for i in np.flatnonzero(m[1:] & ~m[:-1]) + 1]
+
+
 def _run_from(mask: np.ndarray, i: int) -> int:
     n = 0
     while i + n < len(mask) and mask[i + n]:
@@ -242,9 +260,11 @@ def extract_cycle(rig, walk, *, straight: bool = False) -> GaitCycle:
     cands = []
     for j, foot in enumerate(feet):
         other = feet[1 - j]
-        hs = sorted(e.frame for e in walk.events if e.kind == "heel_strike" and e.foot == foot)
-        hs_o = sorted(e.frame for e in walk.events if e.kind == "heel_strike" and e.foot == other)
-        for a, b in zip(hs[:-1], hs[1:]):
+        # heel strikes as the contact mask's onsets (the events' frames are the same for
+        # the walk as retargeted; a retimed walk's rounding can put them a frame apart)
+        hs = _onsets(C[:, j])
+        hs_o = _onsets(C[:, 1 - j])
+        for a, b in itertools.pairwise(hs):
             mids = [m for m in hs_o if a < m < b]
             if a < steady.start or b >= steady.end or len(mids) != 1:
                 continue

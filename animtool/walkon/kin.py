@@ -9,6 +9,7 @@ level floor is invariant under them (a foot flat on the floor stays flat on it).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -70,16 +71,16 @@ class Planar:
         p = np.asarray(p, dtype=float)
         return p @ self.rotation().T + np.array([self.x, self.y, 0.0])
 
-    def then(self, other: "Planar") -> "Planar":
+    def then(self, other: Planar) -> Planar:
         """This move followed by ``other``."""
         c, s = math.cos(other.yaw), math.sin(other.yaw)
         return Planar(c * self.x - s * self.y + other.x, s * self.x + c * self.y + other.y, self.yaw + other.yaw)
 
-    def inverse(self) -> "Planar":
+    def inverse(self) -> Planar:
         c, s = math.cos(-self.yaw), math.sin(-self.yaw)
         return Planar(-(c * self.x - s * self.y), -(s * self.x + c * self.y), -self.yaw)
 
-    def scaled(self, w: float) -> "Planar":
+    def scaled(self, w: float) -> Planar:
         """A fraction ``w`` of the move (its parameters scaled; w = 0 identity, 1 itself)."""
         return Planar(w * self.x, w * self.y, w * self.yaw)
 
@@ -305,18 +306,18 @@ class FootFix:
     dR: np.ndarray
 
     @staticmethod
-    def between(M, target) -> "FootFix":
+    def between(M, target) -> FootFix:
         return FootFix(np.asarray(target.translation) - np.asarray(M.translation),
                        np.asarray(target.rotation) @ np.asarray(M.rotation).T)
 
     @staticmethod
-    def identity() -> "FootFix":
+    def identity() -> FootFix:
         return FootFix(np.zeros(3), np.eye(3))
 
     def is_identity(self, tol: float = 1e-9) -> bool:
         return float(np.linalg.norm(self.dp)) < tol and float(np.linalg.norm(self.dR - np.eye(3))) < tol
 
-    def mix(self, other: "FootFix", s: float) -> "FootFix":
+    def mix(self, other: FootFix, s: float) -> FootFix:
         """From this fix (s = 0) to ``other`` (s = 1): the shift linearly, the turn along the
         geodesic."""
         import pinocchio as pin
@@ -364,7 +365,7 @@ def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, li
                     fixes[k] = FootFix.identity()
         # swings: between run ends
         edges = [(None, None)] + [(a, b) for a, b in runs] + [(None, None)]
-        for (_, prev_end), (next_start, _) in zip(edges[:-1], edges[1:]):
+        for (_, prev_end), (next_start, _) in itertools.pairwise(edges):
             s0 = prev_end if prev_end is not None else 0
             s1 = next_start if next_start is not None else F
             if s1 <= s0:
@@ -449,7 +450,7 @@ def _swing_clear(kin: Kin, q: np.ndarray, foot: str, target, q_best: np.ndarray,
     import pinocchio as pin
 
     best = (e_best, q_best, target)
-    steps = int(round(ROLL_RETRY_MAX_RAD / ROLL_RETRY_STEP_RAD))
+    steps = round(ROLL_RETRY_MAX_RAD / ROLL_RETRY_STEP_RAD)
     for k in range(1, steps + 1):
         for sgn in (-1.0, 1.0):
             T = _rolled(kin, foot, target, sgn * k * ROLL_RETRY_STEP_RAD)
@@ -487,7 +488,7 @@ def _roll_further(kin: Kin, q: np.ndarray, foot: str, target, q_best: np.ndarray
         return (e > ROLL_RETRY_ERROR_M, dev if e <= ROLL_RETRY_ERROR_M else e)
 
     best = (score(q_best, e_best), q_best, e_best, 0.0)
-    steps = int(round(ROLL_RETRY_MAX_RAD / ROLL_RETRY_STEP_RAD))
+    steps = round(ROLL_RETRY_MAX_RAD / ROLL_RETRY_STEP_RAD)
     for k in range(1, steps + 1):
         d = k * ROLL_RETRY_STEP_RAD
         qk, e = kin.solve_leg(q, foot, _rolled(kin, foot, target, d))

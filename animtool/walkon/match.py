@@ -132,7 +132,8 @@ def frame_features(kin: Kin, q: np.ndarray, v: np.ndarray, contacts, ahead_turn_
     for f in kin.feet:
         fid = kin.rig.frame_id(f)
         pos.append(H @ (np.asarray(data.oMf[fid].translation) - root))
-        vel.append(H @ np.asarray(pin.getFrameVelocity(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear))
+        fv = pin.getFrameVelocity(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        vel.append(H @ np.asarray(fv.linear))
     R = np.asarray(data.oMi[1].rotation)
     hip_v = H @ (R @ np.asarray(v[0:3]))
     cv = kin.com_velocity(q, v) if com_velocity is None else np.asarray(com_velocity, dtype=float)
@@ -165,11 +166,12 @@ class Matcher:
         self.cycle = cycle
         self.kin = Kin(rig)
         P = cycle.period_frames
-        ahead = max(1, int(round(TRAJECTORY_AHEAD_S * cycle.fps)))
+        ahead = max(1, round(TRAJECTORY_AHEAD_S * cycle.fps))
         rows = []
         for k in range(P):
             turn = root_yaw(cycle.q_at(k + ahead)) - root_yaw(cycle.q[k])
-            rows.append(frame_features(self.kin, cycle.q[k], cycle.v[k], cycle.contacts[k], math.remainder(turn, 2 * math.pi)))
+            turn = math.remainder(turn, 2 * math.pi)
+            rows.append(frame_features(self.kin, cycle.q[k], cycle.v[k], cycle.contacts[k], turn))
         self.features = np.array(rows)
         self.slices = _slices()
         self.scale = np.ones(self.features.shape[1])
@@ -193,7 +195,7 @@ class Matcher:
         if unknown:
             from ..errors import InputError
 
-            raise InputError(f"unknown foot {sorted(unknown)[0]!r}; feet: {', '.join(self.kin.feet)}")
+            raise InputError(f"unknown foot {min(unknown)!r}; feet: {', '.join(self.kin.feet)}")
         c = [1.0 if f in down else 0.0 for f in self.kin.feet]
         if target_heading_rad is None:
             # no target: the state's own turning carried on (its root's yaw rate over the

@@ -37,7 +37,7 @@ def time_scaled(walk, factor: float):
         raise InputError(f"a time scale must be a positive number, got {factor!r}")
     fps = float(walk.fps)
     T = (walk.frames - 1) / fps
-    n = int(math.floor(T / f * fps + 1e-9)) + 1
+    n = math.floor(T / f * fps + 1e-9) + 1
     if n < 2:
         raise InputError(f"the walk ({T:.2f} s) played {f:g} times as fast is shorter than two frames")
     model = walk.rig.model
@@ -46,24 +46,25 @@ def time_scaled(walk, factor: float):
     idx = np.empty(n, dtype=int)
     for i in range(n):
         s = i * f  # source frame (fractional)
-        a = min(int(math.floor(s)), walk.frames - 1)
+        a = min(math.floor(s), walk.frames - 1)
         b = min(a + 1, walk.frames - 1)
         u = s - a
         Q[i] = pin.interpolate(model, walk.q[a], walk.q[b], u) if b != a else walk.q[a]
         V[i] = ((1 - u) * walk.v[a] + u * walk.v[b]) * f
-        idx[i] = min(int(round(s)), walk.frames - 1)
+        idx[i] = min(round(s), walk.frames - 1)
 
     def retime(e):
         t = e.time_s / f
-        return replace(e, time_s=t, frame=int(round(t * fps)))
+        return replace(e, time_s=t, frame=round(t * fps))
 
     events = [retime(e) for e in walk.events if e.time_s / f <= (n - 1) / fps + 1e-9]
-    stances = [replace(s, start=int(round(s.start / f)), end=min(int(round(s.end / f)), n - 1),
+    stances = [replace(s, start=round(s.start / f), end=min(round(s.end / f), n - 1),
                        heel_strike_s=s.heel_strike_s / f, toe_off_s=s.toe_off_s / f,
                        foot_flat_s=None if s.foot_flat_s is None else s.foot_flat_s / f,
                        heel_off_s=None if s.heel_off_s is None else s.heel_off_s / f,
                        mid_stance_s=s.mid_stance_s / f,
-                       single_support_s=None if s.single_support_s is None else tuple(x / f for x in s.single_support_s))
+                       single_support_s=(None if s.single_support_s is None
+                                         else tuple(x / f for x in s.single_support_s)))
                for s in walk.stances]
     steps = [replace(s, time_s=s.time_s / f, duration_s=s.duration_s / f) for s in walk.steps]
     return replace(walk, q=Q, v=V, contacts=walk.contacts[idx].copy(), heel_contacts=walk.heel_contacts[idx].copy(),
@@ -153,7 +154,8 @@ def mirrored(rig, walk):
     stances = [replace(s, foot=mirror_name(s.foot), heel_m=(s.heel_m[0], -s.heel_m[1], s.heel_m[2]))
                for s in walk.stances]
     steps = [replace(s, foot=mirror_name(s.foot), width_m=-s.width_m) for s in walk.steps]
-    return replace(walk, q=Q, v=V, contacts=walk.contacts[:, col].copy(), heel_contacts=walk.heel_contacts[:, col].copy(),
+    return replace(walk, q=Q, v=V, contacts=walk.contacts[:, col].copy(),
+                   heel_contacts=walk.heel_contacts[:, col].copy(),
                    toe_contacts=walk.toe_contacts[:, col].copy(), events=[mev(e) for e in walk.events],
                    stances=stances, steps=steps, name=f"{walk.name}@mirrored")
 
