@@ -386,7 +386,7 @@ def _sample(model, cycle: GaitCycle, phases: np.ndarray, paces: np.ndarray):
 
 def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: float, n1: int, r0: float,
              q_s: np.ndarray, v_s: np.ndarray, down: list[str], heading: str, target: float) -> dict:
-    """One blend of ``n1`` frames (strategy steps 2-4)."""
+    """One blend of ``n1`` frames (strategy steps 2-5)."""
     import pinocchio as pin
 
     feet = kin.feet
@@ -429,7 +429,7 @@ def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: f
     v_in[3:6] = Rw.T @ Rs @ v_s[3:6]
     dv0 = v_in - Vw[0]
     t = np.arange(n) / fps
-    Q, info, blended, cont = _blend(rig, kin, geo, Qw, cont, x0, dv0, p_off, np.zeros(2), t, t1, stance, M_state,
+    Q, info, blended, cont = _blend(rig, kin, geo, Qw, cont, x0, dv0, p_off, t, t1, stance, M_state,
                                     yaw_s, xy_s, n, walk_accel_max(rig, cycle))
     Q[0] = q_s
     nb = int(np.flatnonzero(blended)[-1]) + 1 if blended.any() else 1
@@ -437,12 +437,11 @@ def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: f
 
 
 def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.ndarray, dv0: np.ndarray,
-           p_off: np.ndarray, v_lag: np.ndarray, t: np.ndarray, t1: float, stance: str, M_state, yaw_s: float,
+           p_off: np.ndarray, t: np.ndarray, t1: float, stance: str, M_state, yaw_s: float,
            xy_s: np.ndarray, n: int, a_max: np.ndarray):
-    """The inertialized frames with the feet held (strategy steps 3-4) for blend time
-    ``t1``: (Q, fix info, (n,) which frames differ from the walk). ``p_off`` the root's
-    horizontal offset [m] (decays), ``v_lag`` its horizontal velocity offset [m/s] (decays
-    as a velocity: the distance it makes is kept, the walk shifted by it)."""
+    """The inertialized frames with the feet held (strategy steps 4-5) for blend time
+    ``t1``: (Q, fix info, (n,) which frames differ from the walk, contacts). ``p_off`` the
+    root's horizontal offset [m] in the world (the walk shifted by it, decaying)."""
     import pinocchio as pin
 
     feet = kin.feet
@@ -456,13 +455,8 @@ def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.nd
     off = np.array([quintic_decay(float(x0[i]), 0.0, t1, t) + quintic_decay(0.0, float(dv0[i]), float(tv[i]), t)
                     for i in range(len(x0))]).T  # (n, nv)
     shape = quintic_decay(1.0, 0.0, t1, t)  # 1 -> 0 over the blend, zero slope at both ends
-    # the velocity offset's distance: v_lag times the integral of the shape (1/2 of t1 in all)
-    u = np.clip(t / t1, 0.0, 1.0)
-    area = t1 * (u - 2.5 * u ** 4 + 3.0 * u ** 5 - u ** 6)  # integral of 1 - 10u^3 + 15u^4 - 6u^5
-    lag = np.outer(area, v_lag)
-    shift = np.array([quintic_decay(float(p_off[i]), 0.0, t1, t) for i in range(2)]).T + lag
-    Qs = np.array([move_q(Qw[j], Planar(float(shift[j, 0]), float(shift[j, 1]), 0.0)) for j in range(n)])
-    Qw = Qs
+    shift = np.array([quintic_decay(float(p_off[i]), 0.0, t1, t) for i in range(2)]).T
+    Qw = np.array([move_q(Qw[j], Planar(float(shift[j, 0]), float(shift[j, 1]), 0.0)) for j in range(n)])
     Q = np.array([pin.integrate(rig.model, Qw[j], off[j]) if np.any(off[j] != 0.0) else Qw[j].copy()
                   for j in range(n)])
     # a foot lands (its walk contact run starts) only once the blended pose brings it
@@ -511,9 +505,7 @@ def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.nd
     from .kin import FootFix
 
     Qf, info = fix_feet(kin, Q, cont, targets, end_fix={f: FootFix.identity() for f in feet}, fps_hint=1.0 / dt)
-    # a frame is the walk's own once it is the (shifted) walk exactly and the shift no
-    # longer changes
-    moving = np.r_[np.linalg.norm(np.diff(lag, axis=0), axis=1) > 1e-12, False]
-    blended = np.array([float(np.abs(pin.difference(rig.model, Qw[j], Qf[j])).max()) > 1e-9 or moving[j]
-                        for j in range(n)])
+    # a frame is the walk's own once it is the walk exactly (the shift has decayed too)
+    blended = np.array([float(np.abs(pin.difference(rig.model, Qw[j], Qf[j])).max()) > 1e-9
+                        or bool(np.any(shift[j] != 0.0)) for j in range(n)])
     return Qf, info, blended, cont
