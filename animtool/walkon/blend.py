@@ -1,0 +1,511 @@
+"""Walk on: blend from a recovered state into the looped captured walk and continue it.
+
+Problem
+    After the recovery steps the character stands in some pose, with some velocity, on
+    one foot or both, off the walk's path and maybe turned. It should return into the
+    captured walk with no visible seam: the stance foot stays where it is, the pose and
+    its velocity run continuously into the walk's, no foot slides or sinks into the floor,
+    no joint moves faster than the walk itself moves it; then the walk goes on.
+
+Strategy (:func:`walk_on`)
+    1. Match (:class:`animtool.walkon.match.Matcher`): the cycle frame that best matches
+       the state (its pose, motion and feet down) starts the looped walk.
+    2. Pace (:func:`pace_ratio`, :func:`warped_phases`): a slowed walker walks slower
+       (lower cadence), it does not lag its own pose; the walk starts at the state's pace
+       (its CoM velocity over the walk's at the matched frame, within
+       :data:`PACE_RANGE`) and returns to its own over the blend, the walk's frames
+       sampled at the warped phases (:func:`pinocchio.interpolate`); the phase advance
+       over the blend is a whole number of frames, so the frames after it are the walk's.
+    3. Place the walk (a planar move): turned so it travels along the target heading
+       (``heading="walk"``: the walk's own heading from before the push, the default, as
+       a walker pushed aside steers back onto the direction they were going; or
+       ``"keep"``: the character's current heading, facing where the recovery left it),
+       and shifted so that its stance foot lies where the character's stance foot is
+       (each foot's flat placement, :mod:`animtool.walkon.planted`).
+    4. Inertialization (Bollo 2016, "Inertialization: High-Performance Animation
+       Transitions in Gears of War", GDC; 2018 "High Performance Animation in Gears of
+       War 4", SIGGRAPH talk): the offset between the state and the walk's first frame,
+       per axis in each joint's tangent space (:func:`pinocchio.difference`: the root's
+       six axes, every hinge; the root's horizontal offset in the world), decays by
+       Bollo's quintic to zero offset, velocity and acceleration at the blend time; the
+       velocity offset left after the pace decays by the same polynomial over the time
+       the walk itself would need to change that joint's velocity by as much (its largest
+       acceleration, :data:`QUINTIC_ACCEL_PEAK`), so it neither swings the pose out nor
+       accelerates a joint harder than the walk. Each frame is the walk's frame with the
+       remaining offset added (:func:`pinocchio.integrate`).
+    5. Feet (:func:`animtool.walkon.kin.fix_feet`): a foot down at the state is held where
+       it is (its flat placement and heading; its own pitch, roll and height decaying into
+       the walk's pitch about its pivot line) until the walk lifts it; one the walk is
+       about to land (within :data:`LAND_AHEAD_S`) stays down. A foot the walk puts down
+       during the blend lands once the blended pose brings it to the floor
+       (:data:`LAND_HEIGHT_M`) and is held where it landed, rolling with the walk's pitch.
+       Swings carry the corrections smoothly into the walk's own foot path; a swing sole
+       pushed below the floor is lifted. The legs take the corrections (a hip-to-ankle
+       IK); a planted foot the leg cannot reach rolls further over its ball or heel line,
+       and if that is not enough the root moves toward it.
+    6. The blend time is the shortest of :data:`BLEND_STEPS` steps for which no joint
+       moves faster in the blended frames than the walk's fastest (per joint, within
+       :data:`SPEED_MARGIN`); if none does, the one with the smallest excess.
+    7. After the last corrected frame, the looped walk itself (mode ``walk``).
+
+Units: SI; times in the caller's clock (the state's ``t``); world frame of the state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from .cycle import GaitCycle, loop
+from .kin import (
+    Kin,
+    Planar,
+    fix_feet,
+    joint_speeds,
+    move_q,
+    quat_xyzw_to_matrix,
+    root_yaw,
+    wrap,
+)
+from .match import Matcher
+from .planted import SoleGeometry, pitch_yaw
+
+BLEND_STEPS = (1.0, 1.5, 2.0)
+"""Blend times tried, in steps (half the cycle's period), shortest first. At least one
+step: the swing foot of the state lands once within the blend, so the walk's next foot
+placement is chosen by the blended pose, not forced on it; at most two: recovery from a
+perturbation while walking completes within two steps (Hof et al. 2010, J Exp Biol
+213:2655), and a longer blend would leave the character visibly off its walk."""
+SPEED_WINDOW_S = 0.5
+"""The end speed and heading are measured over this last stretch [s] (about one step, so
+the sway within a stride averages out)."""
+HEADINGS = ("walk", "keep")
+LAND_AHEAD_S = 0.15
+"""A foot down at the state that the matched walk frame has in the air but landing within
+this time [s] (about half a double support plus a frame at 30 fps: 100-120 ms of double
+support in walking, Perry 1992) is held down from the start; one the walk lifted is let
+go."""
+LAND_HEIGHT_M = 0.005
+"""A foot the walk puts down during the blend lands once its sole's lowest point is this
+close to the floor [m] (half the audit's contact height): the offset still carried may
+hold it above the floor a frame or two after the walk's heel strike."""
+SPEED_MARGIN = 1.05
+"""The blended frames' joint speeds may reach this fraction of the walk's own maxima (over
+its steady part). The walk's own strides differ in their per-joint maxima by a median
+15-37 % and at least 1.6-3.3 % (the CMU walks, 30 fps): 5 % over the largest of all its
+strides is within what the walk itself does from one stride to the next, and leaves room
+for the leg IK's corrections of the looped stride (up to 4.7 % at CMU 16_15's swing knee)."""
+PACE_RANGE = (0.5, 1.5)
+"""The pace (time scale) the walk may start at relative to its own [1]: walkers vary their
+cadence from about half to one and a half times their preferred one (slow to fast walking,
+Grieve & Gear 1966); beyond that a state is not a slowed or hurried walk and the
+velocity offset is left to the inertialization."""
+"""The blended frames' joint speeds may reach this fraction of the walk's own maxima."""
+
+
+@dataclass(frozen=True)
+class State:
+    """A body state: time ``t`` [s], configuration ``q`` (nq) and velocity ``v`` (nv) in
+    Pinocchio's layout."""
+
+    t: float
+    q: np.ndarray
+    v: np.ndarray
+
+
+@dataclass(frozen=True)
+class WalkOn:
+    """The walk-on frames from the state on.
+
+    Attributes:
+        fps: frame rate [1/s]; frame ``i`` is at ``t0_s + i / fps``; frame 0 is the state.
+        t0_s: the state's time [s].
+        q: (N, nq) configurations.
+        modes: per frame ``"blend"`` (the state blending into the walk, feet corrected)
+            or ``"walk"`` (the looped captured walk itself).
+        contacts: (N, n_feet) feet on the floor (held still there), columns ``feet``.
+        feet: the rig's feet.
+        matched_frame: the cycle phase the walk starts from.
+        matched_walk_frame: the same frame in the retargeted walk.
+        match_cost: its matching cost.
+        stance_foot: the foot held at the start.
+        blend_start_s, blend_end_s: the blend's times [s] (end: the first frame that is
+            the walk's own).
+        blend_time_s: the inertialization's decay time [s].
+        heading: ``"walk"`` or ``"keep"``.
+        target_heading_rad: the heading the walk was placed along [rad].
+        speed_before_mps, heading_before_rad: the walk's speed and heading before the
+            push (the caller's, or the cycle's).
+        speed_end_mps: the root's horizontal speed over the last :data:`SPEED_WINDOW_S`.
+        heading_end_rad: the root's travel direction over the last stride (one cycle
+            period: over half a second the pelvis's sway turns it by up to 14 deg).
+        joint_speed_ratio_max: the blended frames' largest joint speed over the walk's
+            maximum for that joint.
+        ik_error_max_m: the foot IK's largest residual.
+    """
+
+    fps: float
+    t0_s: float
+    q: np.ndarray = field(repr=False)
+    modes: tuple[str, ...] = field(repr=False)
+    contacts: np.ndarray = field(repr=False)
+    feet: tuple[str, ...]
+    matched_frame: int
+    matched_walk_frame: int
+    match_cost: float
+    stance_foot: str
+    blend_start_s: float
+    blend_end_s: float
+    blend_time_s: float
+    heading: str
+    target_heading_rad: float
+    speed_before_mps: float
+    heading_before_rad: float
+    speed_end_mps: float
+    heading_end_rad: float
+    joint_speed_ratio_max: float
+    ik_error_max_m: float
+
+    @property
+    def frames(self) -> int:
+        return int(self.q.shape[0])
+
+    @property
+    def times_s(self) -> np.ndarray:
+        return self.t0_s + np.arange(self.frames) / self.fps
+
+    def report(self) -> dict:
+        """The report's ``walk_on`` section (strict-JSON types)."""
+        return {
+            "end": "walk",
+            "heading": self.heading,
+            "matched_frame": int(self.matched_frame),
+            "matched_walk_frame": int(self.matched_walk_frame),
+            "match_cost": round(float(self.match_cost), 6),
+            "stance_foot": self.stance_foot,
+            "blend_start_s": round(float(self.blend_start_s), 6),
+            "blend_end_s": round(float(self.blend_end_s), 6),
+            "blend_time_s": round(float(self.blend_time_s), 6),
+            "speed_before_mps": round(float(self.speed_before_mps), 4),
+            "heading_before_deg": round(math.degrees(self.heading_before_rad), 2),
+            "speed_end_mps": round(float(self.speed_end_mps), 4),
+            "heading_end_deg": round(math.degrees(self.heading_end_rad), 2),
+            "joint_speed_ratio_max": round(float(self.joint_speed_ratio_max), 4),
+        }
+
+
+def quintic_decay(x0: float, v0: float, t1: float, t: np.ndarray) -> np.ndarray:
+    """Bollo's inertialization polynomial: the offset at times ``t`` [s] of a scalar
+    offset ``x0`` moving at ``v0`` [1/s] that reaches zero with zero velocity and
+    acceleration at ``t1`` [s] (0 after). ``t1`` is shortened to ``-5 x0 / v0`` where the
+    offset already moves toward zero fast enough to overshoot, and the initial
+    acceleration is Bollo's ``max(0, (-8 v0 t1 - 20 x0) / t1^2)`` (for ``x0 >= 0``; the
+    sign is flipped for a negative offset)."""
+    t = np.asarray(t, dtype=float)
+    sgn = -1.0 if x0 < 0.0 else 1.0
+    x0, v0 = sgn * x0, sgn * v0
+    if v0 < 0.0 and x0 > 0.0:
+        t1 = min(t1, -5.0 * x0 / v0)
+    if t1 <= 1e-9:
+        return np.zeros_like(t)
+    a0 = max(0.0, (-8.0 * v0 * t1 - 20.0 * x0) / (t1 * t1))
+    A = -(a0 * t1 ** 2 + 6.0 * v0 * t1 + 12.0 * x0) / (2.0 * t1 ** 5)
+    B = (3.0 * a0 * t1 ** 2 + 16.0 * v0 * t1 + 30.0 * x0) / (2.0 * t1 ** 4)
+    C = -(3.0 * a0 * t1 ** 2 + 12.0 * v0 * t1 + 20.0 * x0) / (2.0 * t1 ** 3)
+    x = A * t ** 5 + B * t ** 4 + C * t ** 3 + 0.5 * a0 * t ** 2 + v0 * t + x0
+    return sgn * np.where(t < t1, x, 0.0)
+
+
+def _quintic_accel_peak() -> float:
+    """The largest |acceleration| of :func:`quintic_decay` from (x0 = 0, v0 = 1) over t1 = 1."""
+    tt = np.linspace(0.0, 1.0, 2001)
+    x = quintic_decay(0.0, 1.0, 1.0, tt)
+    return float(np.abs(np.gradient(np.gradient(x, tt), tt))[5:-5].max())
+
+
+QUINTIC_ACCEL_PEAK = _quintic_accel_peak()
+"""Peak deceleration of the velocity decay per unit v0 / t1 (about 3.9)."""
+
+
+def walk_accel_max(rig, cycle: GaitCycle) -> np.ndarray:
+    """(nv,) the walk's largest acceleration per velocity axis over one looped cycle
+    [m/s^2, rad/s^2] (second differences on the manifold)."""
+    import pinocchio as pin
+
+    L = loop(cycle, 0, cycle.period_frames + 2)
+    d = np.array([pin.difference(rig.model, L.q[i], L.q[i + 1]) for i in range(len(L.q) - 1)]) * cycle.fps
+    return np.abs(np.diff(d, axis=0)).max(axis=0) * cycle.fps
+
+
+def walk_speed_max(rig, cycle: GaitCycle) -> tuple[list[str], np.ndarray]:
+    """The walk's largest speed per joint (:attr:`GaitCycle.speed_max`, its steady part;
+    see :func:`animtool.walkon.kin.joint_speeds`)."""
+    if cycle.speed_max is not None:
+        return list(cycle.speed_names), np.asarray(cycle.speed_max)
+    L = loop(cycle, 0, cycle.period_frames + 1)
+    names, s = joint_speeds(rig, L.q, cycle.fps)
+    return names, s.max(axis=0)
+
+
+def _run_from(mask: np.ndarray, i: int) -> int:
+    n = 0
+    while i + n < len(mask) and mask[i + n]:
+        n += 1
+    return n
+
+
+def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: float, *, heading: str = "walk",
+            walk_heading_rad: float | None = None, speed_before_mps: float | None = None,
+            matcher: Matcher | None = None) -> WalkOn:
+    """Blend from ``state`` (feet ``feet_down`` on the floor) into the looped ``cycle`` and
+    walk on to ``end_s`` [s]; see the module's strategy.
+
+    Args:
+        rig: the rig.
+        cycle: the walk's gait cycle (:func:`animtool.walkon.cycle.extract_cycle`, in the
+            walk's world frame, which is the state's).
+        state: the recovered state (:class:`State`).
+        feet_down: names of the feet on the floor at the state.
+        end_s: the last frame's time [s] (a whole number of frames from ``state.t``).
+        fps: the frame rate [1/s]; must be the cycle's (retarget the walk at the clip's
+            rate).
+        heading: ``"walk"`` (turn toward ``walk_heading_rad``) or ``"keep"`` (the state's
+            own heading).
+        walk_heading_rad: the walk's heading before the push [rad] (None: the cycle's).
+        speed_before_mps: the walk's speed before the push [m/s] (None: the cycle's).
+        matcher: a :class:`Matcher` built on ``cycle`` (None: built here).
+    """
+
+    if heading not in HEADINGS:
+        raise InputError(f"unknown walk-on heading {heading!r}; valid: {', '.join(HEADINGS)}")
+    if not (math.isfinite(float(fps)) and abs(float(fps) - cycle.fps) < 1e-9):
+        raise InputError(f"the walk-on runs at the walk's {cycle.fps:g} fps, asked for {fps!r}: "
+                         "retarget the walk at the clip's frame rate")
+    feet = tuple(cycle.feet)
+    down = [f for f in feet if f in set(feet_down)]
+    if set(feet_down) - set(feet):
+        raise InputError(f"unknown foot {min(set(feet_down) - set(feet))!r}; feet: {', '.join(feet)}")
+    if not down:
+        raise InputError("the walk-on starts from a stance: no foot is down at the state")
+    n = round((float(end_s) - float(state.t)) * fps) + 1
+    if n < 2:
+        raise InputError(f"the walk-on end {end_s:g} s must come after the state at {state.t:g} s")
+    q_s = np.asarray(state.q, dtype=float)
+    v_s = np.asarray(state.v, dtype=float)
+    kin = Kin(rig)
+    matcher = matcher if matcher is not None else Matcher(rig, cycle)
+    walk_heading = cycle.heading_rad if walk_heading_rad is None else float(walk_heading_rad)
+    target = walk_heading if heading == "walk" else root_yaw(q_s)
+    # 1. match (the trajectory asks for the target heading one horizon ahead)
+    m = matcher.match(q_s, v_s, down, target_heading_rad=target)
+    r0 = pace_ratio(kin, cycle, m.frame, q_s, v_s)
+    geo = {f: SoleGeometry(rig.segment(f)) for f in feet}
+    _names, vmax = walk_speed_max(rig, cycle)
+    step_s = cycle.period_s / 2.0
+    best = None
+    for steps in BLEND_STEPS:
+        n1 = max(2, round(steps * step_s * fps))
+        cand = _attempt(rig, kin, geo, cycle, m.frame, n, fps, n1, r0, q_s, v_s, down, heading, target)
+        Q, nb = cand["Q"], cand["nb"]
+        _, sp = joint_speeds(rig, Q[:min(nb + 1, n)], fps)
+        cand["ratio"] = float((sp / np.maximum(vmax, 1e-9)).max()) if len(sp) else 0.0
+        if best is None or cand["ratio"] < best["ratio"]:
+            best = cand
+        if cand["ratio"] <= SPEED_MARGIN:
+            best = cand
+            break
+    Q, nb, cont, stance, t1, info, ratio = (best[k] for k in ("Q", "nb", "cont", "stance", "t1", "info", "ratio"))
+    modes = tuple("blend" if i < nb else "walk" for i in range(n))
+    w = min(n - 1, max(1, round(SPEED_WINDOW_S * fps)))
+    d = Q[-1, :2] - Q[-1 - w, :2]
+    # the heading over the last stride: over half a second the pelvis's sideways sway
+    # swings the travel direction by up to 14 deg either way in the walk itself (the CMU
+    # loops), over a whole stride it cancels
+    ws = min(n - 1, cycle.period_frames)
+    dh = Q[-1, :2] - Q[-1 - ws, :2]
+    a, _ = cycle.walk_frames
+    return WalkOn(fps=float(fps), t0_s=float(state.t), q=Q, modes=modes, contacts=cont, feet=feet,
+                  matched_frame=int(m.frame), matched_walk_frame=int(a + m.frame), match_cost=float(m.cost),
+                  stance_foot=stance, blend_start_s=float(state.t), blend_end_s=float(state.t) + nb / fps,
+                  blend_time_s=float(t1), heading=heading, target_heading_rad=float(target),
+                  speed_before_mps=float(cycle.speed_mps if speed_before_mps is None else speed_before_mps),
+                  heading_before_rad=float(walk_heading),
+                  speed_end_mps=float(np.linalg.norm(d)) * fps / w, heading_end_rad=math.atan2(dh[1], dh[0]),
+                  joint_speed_ratio_max=ratio, ik_error_max_m=float(info["ik_error_max_m"]))
+
+
+def pace_ratio(kin: Kin, cycle: GaitCycle, k0: int, q_s: np.ndarray, v_s: np.ndarray) -> float:
+    """How fast the state walks relative to the cycle at its matched frame ``k0``: its
+    horizontal CoM velocity projected on the walk's there, over the walk's squared
+    (clamped to :data:`PACE_RANGE`)."""
+    cw = kin.com_velocity(cycle.q[k0], cycle.v[k0])[:2]
+    cs = kin.com_velocity(q_s, v_s)[:2]
+    r = float(cs @ cw) / max(float(cw @ cw), 1e-12)
+    return float(np.clip(r, PACE_RANGE[0], PACE_RANGE[1]))
+
+
+def warped_phases(k0: int, n: int, fps: float, n1: int, r0: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Cycle phases [frames] of the output frames when the walk plays at ``r0`` times its
+    pace at the start and returns to its own pace over ``n1`` frames (the pace's offset
+    decaying by the quintic shape), and the pace per frame. ``r0`` is rounded so that the
+    phase advance over the blend is a whole number of frames (the frames after it are the
+    walk's own); returns (phases, paces, the rounded r0)."""
+    t1 = n1 / fps
+    adv = round(n1 * (1.0 + r0) / 2.0)
+    r0 = 2.0 * adv / n1 - 1.0
+    t = np.arange(n) / fps
+    u = np.clip(t / t1, 0.0, 1.0)
+    area = t1 * (u - 2.5 * u ** 4 + 3.0 * u ** 5 - u ** 6)
+    phase = k0 + fps * (t - (1.0 - r0) * area)
+    pace = 1.0 - (1.0 - r0) * quintic_decay(1.0, 0.0, t1, t)
+    return phase, pace, r0
+
+
+def _sample(model, cycle: GaitCycle, phases: np.ndarray, paces: np.ndarray):
+    """The looped cycle at fractional phases: q interpolated on the manifold, v scaled by
+    the pace, contacts of the nearest frame."""
+    import pinocchio as pin
+
+    P = cycle.period_frames
+    Q, V, C = [], [], []
+    for ph, r in zip(phases, paces):
+        i = math.floor(ph + 1e-9)
+        u = float(ph - i)
+        qa = cycle.q_at(i)
+        if u > 1e-9:
+            Q.append(pin.interpolate(model, qa, cycle.q_at(i + 1), u))
+        else:
+            Q.append(qa)
+        V.append(r * ((1.0 - u) * cycle.v[i % P] + u * cycle.v[(i + 1) % P]))
+        C.append(cycle.contacts[math.floor(ph + 0.5) % P])
+    return np.array(Q), np.array(V), np.array(C, dtype=bool)
+
+
+def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: float, n1: int, r0: float,
+             q_s: np.ndarray, v_s: np.ndarray, down: list[str], heading: str, target: float) -> dict:
+    """One blend of ``n1`` frames (strategy steps 2-5)."""
+    import pinocchio as pin
+
+    feet = kin.feet
+    t1 = n1 / fps
+    phases, paces, r0 = warped_phases(k0, n, fps, n1, r0)
+    Lq, Lv, cont = _sample(rig.model, cycle, phases, paces)
+    # the stance foot: a foot down in both, the one the walk keeps down longest
+    both = [f for f in down if cont[0, feet.index(f)]]
+    stance = max(both or down, key=lambda f: _run_from(cont[:, feet.index(f)], 0))
+    js = feet.index(stance)
+    for j, f in enumerate(feet):  # a foot in the air at the state is not put down at frame 0
+        if f not in down:
+            cont[0, j] = False
+        elif not cont[0, j]:
+            # down at the state, about to land in the walk: it stays down from the start
+            # (lifting it to set it down again a few frames later would move a planted foot)
+            nxt = _run_from(~cont[:, j], 0)
+            if nxt < n and nxt / fps <= LAND_AHEAD_S:
+                cont[:nxt, j] = True
+    ns = max(1, _run_from(cont[:, js], 0))
+    cont[:ns, js] = True
+    # 2. place the walk: turned to the target heading, its stance foot onto the state's
+    yaw_turn = wrap(target - cycle.heading_rad) if heading == "walk" else wrap(target - root_yaw(Lq[0]))
+    rot = Planar(0.0, 0.0, yaw_turn)
+    xy_w, _ = geo[stance].flat_of(kin.sole(move_q(Lq[0], rot), stance))
+    M_state = kin.sole(q_s, stance)
+    xy_s, yaw_s = geo[stance].flat_of(M_state)
+    A = rot.then(Planar(float(xy_s[0] - xy_w[0]), float(xy_s[1] - xy_w[1]), 0.0))
+    Qw = np.array([move_q(q, A) for q in Lq])
+    Vw = Lv
+    # 3. offsets at the state. The root's horizontal offset is taken in the world (the
+    # walk's placement on the floor): it decays as the root returns over its stance foot
+    # as the walk has it; the pace of the walk already matches the state's speed, the
+    # velocity offset left decays with the others
+    Rw, Rs = quat_xyzw_to_matrix(Qw[0][3:7]), quat_xyzw_to_matrix(q_s[3:7])
+    p_off = np.array([q_s[0] - Qw[0][0], q_s[1] - Qw[0][1]])
+    x0 = pin.difference(rig.model, move_q(Qw[0], Planar(float(p_off[0]), float(p_off[1]), 0.0)), q_s)
+    v_in = v_s.copy()
+    v_in[0:3] = Rw.T @ Rs @ v_s[0:3]
+    v_in[3:6] = Rw.T @ Rs @ v_s[3:6]
+    dv0 = v_in - Vw[0]
+    t = np.arange(n) / fps
+    Q, info, blended, cont = _blend(rig, kin, geo, Qw, cont, x0, dv0, p_off, t, t1, stance, M_state,
+                                    yaw_s, xy_s, n, walk_accel_max(rig, cycle))
+    Q[0] = q_s
+    nb = int(np.flatnonzero(blended)[-1]) + 1 if blended.any() else 1
+    return {"Q": Q, "nb": nb, "cont": cont, "stance": stance, "t1": t1, "info": info, "r0": r0}
+
+
+def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.ndarray, dv0: np.ndarray,
+           p_off: np.ndarray, t: np.ndarray, t1: float, stance: str, M_state, yaw_s: float,
+           xy_s: np.ndarray, n: int, a_max: np.ndarray):
+    """The inertialized frames with the feet held (strategy steps 4-5) for blend time
+    ``t1``: (Q, fix info, (n,) which frames differ from the walk, contacts). ``p_off`` the
+    root's horizontal offset [m] in the world (the walk shifted by it, decaying)."""
+    import pinocchio as pin
+
+    feet = kin.feet
+    # the pose offset decays over the blend; the velocity offset over the time the walk
+    # itself would take to change that joint's velocity by as much (its largest
+    # acceleration), so no joint accelerates harder than in the walk and a large velocity
+    # offset does not swing the pose out (a quintic started at a velocity away from zero
+    # overshoots by about a quarter of v0 t1)
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    tv = np.clip(QUINTIC_ACCEL_PEAK * np.abs(dv0) / np.maximum(a_max, 1e-9), 2.0 * dt, t1)
+    off = np.array([quintic_decay(float(x0[i]), 0.0, t1, t) + quintic_decay(0.0, float(dv0[i]), float(tv[i]), t)
+                    for i in range(len(x0))]).T  # (n, nv)
+    shape = quintic_decay(1.0, 0.0, t1, t)  # 1 -> 0 over the blend, zero slope at both ends
+    shift = np.array([quintic_decay(float(p_off[i]), 0.0, t1, t) for i in range(2)]).T
+    Qw = np.array([move_q(Qw[j], Planar(float(shift[j, 0]), float(shift[j, 1]), 0.0)) for j in range(n)])
+    Q = np.array([pin.integrate(rig.model, Qw[j], off[j]) if np.any(off[j] != 0.0) else Qw[j].copy()
+                  for j in range(n)])
+    # a foot lands (its walk contact run starts) only once the blended pose brings it
+    # within LAND_HEIGHT_M of the floor: the walk's schedule may put it down a frame or
+    # two before the character's foot gets there
+    cont = cont.copy()
+    for jf, f in enumerate(feet):
+        i = 1
+        while i < n and t[i] <= t1:
+            if cont[i, jf] and not cont[i - 1, jf]:
+                while i < n and cont[i, jf] and min(kin.sole_points_of(f, kin.sole(Q[i], f))[:, 2]) > LAND_HEIGHT_M:
+                    cont[i, jf] = False
+                    i += 1
+            i += 1
+    targets: dict[str, list] = {f: [None] * n for f in feet}
+    t_end_off = t1
+    for jf, f in enumerate(feet):
+        runs = []
+        for i in range(n):
+            if cont[i, jf] and (i == 0 or not cont[i - 1, jf]):
+                runs.append((i, i + _run_from(cont[:, jf], i)))
+        for a, b in runs:
+            if a > 0 and t[a] > t_end_off:
+                break  # landed after the offsets ended: the walk's own (planted) foot
+            # held where it is at the run's start (the state's foot, or where the blended
+            # pose lands it), rolling with the walk's pitch; a foot down at the state
+            # starts at its own pitch, the difference decaying with the blend
+            Mb = M_state if (a == 0 and f == stance) else kin.sole(Q[a], f)
+            xy, yaw = geo[f].flat_of(Mb)
+            dp = (pitch_yaw(Mb)[0] - pitch_yaw(kin.sole(Qw[0], f))[0]) if a == 0 else 0.0
+            for k in range(a, b):
+                pw, _ = pitch_yaw(kin.sole(Qw[k], f))
+                targets[f][k] = geo[f].placement(xy, yaw, pw + dp * shape[k])
+            if a == 0:
+                # what the flat-placement-and-pitch form leaves out of the state's sole (its
+                # roll, its height at the pivot) decays too, turned about the pivot line so
+                # the planted point stays put
+                T0 = targets[f][0]
+                dR0 = np.asarray(Mb.rotation) @ np.asarray(T0.rotation).T
+                dc0 = geo[f].pivot_of(Mb) - geo[f].pivot_of(T0)
+                w0 = pin.log3(dR0)
+                for k in range(a, b):
+                    if shape[k] > 0.0:
+                        targets[f][k] = geo[f].turned_about_pivot(targets[f][k], pin.exp3(shape[k] * w0),
+                                                                  shape[k] * dc0)
+    from .kin import FootFix
+
+    Qf, info = fix_feet(kin, Q, cont, targets, end_fix={f: FootFix.identity() for f in feet}, fps_hint=1.0 / dt)
+    # a frame is the walk's own once it is the walk exactly (the shift has decayed too)
+    blended = np.array([float(np.abs(pin.difference(rig.model, Qw[j], Qf[j])).max()) > 1e-9
+                        or bool(np.any(shift[j] != 0.0)) for j in range(n)])
+    return Qf, info, blended, cont
