@@ -583,9 +583,11 @@ def _rig_for(spec: JobSpec):
 
 
 def job_start(rig, preset, spec: JobSpec, src: Path):
-    """The :class:`~animtool.start.Start` of a job: its start clip's takeover at the
-    preset's push time (written into ``src`` and read as ``animtool generate --clip`` reads
-    it), else the planned pose at rest."""
+    """The :class:`~animtool.start.Start` of a job: its start clip's takeover at the push
+    time ``animtool generate --clip`` chooses (:func:`animtool.gait.choose_push_time`: the
+    first mid-stance once the walk has reached its speed, else the preset's
+    ``push.start_s``; the clip is written into ``src`` and read as ``generate`` reads it),
+    else the planned pose at rest."""
     import numpy as np
 
     from .start import standing_start
@@ -597,8 +599,11 @@ def job_start(rig, preset, spec: JobSpec, src: Path):
     name = spec.clip_name or "clip.bvh"
     clip_path = src / name
     clip_path.write_bytes(spec.clip_bytes)
+    from .gait import choose_push_time
+
     walk = load_walk(rig, clip_path, fps=spec.fps or preset.clip.fps)
-    return walk_start(rig, preset, walk, duration_s=spec.duration_s, source=name)
+    moment = choose_push_time(walk, None, float(preset.push.get("start_s", 0.0)))
+    return walk_start(rig, preset, walk, at_s=moment.time_s, duration_s=spec.duration_s, source=name)
 
 
 def _write_outputs(spec: JobSpec, result, rig, avail: dict, tmpd: Path, res: JobResult) -> dict:

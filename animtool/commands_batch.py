@@ -49,8 +49,9 @@ def _check_range(name: str, val: float | None, lo: float, hi: float) -> None:
 @click.option("--rig", "rigs", multiple=True, metavar="RIG", shell_complete=_complete_rigs,
               help="Rig name in rigs/ or a YAML path (repeatable; default: humanoid).")
 @click.option("--clip", "clips", multiple=True, metavar="CLIP",
-              help="Start clip (a walking BVH) for every job, pushed at the preset's push.start_s as "
-                   "generate --clip does (repeatable; --duration is then the whole clip's).")
+              help="Start clip (a walking BVH) for every job, pushed when generate --clip pushes without "
+                   "--at: the first mid-stance at the walk's speed (repeatable; --duration is then the "
+                   "whole clip's).")
 @click.option("-o", "--out", "out_dir", default="out/batch", show_default=True,
               help="Output folder: {preset}__{rig}[__{clip}].bvh/.usda/.json per job, and batch.json.")
 @click.option("-j", "--jobs", default="auto", show_default=True, metavar="N",

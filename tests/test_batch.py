@@ -455,19 +455,21 @@ def test_shell_completion_offers_commands_presets_and_rigs():
 def test_batch_from_a_walk_gives_the_generate_clip(tmp_path):
     """``batch PRESET --clip WALK.bvh`` starts from the walk's takeover as ``generate --clip``
     does: the same BVH, byte for byte, and the same outcome (one reaction: no strategies,
-    0.6 s of clip, pushed 30 Ns from behind at the preset's time)."""
-    walk = paths.shared_dir() / "data" / "mocap" / "cmu_16_15_walk_daz43.bvh" if paths.shared_dir() else None
+    pushed 30 Ns from behind). CMU 07_03 starts from rest, so the push moment both choose
+    (the first mid-stance at the walk's speed) lies well after the preset's 0.267 s."""
+    walk = paths.shared_dir() / "data" / "mocap" / "cmu_07_03_walk_daz43.bvh" if paths.shared_dir() else None
     if walk is None or not walk.exists():
         pytest.skip("no mocap clips (../shared)")
-    sets = ["--set", "strategies=[]", "--set", "push.duration_s=0.1", "--duration", "0.6"]
+    sets = ["--set", "strategies=[]", "--set", "push.duration_s=0.1", "--duration", "1.4"]
     r = animtool("batch", "walk-push-behind-120Ns", "--clip", str(walk), "-o", str(tmp_path / "b"), "--format", "bvh",
                  *sets, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     g = animtool("generate", "--push", "walk-push-behind-120Ns", "--clip", str(walk), "-o", str(tmp_path / "g.bvh"),
                  *sets, cwd=tmp_path)
     assert g.returncode == 0, g.stderr
-    name = "walk-push-behind-120Ns__humanoid__cmu_16_15_walk_daz43"
+    name = f"walk-push-behind-120Ns__humanoid__{walk.stem}"
     assert (tmp_path / "b" / f"{name}.bvh").read_bytes() == (tmp_path / "g.bvh").read_bytes()
     rb = json.loads((tmp_path / "b" / f"{name}.json").read_text())
     rg = json.loads((tmp_path / "g.json").read_text())
-    assert rb["outcome"] == rg["outcome"] and rb["footsteps"] == rg["footsteps"] and rb["walk"]["takeover_frame"] == 8
+    assert rb["outcome"] == rg["outcome"] and rb["footsteps"] == rg["footsteps"]
+    assert rb["walk"]["takeover_frame"] == rg["walk"]["takeover_frame"] > 8
