@@ -124,7 +124,12 @@ class Leg:
         return oMsole.act(self.ankle_in_sole)
 
     def solve(self, oMpelvis, oMsole, knee_min_rad: float = 0.0, swivel0_rad: float = 0.0) -> LegSolution:
-        """The leg's angles for a pelvis placement and a sole placement (pin.SE3)."""
+        """The leg's angles for a pelvis placement and a sole placement (pin.SE3).
+
+        The rotations are composed in scalar arithmetic (this runs thousands of times per
+        planned step: 3x3 numpy products cost more in call overhead than in arithmetic);
+        :func:`rot_x`, :func:`rot_y`, :func:`rot_z` and :func:`yxz_angles` state the same
+        conventions in matrix form."""
         Rp = oMpelvis.rotation
         d = Rp.T @ (self.ankle_position(oMsole) - self.hip_position(oMpelvis))
         n = float(np.linalg.norm(d))
@@ -137,38 +142,72 @@ class Leg:
         else:
             c = (L1 * L1 + L2 * L2 - n * n) / (2 * L1 * L2)
             knee = math.pi - math.acos(min(1.0, max(-1.0, float(c))))
-        w = np.array([-L2 * math.sin(knee), 0.0, -L1 - L2 * math.cos(knee)])
-        R_sole_in_pelvis = Rp.T @ oMsole.rotation
-        sh, sa = self._signs
+        d0, d1, d2 = (float(x) for x in d)
+        ck, sk = math.cos(knee), math.sin(knee)
+        w0, w2 = -L2 * sk, -L1 - L2 * ck  # the ankle from the hip at zero hip angles, knee bent
+        S = (Rp.T @ oMsole.rotation).tolist()  # the sole's rotation in the pelvis frame
+        a_d = math.atan2(d0, d2)
+        two_pi = 2 * math.pi
 
-        def angles(swivel: float):
-            u = rot_z(swivel) @ w
-            rho = math.hypot(u[1], u[2])
-            phi = math.atan2(u[2], u[1])
-            cb = min(1.0, max(-1.0, float(d[1]) / max(rho, 1e-12)))
-            cands = [math.acos(cb) - phi, -math.acos(cb) - phi]
-            b = min(cands, key=lambda x: abs(math.remainder(x, 2 * math.pi)))
-            b = math.remainder(b, 2 * math.pi)
-            v = rot_x(b) @ u
-            a = math.atan2(d[0], d[2]) - math.atan2(v[0], v[2])
-            a = math.remainder(a, 2 * math.pi)
-            R_hip = rot_y(a) @ rot_x(b) @ rot_z(swivel)
-            R_ank = (R_hip @ rot_y(knee)).T @ R_sole_in_pelvis
-            return np.array([a, b, swivel]), np.array(yxz_angles(R_ank))
+        def hip(swivel: float):
+            """The hip angles (a, b) for a swivel and the first two columns' products
+            ``Ry(a) Rx(b) Rz(swivel)`` needs: (a, b, ca, sa, cb, sb, cs, ss)."""
+            cs, ss = math.cos(swivel), math.sin(swivel)
+            u0, u1, u2 = cs * w0, ss * w0, w2  # Rz(swivel) w
+            rho = math.hypot(u1, u2)
+            phi = math.atan2(u2, u1)
+            cb_ = min(1.0, max(-1.0, d1 / max(rho, 1e-12)))
+            ac = math.acos(cb_)
+            c1, c2 = ac - phi, -ac - phi
+            b = c1 if abs(math.remainder(c1, two_pi)) <= abs(math.remainder(c2, two_pi)) else c2
+            b = math.remainder(b, two_pi)
+            cb, sb = math.cos(b), math.sin(b)
+            v0, v2 = u0, sb * u1 + cb * u2  # Rx(b) u (its x and z)
+            a = math.remainder(a_d - math.atan2(v0, v2), two_pi)
+            return a, b, math.cos(a), math.sin(a), cb, sb, cs, ss
+
+        def column1(h):
+            """Column 1 of ``Ry(a) Rx(b) Rz(swivel) Ry(knee)`` (the knee's y turns no y)."""
+            _, _, ca, sa, cb, sb, cs, ss = h
+            return (-ca * ss + sa * sb * cs, cb * cs, sa * ss + ca * sb * cs)
+
+        def ankle_twist(h) -> float:
+            """The ankle's third angle (``R_ank = Ry Rx Rz``: atan2(R_ank[1,0], R_ank[1,1]))."""
+            m = column1(h)
+            r10 = m[0] * S[0][0] + m[1] * S[1][0] + m[2] * S[2][0]
+            r11 = m[0] * S[0][1] + m[1] * S[1][1] + m[2] * S[2][1]
+            return math.atan2(r10, r11)
 
         # the swivel: no ankle abduction (secant on its third angle)
         s0, s1 = swivel0_rad, swivel0_rad + 1e-3
-        f0, f1 = angles(s0)[1][2], angles(s1)[1][2]
+        f0, f1 = ankle_twist(hip(s0)), ankle_twist(hip(s1))
         for _ in range(8):
             if abs(f1) < 1e-10 or abs(f1 - f0) < 1e-14:
                 break
             s0, s1, f0 = s1, s1 - f1 * (s1 - s0) / (f1 - f0), f1
-            f1 = angles(s1)[1][2]
-        hip, ank = angles(s1)
-        hip, ank = hip * sh, ank * sa
-        vals = np.concatenate([hip, [knee], ank])
+            f1 = ankle_twist(hip(s1))
+        h = hip(s1)
+        a, b, ca, sa, cb, sb, cs, ss = h
+        # columns 0 and 2 of M = Ry(a) Rx(b) Rz(swivel) Ry(knee), column 1 as above
+        b0 = (ca * cs + sa * sb * ss, cb * ss, -sa * cs + ca * sb * ss)  # column 0 of Ry Rx Rz
+        b2 = (sa * cb, -sb, ca * cb)  # column 2 of Ry Rx Rz
+        m0 = tuple(b0[i] * ck - b2[i] * sk for i in range(3))
+        m1 = column1(h)
+        m2 = tuple(b0[i] * sk + b2[i] * ck for i in range(3))
+
+        def dot(m, j):
+            return m[0] * S[0][j] + m[1] * S[1][j] + m[2] * S[2][j]
+
+        # R_ank = M^T S: yxz_angles reads [1,2], [0,2], [2,2], [1,0], [1,1]
+        ank_b = math.asin(min(1.0, max(-1.0, -dot(m1, 2))))
+        ank_a = math.atan2(dot(m0, 2), dot(m2, 2))
+        ank_c = math.atan2(dot(m1, 0), dot(m1, 1))
+        sh, sa_ = self._signs
+        hip_ = np.array([a, b, s1]) * sh
+        ank = np.array([ank_a, ank_b, ank_c]) * sa_
+        vals = np.concatenate([hip_, [knee], ank])
         over = np.maximum(self.lower - vals, vals - self.upper)
         i = int(np.argmax(over))
-        return LegSolution(hip=hip, knee=knee, ankle=ank, reach_excess_m=excess,
+        return LegSolution(hip=hip_, knee=knee, ankle=ank, reach_excess_m=excess,
                            limit_excess_rad=max(0.0, float(over[i])), worst=self.names[i] if over[i] > 0 else None,
                            reach_margin_m=n_max - n)
