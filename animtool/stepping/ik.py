@@ -212,6 +212,22 @@ class StanceRef:
 
 
 @dataclass
+class StanceMemo:
+    """Stance-leg solutions (:meth:`LowerBodyIK.stance_solution`) kept across IK solves
+    that share one stance reference: the stance leg does not depend on the swing target,
+    so solves for several landing points from the same start (the planner's reach
+    bisection) evaluate the same pelvis positions (their start and its first Jacobian)
+    with the same hints and get the same solutions. Keyed by the pelvis placement, the
+    roll hint and the swivel hint, the whole of the solution's input besides the stance
+    reference and ``settings`` (the stance foot's name, the knee's least flexion [rad],
+    the furthest roll [rad]), which the memo is tied to (an IK with others ignores it)."""
+
+    stance: StanceRef
+    settings: tuple
+    solutions: dict = field(default_factory=dict)
+
+
+@dataclass
 class LowerBodyIKResult:
     """The lower body at one time.
 
@@ -261,10 +277,13 @@ class LowerBodyIK:
         delta_m: fig. 10's delta [m]. knee_min_rad: least knee flexion (the knees
             unlock to step; the caller may raise it over time). roll_max_rad: the
             furthest the stance foot may roll [rad].
+        stance_memo: stance-leg solutions shared by several solves against the same
+            stance reference (:class:`StanceMemo`); None: none kept.
     """
 
     def __init__(self, rig, stance: str, swing: str, *, delta_m: float = 1e-6, knee_min_rad: float = 0.0,
-                 roll_max_rad: float = 0.8, toe_off_max_rad: float = 0.8, max_iter: int = 20):
+                 roll_max_rad: float = 0.8, toe_off_max_rad: float = 0.8, max_iter: int = 20,
+                 stance_memo: "StanceMemo | None" = None):
         import pinocchio as pin
 
         from .legs import Leg
@@ -286,6 +305,7 @@ class LowerBodyIK:
         self.toe_m = toe_point(rig, swing)
         """The swing foot's toe point in its sole frame [m] (its B-spline's point)."""
         self._swivel = {stance: 0.0, swing: 0.0}
+        self.stance_memo = stance_memo
 
     # ------------------------------------------------------------------ pieces
     def roll_relief(self, stance: StanceRef) -> tuple[int, float, float]:
@@ -312,6 +332,17 @@ class LowerBodyIK:
         Returns (solution, roll). With the pelvis turning with the pendulum (the runner's
         target) the body then tips about the edge as eq. 16's rigid leg does, the stance
         joints barely moving."""
+        memo = self.stance_memo
+        if memo is None or memo.stance is not stance or memo.settings != (self.stance_name, self.knee_min,
+                                                                           self.roll_max):
+            return self._stance_solution(oMpelvis, stance, roll_hint)
+        key = (oMpelvis.homogeneous.tobytes(), float(roll_hint), self._swivel[self.stance_name])
+        hit = memo.solutions.get(key)
+        if hit is None:
+            hit = memo.solutions[key] = self._stance_solution(oMpelvis, stance, roll_hint)
+        return hit
+
+    def _stance_solution(self, oMpelvis, stance: StanceRef, roll_hint: float):
         leg = self.stance_leg
         sw = self._swivel[self.stance_name]
         if stance.edge_axis is None:

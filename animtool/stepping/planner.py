@@ -512,13 +512,19 @@ def _clamp_to_reach(rig, params: StepParams, q, c_td, stance_ref, R_land, land, 
     hard push from the front lands short and keeps stepping, as people stumbling do."""
     import pinocchio as pin
 
+    from .ik import StanceMemo
+    from .runner import KNEE_UNLOCK_RAD
+
     g = np.array([c_td[0], c_td[1], 0.0])
+    # every IK below starts from the same pose with the same stance: its stance-leg
+    # solutions are shared (the swing target is all that differs)
+    memo = StanceMemo(stance_ref, (stance, KNEE_UNLOCK_RAD, TOUCHDOWN_IK_ROLL_MAX_RAD))
 
     def why(p):
         M = pin.SE3(np.asarray(R_land), p)
         if _polygons_overlap(stance_hull, convex_hull_ccw(sole_points_world(rig, swing, M)[:, :2])):
             return "overlap"
-        return _touchdown_pose_check(rig, params, q, c_td, stance_ref, M, stance, swing)
+        return _touchdown_pose_check(rig, params, q, c_td, stance_ref, M, stance, swing, stance_memo=memo)
 
     w = why(land)
     if w is None or "swing leg's reach" not in w:
@@ -562,17 +568,49 @@ def step_pelvis_rotation(rig, params: StepParams, data, landing_m: np.ndarray, s
     return pin.exp3(np.array([0.0, 0.0, yaw])) @ R
 
 
+TOUCHDOWN_IK_ROLL_MAX_RAD = 0.8
+"""The touchdown check's furthest stance-foot roll [rad] (:class:`LowerBodyIK`'s default)."""
+
+_POSE_CHECKS: list = []
+"""The last few touchdown checks (inputs held by reference, result): a candidate's
+landing point is checked by the reach clamp and then again by the candidate itself, with
+the same inputs; the check is a pure function of them. Bounded by
+:data:`_POSE_CHECKS_KEPT`."""
+_POSE_CHECKS_KEPT = 4
+
+
 def _touchdown_pose_check(rig, params: StepParams, q: np.ndarray, c_td: np.ndarray, stance_ref: StanceRef, oMland,
-                          stance: str, swing: str) -> str | None:
+                          stance: str, swing: str, stance_memo=None) -> str | None:
     """Fig. 10's IK (:class:`LowerBodyIK`) for the touchdown pose from the switch pose: the
     CoM where the IPM puts it, the landing sole flat on its point, the pelvis upright.
-    Returns why the legs cannot reach it, or None (a quick filter before the rollout)."""
+    Returns why the legs cannot reach it, or None (a quick filter before the rollout).
+
+    ``stance_memo``: a :class:`~animtool.stepping.ik.StanceMemo` shared by checks of the
+    same start and stance (the same answers, fewer stance-leg solves). A check repeated
+    with the same inputs (the same objects for the rig, the parameters and the stance
+    reference, the same values for the rest) returns the result kept in
+    :data:`_POSE_CHECKS`."""
+    values = (np.asarray(q, dtype=float).tobytes(), np.asarray(c_td, dtype=float).tobytes(),
+              np.asarray(oMland.homogeneous).tobytes(), stance, swing)
+    for held, why in _POSE_CHECKS:
+        if held[0] is rig and held[1] is params and held[2] is stance_ref and held[3] == values:
+            return why
+    why = _touchdown_pose_check_once(rig, params, q, c_td, stance_ref, oMland, stance, swing, stance_memo)
+    _POSE_CHECKS.insert(0, ((rig, params, stance_ref, values), why))
+    del _POSE_CHECKS[_POSE_CHECKS_KEPT:]
+    return why
+
+
+def _touchdown_pose_check_once(rig, params: StepParams, q: np.ndarray, c_td: np.ndarray, stance_ref: StanceRef,
+                               oMland, stance: str, swing: str, stance_memo=None) -> str | None:
+    """:func:`_touchdown_pose_check`'s IK, run."""
     import pinocchio as pin
 
     from .ik import LowerBodyIK
     from .runner import KNEE_UNLOCK_RAD
 
-    ik = LowerBodyIK(rig, stance, swing, delta_m=1e-5, knee_min_rad=KNEE_UNLOCK_RAD)
+    ik = LowerBodyIK(rig, stance, swing, delta_m=1e-5, knee_min_rad=KNEE_UNLOCK_RAD,
+                     roll_max_rad=TOUCHDOWN_IK_ROLL_MAX_RAD, stance_memo=stance_memo)
     d = pin.Data(rig.model)
     pin.framesForwardKinematics(rig.model, d, q)
     R = step_pelvis_rotation(rig, params, d, oMland.translation, swing)
