@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .conventions import yaw_only
+from .vec3 import cross
 
 # ------------------------------------------------------------------------ soles and polygons
 SUPPORT_HEIGHT_M = 0.005
@@ -72,8 +73,8 @@ class FootDown:
         o = self.pivot_m - m * self.drop_m * ez + r
         w = self.axis * self.angle_rad * dm
         al = self.axis * self.angle_rad * ddm
-        v = np.cross(w, r) - dm * self.drop_m * ez
-        a = np.cross(al, r) + np.cross(w, np.cross(w, r)) - ddm * self.drop_m * ez
+        v = cross(w, r) - dm * self.drop_m * ez
+        a = cross(al, r) + cross(w, cross(w, r)) - ddm * self.drop_m * ez
         return pin.SE3(R @ self.oM0.rotation, o), np.concatenate([v, w]), np.concatenate([a, al])
 
 

@@ -91,6 +91,7 @@ class FrameComputer:
         self.mass = rig.total_mass()
         self._push_frame = {}
         self._support_cache: dict = {}
+        self._support_exact: tuple | None = None  # (the placements' bytes, the kept polygon)
 
     def compute(self, t_s: float, q: np.ndarray, v: np.ndarray, feet: list[FootRef], push,
                 push_force_N) -> FrameQuantities:
@@ -106,7 +107,7 @@ class FrameComputer:
         hdot_drift = np.concatenate([data.dhg.linear, data.dhg.angular])
         vcom = Ag[:3] @ v / self.mass
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-        pin.computeJointJacobians(model, data, q)
+        pin.computeJointJacobians(model, data)  # (from the placements just computed)
         pin.updateFramePlacements(model, data)
         LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         J_rows, drift, err, vel = [], [], [], []
@@ -146,7 +147,14 @@ class FrameComputer:
 
     def _support(self, refs: list[tuple[str, object]]) -> tuple[np.ndarray, np.ndarray]:
         """The support polygon of feet held at ``refs`` ((name, placement)): of each sole
-        the part within :data:`SUPPORT_HEIGHT_M` of its lowest point (all of a flat sole)."""
+        the part within :data:`SUPPORT_HEIGHT_M` of its lowest point (all of a flat sole).
+
+        Kept for the last set of placements: the same placements to 1e-9 (rounded) give
+        the kept polygon; exactly the same ones (most steps: feet held still) are
+        recognised from their bytes without rounding."""
+        exact = tuple((name, M.homogeneous.tobytes()) for name, M in refs)
+        if self._support_exact is not None and self._support_exact[0] == exact:
+            return self._support_exact[1]
         key = tuple((name, tuple(np.round(M.translation, 9)), tuple(np.round(M.rotation.ravel(), 9)))
                     for name, M in refs)
         cached = self._support_cache.get(key)
@@ -156,6 +164,7 @@ class FrameComputer:
             edges = polygon_edges(hull) if len(hull) >= 3 else np.zeros((0, 3))
             cached = (hull, edges)
             self._support_cache = {key: cached}
+        self._support_exact = (exact, cached)
         return cached
 
     def foot_refs(self, q: np.ndarray, names: list[str] | None = None) -> list[FootRef]:

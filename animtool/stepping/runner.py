@@ -43,6 +43,7 @@ from ..contact import (SUPPORT_HEIGHT_M, convex_hull_ccw, heel_down, hind_outlin
                        toe_extension_rad, toes_bend)
 from ..conventions import yaw_only
 from ..state import integrate
+from ..vec3 import cross, cross_rows
 from ..balance.pieces import brake_lower, foot_damping
 from .plan import StepFlight, StepPlan
 from .swing import swing_path
@@ -100,7 +101,7 @@ class PlanTargets:
         """The rotation of the pendulum's leg (pivot -> CoM) from the switch to ``t``."""
         r = self.com(t) - self.plan.pivot_m
         r = r / np.linalg.norm(r)
-        axis = np.cross(self.r0, r)
+        axis = cross(self.r0, r)
         s, c = float(np.linalg.norm(axis)), float(self.r0 @ r)
         if s < 1e-12:
             return np.eye(3)
@@ -170,6 +171,46 @@ class StepState:
     support_xy: np.ndarray | None = None
 
 
+class StepQPPool:
+    """Built step QPs shared by the runners of one process: the planner's rollouts and the
+    generator's step build QPs of the same few structures with the same parameters, and
+    building one (its CasADi graph and dense functions) costs as much as 80 of its solves.
+
+    :meth:`take` hands a runner a QP no other runner holds, reset (no warm start: as
+    built), and gives it back to the pool when that runner is freed; a QP's answers do not
+    depend on its history once reset (its pieces keep no state between steps), so a runner
+    sees the same solves as with a QP of its own. At most :attr:`KEPT` free QPs are kept."""
+
+    KEPT = 16
+
+    def __init__(self):
+        self._free: list = []  # (rig, balance params, step params, structure, QP)
+
+    def take(self, owner, rig, bp, step, *, n_feet: int, swinging: bool, rolling: bool, solver: str,
+             n_sole_points: int) -> StepQP:
+        import weakref
+
+        shape = (n_feet, swinging, rolling, solver, n_sole_points)
+        for i, (r, b, s_, sh, qp) in enumerate(self._free):
+            if r is rig and sh == shape and b == bp and s_ == step:
+                del self._free[i]
+                qp.reset()
+                break
+        else:
+            qp = StepQP(rig, bp, step, n_feet=n_feet, swinging=swinging, rolling=rolling, solver=solver,
+                        n_sole_points=n_sole_points)
+        weakref.finalize(owner, self._give_back, (rig, bp, step, shape, qp))
+        return qp
+
+    def _give_back(self, entry) -> None:
+        self._free.insert(0, entry)
+        del self._free[self.KEPT:]
+
+
+STEP_QPS = StepQPPool()
+"""The process's shared step QPs (:class:`StepQPPool`)."""
+
+
 class StepRunner:
     """Runs a planned step from the switch to the hand-back.
 
@@ -230,13 +271,14 @@ class StepRunner:
         self.stance = plan.stance_ref
         # (the points that bound how low the swing foot reaches: bent toes stay above the ball line)
         self.swing_sole = hind_outline_local(rig.segment(plan.swing))
+        self._hull_edges = None  # (support polygon, its half-planes) of the last step
 
     def _qp(self, landed: bool, rolling: bool) -> StepQP:
         key = (landed, rolling)
         if key not in self.qps:
             n = (0 if rolling else 1) + (1 if landed else 0)
-            self.qps[key] = StepQP(self.rig, self.bp, self.params, n_feet=n, swinging=not landed, rolling=rolling,
-                                   solver=self.solver, n_sole_points=len(self.swing_sole))
+            self.qps[key] = STEP_QPS.take(self, self.rig, self.bp, self.params, n_feet=n, swinging=not landed,
+                                          rolling=rolling, solver=self.solver, n_sole_points=len(self.swing_sole))
         return self.qps[key]
 
     def _feet(self, q: np.ndarray, landed: bool) -> list:
@@ -370,25 +412,25 @@ class StepRunner:
         """The rolling stance foot's rows for :class:`EdgeRoll` (see there)."""
         bp = self.bp
         rf = self.rolled_foot()
-        rows = rf.rows(self.pin, self.model, self.data, q, v, kp=bp.foot_kp_per_s2,
+        rows = rf.rows(self.pin, self.model, self.fc.data, q, v, kp=bp.foot_kp_per_s2,
                        kd=bp.foot_kd_per_s, brake=bp.joint_brake_rad_s2, dt=self.dt,
-                       max_roll_rad=self._max_roll(rf))
+                       max_roll_rad=self._max_roll(rf), kinematics_done=True)
         self.ctx.edge_J, self.ctx.edge_lb, self.ctx.edge_ub = rows.J, rows.lb, rows.ub
         self.roll, self.roll_rate = rows.roll_rad, rows.roll_rate_rad_s
 
     def _task_targets(self, t: float, q: np.ndarray, v: np.ndarray, fq) -> tuple[float, float]:
-        """Fill the context's task targets at time ``t``; returns the CoM and toe errors [m]."""
+        """Fill the context's task targets at time ``t``; returns the CoM and toe errors [m].
+
+        Reads the kinematics (placements, joint Jacobians, velocities and accelerations at
+        ``qdd = 0``) that the frame computer's pass left at this same ``q, v`` (``fq``)."""
         pin = self.pin
-        model, data = self.model, self.data
+        model, data = self.model, self.fc.data
         p, tg = self.params, self.targets
         if tg.R_switch is None:
             tg.start(q)
         c_ref, cd_ref, cdd_ref = tg.com_state(t)
         e_c = c_ref - fq.com_m
         self.ctx.com_acc_target = cdd_ref + p.com_kp_per_s2 * e_c + p.com_kd_per_s * (cd_ref - fq.vcom_mps)
-        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
         LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         # pelvis: towards the pendulum-turned orientation (critically damped)
         Jp = pin.getFrameJacobian(model, data, self.pelvis_fid, LWA)
@@ -409,9 +451,9 @@ class StepRunner:
             w = J[3:6] @ v
             vo = J[0:3] @ v
             x_toe = M.translation + r
-            v_toe = vo + np.cross(w, r)
+            v_toe = vo + cross(w, r)
             J_toe = J[0:3] - _skew(r) @ J[3:6]
-            drift_toe = np.array(acc.linear) + np.cross(np.array(acc.angular), r) + np.cross(w, np.cross(w, r))
+            drift_toe = np.array(acc.linear) + cross(acc.angular, r) + cross(w, cross(w, r))
             path = self.flight.swing_path
             xs, vs, as_ = path.position(t), path.velocity(t), path.acceleration(t)
             e_toe = float(np.linalg.norm(xs - x_toe))
@@ -440,8 +482,9 @@ class StepRunner:
             Jz = J[2][None, :] - (rs[:, 0:1] * J[4][None, :] - rs[:, 1:2] * J[3][None, :])
             zd = Jz @ v
             al, aa = np.array(acc.linear), np.array(acc.angular)
-            drift_z = al[2] + (aa[0] * rs[:, 1] - aa[1] * rs[:, 0]) + np.cross(w, np.cross(w, rs))[:, 2]
-            vh = np.linalg.norm((vo[None, :] + np.cross(w, rs))[:, :2], axis=1)
+            w_rs = cross_rows(w, rs)
+            drift_z = al[2] + (aa[0] * rs[:, 1] - aa[1] * rs[:, 0]) + cross_rows(w, w_rs)[:, 2]
+            vh = np.linalg.norm((vo[None, :] + w_rs)[:, :2], axis=1)
             z_min = swing_floor_heights(z, vh, s_, p.swing_hover_s, p.swing_hover_max_m)
             lo = np.array([brake_lower(float(zi), float(zdi), float(zm), p.swing_floor_brake_mps2, self.dt,
                                         p.swing_floor_approach_s)
@@ -550,7 +593,9 @@ class StepRunner:
         F = self.push.mean_force_over(t, t + dt) if self.push is not None else np.zeros(3)
         fq = self.fc.compute(t, q, v, feet, self.push, F)
         hull = self.support(q, landed)
-        fq = replace(fq, edges=polygon_edges(hull), support_xy=hull)
+        if self._hull_edges is None or not np.array_equal(self._hull_edges[0], hull):
+            self._hull_edges = (hull, polygon_edges(hull))  # (the same polygon for most steps)
+        fq = replace(fq, edges=self._hull_edges[1], support_xy=hull)
         if self.rolling:
             self._edge_rows(q, v)
         if not landed:
@@ -609,7 +654,7 @@ def edge_strip(rig, foot: str, oMsole, edge_point: np.ndarray, axis: np.ndarray,
     if on_its_toes(rig, foot, oMsole):
         return supporting_part(rig, foot, oMsole)  # rolled about the ball: the toes flat on the floor
     pts = sole_points_world(rig, foot, oMsole)
-    n = np.cross([0.0, 0.0, 1.0], axis)  # horizontal, across the edge, towards the foot
+    n = cross((0.0, 0.0, 1.0), axis)  # horizontal, across the edge, towards the foot
     d = (pts[:, :2] - edge_point[:2]) @ n[:2]
     down = pts[:, 2] <= pts[:, 2].min() + SUPPORT_HEIGHT_M
     on = pts[(np.abs(d) < 0.005) & down][:, :2]
@@ -650,27 +695,30 @@ class RolledFoot:
     R_flat: np.ndarray
 
     def rows(self, pin, model, data, q: np.ndarray, v: np.ndarray, *, kp: float, kd: float, brake: float,
-             dt: float, max_roll_rad: float) -> EdgeRows:
+             dt: float, max_roll_rad: float, kinematics_done: bool = False) -> EdgeRows:
         """The edge point and the across-axis rotation held (Baumgarte, gains ``kp``
         [1/s^2], ``kd`` [1/s]), the roll kept in [0, ``max_roll_rad``] (braked at
-        ``brake`` rad/s^2 like a joint limit)."""
-        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
+        ``brake`` rad/s^2 like a joint limit). ``kinematics_done``: ``data`` already holds
+        this ``q, v``'s placements, joint Jacobians and velocities and accelerations at
+        ``qdd = 0`` (the frame computer's pass); else they are computed here."""
+        if not kinematics_done:
+            pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+            pin.computeJointJacobians(model, data)
+            pin.updateFramePlacements(model, data)
         LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         J = pin.getFrameJacobian(model, data, self.frame_id, LWA)
         acc = pin.getFrameClassicalAcceleration(model, data, self.frame_id, LWA)
         M = data.oMf[self.frame_id]
         r = M.rotation @ self.edge_local
         w = J[3:6] @ v
-        ve = J[0:3] @ v + np.cross(w, r)
+        ve = J[0:3] @ v + cross(w, r)
         Je = J[0:3] - _skew(r) @ J[3:6]
-        drift_e = np.array(acc.linear) + np.cross(np.array(acc.angular), r) + np.cross(w, np.cross(w, r))
+        drift_e = np.array(acc.linear) + cross(acc.angular, r) + cross(w, cross(w, r))
         e_pos = (M.translation + r) - self.edge_ref_m
         a = self.axis
-        b1 = np.cross(a, [0.0, 0.0, 1.0])
+        b1 = cross(a, (0.0, 0.0, 1.0))
         b1 = b1 / np.linalg.norm(b1) if np.linalg.norm(b1) > 1e-9 else np.array([1.0, 0.0, 0.0])
-        b2 = np.cross(a, b1)
+        b2 = cross(a, b1)
         P = np.vstack([b1, b2])
         rot = pin.log3(M.rotation @ self.R_flat.T)
         phi, phid = float(rot @ a), float(w @ a)
