@@ -328,8 +328,11 @@ class LowerBodyIK:
     def stance_solution(self, oMpelvis, stance: StanceRef, roll_hint: float = 0.0):
         """The stance leg for a pelvis placement, with the least roll of the stance foot
         (>= 0) that keeps the leg within reach: the heel rises only when the hip is further
-        from the ankle than the leg is long (a scan up from the hint, then regula falsi).
-        Returns (solution, roll). With the pelvis turning with the pendulum (the runner's
+        from the ankle than the leg is long (a scan up from the hint in 3 deg steps, then
+        regula falsi). ``need()`` below is never negative (a reach excess is >= 0), so at
+        the scan's first step within reach and range it is 0 and the refinement cannot
+        move off that step: the roll found is the scan's (3 deg resolution), and the
+        refinement is skipped. Returns (solution, roll). With the pelvis turning with the pendulum (the runner's
         target) the body then tips about the edge as eq. 16's rigid leg does, the stance
         joints barely moving."""
         memo = self.stance_memo
@@ -375,6 +378,10 @@ class LowerBodyIK:
                 return sol_hi, hi  # cannot: the caller sees the ankle out of range
         phi, sol = hi, sol_hi
         for _ in range(30):  # regula falsi (Illinois) in [lo, hi]
+            if g_hi == 0.0:
+                # the secant point would be hi itself at every iteration (need() is 0 there,
+                # and the same leg solve each time): nothing can move
+                break
             m = hi - g_hi * (hi - lo) / (g_hi - g_lo) if g_hi != g_lo else 0.5 * (lo + hi)
             g_m, sol_m = need(m)
             if g_m <= 0.0:
