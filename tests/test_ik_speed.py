@@ -120,7 +120,7 @@ def test_shared_stance_solutions_give_the_same_ik(rig, standing):
     for dx in (0.30, 0.42):
         M = tgt.copy()
         M.translation = tgt.translation + np.array([dx, 0.0, 0.0])
-        kw = dict(com_target_m=c, pelvis_R=R, stance=stance, oMswing_target=M, planted=True)
+        kw = {"com_target_m": c, "pelvis_R": R, "stance": stance, "oMswing_target": M, "planted": True}
         plain = LowerBodyIK(rig, "LeftFoot", "RightFoot", delta_m=1e-5, knee_min_rad=knee).solve(q0, **kw)
         shared = LowerBodyIK(rig, "LeftFoot", "RightFoot", delta_m=1e-5, knee_min_rad=knee,
                              stance_memo=memo).solve(q0, **kw)
@@ -155,7 +155,7 @@ def test_step_qps_are_shared_one_runner_at_a_time(rig):
     pool = StepQPPool()
     step = StepParams()
     bp = step_balance_params(BalanceParams(), step)
-    kw = dict(n_feet=1, swinging=True, rolling=False, solver="daqp", n_sole_points=4)
+    kw = {"n_feet": 1, "swinging": True, "rolling": False, "solver": "daqp", "n_sole_points": 4}
     a, b = Owner(), Owner()
     qa = pool.take(a, rig, bp, step, **kw)
     qb = pool.take(b, rig, bp, step, **kw)

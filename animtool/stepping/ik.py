@@ -283,7 +283,7 @@ class LowerBodyIK:
 
     def __init__(self, rig, stance: str, swing: str, *, delta_m: float = 1e-6, knee_min_rad: float = 0.0,
                  roll_max_rad: float = 0.8, toe_off_max_rad: float = 0.8, max_iter: int = 20,
-                 stance_memo: "StanceMemo | None" = None):
+                 stance_memo: StanceMemo | None = None):
         import pinocchio as pin
 
         from .legs import Leg

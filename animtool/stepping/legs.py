@@ -53,6 +53,61 @@ def yxz_angles(R: np.ndarray) -> tuple[float, float, float]:
     return a, b, c
 
 
+def _hip(swivel: float, w0: float, w2: float, d1: float, a_d: float) -> tuple:
+    """The hip's pointing angles (a, b) for a swivel [rad] that put the ankle (at ``(w0, 0,
+    w2)`` from the hip at zero hip angles, the knee bent) on the hip-ankle line ``d`` (its
+    y component ``d1``, ``a_d = atan2(d0, d2)``) [m]; returns ``(a, b, ca, sa, cb, sb,
+    cs, ss)``, the cosines and sines :func:`_ankle_twist` and :func:`_ankle_angles` use.
+    ``Ry(a) Rx(b) Rz(swivel)`` in scalar arithmetic (:func:`rot_y`, :func:`rot_x`,
+    :func:`rot_z` in matrix form)."""
+    two_pi = 2 * math.pi
+    cs, ss = math.cos(swivel), math.sin(swivel)
+    u0, u1, u2 = cs * w0, ss * w0, w2  # Rz(swivel) w
+    rho = math.hypot(u1, u2)
+    phi = math.atan2(u2, u1)
+    cb_ = min(1.0, max(-1.0, d1 / max(rho, 1e-12)))
+    ac = math.acos(cb_)
+    c1, c2 = ac - phi, -ac - phi
+    b = c1 if abs(math.remainder(c1, two_pi)) <= abs(math.remainder(c2, two_pi)) else c2
+    b = math.remainder(b, two_pi)
+    cb, sb = math.cos(b), math.sin(b)
+    v0, v2 = u0, sb * u1 + cb * u2  # Rx(b) u (its x and z)
+    a = math.remainder(a_d - math.atan2(v0, v2), two_pi)
+    return a, b, math.cos(a), math.sin(a), cb, sb, cs, ss
+
+
+def _column1(h: tuple) -> tuple:
+    """Column 1 of ``Ry(a) Rx(b) Rz(swivel) Ry(knee)`` (the knee's y turns no y)."""
+    _, _, ca, sa, cb, sb, cs, ss = h
+    return (-ca * ss + sa * sb * cs, cb * cs, sa * ss + ca * sb * cs)
+
+
+def _dot(m: tuple, S: list, j: int) -> float:
+    """``(M^T S)[i, j]`` for ``m`` column i of M."""
+    return m[0] * S[0][j] + m[1] * S[1][j] + m[2] * S[2][j]
+
+
+def _ankle_twist(h: tuple, S: list) -> float:
+    """The ankle's third angle for hip angles ``h`` (:func:`_hip`) and the sole's rotation
+    ``S`` in the pelvis frame (``R_ank = Ry Rx Rz``: atan2(R_ank[1,0], R_ank[1,1]))."""
+    m = _column1(h)
+    return math.atan2(_dot(m, S, 0), _dot(m, S, 1))
+
+
+def _ankle_angles(h: tuple, ck: float, sk: float, S: list) -> tuple[float, float, float]:
+    """The ankle's angles (:func:`yxz_angles` of ``R_ank = M^T S``, M = Ry(a) Rx(b)
+    Rz(swivel) Ry(knee)) for hip angles ``h`` and the knee's cosine and sine."""
+    _, _, ca, sa, cb, sb, cs, ss = h
+    b0 = (ca * cs + sa * sb * ss, cb * ss, -sa * cs + ca * sb * ss)  # column 0 of Ry Rx Rz
+    b2 = (sa * cb, -sb, ca * cb)  # column 2 of Ry Rx Rz
+    m0 = tuple(b0[i] * ck - b2[i] * sk for i in range(3))
+    m1 = _column1(h)
+    m2 = tuple(b0[i] * sk + b2[i] * ck for i in range(3))
+    # yxz_angles reads [1,2], [0,2], [2,2], [1,0], [1,1]
+    return (math.atan2(_dot(m0, S, 2), _dot(m2, S, 2)), math.asin(min(1.0, max(-1.0, -_dot(m1, S, 2)))),
+            math.atan2(_dot(m1, S, 0), _dot(m1, S, 1)))
+
+
 @dataclass
 class LegSolution:
     """Angles of one leg (hip 3, knee 1, ankle 3, in the rig's axis order and signs) [rad].
@@ -147,63 +202,18 @@ class Leg:
         w0, w2 = -L2 * sk, -L1 - L2 * ck  # the ankle from the hip at zero hip angles, knee bent
         S = (Rp.T @ oMsole.rotation).tolist()  # the sole's rotation in the pelvis frame
         a_d = math.atan2(d0, d2)
-        two_pi = 2 * math.pi
-
-        def hip(swivel: float):
-            """The hip angles (a, b) for a swivel and the first two columns' products
-            ``Ry(a) Rx(b) Rz(swivel)`` needs: (a, b, ca, sa, cb, sb, cs, ss)."""
-            cs, ss = math.cos(swivel), math.sin(swivel)
-            u0, u1, u2 = cs * w0, ss * w0, w2  # Rz(swivel) w
-            rho = math.hypot(u1, u2)
-            phi = math.atan2(u2, u1)
-            cb_ = min(1.0, max(-1.0, d1 / max(rho, 1e-12)))
-            ac = math.acos(cb_)
-            c1, c2 = ac - phi, -ac - phi
-            b = c1 if abs(math.remainder(c1, two_pi)) <= abs(math.remainder(c2, two_pi)) else c2
-            b = math.remainder(b, two_pi)
-            cb, sb = math.cos(b), math.sin(b)
-            v0, v2 = u0, sb * u1 + cb * u2  # Rx(b) u (its x and z)
-            a = math.remainder(a_d - math.atan2(v0, v2), two_pi)
-            return a, b, math.cos(a), math.sin(a), cb, sb, cs, ss
-
-        def column1(h):
-            """Column 1 of ``Ry(a) Rx(b) Rz(swivel) Ry(knee)`` (the knee's y turns no y)."""
-            _, _, ca, sa, cb, sb, cs, ss = h
-            return (-ca * ss + sa * sb * cs, cb * cs, sa * ss + ca * sb * cs)
-
-        def ankle_twist(h) -> float:
-            """The ankle's third angle (``R_ank = Ry Rx Rz``: atan2(R_ank[1,0], R_ank[1,1]))."""
-            m = column1(h)
-            r10 = m[0] * S[0][0] + m[1] * S[1][0] + m[2] * S[2][0]
-            r11 = m[0] * S[0][1] + m[1] * S[1][1] + m[2] * S[2][1]
-            return math.atan2(r10, r11)
-
         # the swivel: no ankle abduction (secant on its third angle)
         s0, s1 = swivel0_rad, swivel0_rad + 1e-3
-        f0, f1 = ankle_twist(hip(s0)), ankle_twist(hip(s1))
+        f0, f1 = _ankle_twist(_hip(s0, w0, w2, d1, a_d), S), _ankle_twist(_hip(s1, w0, w2, d1, a_d), S)
         for _ in range(8):
             if abs(f1) < 1e-10 or abs(f1 - f0) < 1e-14:
                 break
             s0, s1, f0 = s1, s1 - f1 * (s1 - s0) / (f1 - f0), f1
-            f1 = ankle_twist(hip(s1))
-        h = hip(s1)
-        a, b, ca, sa, cb, sb, cs, ss = h
-        # columns 0 and 2 of M = Ry(a) Rx(b) Rz(swivel) Ry(knee), column 1 as above
-        b0 = (ca * cs + sa * sb * ss, cb * ss, -sa * cs + ca * sb * ss)  # column 0 of Ry Rx Rz
-        b2 = (sa * cb, -sb, ca * cb)  # column 2 of Ry Rx Rz
-        m0 = tuple(b0[i] * ck - b2[i] * sk for i in range(3))
-        m1 = column1(h)
-        m2 = tuple(b0[i] * sk + b2[i] * ck for i in range(3))
-
-        def dot(m, j):
-            return m[0] * S[0][j] + m[1] * S[1][j] + m[2] * S[2][j]
-
-        # R_ank = M^T S: yxz_angles reads [1,2], [0,2], [2,2], [1,0], [1,1]
-        ank_b = math.asin(min(1.0, max(-1.0, -dot(m1, 2))))
-        ank_a = math.atan2(dot(m0, 2), dot(m2, 2))
-        ank_c = math.atan2(dot(m1, 0), dot(m1, 1))
+            f1 = _ankle_twist(_hip(s1, w0, w2, d1, a_d), S)
+        h = _hip(s1, w0, w2, d1, a_d)
+        ank_a, ank_b, ank_c = _ankle_angles(h, ck, sk, S)
         sh, sa_ = self._signs
-        hip_ = np.array([a, b, s1]) * sh
+        hip_ = np.array([h[0], h[1], s1]) * sh
         ank = np.array([ank_a, ank_b, ank_c]) * sa_
         vals = np.concatenate([hip_, [knee], ank])
         over = np.maximum(self.lower - vals, vals - self.upper)
