@@ -53,6 +53,61 @@ def yxz_angles(R: np.ndarray) -> tuple[float, float, float]:
     return a, b, c
 
 
+def _hip(swivel: float, w0: float, w2: float, d1: float, a_d: float) -> tuple:
+    """The hip's pointing angles (a, b) for a swivel [rad] that put the ankle (at ``(w0, 0,
+    w2)`` from the hip at zero hip angles, the knee bent) on the hip-ankle line ``d`` (its
+    y component ``d1``, ``a_d = atan2(d0, d2)``) [m]; returns ``(a, b, ca, sa, cb, sb,
+    cs, ss)``, the cosines and sines :func:`_ankle_twist` and :func:`_ankle_angles` use.
+    ``Ry(a) Rx(b) Rz(swivel)`` in scalar arithmetic (:func:`rot_y`, :func:`rot_x`,
+    :func:`rot_z` in matrix form)."""
+    two_pi = 2 * math.pi
+    cs, ss = math.cos(swivel), math.sin(swivel)
+    u0, u1, u2 = cs * w0, ss * w0, w2  # Rz(swivel) w
+    rho = math.hypot(u1, u2)
+    phi = math.atan2(u2, u1)
+    cb_ = min(1.0, max(-1.0, d1 / max(rho, 1e-12)))
+    ac = math.acos(cb_)
+    c1, c2 = ac - phi, -ac - phi
+    b = c1 if abs(math.remainder(c1, two_pi)) <= abs(math.remainder(c2, two_pi)) else c2
+    b = math.remainder(b, two_pi)
+    cb, sb = math.cos(b), math.sin(b)
+    v0, v2 = u0, sb * u1 + cb * u2  # Rx(b) u (its x and z)
+    a = math.remainder(a_d - math.atan2(v0, v2), two_pi)
+    return a, b, math.cos(a), math.sin(a), cb, sb, cs, ss
+
+
+def _column1(h: tuple) -> tuple:
+    """Column 1 of ``Ry(a) Rx(b) Rz(swivel) Ry(knee)`` (the knee's y turns no y)."""
+    _, _, ca, sa, cb, sb, cs, ss = h
+    return (-ca * ss + sa * sb * cs, cb * cs, sa * ss + ca * sb * cs)
+
+
+def _dot(m: tuple, S: list, j: int) -> float:
+    """``(M^T S)[i, j]`` for ``m`` column i of M."""
+    return m[0] * S[0][j] + m[1] * S[1][j] + m[2] * S[2][j]
+
+
+def _ankle_twist(h: tuple, S: list) -> float:
+    """The ankle's third angle for hip angles ``h`` (:func:`_hip`) and the sole's rotation
+    ``S`` in the pelvis frame (``R_ank = Ry Rx Rz``: atan2(R_ank[1,0], R_ank[1,1]))."""
+    m = _column1(h)
+    return math.atan2(_dot(m, S, 0), _dot(m, S, 1))
+
+
+def _ankle_angles(h: tuple, ck: float, sk: float, S: list) -> tuple[float, float, float]:
+    """The ankle's angles (:func:`yxz_angles` of ``R_ank = M^T S``, M = Ry(a) Rx(b)
+    Rz(swivel) Ry(knee)) for hip angles ``h`` and the knee's cosine and sine."""
+    _, _, ca, sa, cb, sb, cs, ss = h
+    b0 = (ca * cs + sa * sb * ss, cb * ss, -sa * cs + ca * sb * ss)  # column 0 of Ry Rx Rz
+    b2 = (sa * cb, -sb, ca * cb)  # column 2 of Ry Rx Rz
+    m0 = tuple(b0[i] * ck - b2[i] * sk for i in range(3))
+    m1 = _column1(h)
+    m2 = tuple(b0[i] * sk + b2[i] * ck for i in range(3))
+    # yxz_angles reads [1,2], [0,2], [2,2], [1,0], [1,1]
+    return (math.atan2(_dot(m0, S, 2), _dot(m2, S, 2)), math.asin(min(1.0, max(-1.0, -_dot(m1, S, 2)))),
+            math.atan2(_dot(m1, S, 0), _dot(m1, S, 1)))
+
+
 @dataclass
 class LegSolution:
     """Angles of one leg (hip 3, knee 1, ankle 3, in the rig's axis order and signs) [rad].
@@ -124,7 +179,12 @@ class Leg:
         return oMsole.act(self.ankle_in_sole)
 
     def solve(self, oMpelvis, oMsole, knee_min_rad: float = 0.0, swivel0_rad: float = 0.0) -> LegSolution:
-        """The leg's angles for a pelvis placement and a sole placement (pin.SE3)."""
+        """The leg's angles for a pelvis placement and a sole placement (pin.SE3).
+
+        The rotations are composed in scalar arithmetic (this runs thousands of times per
+        planned step: 3x3 numpy products cost more in call overhead than in arithmetic);
+        :func:`rot_x`, :func:`rot_y`, :func:`rot_z` and :func:`yxz_angles` state the same
+        conventions in matrix form."""
         Rp = oMpelvis.rotation
         d = Rp.T @ (self.ankle_position(oMsole) - self.hip_position(oMpelvis))
         n = float(np.linalg.norm(d))
@@ -137,38 +197,27 @@ class Leg:
         else:
             c = (L1 * L1 + L2 * L2 - n * n) / (2 * L1 * L2)
             knee = math.pi - math.acos(min(1.0, max(-1.0, float(c))))
-        w = np.array([-L2 * math.sin(knee), 0.0, -L1 - L2 * math.cos(knee)])
-        R_sole_in_pelvis = Rp.T @ oMsole.rotation
-        sh, sa = self._signs
-
-        def angles(swivel: float):
-            u = rot_z(swivel) @ w
-            rho = math.hypot(u[1], u[2])
-            phi = math.atan2(u[2], u[1])
-            cb = min(1.0, max(-1.0, float(d[1]) / max(rho, 1e-12)))
-            cands = [math.acos(cb) - phi, -math.acos(cb) - phi]
-            b = min(cands, key=lambda x: abs(math.remainder(x, 2 * math.pi)))
-            b = math.remainder(b, 2 * math.pi)
-            v = rot_x(b) @ u
-            a = math.atan2(d[0], d[2]) - math.atan2(v[0], v[2])
-            a = math.remainder(a, 2 * math.pi)
-            R_hip = rot_y(a) @ rot_x(b) @ rot_z(swivel)
-            R_ank = (R_hip @ rot_y(knee)).T @ R_sole_in_pelvis
-            return np.array([a, b, swivel]), np.array(yxz_angles(R_ank))
-
+        d0, d1, d2 = (float(x) for x in d)
+        ck, sk = math.cos(knee), math.sin(knee)
+        w0, w2 = -L2 * sk, -L1 - L2 * ck  # the ankle from the hip at zero hip angles, knee bent
+        S = (Rp.T @ oMsole.rotation).tolist()  # the sole's rotation in the pelvis frame
+        a_d = math.atan2(d0, d2)
         # the swivel: no ankle abduction (secant on its third angle)
         s0, s1 = swivel0_rad, swivel0_rad + 1e-3
-        f0, f1 = angles(s0)[1][2], angles(s1)[1][2]
+        f0, f1 = _ankle_twist(_hip(s0, w0, w2, d1, a_d), S), _ankle_twist(_hip(s1, w0, w2, d1, a_d), S)
         for _ in range(8):
             if abs(f1) < 1e-10 or abs(f1 - f0) < 1e-14:
                 break
             s0, s1, f0 = s1, s1 - f1 * (s1 - s0) / (f1 - f0), f1
-            f1 = angles(s1)[1][2]
-        hip, ank = angles(s1)
-        hip, ank = hip * sh, ank * sa
-        vals = np.concatenate([hip, [knee], ank])
+            f1 = _ankle_twist(_hip(s1, w0, w2, d1, a_d), S)
+        h = _hip(s1, w0, w2, d1, a_d)
+        ank_a, ank_b, ank_c = _ankle_angles(h, ck, sk, S)
+        sh, sa_ = self._signs
+        hip_ = np.array([h[0], h[1], s1]) * sh
+        ank = np.array([ank_a, ank_b, ank_c]) * sa_
+        vals = np.concatenate([hip_, [knee], ank])
         over = np.maximum(self.lower - vals, vals - self.upper)
         i = int(np.argmax(over))
-        return LegSolution(hip=hip, knee=knee, ankle=ank, reach_excess_m=excess,
+        return LegSolution(hip=hip_, knee=knee, ankle=ank, reach_excess_m=excess,
                            limit_excess_rad=max(0.0, float(over[i])), worst=self.names[i] if over[i] > 0 else None,
                            reach_margin_m=n_max - n)
