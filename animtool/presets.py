@@ -1,7 +1,7 @@
 """Typed presets: a push, clip settings, balance and stepping parameters and the solver.
 
 A preset file (``presets/*.yaml``) has the sections ``description``, ``push``, ``clip``,
-``balance``, ``step`` and ``solver``; every key carries its unit in its name. Unknown keys are an
+``balance``, ``step``, ``strategies``, ``fall`` and ``solver``; every key carries its unit in its name. Unknown keys are an
 error listing the valid ones. ``--set key=value`` overrides any value: ``push.force_N=250``,
 ``clip.duration_s=2`` or, where the key name is unique, just ``force_N=250``.
 """
@@ -75,6 +75,16 @@ class ClipSettings:
 
 
 @dataclass(frozen=True)
+class FallSettings:
+    simulate: bool = True
+    """When no step can save the body, simulate its fall on MuJoCo's contact engine to the
+    clip's end (:class:`animtool.falling.phase.Falling`): a person who loses balance falls
+    and comes to rest, and the clip the user asked for has its full length. False: the clip
+    ends at the generator's fall decision (what a threshold search or a sweep of fall starts
+    needs, at no cost for the fall)."""
+
+
+@dataclass(frozen=True)
 class Preset:
     """A loaded preset: the raw push section (resolved against a rig later) and typed
     settings. ``name`` is the file stem, ``source`` its path."""
@@ -93,12 +103,13 @@ class Preset:
     moving, or stops only with the planner's last step (``step.max_steps``; then one with
     fewer steps is kept) (:func:`animtool.generate.run_strategies`): (label, the step
     settings with that entry's overrides applied). Empty: ``step`` only."""
+    fall: FallSettings = field(default_factory=FallSettings)
 
     def resolved_dict(self, push: PushSpec | None = None) -> dict:
         """Everything that determines the output, for the report (and its hash)."""
         out = {"name": self.name, "description": self.description, "push": dict(self.push),
                "clip": asdict(self.clip), "balance": asdict(self.balance), "step": asdict(self.step),
-               "solver": self.solver}
+               "fall": asdict(self.fall), "solver": self.solver}
         if self.strategies:
             out["strategies"] = [label for label, _ in self.strategies]
         if push is not None:
@@ -109,7 +120,7 @@ class Preset:
         return out
 
 
-SECTIONS = {"description", "push", "clip", "balance", "step", "strategies", "solver"}
+SECTIONS = {"description", "push", "clip", "balance", "step", "strategies", "fall", "solver"}
 
 
 def list_presets() -> list[tuple[str, str]]:
@@ -202,7 +213,8 @@ def _apply_override(data: Any, text: str, lines: Lines | None = None, tag: int |
 
 def _section_keys() -> dict[str, set[str]]:
     return {"push": PUSH_KEYS, "clip": {f.name for f in fields(ClipSettings)},
-            "balance": set(BalanceParams.field_names()), "step": set(StepParams.field_names())}
+            "balance": set(BalanceParams.field_names()), "step": set(StepParams.field_names()),
+            "fall": {f.name for f in fields(FallSettings)}}
 
 
 def _all_keys() -> list[str]:
@@ -237,11 +249,13 @@ def preset_from_data(data: Any, lines: Lines, name: str = "preset") -> Preset:
     step = _dataclass_from(StepParams, data.get("step") or {}, lines, "step")
     _validate_step(step, lines)
     strategies = _strategies_from(data.get("strategies"), data.get("step") or {}, lines)
+    fall = _dataclass_from(FallSettings, data.get("fall") or {}, lines, "fall")
     solver = data.get("solver", DEFAULT_SOLVER)
     if solver not in SOLVERS:
         raise E(f"unknown solver {solver!r}; valid: {choices(SOLVERS)}", path=lines.path, line=lines.of("solver"))
     return Preset(name=name, source=lines.path, description=str(data.get("description", "")), push=dict(push),
-                  clip=clip, balance=balance, solver=solver, lines=lines, step=step, strategies=strategies)
+                  clip=clip, balance=balance, solver=solver, lines=lines, step=step, strategies=strategies,
+                  fall=fall)
 
 
 STANDARD_STRATEGIES: tuple[dict, ...] = (

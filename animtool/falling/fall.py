@@ -538,18 +538,9 @@ def frame_times_after(t_s: float, until_s: float, fps: float) -> np.ndarray:
     return np.arange(k0, k1 + 1) / fps
 
 
-def simulate_fall(rig: Rig, t_s: float, q: np.ndarray, v: np.ndarray, *, push, until_s: float, fps: float,
-                  direction_xy=None, controller: bool = True, params: FallParams | None = None) -> FallSegment:
-    """Simulate the fall from the Pinocchio state (``q``, ``v``) at ``t_s`` to ``until_s``.
-
-    ``push``: a :class:`~animtool.push.PushSpec` (or None), applied while it lasts.
-    ``direction_xy``: the fall direction (default: see the module docstring).
-    ``controller``: False runs the body limp (no joint torques at all)."""
-    import mujoco
-
-    params = params or FallParams()
-    q = np.asarray(q, dtype=float)
-    v = np.asarray(v, dtype=float)
+def _checked_direction(rig: Rig, t_s: float, q: np.ndarray, v: np.ndarray, push, until_s: float, fps: float,
+                       direction_xy) -> np.ndarray:
+    """Refuse a bad fall input (one clear error); the unit fall direction (world x-y)."""
     if q.shape != (rig.nq,) or v.shape != (rig.nv,):
         raise InputError(f"fall state must have q ({rig.nq},) and v ({rig.nv},), got {q.shape} and {v.shape}")
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
@@ -562,138 +553,194 @@ def simulate_fall(rig: Rig, t_s: float, q: np.ndarray, v: np.ndarray, *, push, u
     if not until_s > t_s:
         raise InputError(f"until_s ({until_s}) must be after the fall's start t_s ({t_s})")
     if direction_xy is None:
-        u = _fall_direction(rig, q, v, push)
+        return _fall_direction(rig, q, v, push)
+    u = np.asarray(direction_xy, dtype=float).reshape(2)
+    if not float(np.linalg.norm(u)) > 0:
+        raise InputError("direction_xy must be a non-zero horizontal vector")
+    return u / float(np.linalg.norm(u))
+
+
+class _FallSim:
+    """The MuJoCo model and data of one fall, with the bookkeeping of its contacts: which
+    body touches the floor on each step, the open impacts (a landing until the body leaves
+    the floor for more than ``separation_s``) and their peak forces, the deepest contact."""
+
+    def __init__(self, rig: Rig, t_s: float, q: np.ndarray, v: np.ndarray, push, u: np.ndarray,
+                 controller: bool, params: FallParams):
+        import mujoco
+
+        self.mj, self.p, self.push = mujoco, params, push
+        m = self.m = load_model(rig, params.mjcf)
+        d = self.d = mujoco.MjData(m)
+        self.sm = StateMap.build(rig, m)
+        d.qpos[:], d.qvel[:] = self.sm.to_mujoco(q, v)
+        d.time = t_s
+        mujoco.mj_forward(m, d)
+        self.floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, FLOOR_NAME)
+        self.names = names = tuple(rig.segment_names)
+        self.body_id = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in names])
+        self.col_of_body = np.full(m.nbody, -1)
+        self.col_of_body[self.body_id] = np.arange(len(names))
+        self.foot_cols = {names.index(f.name) for f in rig.feet}
+        self.push_bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, push.body) if push is not None else -1
+        self.push_point = np.asarray(push.point_m, dtype=float) if push is not None else None
+        self.ctl = _Controller(rig, m, self.sm, find_limbs(rig), params, q, u, self.body_id) if controller else None
+        if self.ctl is not None:
+            self.ctl.next_update += t_s
+        self.speed_now = math.inf  # the fastest segment CoM at the last frame [m/s]
+        self.impacts: list[dict] = []
+        self.last_touch = np.full(len(names), -np.inf)  # last step time a body touched
+        self.open_impact: dict[int, dict] = {}
+        self.fall_time: float | None = None
+        self.max_pen = 0.0
+        self.steps = 0
+        self._tmp6 = np.zeros(6)
+        self._cf = np.zeros(6)
+
+    def _open_impact(self, c: int, i: int, t: float) -> None:
+        """A landing of body column ``c`` at contact ``i``: the downward speed of its contact
+        point before the contact acts, and where on the body it touched."""
+        m, d, bid = self.m, self.d, int(self.body_id[c])
+        self.mj.mj_objectVelocity(m, d, self.mj.mjtObj.mjOBJ_BODY, bid, self._tmp6, 0)
+        r = d.contact.pos[i] - d.xipos[bid]
+        vp = self._tmp6[3:] + np.cross(self._tmp6[:3], r)
+        R = d.xmat[bid].reshape(3, 3)
+        local = R.T @ (d.contact.pos[i] - d.xpos[bid])
+        self.open_impact[c] = {"body": self.names[c], "time_s": float(t), "speed_mps": max(0.0, float(-vp[2])),
+                               "peak_force_N": 0.0, "point_m": tuple(float(x) for x in local)}
+        if self.fall_time is None and c not in self.foot_cols:
+            self.fall_time = float(t)
+
+    def _touching(self, t: float) -> tuple[np.ndarray, np.ndarray | None]:
+        """The bodies touching the floor after ``mj_step1`` (and each contact's body column);
+        new landings opened, landings over closed."""
+        d, ncon = self.d, self.d.ncon
+        touching = np.zeros(len(self.names), dtype=bool)
+        cols = None
+        if ncon:
+            geoms = d.contact.geom[:ncon]
+            other = np.where(geoms[:, 0] == self.floor, geoms[:, 1], geoms[:, 0])
+            cols = self.col_of_body[self.m.geom_bodyid[other]]
+            self.max_pen = max(self.max_pen, float(-d.contact.dist[:ncon].min()))
+            touching[cols[cols >= 0]] = True
+            for c in np.flatnonzero(touching):
+                if c not in self.open_impact and t - self.last_touch[c] > self.p.separation_s:
+                    self._open_impact(int(c), int(np.flatnonzero(cols == c)[0]), t)
+            self.last_touch[touching] = t
+        for c in list(self.open_impact):
+            if t - self.last_touch[c] > self.p.separation_s:
+                self.impacts.append(self.open_impact.pop(c))
+        return touching, cols
+
+    def _apply_push(self, t: float, h: float) -> None:
+        """The push's exact mean force over the step at its point, as a world force plus its
+        moment about the body's CoM."""
+        d = self.d
+        d.xfrc_applied[:] = 0.0
+        if self.push is None:
+            return
+        F = self.push.mean_force_over(t, t + h)
+        if np.any(F):
+            b = self.push_bid
+            R = d.xmat[b].reshape(3, 3)
+            r = d.xpos[b] + R @ self.push_point
+            d.xfrc_applied[b, :3] = F
+            d.xfrc_applied[b, 3:] = np.cross(r - d.xipos[b], F)
+
+    def _record_forces(self, cols: np.ndarray | None) -> None:
+        """The normal forces of this step's contacts, for the open impacts' peaks."""
+        if cols is None or not self.open_impact:
+            return
+        force = np.zeros(len(self.names))
+        for i in range(self.d.ncon):
+            self.mj.mj_contactForce(self.m, self.d, i, self._cf)
+            force[cols[i]] += float(self._cf[0])
+        for c, imp in self.open_impact.items():
+            imp["peak_force_N"] = max(imp["peak_force_N"], float(force[c]))
+
+    def step(self) -> np.ndarray:
+        """One MuJoCo step at the model's timestep; the bodies that touched the floor."""
+        m, d = self.m, self.d
+        t = d.time
+        if self.ctl is not None:
+            self.ctl.before_step(m)
+        self.mj.mj_step1(m, d)
+        touching, cols = self._touching(t)
+        self._apply_push(t, m.opt.timestep)
+        if self.ctl is not None:
+            self.ctl.control(m, d, t, touching, self.fall_time is not None, self.speed_now)
+        self.mj.mj_step2(m, d)
+        self.steps += 1
+        self._record_forces(cols)
+        return touching
+
+    def frame(self, t_frame: float) -> tuple[np.ndarray, float, float, float]:
+        """At a frame's exact time (no rounding drift over the sub-steps): the Pinocchio ``q``,
+        the potential and kinetic energies [J] and the fastest segment CoM's speed [m/s]."""
+        m, d, bid = self.m, self.d, self.body_id
+        d.time = t_frame
+        self.mj.mj_forward(m, d)
+        w = d.cvel[bid, :3]
+        lin = d.cvel[bid, 3:] + np.cross(w, d.xipos[bid] - d.subtree_com[0])
+        self.speed_now = float(np.linalg.norm(lin, axis=1).max())
+        return self.sm.q(d.qpos), float(d.energy[0]), float(d.energy[1]), self.speed_now
+
+
+def _rest_time(vmax: np.ndarray, times: np.ndarray, t_s: float, rest_speed_mps: float) -> float | None:
+    """From when on every segment CoM stays under ``rest_speed_mps`` (None: not by the end)."""
+    moving = np.flatnonzero(vmax >= rest_speed_mps)
+    if len(times) == 0:
+        return None
+    if moving.size == 0:
+        return float(t_s)
+    if moving[-1] < len(times) - 1:
+        return float(times[moving[-1] + 1])
+    return None
+
+
+def simulate_fall(rig: Rig, t_s: float, q: np.ndarray, v: np.ndarray, *, push, until_s: float, fps: float,
+                  direction_xy=None, controller: bool = True, params: FallParams | None = None,
+                  times_s: np.ndarray | None = None) -> FallSegment:
+    """Simulate the fall from the Pinocchio state (``q``, ``v``) at ``t_s`` to ``until_s``.
+
+    ``push``: a :class:`~animtool.push.PushSpec` (or None), applied while it lasts.
+    ``direction_xy``: the fall direction (default: see the module docstring).
+    ``controller``: False runs the body limp (no joint torques at all).
+    ``times_s``: the frame times to sample (increasing, after ``t_s``, the last ``until_s``);
+    default :func:`frame_times_after` (the clip's ``k / fps``)."""
+    params = params or FallParams()
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    u = _checked_direction(rig, t_s, q, v, push, until_s, fps, direction_xy)
+    if times_s is None:
+        times = frame_times_after(t_s, until_s, fps)
     else:
-        u = np.asarray(direction_xy, dtype=float).reshape(2)
-        if not float(np.linalg.norm(u)) > 0:
-            raise InputError("direction_xy must be a non-zero horizontal vector")
-        u = u / float(np.linalg.norm(u))
-
-    m = load_model(rig, params.mjcf)
-    d = mujoco.MjData(m)
-    sm = StateMap.build(rig, m)
-    d.qpos[:], d.qvel[:] = sm.to_mujoco(q, v)
-    d.time = t_s
-    mujoco.mj_forward(m, d)
-
-    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, FLOOR_NAME)
-    names = tuple(rig.segment_names)
-    body_id = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in names])
-    col_of_body = np.full(m.nbody, -1)
-    col_of_body[body_id] = np.arange(len(names))
-    foot_cols = {names.index(f.name) for f in rig.feet}
-    seg_of_hinge = [s.name for s in rig.joints for _ in range(s.nq)]
-    push_bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, push.body) if push is not None else -1
-    push_point = np.asarray(push.point_m, dtype=float) if push is not None else None
-    ctl = _Controller(rig, m, sm, find_limbs(rig), params, q, u, body_id) if controller else None
-    if ctl is not None:
-        ctl.next_update += t_s
-    speed_now = math.inf  # the fastest segment CoM at the last frame [m/s]
-
-    times = frame_times_after(t_s, until_s, fps)
+        times = np.asarray(times_s, dtype=float)
+        if times.size and (times[0] <= t_s + TIME_TOL_S or np.any(np.diff(times) <= 0)):
+            raise InputError(f"times_s must increase and start after t_s ({t_s})")
+    sim = _FallSim(rig, t_s, q, v, push, u, controller, params)
     nf = len(times)
     Q = np.zeros((nf, rig.nq))
-    contact = np.zeros((nf, len(names)), dtype=bool)
-    kin = np.zeros(nf)
-    pot = np.zeros(nf)
-    vmax = np.zeros(nf)
-    impacts: list[dict] = []
-    last_touch = np.full(len(names), -np.inf)  # last step time a body touched
-    open_impact: dict[int, dict] = {}
-    fall_time = None
-    max_pen = 0.0
-    steps = 0
-    h_max = params.mjcf.timestep_s
+    contact = np.zeros((nf, len(sim.names)), dtype=bool)
+    kin, pot, vmax = np.zeros(nf), np.zeros(nf), np.zeros(nf)
     t_prev = t_s
-    tmp6 = np.zeros(6)
-    cf = np.zeros(6)
     for k, t_frame in enumerate(times):
-        n_sub = max(1, int(math.ceil((t_frame - t_prev) / h_max - 1e-9)))
-        h = (t_frame - t_prev) / n_sub
-        m.opt.timestep = h
+        n_sub = max(1, int(math.ceil((t_frame - t_prev) / params.mjcf.timestep_s - 1e-9)))
+        sim.m.opt.timestep = (t_frame - t_prev) / n_sub
         for _ in range(n_sub):
-            t = d.time
-            if ctl is not None:
-                ctl.before_step(m)
-            mujoco.mj_step1(m, d)
-            ncon = d.ncon
-            touching = np.zeros(len(names), dtype=bool)
-            if ncon:
-                geoms = d.contact.geom[:ncon]
-                other = np.where(geoms[:, 0] == floor, geoms[:, 1], geoms[:, 0])
-                cols = col_of_body[m.geom_bodyid[other]]
-                max_pen = max(max_pen, float(-d.contact.dist[:ncon].min()))
-                touching[cols[cols >= 0]] = True
-                for c in np.flatnonzero(touching):
-                    if c in open_impact:
-                        continue
-                    if t - last_touch[c] <= params.separation_s:
-                        continue
-                    # a landing: the downward speed of its contact point before the contact acts
-                    i = int(np.flatnonzero(cols == c)[0])
-                    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, int(body_id[c]), tmp6, 0)
-                    r = d.contact.pos[i] - d.xipos[body_id[c]]
-                    vp = tmp6[3:] + np.cross(tmp6[:3], r)
-                    R = d.xmat[body_id[c]].reshape(3, 3)
-                    local = R.T @ (d.contact.pos[i] - d.xpos[body_id[c]])
-                    open_impact[c] = {"body": names[c], "time_s": float(t), "speed_mps": max(0.0, float(-vp[2])),
-                                      "peak_force_N": 0.0, "point_m": tuple(float(x) for x in local)}
-                    if fall_time is None and c not in foot_cols:
-                        fall_time = float(t)
-                last_touch[touching] = t
-            for c in list(open_impact):
-                if t - last_touch[c] > params.separation_s:
-                    impacts.append(open_impact.pop(c))
-            contact[k] |= touching
-            # the push
-            d.xfrc_applied[:] = 0.0
-            if push is not None:
-                F = push.mean_force_over(t, t + h)
-                if np.any(F):
-                    R = d.xmat[push_bid].reshape(3, 3)
-                    r = d.xpos[push_bid] + R @ push_point
-                    d.xfrc_applied[push_bid, :3] = F
-                    d.xfrc_applied[push_bid, 3:] = np.cross(r - d.xipos[push_bid], F)
-            if ctl is not None:
-                ctl.control(m, d, t, touching, fall_time is not None, speed_now)
-            mujoco.mj_step2(m, d)
-            steps += 1
-            # normal forces of this step's contacts, for the open impacts' peaks
-            if ncon and open_impact:
-                force = np.zeros(len(names))
-                for i in range(ncon):
-                    mujoco.mj_contactForce(m, d, i, cf)
-                    force[cols[i]] += float(cf[0])
-                for c, imp in open_impact.items():
-                    imp["peak_force_N"] = max(imp["peak_force_N"], float(force[c]))
+            contact[k] |= sim.step()
         t_prev = t_frame
-        d.time = t_frame  # exact frame time (no rounding drift over the sub-steps)
-        mujoco.mj_forward(m, d)
-        Q[k] = sm.q(d.qpos)
-        pot[k] = float(d.energy[0])
-        kin[k] = float(d.energy[1])
-        w = d.cvel[body_id, :3]
-        lin = d.cvel[body_id, 3:] + np.cross(w, d.xipos[body_id] - d.subtree_com[0])
-        vmax[k] = speed_now = float(np.linalg.norm(lin, axis=1).max())
-    impacts.extend(open_impact.values())
-    impacts.sort(key=lambda i: i["time_s"])
-    moving = np.flatnonzero(vmax >= params.rest_speed_mps)
-    if nf == 0:
-        rest = None
-    elif moving.size == 0:
-        rest = float(t_s)
-    elif moving[-1] < nf - 1:
-        rest = float(times[moving[-1] + 1])
-    else:
-        rest = None
-    status = "no_fall" if fall_time is None else ("at_rest" if rest is not None else "moving")
-    q_end = Q[-1] if nf else q
-    v_end = sm.v(q_end, d.qvel) if nf else v
-    peak = {}
-    for name, val in zip(seg_of_hinge, ctl.peak if ctl is not None else np.zeros(len(seg_of_hinge))):
+        Q[k], pot[k], kin[k], vmax[k] = sim.frame(float(t_frame))
+    impacts = sorted(sim.impacts + list(sim.open_impact.values()), key=lambda i: i["time_s"])
+    rest = _rest_time(vmax, times, t_s, params.rest_speed_mps)
+    status = "no_fall" if sim.fall_time is None else ("at_rest" if rest is not None else "moving")
+    v_end = sim.sm.v(Q[-1], sim.d.qvel) if nf else v
+    seg_of_hinge = [s.name for s in rig.joints for _ in range(s.nq)]
+    peak: dict[str, float] = {}
+    for name, val in zip(seg_of_hinge, sim.ctl.peak if sim.ctl is not None else np.zeros(len(seg_of_hinge))):
         peak[name] = max(peak.get(name, 0.0), float(val))
-    return FallSegment(t_start_s=float(t_s), times_s=times, q=Q, bodies=names, contact=contact,
-                       impacts=tuple(Impact(**i) for i in impacts), fall_time_s=fall_time, rest_time_s=rest,
+    return FallSegment(t_start_s=float(t_s), times_s=times, q=Q, bodies=sim.names, contact=contact,
+                       impacts=tuple(Impact(**i) for i in impacts), fall_time_s=sim.fall_time, rest_time_s=rest,
                        final_kinetic_energy_J=float(kin[-1]) if nf else 0.0, kinetic_J=kin,
-                       potential_J=pot, max_speed_mps=vmax, max_penetration_m=max_pen, peak_torque_Nm=peak,
-                       v_end=v_end, direction_xy=u, status=status, controller=controller, sim_steps=steps)
+                       potential_J=pot, max_speed_mps=vmax, max_penetration_m=sim.max_pen, peak_torque_Nm=peak,
+                       v_end=v_end, direction_xy=u, status=status, controller=controller, sim_steps=sim.steps)
