@@ -8,8 +8,10 @@ of phases (:mod:`animtool.phases`: planted, stepping, landing; their transitions
 integrated with :func:`animtool.state.integrate`.
 
 Outcomes: ``planted`` (planted balance held), ``stepped`` (the steps stopped the body),
-``fell`` (the clip ends at the frame where it fails, with the reason; the result carries
-the final state and the fall's direction for a falling phase), ``needs_step`` (stepping
+``fell`` (no step can save the body: the generator's fall decision, with its reason; from
+there the falling phase, :class:`animtool.falling.phase.Falling`, simulates the fall on
+MuJoCo to the clip's end, or with ``fall.simulate: false`` the clip ends at the fall),
+``needs_step`` (stepping
 switched off: the clip ends at the switch), ``stepping`` (the clip ended before the step
 was over).
 """
@@ -66,6 +68,11 @@ class GenerateResult:
     outcome (:func:`run_strategies`)."""
     final_state: State | None = None
     fall_direction: np.ndarray | None = None
+    fall: dict | None = None
+    """The simulated fall (:class:`~animtool.falling.phase.Falling`): its impacts, first
+    impact and rest times and figures (:func:`fall_summary`); None when none was simulated."""
+    reaction: "Reaction | None" = field(default=None, repr=False, compare=False)
+    """The machine that made this result (a fall is continued on it, :meth:`Reaction.continue_fall`)."""
 
     @property
     def footsteps(self) -> int:
@@ -84,6 +91,9 @@ class GenerateResult:
             "footsteps": self.footsteps,
             "fall_time_s": self.fall_time_s,
             "fall_reason": self.fall_reason,
+            "first_impact_s": (self.fall or {}).get("first_impact_s"),
+            "rest_time_s": (self.fall or {}).get("rest_time_s"),
+            "impacts": list((self.fall or {}).get("impacts", [])),
             "impulse_Ns": round(push.impulse_between_Ns(0.0, self.clip.duration_s), 6) if push is not None else 0.0,
             "fps": self.clip.fps,
             "frames": self.clip.frames,
@@ -98,6 +108,8 @@ class GenerateResult:
             out["walk"] = self.walk
         if self.strategy is not None:
             out["strategy"] = self.strategy
+        if self.fall is not None:
+            out["fall"] = {k: v for k, v in self.fall.items() if k != "impacts"}
         return out
 
 
@@ -119,7 +131,7 @@ def settled(res: GenerateResult) -> bool:
 
 def _strategy_entry(label: str, r: GenerateResult) -> dict:
     return {"strategy": label, "outcome": r.outcome, "steps": r.footsteps,
-            "final_com_speed_mps": round(float(r.metrics.get("final_com_speed_mps", math.nan)), 4),
+            "final_com_speed_mps": round(float(r.metrics.get("final_com_speed_mps", 0.0)), 4),
             "fall_reason": r.fall_reason}
 
 
@@ -176,7 +188,7 @@ def run_strategies(preset: Preset, run_one: Callable[[object], "GenerateResult |
 def generate(rig, preset: Preset, start: "Start | np.ndarray", *, solver: str | None = None,
              duration_s: float | None = None, fps: float | None = None,
              progress: Callable[[float], None] | None = None, stepping: bool | None = None,
-             pose_name: str | None = None, falling=None) -> GenerateResult:
+             pose_name: str | None = None, falling="preset") -> GenerateResult:
     """Generate the reaction to the preset's push from ``start``: the preset's step settings
     and, if that reaction falls, ends moving or stops only with the planner's last step,
     its ``strategies`` (:func:`run_strategies`), each run from the same start.
@@ -188,24 +200,35 @@ def generate(rig, preset: Preset, start: "Start | np.ndarray", *, solver: str | 
     where planted balance fails, outcome ``needs_step``; the threshold search uses this).
     With a start that has a lead-in (a walk), the clip is the lead-in's frames followed by
     the reaction's. ``falling``: the phase that continues a fall, made by
-    ``falling(reaction, state, direction)`` (a phase with ``name`` and ``advance``); None:
-    the clip ends at the fall, and the result's ``final_state`` and ``fall_direction``
-    are where a falling phase would start."""
+    ``falling(reaction, state, direction)`` (a phase with ``name`` and ``advance``);
+    ``"preset"`` (default): :class:`~animtool.falling.phase.Falling` when the preset's
+    ``fall.simulate`` is on; None: the clip ends at the fall, and the result's
+    ``final_state`` and ``fall_direction`` are where a falling phase would start. The
+    strategies run without it (a fall is simulated once, for the result chosen, continued
+    from its ``final_state``: :meth:`Reaction.continue_fall`)."""
     if not isinstance(start, Start):
         start = standing_start(rig, preset, start, pose_name or "standing")
     clip_cfg = preset.clip if start.fps is None else replace(preset.clip, fps=float(start.fps))
     duration_s = duration_s if duration_s is not None else start.duration_s
     fps = fps if fps is not None else start.fps
+    if isinstance(falling, str) and falling == "preset":
+        falling = None
+        if preset.fall.simulate:
+            from .falling.phase import falling_phase
+
+            falling = falling_phase()
 
     def run_one(sp):
         step = start.step_for(sp, preset.step)
         if step is None:
             return None
         reaction = Reaction(rig, replace(preset, clip=clip_cfg, step=step), start, solver=solver,
-                            duration_s=duration_s, fps=fps, stepping=stepping, falling=falling)
+                            duration_s=duration_s, fps=fps, stepping=stepping, falling=None)
         return reaction.run(progress)
 
     res = run_strategies(preset, run_one)
+    if falling is not None and res.outcome == "fell" and res.reaction is not None:
+        res = res.reaction.continue_fall(falling, res, progress)
     if start.lead_in is not None:
         start.lead_in.finish(rig, res)
     return res
@@ -268,6 +291,9 @@ class Reaction:
         self.fall_reason: str | None = None
         self.plan = None  # the last step's plan and runner
         self.runner = None
+        self.fall_segment = None  # the simulated fall and its wall time [s] (set by the falling phase)
+        self.fall_wall_s = 0.0
+        self.record: tuple[list, list, list, list] = ([], [], [], [])  # per frame: q, mode, CoM, ZMP
         ctx = Context(q_ref=start.q.copy(), com_ref_m=self.com0.copy(), dt_s=self.dt, params=self.params)
         self.planted = PlantedQP(rig, self.fc, self.params, self.solver, self.feet, ctx)
         self.phase = Planted(self, self.planted, airborne=self.airborne)
@@ -281,8 +307,29 @@ class Reaction:
         t_wall = time.perf_counter()
         v0 = np.zeros(self.model.nv) if self.start.v is None else np.asarray(self.start.v, dtype=float).copy()
         state = State(self.start.t_s, self.start.q.copy(), v0)
-        Q, modes = [state.q.copy()], ["planted"]
-        com_path, zmp_path = [self.com0.copy()], [self.last_zmp]
+        self.record = ([state.q.copy()], ["planted"], [self.com0.copy()], [self.last_zmp])
+        return self._loop(state, progress, t_wall)
+
+    def continue_fall(self, falling, res: GenerateResult,
+                      progress: Callable[[float], None] | None = None) -> GenerateResult:
+        """Continue this reaction, stopped at its fall (the ``falling`` slot empty), with the
+        phase ``falling(reaction, state, direction)`` from the fall's state to the clip's end:
+        the same clip as a run with that phase in the slot, after the choice between
+        strategies (which need only the fall decision). ``res`` (this run's result) gives
+        its ``strategy`` record to the new result."""
+        state = res.final_state
+        self.falling = falling
+        self.phase = falling(self, state, fall_direction(self.rig, state))
+        out = self._loop(state, progress, time.perf_counter() - res.solver["wall_s"])
+        out.strategy = res.strategy
+        return out
+
+    def _loop(self, state: State, progress, t_wall: float) -> GenerateResult:
+        """The machine from ``state`` (at simulation step ``k``) to the clip's end or a stop,
+        the frames appended to :attr:`record`."""
+        import pinocchio as pin
+
+        Q, modes, com_path, zmp_path = self.record
         done = False
         while self.k < self.n_sim and not done:
             state = replace(state, t=self.start.t_s + self.k * self.dt)
@@ -482,9 +529,11 @@ class Reaction:
         Qa = np.array(Q)
         clip = Clip(rig=self.rig, fps=cfg.fps, q=Qa, mode=modes, events=[e.as_dict() for e in self.events],
                     push=push, com_m=np.array(com_path), zmp_m=np.array(zmp_path), name=self.preset.name)
-        metrics = clip_metrics(self.rig, Qa, cfg.fps, self.com0, self.feet, self.margins)
-        if self.step_margins:
-            metrics.step_zmp_margin_min_m = float(np.nanmin(self.step_margins))
+        n_feet = sum(1 for m in modes if m != "falling")  # frames on the feet (before the fall)
+        metrics = clip_metrics(self.rig, Qa, cfg.fps, self.com0, self.feet, self.margins, slide_frames=n_feet)
+        finite = [x for x in self.step_margins if math.isfinite(x)]
+        if finite:
+            metrics.step_zmp_margin_min_m = float(min(finite))
         st_ = np.array(self.solve_times) if self.solve_times else np.zeros(1)
         solver_info = {"name": self.solver, "steps": len(self.solve_times),
                        "median_solve_ms": float(np.median(st_) * 1e3),
@@ -501,7 +550,24 @@ class Reaction:
                               switch_reason=sw[2], metrics=metrics, solver=solver_info, events=self.events,
                               settings=settings, steps=self.steps, fall_time_s=self.fall_t,
                               fall_reason=self.fall_reason, final_state=state,
-                              fall_direction=fall_direction(self.rig, state) if self.outcome == "fell" else None)
+                              fall_direction=fall_direction(self.rig, state) if self.outcome == "fell" else None,
+                              fall=fall_summary(self.fall_segment, self.fall_wall_s) if self.fall_segment is not None else None,
+                              reaction=self)
+
+
+def fall_summary(seg, wall_s: float) -> dict:
+    """The report's figures of a simulated fall (strict JSON: absent times are None).
+
+    ``first_impact_s``: the first landing of a body other than a foot; ``rest_time_s``: from
+    when on the body is still; ``impacts``: every landing (body, time, downward speed, peak
+    normal force); ``status``: ``at_rest``, ``moving`` or ``no_fall``
+    (:data:`animtool.falling.fall.STATUSES`)."""
+    rep = seg.report()
+    return {"first_impact_s": seg.fall_time_s, "rest_time_s": seg.rest_time_s,
+            "impacts": [{k: v for k, v in i.items()} for i in rep["impacts"]],
+            "status": seg.status, "starts_s": seg.t_start_s, "direction_xy": rep["direction_xy"],
+            "max_penetration_m": seg.max_penetration_m, "final_kinetic_energy_J": seg.final_kinetic_energy_J,
+            "controller": seg.controller, "sim_steps": seg.sim_steps, "wall_s": round(wall_s, 3)}
 
 
 def step_record(plan) -> StepRecord:
@@ -589,20 +655,23 @@ def touchdown_figures(rig, q: np.ndarray, v: np.ndarray, plan, flight) -> dict:
             "planned_leg_ratio": round(flight.alpha_c_rad / flight.theta_c_rad, 4) if flight.theta_c_rad > 0 else None}
 
 
-def clip_metrics(rig, Q: np.ndarray, fps: float, com0: np.ndarray, feet, margins: list[float]) -> Metrics:
+def clip_metrics(rig, Q: np.ndarray, fps: float, com0: np.ndarray, feet, margins: list[float],
+                 slide_frames: int | None = None) -> Metrics:
     """Summary figures of a clip, from its frames (positions) and the QPs' ZMP.
 
     ``foot_slide_max_m``: the largest horizontal drift of any sole point while it stays
     on the floor (within 1 mm), over every run of frames it does: a planted foot's
     drift, zero for a foot rolling over its edge, and a foot that steps counts afresh
-    where it lands. (``feet`` is kept for the signature; the figure needs no references.)"""
+    where it lands, over the first ``slide_frames`` frames (default all: the frames on the
+    feet; a fallen body's feet drag with it). ``zmp_margin_min_m``: None without a frame of
+    planted balance. (``feet`` is kept for the signature; the figure needs no references.)"""
     import pinocchio as pin
 
     model = rig.model
     data = model.createData()
     com = np.array([pin.centerOfMass(model, data, q) for q in Q])
     pts = {f.name: [] for f in rig.feet}
-    for q in Q:
+    for q in Q[:slide_frames]:
         pin.framesForwardKinematics(model, data, q)
         for f in rig.feet:
             pts[f.name].append(sole_points_world(rig, f.name, data.oMf[rig.sole_frame(f)]))
@@ -627,7 +696,7 @@ def clip_metrics(rig, Q: np.ndarray, fps: float, com0: np.ndarray, feet, margins
     else:
         v_end = np.zeros(3)
     return Metrics(
-        zmp_margin_min_m=float(min(margins)) if margins else math.nan,
+        zmp_margin_min_m=float(min(margins)) if margins else None,
         com_drop_max_m=float(max(0.0, com0[2] - com[:, 2].min())),
         com_horizontal_excursion_max_m=float(np.max(np.linalg.norm(com[:, :2] - com0[:2], axis=1))),
         foot_slide_max_m=slide,

@@ -11,8 +11,10 @@ Phases:
 * :class:`Stepping` (mode 2, :mod:`animtool.stepping`): the swing of a planned step.
 * :class:`Landing`: the landed foot taking the body (eq. 17's spring leg) until the
   hand-back to planted balance on the new stance, a next step, or the fall.
-* ``falling`` and ``walk_on``: slots for a phase that continues a fall (the clip ends at the
-  fall while no falling phase is given) and one that walks on after the recovery.
+* ``falling``: the fall on MuJoCo's contact engine to the clip's end
+  (:class:`animtool.falling.phase.Falling`; without a falling phase, ``fall.simulate:
+  false``, the clip ends at the fall);
+* ``walk_on``: a slot for a phase that walks on after the recovery.
 
 The transitions are :data:`TRANSITIONS` (``animtool phases`` prints them).
 """
@@ -74,7 +76,9 @@ TRANSITIONS: tuple[Edge, ...] = (
     Edge("landing", Transition.HAND_BACK, "planted",
          "the plan's hand-back time, the stance foot's roll at rest: planted balance on the new stance"),
     Edge("landing", Transition.FALL, "falling", "the plan's fall time, or no motion holds the ZMP in the support"),
-    Edge("falling", Transition.END, "end", "no falling phase is given: the clip ends at the fall"),
+    Edge("falling", Transition.END, "end",
+         "the clip's last frame, the fall simulated on MuJoCo to there (fall.simulate: false, no falling phase: "
+         "the clip ends at the fall)"),
     Edge("walk_on", Transition.END, "end", "(slot) a phase that walks on after the recovery"),
     Edge("any", Transition.END, "end", "the clip's last frame"),
 )

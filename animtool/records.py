@@ -28,9 +28,16 @@ class EventKind(str, Enum):
     FAILED_SWING = "failed_swing"
     """An impossible first step shown as far as its swing goes (until ``until_s``)."""
     FALL = "fall"
+    """The generator's fall decision: no step can save the body."""
+    IMPACT = "impact"
+    """A body lands on the floor during the fall (``body``, its contact point's downward
+    ``speed_mps`` just before, the ``peak_force_N`` of the floor on it while it stays down)."""
+    REST = "rest"
+    """The fallen body is still: every segment's CoM slower than 1 cm/s from here on."""
 
 
-_EVENT_FIELDS = ("frame", "constraint", "foot", "reason", "until_s", "support_area_m2", "stance_roll_deg")
+_EVENT_FIELDS = ("frame", "constraint", "foot", "reason", "until_s", "support_area_m2", "stance_roll_deg", "body",
+                 "speed_mps", "peak_force_N")
 
 
 @dataclass
@@ -46,6 +53,9 @@ class Event:
     until_s: float | None = None
     support_area_m2: float | None = None
     stance_roll_deg: float | None = None
+    body: str | None = None
+    speed_mps: float | None = None
+    peak_force_N: float | None = None
     given: tuple[str, ...] = ()
     """The optional fields this event carries (written even when None, as a fall's reason
     may be)."""
@@ -111,9 +121,11 @@ class Metrics:
 
     ``foot_slide_max_m``: the largest horizontal drift of any sole point while it stays on
     the floor (within 1 mm), over every run of frames it does; ``final_com_speed_mps``
-    from the last three frames; ``step_zmp_margin_min_m`` only when a step was taken."""
+    from the last three frames; ``step_zmp_margin_min_m`` only when a step was taken;
+    ``zmp_margin_min_m`` over the frames of planted balance (None: none), the fall's frames
+    having no ZMP in a sole support."""
 
-    zmp_margin_min_m: float
+    zmp_margin_min_m: float | None
     com_drop_max_m: float
     com_horizontal_excursion_max_m: float
     foot_slide_max_m: float
