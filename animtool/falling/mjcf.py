@@ -231,11 +231,39 @@ def build_mjcf(rig: Rig, params: MjcfParams = MjcfParams()) -> str:
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
+def reference_q(rig: Rig) -> np.ndarray:
+    """The pose the joints' inertias are taken at (:func:`load_model`): every hinge at the
+    middle of its range, the root a metre up."""
+    q = rig.q_from_angles({})
+    q[2] = 1.0
+    q[7:] = 0.5 * (rig.lower_q[7:] + rig.upper_q[7:])
+    return q
+
+
 def load_model(rig: Rig, params: MjcfParams = MjcfParams()):
-    """The compiled ``mujoco.MjModel`` of ``rig``."""
+    """The compiled ``mujoco.MjModel`` of ``rig``; each hinge's inverse inertia
+    (``dof_invweight0``) set to ``1 / M_jj`` at :func:`reference_q`.
+
+    MuJoCo scales a joint limit's softness by that inverse inertia, taken from the inverse
+    mass matrix at ``qpos0`` (the T-pose). Where two hinges are in line there (a shoulder's
+    first and third, or an arm's twist and its collar's hinge) that entry is 5e8 (the
+    armature's), so those ends of range were 5e6 times too soft: a shoulder went 36 deg past
+    its range in a fall (600 deg limp). ``M_jj``, the inertia beyond the joint about its
+    axis, is never singular; its inverse is a lower bound of the inverse mass matrix's
+    entry, so the stop is at least as stiff as a lone joint's. (``write_mjcf``'s file holds
+    MuJoCo's own ``qpos0`` constants; a user simulating it sets these the same way.)"""
     import mujoco
 
-    return mujoco.MjModel.from_xml_string(build_mjcf(rig, params))
+    from .convert import StateMap
+
+    m = mujoco.MjModel.from_xml_string(build_mjcf(rig, params))
+    d = mujoco.MjData(m)
+    sm = StateMap.build(rig, m)
+    d.qpos[:] = sm.qpos(reference_q(rig))
+    mujoco.mj_forward(m, d)
+    hinges = sm.mj_v
+    m.dof_invweight0[hinges] = 1.0 / d.M[(m.M_rowadr + m.M_rownnz - 1)[hinges]]  # M_jj (sparse storage)
+    return m
 
 
 def write_mjcf(rig: Rig, path: str | Path, params: MjcfParams = MjcfParams()) -> Path:
