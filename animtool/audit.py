@@ -11,6 +11,22 @@ clip itself: sole low and slow), the friction the floor must supply, the vertica
 From the kinematics: foot slide during contact, ground penetration, joint-range
 violations, CoM drop and final CoM speed, and how far a swinging foot clears the floor.
 
+A fall: from the fall's first frame (``fall_from``: a generated clip's report says where
+the generator decided the fall, :func:`fall_frame_from_report`; a raw clip: the first
+frame where a body other than a foot is within the contact height of the floor) every
+body's floor contacts are judged by :func:`animtool.falling.contacts.judge_contacts`
+(geometric: the rig's collision shapes' lowest points), no body more than
+``body_penetration_m`` into the floor, and no body still sliding under load over the clip's
+last 0.1 s (a fallen body creeping along the floor; while it falls, a body pushed along
+the floor slides as friction lets it, which geometry alone cannot judge); the soles' own rules (slide, penetration, swing clearance) judge
+the frames before the fall. The ZMP and friction rules, which assume the soles carry the
+body, are not applied on frames where a body other than a foot is on the floor (nor on
+their neighbours, whose differences the wrench comes from): there the support is not the
+soles' polygon. On the fall's other frames a sole bears load whether it rests or slides (a
+falling body drags its feet): every sole within the contact height supports, with its foot's
+collision box (the shoe, a little wider than the sole outline at the heel) and the patch
+(:data:`FALL_PATCH_M`) a foot rolled onto its edge presses flat.
+
 It shares nothing with the QP that made a clip (:mod:`animtool.balance`) beyond the rig
 model: its own differentiation, its own polygon geometry, its own contact detection.
 
@@ -34,6 +50,12 @@ import numpy as np
 from .balance.frame import part_below, sole_outline_local, sole_points_world
 from .conventions import GRAVITY_MPS2
 
+
+FALL_PATCH_M = 0.005
+"""How far beyond a foot's collision box the centre of pressure may lie in a fall [m]: a shoe
+rolled onto its edge presses its sole and the tissue under it flat over a patch of a few
+millimetres to centimetres (the MJCF's rolling-friction lever, ``MjcfParams.roll_m``, has
+the same reason and value)."""
 
 AUDIT_METHODS = ("momentum", "rnea")
 """How the ground wrench is recomputed from the frames: ``momentum`` (default) as the rate
@@ -79,6 +101,16 @@ class AuditLimits:
     swing_clearance_m: float = 0.01
     """A foot in the air (a swing of at least 5 frames) must clear the floor by this much
     over the middle third of its swing [m]."""
+    body_penetration_m: float = 0.01
+    """In a fall, deepest any body may go below the floor [m]: a body landing at 3 m/s (the
+    fastest of Choi et al. 2015's mean impact speeds) on soft tissue sinks a few millimetres
+    into it (the rig's shapes are its skin); 1 cm is the shoe sole's and the soft tissue's
+    scale, the same share of a body's rounded shape as the sole's 2 mm of a flat sole."""
+    body_slip_mps: float = 0.05
+    """In a fall, a body bearing on the floor (touching it on three frames running) slides
+    when its lowest point moves along the floor faster than this [m/s]
+    (:data:`animtool.falling.contacts.SLIP_TOLERANCE_MPS`); judged over the clip's last
+    0.1 s (as the final CoM speed), where a fallen body lies still."""
 
 
 @dataclass
@@ -419,28 +451,64 @@ class _RneaWrench:
         return np.array(w.linear), np.array(w.angular)
 
 
-def _ground_wrench(rig, soles: _SoleTracks, wrench, F: int, lo: int, hi: int, limits: AuditLimits) -> _Wrench:
+def _foot_box_points(rig, Q: np.ndarray, first: int, below_m: float) -> dict[str, list[np.ndarray]]:
+    """Per foot, per frame from ``first`` on (empty before): the x-y of its collision boxes'
+    corners within ``below_m`` of the floor (:func:`animtool.falling.mjcf.collision_shapes`)."""
+    import pinocchio as pin
+
+    from .falling.mjcf import collision_shapes
+
+    feet = {f.name for f in rig.feet}
+    boxes = [sh for sh in collision_shapes(rig) if sh.body in feet and sh.kind == "box"]
+    signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=float)
+    out: dict[str, list[np.ndarray]] = {n: [np.zeros((0, 2))] * len(Q) for n in feet}
+    data = rig.model.createData()
+    for j in range(max(first, 0), len(Q)):
+        pin.framesForwardKinematics(rig.model, data, Q[j])
+        for sh in boxes:
+            M = data.oMf[rig.frame_id(sh.body)]
+            w = (signs * sh.size_m + sh.center_m) @ np.asarray(M.rotation).T + np.asarray(M.translation)
+            out[sh.body][j] = np.vstack([out[sh.body][j], w[w[:, 2] < below_m, :2]])
+    return out
+
+
+def _ground_wrench(rig, soles: _SoleTracks, wrench, F: int, lo: int, hi: int, limits: AuditLimits,
+                   skip: np.ndarray | None = None, fall_from: int | None = None,
+                   boxes: dict[str, list[np.ndarray]] | None = None) -> _Wrench:
     """ZMP, its distance outside the support, vertical force and friction ratio of the
-    judged frames [lo, hi), from ``wrench.at(i)``."""
+    judged frames [lo, hi), from ``wrench.at(i)``; frames where ``skip`` is set are not
+    judged (a body other than a foot on the floor); from ``fall_from`` on a sole within the
+    contact height supports whether it rests or slides, with its collision box's low corners
+    (``boxes``) and :data:`FALL_PATCH_M` around them."""
     out = _Wrench(zmp=np.full((F, 2), np.nan), zmp_out=np.full(F, np.nan), fz=np.full(F, np.nan),
                   fric=np.full(F, np.nan))
     feet = rig.feet
+    contact = soles.contact
+    if fall_from is not None:
+        after = np.arange(F) >= fall_from
+        contact = {n: c | (after & (soles.lowest[n] < limits.contact_height_m)) for n, c in contact.items()}
     for i in range(lo, hi):
+        if skip is not None and skip[i]:
+            continue
         Fg, Mo = wrench.at(i)
         out.fz[i] = Fg[2]
-        in_contact = [f.name for f in feet if soles.contact[f.name][i]]
+        in_contact = [f.name for f in feet if contact[f.name][i]]
         # the support: of each foot in contact (at this frame or a neighbour, whose
         # differences the wrench comes from) the part of its sole within the contact
         # height of the floor: a foot held on its heel or toe bears no weight under the
         # rest of its outline
         window = [part_below(soles.points[f.name][j], limits.contact_height_m) for f in feet
-                  for j in (i - 1, i, i + 1) if 0 <= j < F and soles.contact[f.name][j]]
+                  for j in (i - 1, i, i + 1) if 0 <= j < F and contact[f.name][j]]
+        falling = fall_from is not None and i >= fall_from and boxes is not None
+        if falling:
+            window += [boxes[f.name][j] for f in feet for j in (i - 1, i, i + 1)
+                       if 0 <= j < F and contact[f.name][j] and len(boxes[f.name][j])]
         if Fg[2] <= 1e-6 or not in_contact:
             continue
         out.fric[i] = float(np.hypot(Fg[0], Fg[1]) / Fg[2])
         p = np.array([-Mo[1] / Fg[2], Mo[0] / Fg[2]])
         out.zmp[i] = p
-        out.zmp_out[i] = distance_outside(_hull(np.vstack(window)), p)
+        out.zmp_out[i] = distance_outside(_hull(np.vstack(window)), p) - (FALL_PATCH_M if falling else 0.0)
     return out
 
 
@@ -543,16 +611,20 @@ def _violations(f: _Findings, limits: AuditLimits, fps: float, body_weight_N: fl
 
 
 def _findings(rig, Q: np.ndarray, fps: float, soles: _SoleTracks, w: _Wrench, lo: int, hi: int,
-              limits: AuditLimits) -> _Findings:
+              limits: AuditLimits, fall_from: int | None = None) -> _Findings:
     F = len(Q)
     # the slide and the swings within the judged frames and their neighbours (the
-    # differences reach one frame out); depth and joint ranges per judged frame
+    # differences reach one frame out); depth and joint ranges per judged frame; the
+    # soles' rules only before a fall (after it, every body's: _fall_findings)
+    end = F if fall_from is None else fall_from
     span = np.zeros(F, dtype=bool)
-    span[max(lo - 1, 0):min(hi + 1, F)] = True
+    span[max(lo - 1, 0):min(hi + 1, F, end)] = True
     own = np.zeros(F, dtype=bool)
     own[lo:hi] = True
     slide_max, slide_where = _worst_slide(rig, soles, span, limits)
     pen, jl_worst, worst_joint = _depth_and_ranges(rig, Q, soles, own)
+    if fall_from is not None:
+        pen = _depth_and_ranges(rig, Q, soles, own & (np.arange(F) < end))[0]
     judged = np.arange(lo, hi)
     zo = w.zmp_out[judged]
     valid = np.isfinite(zo)
@@ -576,6 +648,74 @@ def _findings(rig, Q: np.ndarray, fps: float, soles: _SoleTracks, w: _Wrench, lo
         fric_max=float(np.nanmax(fr)) if np.isfinite(fr).any() else math.nan, fz_judged=w.fz[judged],
         final_speed=float(np.mean(com_speed[-n_end:])), final_com_out=_final_support_distance(rig, soles, limits),
         zmp_out_load=zmp_out_load)
+
+
+@dataclass
+class _FallFindings:
+    """Every body's floor contacts from the fall's first frame on (:func:`_fall_findings`)."""
+
+    fall_from: int
+    detected: bool
+    """True: the fall's first frame found from the motion (a body other than a foot on the
+    floor), not given."""
+    bodies_down: list[str]
+    penetration_m: float
+    penetration_body: str | None
+    penetration_frame: int | None
+    creeping: list[tuple[str, int, float]]
+    """(body, frames, fastest slip [m/s]) of each body sliding under load at the clip's end."""
+    slide_max_m: float
+    slide_max_body: str | None
+
+
+def _fall_findings(judged, fall_from: int, detected: bool, lo: int, hi: int, F: int,
+                   limits: AuditLimits) -> _FallFindings:
+    """Penetration and sliding under load of every body over the fall's frames (from
+    ``fall_from`` within [lo - 1, hi + 1)); a slide counts over the clip's last 0.1 s
+    (:attr:`AuditLimits.body_slip_mps`)."""
+    a, b = max(fall_from, lo - 1, 0), min(hi + 1, F)
+    dt = 1.0 / judged.fps
+    still = np.zeros(F, dtype=bool)
+    still[max(a, F - max(1, int(round(0.1 * judged.fps))) - 1):b] = True
+    out = _FallFindings(fall_from=fall_from, detected=detected, bodies_down=[], penetration_m=0.0,
+                        penetration_body=None, penetration_frame=None, creeping=[], slide_max_m=0.0,
+                        slide_max_body=None)
+    if a >= b:
+        return out
+    for bc in judged.bodies:
+        pen = np.maximum(0.0, -bc.lowest_z_m[a:b])
+        if bc.touching[a:b].any():
+            out.bodies_down.append(bc.body)
+        if float(pen.max()) > out.penetration_m:
+            out.penetration_m, out.penetration_body = float(pen.max()), bc.body
+            out.penetration_frame = a + int(np.argmax(pen))
+        slip = bc.slip_mps[a:b]  # nonzero only on loaded frames
+        dist = float(slip.sum() * dt)
+        if dist > out.slide_max_m:
+            out.slide_max_m, out.slide_max_body = dist, bc.body
+        creep = still & (bc.slip_mps > limits.body_slip_mps)
+        if creep.any():
+            out.creeping.append((bc.body, int(creep.sum()), float(bc.slip_mps[creep].max())))
+    return out
+
+
+def _fall_violations(ff: _FallFindings, limits: AuditLimits, fps: float) -> list[str]:
+    out = []
+    if ff.penetration_m > limits.body_penetration_m:
+        out.append(f"{ff.penetration_body} {ff.penetration_m * 1000:.1f} mm below the floor at "
+                   f"{ff.penetration_frame / fps:.2f} s in the fall (limit {limits.body_penetration_m * 1000:.0f} mm)")
+    for body, n, fastest in ff.creeping:
+        out.append(f"{body} still slides under load at the clip's end, {n} frame(s) (up to "
+                   f"{fastest * 100:.1f} cm/s, limit {limits.body_slip_mps * 100:.0f} cm/s)")
+    return out
+
+
+def fall_frame_from_report(report: dict | None, fps: float) -> int | None:
+    """The first frame after the generator's fall decision of a clip whose fall was simulated
+    (its report's ``fall`` section), else None (a raw clip: found from the motion)."""
+    if not report or not isinstance(report.get("fall"), dict) or report.get("fall_time_s") is None:
+        return None
+    return int(math.floor(float(report["fall_time_s"]) * fps + 1e-9)) + 1
 
 
 def _summary(rig, f: _Findings, soles: _SoleTracks, lo: int, hi: int, cutoff_hz: float, method: str,
@@ -605,7 +745,7 @@ def _summary(rig, f: _Findings, soles: _SoleTracks, lo: int, hi: int, cutoff_hz:
 
 def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | None = None,
                cutoff_hz: float | None = None, frame_range: tuple[int, int] | None = None,
-               method: str = "momentum") -> AuditResult:
+               method: str = "momentum", fall_from: int | None = None) -> AuditResult:
     """Audit configurations ``Q`` (F, nq) at ``fps`` on ``rig`` with an optional push.
 
     ``cutoff_hz``: low-pass before differentiating (None: 8 Hz for clips above 60 fps,
@@ -620,6 +760,10 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     33 ms window is the worse estimate: on the 55 Ns step sampled from its 240 Hz
     simulation (clean at 240 fps), RNEA put one late-swing frame 6.6 cm outside the
     stance foot where the 240 Hz motion had it inside, the momentum method inside.
+    ``fall_from``: the fall's first frame (:func:`fall_frame_from_report`; None: the first
+    frame where a body other than a foot is on the floor, if any): from there every body's
+    contacts are judged, and the ZMP and friction rules skip frames with such a body down
+    (module docstring).
     """
     if method not in AUDIT_METHODS:
         raise ValueError(f"unknown audit method {method!r}; valid: {', '.join(AUDIT_METHODS)}")
@@ -634,16 +778,48 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     soles = _sole_tracks(rig, Q, fps, limits)
     wrench = _MomentumWrench(rig, Qf, fps, push, Fpush) if method == "momentum" else _RneaWrench(rig, Qf, V, A, push,
                                                                                                     Fpush)
-    w = _ground_wrench(rig, soles, wrench, F, lo, hi, limits)
-    found = _findings(rig, Q, fps, soles, w, lo, hi, limits)
+    down, judged = _bodies_down(rig, Q, fps, limits)
+    detected = fall_from is None
+    if fall_from is None and down.any():
+        fall_from = int(np.argmax(down))
+    skip = down.copy()  # the frames whose wrench window (i - 1 .. i + 1) has a body down
+    skip[1:] |= down[:-1]
+    skip[:-1] |= down[1:]
+    boxes = _foot_box_points(rig, Q, fall_from - 1, limits.contact_height_m) if fall_from is not None else None
+    w = _ground_wrench(rig, soles, wrench, F, lo, hi, limits, skip=skip, fall_from=fall_from, boxes=boxes)
+    found = _findings(rig, Q, fps, soles, w, lo, hi, limits, fall_from=fall_from)
     violations = _violations(found, limits, fps, rig.total_mass() * GRAVITY_MPS2)
     summary = _summary(rig, found, soles, lo, hi, cutoff_hz, method, limits)
+    summary["body_down_frames"] = int(down[lo:hi].sum())
+    summary["fall"] = None
+    if fall_from is not None and fall_from < F:
+        ff = _fall_findings(judged, fall_from, detected, lo, hi, F, limits)
+        violations += _fall_violations(ff, limits, fps)
+        summary["fall"] = {"from_frame": ff.fall_from, "from_s": ff.fall_from / fps, "detected": ff.detected,
+                           "bodies_down": ff.bodies_down, "penetration_max_m": ff.penetration_m,
+                           "penetration_body": ff.penetration_body, "slide_under_load_max_m": ff.slide_max_m,
+                           "slide_under_load_body": ff.slide_max_body,
+                           "zmp_skipped_frames": int(skip[lo:hi].sum())}
     per_frame = {"t_s": np.arange(F) / fps, "zmp_xy_m": w.zmp, "zmp_outside_m": w.zmp_out,
                  "zmp_outside_at_load_m": found.zmp_out_load, "vertical_force_N": w.fz,
                  "friction_ratio": w.fric, "com_m": soles.com,
                  "contacts": np.array([[bool(soles.contact[f.name][i]) for f in rig.feet] for i in range(F)])}
     return AuditResult(frames=F, fps=fps, clean=not violations, violations=violations, summary=summary,
                        per_frame=per_frame)
+
+
+def _bodies_down(rig, Q: np.ndarray, fps: float, limits: AuditLimits):
+    """Per frame: is a body other than a foot within the contact height of the floor; and every
+    body's contacts (:func:`animtool.falling.contacts.judge_contacts`, at that height)."""
+    from .falling.contacts import judge_contacts
+
+    judged = judge_contacts(rig, Q, fps, touch_tolerance_m=limits.contact_height_m)
+    feet = {f.name for f in rig.feet}
+    down = np.zeros(len(Q), dtype=bool)
+    for b in judged.bodies:
+        if b.body not in feet:
+            down |= b.touching
+    return down, judged
 
 
 def push_from_report(report: dict):

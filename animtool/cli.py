@@ -355,13 +355,14 @@ def clip_check(rig, clip, report: dict) -> dict:
     """``animtool check``'s verdict on a generated clip: the same audit with the same
     defaults on the same frames (a walk push's from its takeover), as the report's
     ``check`` section: ``{clean, violations, frames_judged}``."""
-    from .audit import audit_clip
+    from .audit import audit_clip, fall_frame_from_report
 
     frame_range = None
     walk = report.get("walk")
     if isinstance(walk, dict) and walk.get("takeover_s") is not None:
         frame_range = (int(round(float(walk["takeover_s"]) * clip.fps)) + 1, clip.frames - 1)
-    res = audit_clip(rig, clip.q, clip.fps, clip.push, frame_range=frame_range)
+    res = audit_clip(rig, clip.q, clip.fps, clip.push, frame_range=frame_range,
+                     fall_from=fall_frame_from_report(report, clip.fps))
     return {"clean": res.clean, "violations": list(res.violations), "frames_judged": res.summary["frames_judged"]}
 
 
@@ -487,9 +488,12 @@ def _check_lines(verdict: dict, strict: bool) -> None:
 @click.option("--at", "at_s", type=float, default=None, metavar="SECONDS",
               help="With --clip: when the push starts [s] (default: the first mid-stance once the walk has "
                    "reached its speed; the report's walk.push_moment says which).")
+@click.option("--mjcf", "mjcf_path", default=None, metavar="PATH.xml",
+              help="Also write the rig as MJCF (MuJoCo's model of the same body the falls are simulated on), "
+                   "to simulate further.")
 @verbosity
 def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver, overrides, as_json, force, strict,
-             names_scheme, preview_png, walk_clip, walk_map, at_s):
+             names_scheme, preview_png, walk_clip, walk_map, at_s, mjcf_path):
     """Generate a push reaction and export it (BVH, plus every registered format).
 
     The report (<out>.json) is strict JSON; values that are not finite numbers (an
@@ -502,8 +506,13 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
       animtool generate --push push-behind-120Ns -o out/big.bvh
       animtool generate --height 1.80 --mass 80 --set force_N=320 -o out/
       animtool generate --clip walk.bvh --push walk-push-behind-120Ns --at 1.2
+      animtool generate --push push-right-120Ns --mjcf out/humanoid.xml
     """
     _check_generate_args(fps, duration, walk_clip, walk_map, at_s)
+    if mjcf_path is not None and not str(mjcf_path).lower().endswith(".xml"):
+        raise click.BadParameter(f"an MJCF file ends in .xml, got {mjcf_path!r}", param_hint="--mjcf")
+    if mjcf_path is not None and not force and Path(mjcf_path).exists():
+        raise outputs_exist([str(mjcf_path)])
     bar = _progress()
     bar.phase("loading")
     try:
@@ -521,11 +530,16 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
         bar.phase("writing")
         png = _preview_png(plan, result)
         _write_outputs(plan, result.clip, report, inputs.names, png)
+        if mjcf_path is not None:
+            from .falling.mjcf import write_mjcf
+
+            _prepare_dir(Path(mjcf_path))
+            write_mjcf(inputs.rig, mjcf_path)
     finally:
         bar.close()
     _generate_summary(report, inputs.preset.name, inputs.rig.name)
     _check_lines(report["check"], strict)
-    for p in plan.all_paths:
+    for p in plan.all_paths + ([Path(mjcf_path)] if mjcf_path is not None else []):
         info(f"wrote {p}")
     if as_json:
         emit_json(report)
@@ -671,7 +685,11 @@ def check(clip, rig_name, push_name, map_name, cutoff_hz, method, from_s, as_jso
 
     Inverse dynamics on finite differences of the clip give the ground wrench; the ZMP
     must lie in the support of the feet in contact, feet must not slide or sink, joints
-    stay in range, friction stays plausible. Exit 0 clean, 1 violations, 2 bad input.
+    stay in range, friction stays plausible. A fall (from the generator's fall decision in
+    the report beside the clip, else from the first frame a body other than a foot is on the
+    floor): every body that touches the floor is judged (at most 1 cm into it, none still
+    sliding at the end); the ZMP and friction rules do not apply on frames where a body
+    other than a foot is on the floor. Exit 0 clean, 1 violations, 2 bad input.
 
     \b
     Examples:
@@ -680,7 +698,7 @@ def check(clip, rig_name, push_name, map_name, cutoff_hz, method, from_s, as_jso
       animtool check out/walk-push.bvh --from 0     (the captured walk too)
       animtool check cmu_walk.bvh --map daz         (raw mocap, through a name map)
     """
-    from .audit import audit_clip, push_from_report
+    from .audit import audit_clip, fall_frame_from_report, push_from_report
     from .errors import InputError
     from .presets import load_preset, resolve_push
     from .rig import load_rig
@@ -701,7 +719,8 @@ def check(clip, rig_name, push_name, map_name, cutoff_hz, method, from_s, as_jso
     else:
         push = push_from_report(report) if report else None
     frame_range, from_s, where = _check_frame_range(report, from_s, len(ci.Q), ci.fps, path)
-    res = audit_clip(rig, ci.Q, ci.fps, push, cutoff_hz=cutoff_hz, method=method, frame_range=frame_range)
+    res = audit_clip(rig, ci.Q, ci.fps, push, cutoff_hz=cutoff_hz, method=method, frame_range=frame_range,
+                     fall_from=fall_frame_from_report(report, ci.fps))
     _check_summary(path, res, push, ci, frame_range, from_s, where)
     if as_json:
         out = res.as_dict()
