@@ -562,9 +562,10 @@ def _time_plot(ax, data: PreviewData, axis: int, bounds: np.ndarray, frames: lis
     if data.push is not None and data.push.start_s <= data.duration_s:
         t1 = min(data.push.end_s, data.duration_s)
         ax.axvspan(data.push.start_s, t1, ymin=0.91, ymax=1.0, color=PUSH_COLOR, alpha=0.85, lw=0, label="push")
+    _draw_impacts(ax, data, axis)
     placed: list[float] = []
     for e in data.events:
-        if e.get("kind") in ("push_start", "push_end"):
+        if e.get("kind") in ("push_start", "push_end", "impact"):
             continue
         te = float(e["time_s"])
         if 0 <= te <= _t_end(data) + 1e-9:
@@ -587,6 +588,32 @@ def _time_plot(ax, data: PreviewData, axis: int, bounds: np.ndarray, frames: lis
     ax.set_xlim(0.0, _t_end(data))
     ax.set_ylabel(name)
     ax.grid(True, alpha=0.3)
+
+
+IMPACT_COLOR = "#6a1b9a"
+
+
+def _draw_impacts(ax, data: PreviewData, axis: int) -> None:
+    """A fall's impacts (events ``impact``): a tick along the top of the plot at each, and on
+    the first plot each body's first landing named with its downward speed."""
+    seen: set[str] = set()
+    row = 0
+    for e in data.events:
+        if e.get("kind") != "impact":
+            continue
+        te = float(e["time_s"])
+        if not 0 <= te <= _t_end(data) + 1e-9:
+            continue
+        ax.axvline(te, ymin=0.80, ymax=0.90, color=IMPACT_COLOR, lw=1.6, zorder=3)
+        body = str(e.get("body", ""))
+        if axis == 0 and body not in seen:
+            seen.add(body)
+            speed = e.get("speed_mps")
+            label = body + (f" {float(speed):.1f} m/s" if isinstance(speed, (int, float)) else "")
+            ax.text(te, 0.78 - 0.075 * (row % 4), label, transform=ax.get_xaxis_transform(), color=IMPACT_COLOR,
+                    fontsize=7.5, ha="left", va="top", zorder=3,
+                    bbox=dict(facecolor="white", alpha=0.7, edgecolor="none", pad=0.6))
+            row += 1
 
 
 def _t_end(data: PreviewData) -> float:
@@ -658,6 +685,11 @@ def figure(data: PreviewData, n_frames: int = 8):
     for mode in colors:
         handles.append(Patch(facecolor=colors[mode], alpha=0.75, label=f"mode: {mode}"))
         labels.append(f"mode: {mode}")
+    if any(e.get("kind") == "impact" for e in data.events):
+        from matplotlib.lines import Line2D
+
+        handles.append(Line2D([], [], color=IMPACT_COLOR, lw=1.6))
+        labels.append("impact (fall)")
     fig.legend(handles, labels, loc="center", bbox_to_anchor=(0.5, (top_of(5) - 0.42) / H), ncol=len(labels),
                fontsize=9.5, frameon=False)
     fig.text(0.5, (H - 0.3) / H, data.title, ha="center", va="center", fontsize=14, fontweight="bold")
