@@ -279,3 +279,46 @@ def test_a_foot_landing_on_the_last_frame_is_in_contact(rig, standing):
     glide[-1, 0] += 0.02  # the last frame 2 cm along the floor
     c = audit_clip(rig, glide, fps).per_frame["contacts"]
     assert not c[-1].any() and c[-2].all()
+
+
+def _lying(rig, frames: int = 12, lift_m: float = 0.002) -> np.ndarray:
+    """The standing pose turned to lie on its back (90 deg about the lateral y axis), its
+    lowest body ``lift_m`` above the floor, held still for ``frames`` frames."""
+    from animtool.falling.contacts import judge_contacts
+
+    q = rig.pose_q("standing").copy()
+    s = np.sqrt(0.5)
+    q[3:7] = [0.0, -s, 0.0, s]  # Pinocchio's (x, y, z, w)
+    q[2] = 0.0
+    low = min(float(b.lowest_z_m[0]) for b in judge_contacts(rig, q[None, :], 30.0).bodies)
+    q[2] = lift_m - low
+    return np.repeat(q[None, :], frames, axis=0)
+
+
+def test_a_body_lying_on_the_floor_is_judged_by_its_contacts(rig):
+    """A body at rest on the floor: the fall is found from the motion (a non-foot body within
+    the contact height), the ZMP rules skip it, and every body's contacts are judged."""
+    res = audit_clip(rig, _lying(rig), 30.0)
+    assert res.clean, res.violations
+    fall = res.summary["fall"]
+    assert fall["detected"] and fall["from_frame"] == 0 and len(fall["bodies_down"]) >= 3
+    assert fall["zmp_skipped_frames"] == res.summary["frames_judged"][1] - res.summary["frames_judged"][0]
+    assert np.all(np.isnan(res.per_frame["zmp_xy_m"]))
+
+
+def test_a_body_sunk_into_the_floor_or_creeping_is_caught(rig):
+    sunk = audit_clip(rig, _lying(rig, lift_m=-0.02), 30.0)
+    assert any("below the floor" in v and "in the fall" in v for v in sunk.violations), sunk.violations
+    assert sunk.summary["fall"]["penetration_max_m"] == pytest.approx(0.02, abs=1e-6)
+    Q = _lying(rig)
+    Q[-6:, 0] += 0.2 * np.arange(1, 7) / 30.0  # the lying body glides along x at 20 cm/s at the end
+    creep = audit_clip(rig, Q, 30.0)
+    assert any("still slides under load" in v for v in creep.violations), creep.violations
+
+
+def test_the_report_gives_the_fall_frame():
+    from animtool.audit import fall_frame_from_report
+
+    assert fall_frame_from_report({"fall_time_s": 0.6458, "fall": {"status": "at_rest"}}, 30.0) == 20
+    assert fall_frame_from_report({"fall_time_s": 0.6458}, 30.0) is None  # the clip ends at the fall
+    assert fall_frame_from_report(None, 30.0) is None

@@ -71,12 +71,19 @@ def bpy_python() -> Path:
     return p
 
 
-@pytest.fixture(scope="module")
-def clip(rig, standing):
+@pytest.fixture(scope="module", params=["planted", "fall"])
+def clip(request, rig, standing):
+    """A planted clip, and a fall (simulated on MuJoCo after the generator's fall decision)."""
+    from dataclasses import replace
+
     from animtool.generate import generate
     from animtool.presets import load_preset
 
-    return generate(rig, load_preset("push-behind-30Ns"), standing, duration_s=0.5).clip
+    if request.param == "planted":
+        return generate(rig, load_preset("push-behind-30Ns"), standing, duration_s=0.5).clip
+    fall = generate(rig, replace(load_preset("push-right-120Ns"), strategies=()), standing, duration_s=1.5).clip
+    assert "falling" in fall.mode and fall.frames == 46
+    return fall
 
 
 @pytest.fixture(scope="module")

@@ -364,3 +364,122 @@ def test_bad_fall_input_is_one_clear_error(rig):
         simulate_fall(rig, 0.0, q, np.full(rig.nv, math.nan), push=None, until_s=1.0, fps=30.0)
     with pytest.raises(InputError):
         simulate_fall(rig, 0.0, q, np.zeros(rig.nv), push=None, until_s=1.0, fps=30.0, direction_xy=(0, 0))
+
+
+def test_joint_ranges_hold_in_a_fall(rig, side_fall):
+    """MuJoCo's end-of-range stops hold every hinge at its range: a critically damped stop of
+    time constant tc = 3 ms struck at w rad/s overshoots at most w tc / e (0.6 deg at 10 rad/s,
+    a limb flung against its stop); a degree bounds it (before each hinge's inertia was set,
+    a shoulder went 36 deg past its range)."""
+    over = np.maximum(side_fall.q[:, 7:] - rig.upper_q[7:], rig.lower_q[7:] - side_fall.q[:, 7:])
+    assert math.degrees(float(over.max())) < 1.0
+
+
+def test_explicit_frame_times_are_sampled(rig):
+    """``times_s``: the frames sampled at the given times (a clip whose frames are not k / fps)."""
+    q = rig.pose_q("standing")
+    times = 0.013 + np.arange(1, 6) / 30.0
+    seg = simulate_fall(rig, 0.013, q, np.zeros(rig.nv), push=None, until_s=float(times[-1]), fps=30.0,
+                        times_s=times)
+    assert np.array_equal(seg.times_s, times) and seg.frames == 5
+    with pytest.raises(InputError):
+        simulate_fall(rig, 0.013, q, np.zeros(rig.nv), push=None, until_s=1.0, fps=30.0, times_s=np.array([0.01]))
+
+
+# ----- the falling phase in the generator ---------------------------------------------
+
+
+def _finite_everywhere(obj, path="report") -> list[str]:
+    """Paths of the non-finite numbers in a report (the settings' unbounded limits aside)."""
+    out = []
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if path == "report" and k == "settings":
+                continue
+            out += _finite_everywhere(v, f"{path}.{k}")
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            out += _finite_everywhere(v, f"{path}[{i}]")
+    elif isinstance(obj, float) and not math.isfinite(obj):
+        out.append(path)
+    return out
+
+
+@pytest.fixture(scope="module")
+def fall_clip(rig):
+    """``push-right-120Ns`` (one reaction: no strategies) with the fall simulated, and the
+    same reaction with ``fall.simulate: false``."""
+    from dataclasses import replace
+
+    from animtool.generate import generate
+
+    q0 = rig.pose_q("standing")
+    sim = generate(rig, replace(load_preset("push-right-120Ns"), strategies=()), q0)
+    cut = generate(rig, replace(load_preset("push-right-120Ns", ["fall.simulate=false"]), strategies=()), q0)
+    return sim, cut
+
+
+@pytest.mark.slow
+def test_a_fall_preset_gives_the_full_clip_at_rest_on_the_floor(rig, fall_clip):
+    from animtool.audit import audit_clip, fall_frame_from_report
+    from animtool.clip import frame_count
+    from animtool.jsonio import dumps
+
+    res, cut = fall_clip
+    rep = res.report()
+    assert res.outcome == "fell" and res.clip.frames == frame_count(3.0, 30.0) == 91
+    assert cut.outcome == "fell" and cut.clip.frames < 30 and cut.fall is None
+    # the fall continues the same reaction: the frames up to the fall decision are the same
+    n = cut.clip.frames
+    assert np.array_equal(res.clip.q[:n - 1], cut.clip.q[:n - 1])
+    assert res.fall_time_s == cut.fall_time_s and rep["fall_reason"] == cut.fall_reason
+    assert set(res.clip.mode[n:]) == {"falling"}
+    # strict JSON, no NaN (settings hold unbounded limits, written null)
+    assert _finite_everywhere(rep) == []
+    json.loads(dumps(rep))
+    json.dumps({k: v for k, v in rep.items() if k != "settings"}, allow_nan=False)
+    # impacts recorded: events and the report's list, after the fall decision, in time order
+    impacts = [e for e in rep["events"] if e["kind"] == "impact"]
+    assert impacts and len(impacts) == len(rep["impacts"])
+    assert all(e["time_s"] > rep["fall_time_s"] and e["speed_mps"] >= 0 and e["peak_force_N"] >= 0 for e in impacts)
+    assert rep["first_impact_s"] > rep["fall_time_s"]
+    assert rep["rest_time_s"] is not None and rep["rest_time_s"] <= 3.0 + 1e-9
+    assert [e["kind"] for e in rep["events"]].count("rest") == 1
+    feet = {f.name for f in rig.feet}
+    first = next(i for i in rep["impacts"] if i["body"] not in feet)
+    assert first["time_s"] == rep["first_impact_s"]
+    assert rep["metrics"]["final_com_speed_mps"] < 0.01  # at rest on the floor
+    # the audit, told the fall's frame by the report, finds the clip clean
+    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, fall_from=fall_frame_from_report(rep, 30.0))
+    assert a.clean, a.violations
+    assert a.summary["fall"]["penetration_max_m"] < 0.01 and a.summary["fall"]["bodies_down"]
+
+
+@pytest.mark.slow
+def test_generate_writes_the_fall_clip_and_the_mjcf(tmp_path):
+    """The CLI end to end: a fall preset's BVH and report, the MJCF beside them (MuJoCo reads
+    it back), and the check run on the clip clean."""
+    from click.testing import CliRunner
+
+    from animtool.cli import main
+
+    out = tmp_path / "fall"
+    xml = tmp_path / "humanoid.xml"
+    r = CliRunner().invoke(main, ["generate", "--push", "push-right-120Ns", "--set", "strategies=[]",
+                                  "--duration", "1.5", "-o", str(out), "--mjcf", str(xml)])
+    assert r.exit_code == 0, r.output
+    rep = json.loads((tmp_path / "fall.json").read_text())
+    assert rep["outcome"] == "fell" and rep["frames"] == 46 and rep["check"]["clean"], rep["check"]
+    assert mujoco.MjModel.from_xml_path(str(xml)).nbody == len(load_rig("humanoid").segments) + 1
+    r = CliRunner().invoke(main, ["check", str(tmp_path / "fall.bvh")])
+    assert r.exit_code == 0, r.output
+
+
+def test_mjcf_option_refuses_a_path_that_is_not_xml(tmp_path):
+    from click.testing import CliRunner
+
+    from animtool.cli import main
+
+    r = CliRunner().invoke(main, ["generate", "-o", str(tmp_path / "x"), "--mjcf", str(tmp_path / "x.json")])
+    assert r.exit_code == 2 and ".xml" in r.output
+    assert not list(tmp_path.iterdir())
