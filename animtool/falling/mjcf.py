@@ -231,18 +231,9 @@ def build_mjcf(rig: Rig, params: MjcfParams = MjcfParams()) -> str:
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
-def reference_q(rig: Rig) -> np.ndarray:
-    """The pose the joints' inertias are taken at (:func:`load_model`): every hinge at the
-    middle of its range, the root a metre up."""
-    q = rig.q_from_angles({})
-    q[2] = 1.0
-    q[7:] = 0.5 * (rig.lower_q[7:] + rig.upper_q[7:])
-    return q
-
-
 def load_model(rig: Rig, params: MjcfParams = MjcfParams()):
     """The compiled ``mujoco.MjModel`` of ``rig``; each hinge's inverse inertia
-    (``dof_invweight0``) set to ``1 / M_jj`` at :func:`reference_q`.
+    (``dof_invweight0``) set to ``1 / M_jj`` with every hinge at the middle of its range.
 
     MuJoCo scales a joint limit's softness by that inverse inertia, taken from the inverse
     mass matrix at ``qpos0`` (the T-pose). Where two hinges are in line there (a shoulder's
@@ -254,14 +245,14 @@ def load_model(rig: Rig, params: MjcfParams = MjcfParams()):
     MuJoCo's own ``qpos0`` constants; a user simulating it sets these the same way.)"""
     import mujoco
 
-    from .convert import StateMap
-
     m = mujoco.MjModel.from_xml_string(build_mjcf(rig, params))
     d = mujoco.MjData(m)
-    sm = StateMap.build(rig, m)
-    d.qpos[:] = sm.qpos(reference_q(rig))
+    hinge_j = np.flatnonzero(m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE)
+    d.qpos[:] = m.qpos0
+    d.qpos[2] = 1.0
+    d.qpos[m.jnt_qposadr[hinge_j]] = m.jnt_range[hinge_j].mean(axis=1)
     mujoco.mj_forward(m, d)
-    hinges = sm.mj_v
+    hinges = m.jnt_dofadr[hinge_j]
     m.dof_invweight0[hinges] = 1.0 / d.M[(m.M_rowadr + m.M_rownnz - 1)[hinges]]  # M_jj (sparse storage)
     return m
 
