@@ -16,9 +16,10 @@ the generator decided the fall, :func:`fall_frame_from_report`; a raw clip: the 
 frame where a body other than a foot is within the contact height of the floor) every
 body's floor contacts are judged by :func:`animtool.falling.contacts.judge_contacts`
 (geometric: the rig's collision shapes' lowest points), no body more than
-``body_penetration_m`` into the floor, and no body still sliding under load over the clip's
-last 0.1 s (a fallen body creeping along the floor; while it falls, a body pushed along
-the floor slides as friction lets it, which geometry alone cannot judge); the soles' own rules (slide, penetration, swing clearance) judge
+``body_penetration_m`` into the floor, and no body sliding under load over the clip's last
+0.1 s while the body as a whole is still (its CoM slower than the slip tolerance): a fallen
+body creeping along the floor. While it falls, a body pushed along the floor slides as
+friction lets it, which geometry alone cannot judge. The soles' own rules (slide, penetration, swing clearance) judge
 the frames before the fall. The ZMP and friction rules, which assume the soles carry the
 body, are not applied on frames where a body other than a foot is on the floor (nor on
 their neighbours, whose differences the wrench comes from): there the support is not the
@@ -110,7 +111,8 @@ class AuditLimits:
     """In a fall, a body bearing on the floor (touching it on three frames running) slides
     when its lowest point moves along the floor faster than this [m/s]
     (:data:`animtool.falling.contacts.SLIP_TOLERANCE_MPS`); judged over the clip's last
-    0.1 s (as the final CoM speed), where a fallen body lies still."""
+    0.1 s (as the final CoM speed) on the frames where the CoM is slower than this too
+    (the body at rest as a whole, nothing driving a slide)."""
 
 
 @dataclass
@@ -668,15 +670,17 @@ class _FallFindings:
     slide_max_body: str | None
 
 
-def _fall_findings(judged, fall_from: int, detected: bool, lo: int, hi: int, F: int,
+def _fall_findings(judged, fall_from: int, detected: bool, lo: int, hi: int, com_speed: np.ndarray,
                    limits: AuditLimits) -> _FallFindings:
     """Penetration and sliding under load of every body over the fall's frames (from
     ``fall_from`` within [lo - 1, hi + 1)); a slide counts over the clip's last 0.1 s
-    (:attr:`AuditLimits.body_slip_mps`)."""
+    with the CoM still (:attr:`AuditLimits.body_slip_mps`)."""
+    F = len(com_speed)
     a, b = max(fall_from, lo - 1, 0), min(hi + 1, F)
     dt = 1.0 / judged.fps
     still = np.zeros(F, dtype=bool)
     still[max(a, F - max(1, int(round(0.1 * judged.fps))) - 1):b] = True
+    still &= com_speed < limits.body_slip_mps
     out = _FallFindings(fall_from=fall_from, detected=detected, bodies_down=[], penetration_m=0.0,
                         penetration_body=None, penetration_frame=None, creeping=[], slide_max_m=0.0,
                         slide_max_body=None)
@@ -705,7 +709,7 @@ def _fall_violations(ff: _FallFindings, limits: AuditLimits, fps: float) -> list
         out.append(f"{ff.penetration_body} {ff.penetration_m * 1000:.1f} mm below the floor at "
                    f"{ff.penetration_frame / fps:.2f} s in the fall (limit {limits.body_penetration_m * 1000:.0f} mm)")
     for body, n, fastest in ff.creeping:
-        out.append(f"{body} still slides under load at the clip's end, {n} frame(s) (up to "
+        out.append(f"{body} still slides under load at the clip's end with the body at rest, {n} frame(s) (up to "
                    f"{fastest * 100:.1f} cm/s, limit {limits.body_slip_mps * 100:.0f} cm/s)")
     return out
 
@@ -793,7 +797,8 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     summary["body_down_frames"] = int(down[lo:hi].sum())
     summary["fall"] = None
     if fall_from is not None and fall_from < F:
-        ff = _fall_findings(judged, fall_from, detected, lo, hi, F, limits)
+        com_speed = np.linalg.norm(np.gradient(soles.com, 1.0 / fps, axis=0), axis=1) if F > 1 else np.zeros(F)
+        ff = _fall_findings(judged, fall_from, detected, lo, hi, com_speed, limits)
         violations += _fall_violations(ff, limits, fps)
         summary["fall"] = {"from_frame": ff.fall_from, "from_s": ff.fall_from / fps, "detected": ff.detected,
                            "bodies_down": ff.bodies_down, "penetration_max_m": ff.penetration_m,

@@ -687,8 +687,8 @@ def check(clip, rig_name, push_name, map_name, cutoff_hz, method, from_s, as_jso
     must lie in the support of the feet in contact, feet must not slide or sink, joints
     stay in range, friction stays plausible. A fall (from the generator's fall decision in
     the report beside the clip, else from the first frame a body other than a foot is on the
-    floor): every body that touches the floor is judged (at most 1 cm into it, none still
-    sliding at the end); the ZMP and friction rules do not apply on frames where a body
+    floor): every body that touches the floor is judged (at most 1 cm into it, none sliding
+    once the body lies still at the end); the ZMP and friction rules do not apply on frames where a body
     other than a foot is on the floor. Exit 0 clean, 1 violations, 2 bad input.
 
     \b

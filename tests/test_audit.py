@@ -310,8 +310,14 @@ def test_a_body_sunk_into_the_floor_or_creeping_is_caught(rig):
     sunk = audit_clip(rig, _lying(rig, lift_m=-0.02), 30.0)
     assert any("below the floor" in v and "in the fall" in v for v in sunk.violations), sunk.violations
     assert sunk.summary["fall"]["penetration_max_m"] == pytest.approx(0.02, abs=1e-6)
+    import pinocchio as pin
+
     Q = _lying(rig)
-    Q[-6:, 0] += 0.2 * np.arange(1, 7) / 30.0  # the lying body glides along x at 20 cm/s at the end
+    c = pin.centerOfMass(rig.model, rig.model.createData(), Q[0])
+    for k in range(1, 7):  # at the end the lying body turns about the vertical through its CoM at 0.3 rad/s:
+        R = pin.utils.rotate("z", 0.3 * k / 30.0)  # the CoM still, its head and feet sliding at ~25 cm/s
+        M = pin.XYZQUATToSE3(Q[-7, :7])
+        Q[-7 + k, :7] = pin.SE3ToXYZQUAT(pin.SE3(R @ M.rotation, c + R @ (M.translation - c)))
     creep = audit_clip(rig, Q, 30.0)
     assert any("still slides under load" in v for v in creep.violations), creep.violations
 

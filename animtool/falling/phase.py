@@ -90,7 +90,7 @@ class Falling:
             v = np.asarray(seg.v_end, dtype=float)
         else:
             v = pin.difference(r.model, self.q_last, q) / (t1 - self.t_last)
-        events = self._events(self.t_last, t1)
+        events = self._events(self.t_last if j else -math.inf, t1)  # (a foot down at the fall's start: its landing)
         ticks = int(self.k_frames[j]) - r.k
         self.j += 1
         self.t_last, self.q_last = t1, q
