@@ -4,7 +4,8 @@
 
 Each push (300 or 500 N for 0.4 s from 0.2 s at the lower back: 120 and 200 Ns, the force
 pointing toward 0, 45, ..., 315 deg, 0 = the character's forward) is generated from the
-standing pose by the current generator (``strategies: []``, one reaction each, 1.5 s). When
+standing pose by the current generator (``strategies: []``, one reaction each, 1.5 s, the
+clip ending at the fall: ``fall: {simulate: false}``). When
 its outcome is ``fell``, the clip's last frame is the fall's start: ``q`` there, ``v`` by a
 second-order backward difference of the last three frames (``pinocchio.difference``), the
 push carried on. :func:`animtool.falling.fall.simulate_fall` runs from there to 2.5 s after
@@ -58,7 +59,7 @@ def make_start(args) -> str:
     spec = Path(cache) / f"{name}.yaml"
     spec.write_text(f"description: 'a {force:.0f} N push toward {direction} deg'\n"
                     f"push: {{force_N: {force}, direction_deg: {direction}, start_s: 0.2, duration_s: {DURATION_S}}}\n"
-                    "clip: {duration_s: 1.5, fps: 30}\nstrategies: []\n")
+                    "clip: {duration_s: 1.5, fps: 30}\nstrategies: []\nfall: {simulate: false}\n")
     preset = load_preset(spec)
     t0 = time.perf_counter()
     r = generate(rig, preset, q0)
