@@ -441,7 +441,8 @@ def test_a_fall_preset_gives_the_full_clip_at_rest_on_the_floor(rig, fall_clip):
     # impacts recorded: events and the report's list, after the fall decision, in time order
     impacts = [e for e in rep["events"] if e["kind"] == "impact"]
     assert impacts and len(impacts) == len(rep["impacts"])
-    assert all(e["time_s"] > rep["fall_time_s"] and e["speed_mps"] >= 0 and e["peak_force_N"] >= 0 for e in impacts)
+    assert all(e["time_s"] >= rep["fall_time_s"] - 1e-9 and e["speed_mps"] >= 0 and e["peak_force_N"] >= 0
+               for e in impacts)  # (a foot down at the fall decision lands at its time)
     assert rep["first_impact_s"] > rep["fall_time_s"]
     assert rep["rest_time_s"] is not None and rep["rest_time_s"] <= 3.0 + 1e-9
     assert [e["kind"] for e in rep["events"]].count("rest") == 1
