@@ -302,7 +302,6 @@ class Reaction:
 
     def run(self, progress: Callable[[float], None] | None = None) -> GenerateResult:
         """Run the machine to the clip's end or the fall; the result with its clip."""
-        import pinocchio as pin
 
         t_wall = time.perf_counter()
         v0 = np.zeros(self.model.nv) if self.start.v is None else np.asarray(self.start.v, dtype=float).copy()
@@ -551,7 +550,8 @@ class Reaction:
                               settings=settings, steps=self.steps, fall_time_s=self.fall_t,
                               fall_reason=self.fall_reason, final_state=state,
                               fall_direction=fall_direction(self.rig, state) if self.outcome == "fell" else None,
-                              fall=fall_summary(self.fall_segment, self.fall_wall_s) if self.fall_segment is not None else None,
+                              fall=None if self.fall_segment is None else
+                              fall_summary(self.fall_segment, self.fall_wall_s),
                               reaction=self)
 
 

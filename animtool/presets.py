@@ -1,8 +1,9 @@
 """Typed presets: a push, clip settings, balance and stepping parameters and the solver.
 
 A preset file (``presets/*.yaml``) has the sections ``description``, ``push``, ``clip``,
-``balance``, ``step``, ``strategies``, ``fall`` and ``solver``; every key carries its unit in its name. Unknown keys are an
-error listing the valid ones. ``--set key=value`` overrides any value: ``push.force_N=250``,
+``balance``, ``step``, ``strategies``, ``fall`` and ``solver``; every key carries its unit in
+its name. Unknown keys are an error listing the valid ones. ``--set key=value`` overrides any
+value: ``push.force_N=250``,
 ``clip.duration_s=2`` or, where the key name is unique, just ``force_N=250``.
 """
 
