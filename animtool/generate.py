@@ -302,7 +302,6 @@ class Reaction:
 
     def run(self, progress: Callable[[float], None] | None = None) -> GenerateResult:
         """Run the machine to the clip's end or the fall; the result with its clip."""
-
         t_wall = time.perf_counter()
         v0 = np.zeros(self.model.nv) if self.start.v is None else np.asarray(self.start.v, dtype=float).copy()
         state = State(self.start.t_s, self.start.q.copy(), v0)
