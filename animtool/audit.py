@@ -107,6 +107,10 @@ class AuditLimits:
     fastest of Choi et al. 2015's mean impact speeds) on soft tissue sinks a few millimetres
     into it (the rig's shapes are its skin); 1 cm is the shoe sole's and the soft tissue's
     scale, the same share of a body's rounded shape as the sole's 2 mm of a flat sole."""
+    fall_joint_limit_tolerance_deg: float = 10.0
+    """In a fall, joint angles may exceed the rig's range by this much [deg]: the rig's ranges
+    are active ranges of motion, and an impact loads a joint passively past them (the passive
+    range of the wrist, ankle and shoulder exceeds the active by about 5-15 deg)."""
     body_slip_mps: float = 0.05
     """In a fall, a body bearing on the floor (touching it on three frames running) slides
     when its lowest point moves along the floor faster than this [m/s]
@@ -585,6 +589,8 @@ class _Findings:
     final_speed: float
     final_com_out: float
     zmp_out_load: np.ndarray
+    fall_jl_worst: float = 0.0
+    fall_worst_joint: str | None = None
 
 
 def _violations(f: _Findings, limits: AuditLimits, fps: float, body_weight_N: float) -> list[str]:
@@ -604,6 +610,9 @@ def _violations(f: _Findings, limits: AuditLimits, fps: float, body_weight_N: fl
         out.append(f"sole {f.pen * 1000:.1f} mm below the floor (limit {limits.penetration_m * 1000:.0f} mm)")
     if f.jl_worst > limits.joint_limit_tolerance_deg:
         out.append(f"{f.worst_joint} {f.jl_worst:.1f} deg beyond its range")
+    if f.fall_jl_worst > limits.fall_joint_limit_tolerance_deg:
+        out.append(f"{f.fall_worst_joint} {f.fall_jl_worst:.1f} deg beyond its range in the fall "
+                   f"(limit {limits.fall_joint_limit_tolerance_deg:.0f} deg)")
     if np.isfinite(f.fric_max) and f.fric_max > limits.friction_ratio:
         out.append(f"friction ratio {f.fric_max:.2f} needed (limit {limits.friction_ratio})")
     fz = f.fz_judged
@@ -625,8 +634,11 @@ def _findings(rig, Q: np.ndarray, fps: float, soles: _SoleTracks, w: _Wrench, lo
     own[lo:hi] = True
     slide_max, slide_where = _worst_slide(rig, soles, span, limits)
     pen, jl_worst, worst_joint = _depth_and_ranges(rig, Q, soles, own)
+    fall_jl, fall_joint = 0.0, None
     if fall_from is not None:
-        pen = _depth_and_ranges(rig, Q, soles, own & (np.arange(F) < end))[0]
+        pre = np.arange(F) < end
+        pen, jl_worst, worst_joint = _depth_and_ranges(rig, Q, soles, own & pre)
+        fall_jl, fall_joint = _depth_and_ranges(rig, Q, soles, own & ~pre)[1:]
     judged = np.arange(lo, hi)
     zo = w.zmp_out[judged]
     valid = np.isfinite(zo)
@@ -649,7 +661,7 @@ def _findings(rig, Q: np.ndarray, fps: float, soles: _SoleTracks, w: _Wrench, lo
         jl_worst=jl_worst, worst_joint=worst_joint,
         fric_max=float(np.nanmax(fr)) if np.isfinite(fr).any() else math.nan, fz_judged=w.fz[judged],
         final_speed=float(np.mean(com_speed[-n_end:])), final_com_out=_final_support_distance(rig, soles, limits),
-        zmp_out_load=zmp_out_load)
+        zmp_out_load=zmp_out_load, fall_jl_worst=fall_jl, fall_worst_joint=fall_joint)
 
 
 @dataclass
@@ -814,16 +826,29 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
 
 
 def _bodies_down(rig, Q: np.ndarray, fps: float, limits: AuditLimits):
-    """Per frame: is a body other than a foot within the contact height of the floor; and every
-    body's contacts (:func:`animtool.falling.contacts.judge_contacts`, at that height)."""
+    """Per frame: is a body other than a foot on the floor, or near enough to have touched it
+    between the frames; and every body's contacts (:func:`animtool.falling.contacts.judge_contacts`,
+    at the contact height).
+
+    Near enough: its lowest point within the contact height plus the height it moves to the
+    next or previous frame (a hand landing at 4 m/s moves 13 cm between 30 fps frames, and
+    can strike and rebound between two frames where it is seen in the air; the wrench of that
+    window holds the strike)."""
     from .falling.contacts import judge_contacts
 
     judged = judge_contacts(rig, Q, fps, touch_tolerance_m=limits.contact_height_m)
     feet = {f.name for f in rig.feet}
     down = np.zeros(len(Q), dtype=bool)
     for b in judged.bodies:
-        if b.body not in feet:
-            down |= b.touching
+        if b.body in feet:
+            continue
+        z = b.lowest_z_m
+        step = np.zeros(len(z))
+        if len(z) > 1:
+            dz = np.abs(np.diff(z))
+            step[:-1] = dz
+            step[1:] = np.maximum(step[1:], dz)
+        down |= z <= limits.contact_height_m + step
     return down, judged
 
 
