@@ -409,7 +409,14 @@ def _generate_summary(report: dict, preset_name: str, rig_name: str) -> None:
 
         info(f"  strategy: {sg['used']} (tried " + "; ".join(f"{e['strategy']}: {_said(e)}" for e in sg["tried"]) + ")")
     if report["outcome"] == "fell":
-        info(f"  FELL at {report['fall_time_s']:.3f} s: {report['fall_reason']}; the clip ends there")
+        fall = report.get("fall")
+        if isinstance(fall, dict):
+            first, rest = report.get("first_impact_s"), report.get("rest_time_s")
+            info(f"  FELL at {report['fall_time_s']:.3f} s: {report['fall_reason']}; simulated to the clip's end: "
+                 + (f"first landing at {first:.3f} s, " if first is not None else "no body but the feet landed, ")
+                 + (f"at rest from {rest:.3f} s" if rest is not None else "still moving at the end"))
+        else:
+            info(f"  FELL at {report['fall_time_s']:.3f} s: {report['fall_reason']}; the clip ends there")
     elif report["outcome"] == "stepping":
         info("  the clip ended during the step (make it longer with --duration)")
 
