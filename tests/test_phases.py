@@ -91,7 +91,7 @@ def test_the_integrator_is_exact_for_a_constant_acceleration(rig):
 @pytest.mark.slow
 def test_a_fall_hands_its_state_and_direction_to_the_falling_slot(rig):
     """Pushed 120 Ns from the front, one step back cannot stop the body: the machine goes
-    to the falling slot, and with no falling phase the clip ends there. The result carries
+    to the falling slot, and with no falling phase (``fall.simulate: false``) the clip ends there. The result carries
     the state at the fall (its time the fall's) and the direction the CoM moves in then:
     horizontal, unit, backwards (along the push)."""
     import pinocchio as pin
@@ -99,7 +99,7 @@ def test_a_fall_hands_its_state_and_direction_to_the_falling_slot(rig):
     from animtool.generate import generate
     from animtool.presets import load_preset
 
-    r = generate(rig, load_preset("push-front-120Ns", ["strategies=[]"]), rig.pose_q("standing"))
+    r = generate(rig, load_preset("push-front-120Ns", ["strategies=[]", "fall.simulate=false"]), rig.pose_q("standing"))
     assert r.outcome == "fell" and r.final_state is not None
     assert r.final_state.t == pytest.approx(r.fall_time_s, abs=1e-9)
     d = r.fall_direction

@@ -609,7 +609,9 @@ def test_one_step_too_few_is_a_clean_fall(clips):
     assert rep["outcome"] == "fell"
     assert rep["fall_time_s"] is not None and rep["fall_reason"]
     assert any(w in rep["fall_reason"] for w in ("not possible", "cannot stop", "did not stop"))
-    assert r.clip.duration_s == pytest.approx(rep["fall_time_s"], abs=1 / r.clip.fps + 1e-9)
+    # the fall simulated to the clip's end: the full length asked for, falling after the decision
+    assert r.clip.duration_s == pytest.approx(3.0, abs=1e-9)
+    assert r.clip.mode[-1] == "falling" and rep["first_impact_s"] > rep["fall_time_s"]
     assert any(e["kind"] == "fall" for e in rep["events"])
     assert rep["steps"] and rep["steps"][0]["candidates"]
 
@@ -647,7 +649,7 @@ def test_cli_says_so_plainly(tmp_path):
     assert "Traceback" not in r.stderr
     rep = json.loads(r.stdout)
     assert rep["outcome"] == "fell"
-    assert "FELL at" in r.stderr and "the clip ends there" in r.stderr
+    assert "FELL at" in r.stderr and "simulated to the clip's end" in r.stderr
     # the preset's strategies were tried (the leading-foot one needs a walk) and all fell
     assert [t["strategy"] for t in rep["strategy"]["tried"]] == [
         "step", "first_step_landing=capture", "t_step_s=0.3", "next_step_landing=leg_ratio"]

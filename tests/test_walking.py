@@ -403,9 +403,8 @@ def _valid(r):
     assert r.clip.frames > i
     if rep["outcome"] == "fell":
         assert rep["fall_reason"] and rep["fall_time_s"] is not None
-        assert r.clip.duration_s == pytest.approx(rep["fall_time_s"], abs=1 / r.clip.fps + 1e-9)
-    else:
-        assert r.clip.duration_s == pytest.approx(i / r.clip.fps + 3.0, abs=1 / r.clip.fps + 1e-9)
+    # a fall is simulated to the clip's end: every outcome has the length asked for
+    assert r.clip.duration_s == pytest.approx(i / r.clip.fps + 3.0, abs=1 / r.clip.fps + 1e-9)
 
 
 def test_cli_walk_errors_are_one_line(tmp_path):
