@@ -71,9 +71,19 @@ def bpy_python() -> Path:
     return p
 
 
-@pytest.fixture(scope="module")
-def clip(run_of):
-    return run_of("push-behind-30Ns", duration_s=0.5).clip
+@pytest.fixture(scope="module", params=["planted", "fall"])
+def clip(request, run_of, rig, standing):
+    """A planted clip, and a fall (simulated on MuJoCo after the generator's fall decision)."""
+    from dataclasses import replace
+
+    from animtool.generate import generate
+    from animtool.presets import load_preset
+
+    if request.param == "planted":
+        return run_of("push-behind-30Ns", duration_s=0.5).clip
+    fall = generate(rig, replace(load_preset("push-right-120Ns"), strategies=()), standing, duration_s=1.5).clip
+    assert "falling" in fall.mode and fall.frames == 46
+    return fall
 
 
 @pytest.fixture(scope="module")

@@ -24,9 +24,14 @@ Everything comes from the :class:`~animtool.rig.Rig` itself:
 
 Parameters and their physical reasons (:class:`MjcfParams`):
 
-* ``timestep_s`` = 1 ms: a 3 m/s impact (the fastest body in Choi et al. 2015) moves a
-  shape 3 mm per step, well inside the 1 cm penetration budget, and the contact time
-  constant below needs at least two steps (MuJoCo's stability rule ``solref[0] >= 2 dt``).
+* ``timestep_s`` = 0.25 ms: MuJoCo's semi-implicit step conserves the floating body's
+  momentum only to first order in the step: a body moving its limbs in the air (the fall
+  controller's reach) showed a CoM acceleration off free fall by 0.17 % of g at 1 ms, 0.07 %
+  at 0.5 ms and 0.03 % at 0.25 ms, and ``animtool check`` reads more than 0.1 % as a floor
+  that pulls (seen on the 120 Ns side fall at 1 ms). A 3 m/s impact (the fastest body in
+  Choi et al. 2015) moves a shape under 1 mm per step, and the contact time constant below
+  spans twelve steps (MuJoCo's stability rule ``solref[0] >= 2 dt``). A fall of 2.4 s costs
+  about 4.5 s here, under the planted balance's 6 s for the same length.
 * contact ``solref = (3 ms, 1)``: the floor contact is a critically damped spring-damper
   with time constant 3 ms. A critically damped contact struck at speed v penetrates at most
   ``v tc / e`` (the maximum of ``v t exp(-t / tc)``): 3.3 mm at 3 m/s and under 1 cm up to
@@ -91,7 +96,7 @@ ROOT_JOINT = "root"
 class MjcfParams:
     """The simulation settings written into the MJCF (reasons in the module docstring)."""
 
-    timestep_s: float = 0.001
+    timestep_s: float = 0.00025
     contact_timeconst_s: float = 0.003
     contact_dampratio: float = 1.0
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
@@ -232,10 +237,29 @@ def build_mjcf(rig: Rig, params: MjcfParams = MjcfParams()) -> str:
 
 
 def load_model(rig: Rig, params: MjcfParams = MjcfParams()):
-    """The compiled ``mujoco.MjModel`` of ``rig``."""
+    """The compiled ``mujoco.MjModel`` of ``rig``; each hinge's inverse inertia
+    (``dof_invweight0``) set to ``1 / M_jj`` with every hinge at the middle of its range.
+
+    MuJoCo scales a joint limit's softness by that inverse inertia, taken from the inverse
+    mass matrix at ``qpos0`` (the T-pose). Where two hinges are in line there (a shoulder's
+    first and third, or an arm's twist and its collar's hinge) that entry is 5e8 (the
+    armature's), so those ends of range were 5e6 times too soft: a shoulder went 36 deg past
+    its range in a fall (600 deg limp). ``M_jj``, the inertia beyond the joint about its
+    axis, is never singular; its inverse is a lower bound of the inverse mass matrix's
+    entry, so the stop is at least as stiff as a lone joint's. (``write_mjcf``'s file holds
+    MuJoCo's own ``qpos0`` constants; a user simulating it sets these the same way.)"""
     import mujoco
 
-    return mujoco.MjModel.from_xml_string(build_mjcf(rig, params))
+    m = mujoco.MjModel.from_xml_string(build_mjcf(rig, params))
+    d = mujoco.MjData(m)
+    hinge_j = np.flatnonzero(m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE)
+    d.qpos[:] = m.qpos0
+    d.qpos[2] = 1.0
+    d.qpos[m.jnt_qposadr[hinge_j]] = m.jnt_range[hinge_j].mean(axis=1)
+    mujoco.mj_forward(m, d)
+    hinges = m.jnt_dofadr[hinge_j]
+    m.dof_invweight0[hinges] = 1.0 / d.M[(m.M_rowadr + m.M_rownnz - 1)[hinges]]  # M_jj (sparse storage)
+    return m
 
 
 def write_mjcf(rig: Rig, path: str | Path, params: MjcfParams = MjcfParams()) -> Path:
