@@ -243,20 +243,28 @@ def _run_from(mask: np.ndarray, i: int) -> int:
     return n
 
 
-def extract_cycle(rig, walk, *, straight: bool = False) -> GaitCycle:
-    """The loopable gait cycle of a retargeted ``walk`` (:class:`RetargetResult` of
-    :func:`animtool.walking.load_walk`); see the module's strategy. ``straight`` turns the
-    walk's heading change per stride out, so the loop walks straight."""
+@dataclass(frozen=True)
+class _Candidate:
+    """A candidate cycle: heel strikes of foot ``j`` at walk frames ``a`` and ``b``, the
+    other foot's landing ``m`` between them and its stance ``L`` frames on after ``b``, the
+    stride ``T`` and the loop mismatch ``r`` (its norm without the root's x, y: ``mis``)."""
+
+    mis: float
+    j: int
+    a: int
+    b: int
+    m: int
+    L: int
+    T: Planar
+    r: np.ndarray
+
+
+def _candidates(rig, kin: Kin, feet: tuple[str, ...], C: np.ndarray, Q: np.ndarray,
+                steady: SteadyPart) -> list[_Candidate]:
+    """Steps 2-4 of the strategy for every same-foot stride inside the steady part."""
     import pinocchio as pin
 
-    kin = Kin(rig)
-    feet = tuple(walk.feet)
-    if len(feet) != 2:
-        raise InputError(f"a gait cycle needs two feet; the walk has {len(feet)}")
-    steady = steady_part(walk)
-    C = np.asarray(walk.contacts, dtype=bool)
-    Q = np.asarray(walk.q, dtype=float)
-    F = walk.frames
+    F = len(Q)
     cands = []
     for j, foot in enumerate(feet):
         other = feet[1 - j]
@@ -277,39 +285,49 @@ def extract_cycle(rig, walk, *, straight: bool = False) -> GaitCycle:
             else:
                 T = planar_between(*_planar_of(kin.sole(Q[a], foot)), *_planar_of(kin.sole(Q[b], foot)))
             r = pin.difference(rig.model, Q[b], move_q(Q[a], T))
-            cands.append((float(np.linalg.norm(r[2:])), j, a, b, mids[0], L, T, r))
-    if not cands:
-        raise InputError(f"the walk {walk.name!r} has no complete stride inside its steady part "
-                         f"(frames {steady.start}-{steady.end - 1})")
-    mis, j, a, b, m, L, T, r = min(cands, key=lambda c: c[0])
-    foot, other = feet[j], feet[1 - j]
-    P = b - a
-    # 4. the mismatch spread over the cycle (frame k runs towards T q[a] at k = P)
-    Ql = np.array([pin.integrate(rig.model, Q[a + k], (k / P) * r) for k in range(P)])
-    # 6. the heading change turned out over the other foot's swing, about the planted heel
-    dyaw = T.yaw
-    if straight:
-        Mf = kin.sole(Q[a], foot)
-        pts = kin.sole_points_of(foot, Mf)
-        pivot = pts[int(np.argmin(pts[:, 2]))]
-        span = max(m - a - L, 1)
-        thetas = [-dyaw * smoothstep((k - L) / span) for k in range(P)]
+            cands.append(_Candidate(float(np.linalg.norm(r[2:])), j, a, b, mids[0], L, T, r))
+    return cands
 
-        def turn(th: float) -> Planar:
-            c, s = math.cos(th), math.sin(th)
-            return Planar(pivot[0] - (c * pivot[0] - s * pivot[1]), pivot[1] - (s * pivot[0] + c * pivot[1]), th)
 
-        Ql = np.array([move_q(Ql[k], turn(thetas[k])) for k in range(P)])
-        stride = T.then(turn(-dyaw))
-    else:
-        thetas = [0.0] * P
+@dataclass(frozen=True)
+class _Turn:
+    """Step 6: the turn applied to each cycle frame (``thetas`` [rad] about ``pivot``, or
+    none) and the stride that results."""
 
-        def turn(th: float) -> Planar:
+    thetas: list[float]
+    pivot: np.ndarray | None
+    stride: Planar
+
+    def at(self, th: float) -> Planar:
+        """The planar move turning by ``th`` about the pivot (identity without one)."""
+        if self.pivot is None:
             return Planar()
+        c, s = math.cos(th), math.sin(th)
+        p = self.pivot
+        return Planar(p[0] - (c * p[0] - s * p[1]), p[1] - (s * p[0] + c * p[1]), th)
 
-        stride = T
-    # 5. contacts and the stances' targets: non-sliding placements (:mod:`.planted`) of
-    # the foot's first stance and of the other foot's stance across the join
+
+def _turn_out(kin: Kin, Q: np.ndarray, cand: _Candidate, foot: str, P: int, straight: bool) -> _Turn:
+    """The heading change turned out over the other foot's swing, about the planted heel
+    (``straight``), or no turn."""
+    if not straight:
+        return _Turn([0.0] * P, None, cand.T)
+    dyaw = cand.T.yaw
+    pts = kin.sole_points_of(foot, kin.sole(Q[cand.a], foot))
+    pivot = pts[int(np.argmin(pts[:, 2]))]
+    span = max(cand.m - cand.a - cand.L, 1)
+    thetas = [-dyaw * smoothstep((k - cand.L) / span) for k in range(P)]
+    turn = _Turn(thetas, pivot, cand.T)
+    return _Turn(thetas, pivot, cand.T.then(turn.at(-dyaw)))
+
+
+def _cycle_stances(rig, kin: Kin, Q: np.ndarray, C: np.ndarray, cand: _Candidate, feet: tuple[str, ...],
+                   turn: _Turn) -> tuple[np.ndarray, dict[str, list]]:
+    """Step 5: the cycle's contacts and the stances' targets: non-sliding placements
+    (:mod:`.planted`) of the foot's first stance and of the other foot's stance across the
+    join."""
+    j, a, b, m, L, P = cand.j, cand.a, cand.b, cand.m, cand.L, cand.b - cand.a
+    foot, other = feet[j], feet[1 - j]
     nF = _run_from(C[:, j], a)
     mc = m - a
     cont = np.zeros((P, 2), dtype=bool)
@@ -320,11 +338,43 @@ def extract_cycle(rig, walk, *, straight: bool = False) -> GaitCycle:
     tf = stance_targets(SoleGeometry(rig.segment(foot)), [kin.sole(Q[a + k], foot) for k in range(nF)])
     targets[foot][:nF] = tf  # no turn there (theta is 0 until the other foot lifts)
     tg = stance_targets(SoleGeometry(rig.segment(other)), [kin.sole(Q[i], other) for i in range(m, b + L)])
-    Tinv = T.inverse()
+    Tinv = cand.T.inverse()
     for k in range(mc, P):
-        targets[other][k] = _moved_se3(tg[k - mc], turn(thetas[mc]))
+        targets[other][k] = _moved_se3(tg[k - mc], turn.at(turn.thetas[mc]))
     for k in range(L):
         targets[other][k] = _moved_se3(tg[P - mc + k], Tinv)
+    return cont, targets
+
+
+def extract_cycle(rig, walk, *, straight: bool = False) -> GaitCycle:
+    """The loopable gait cycle of a retargeted ``walk`` (:class:`RetargetResult` of
+    :func:`animtool.walking.load_walk`); see the module's strategy. ``straight`` turns the
+    walk's heading change per stride out, so the loop walks straight."""
+    import pinocchio as pin
+
+    kin = Kin(rig)
+    feet = tuple(walk.feet)
+    if len(feet) != 2:
+        raise InputError(f"a gait cycle needs two feet; the walk has {len(feet)}")
+    steady = steady_part(walk)
+    C = np.asarray(walk.contacts, dtype=bool)
+    Q = np.asarray(walk.q, dtype=float)
+    cands = _candidates(rig, kin, feet, C, Q, steady)
+    if not cands:
+        raise InputError(f"the walk {walk.name!r} has no complete stride inside its steady part "
+                         f"(frames {steady.start}-{steady.end - 1})")
+    cand = min(cands, key=lambda c: c.mis)
+    a, b = cand.a, cand.b
+    P = b - a
+    # 4. the mismatch spread over the cycle (frame k runs towards T q[a] at k = P)
+    Ql = np.array([pin.integrate(rig.model, Q[a + k], (k / P) * cand.r) for k in range(P)])
+    # 6. the heading change turned out over the other foot's swing, about the planted heel
+    turn = _turn_out(kin, Q, cand, feet[cand.j], P, straight)
+    if turn.pivot is not None:
+        Ql = np.array([move_q(Ql[k], turn.at(turn.thetas[k])) for k in range(P)])
+    stride = turn.stride
+    # 5. contacts and the stances' targets
+    cont, targets = _cycle_stances(rig, kin, Q, C, cand, feet, turn)
     Qf, info = fix_feet(kin, Ql, cont, targets, periodic=True, fps_hint=float(walk.fps))
     V = _periodic_velocities(rig, Qf, stride, float(walk.fps))
     p0 = Qf[0, :2]
@@ -332,9 +382,10 @@ def extract_cycle(rig, walk, *, straight: bool = False) -> GaitCycle:
     d = p1 - p0
     names, sp = joint_speeds(rig, Q[steady.start:steady.end], float(walk.fps))
     return GaitCycle(fps=float(walk.fps), feet=feet, q=Qf, v=V, contacts=cont, stride=stride,
-                     heading_change_rad=float(dyaw), straight=bool(straight), foot=foot, walk_frames=(int(a), int(b)),
+                     heading_change_rad=float(cand.T.yaw), straight=bool(straight), foot=feet[cand.j],
+                     walk_frames=(int(a), int(b)),
                      speed_mps=float(np.linalg.norm(d)) * float(walk.fps) / P, heading_rad=math.atan2(d[1], d[0]),
-                     steady=steady, loop_mismatch=mis, ik_error_max_m=float(info["ik_error_max_m"]),
+                     steady=steady, loop_mismatch=cand.mis, ik_error_max_m=float(info["ik_error_max_m"]),
                      speed_names=tuple(names), speed_max=sp.max(axis=0))
 
 

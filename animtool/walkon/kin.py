@@ -38,10 +38,10 @@ given: with the ankle at its dorsiflexion limit late in a stance, the IK reached
 sole by twisting hip and ankle 11 deg the other ways and snapped back at toe-off (the
 hip's speed 8 times the walk's); rolling over the ball is what the foot does."""
 ROLL_RETRY_STEP_RAD = math.radians(0.5)
+"""... in steps of this much (a 30 fps frame of push-off rolls the foot by 5-10 deg)."""
 ROOT_FIX_ITERS = 3
 """Root shifts toward a planted foot the leg still cannot reach, at most this many per frame
 (each takes the remaining residual: two or three leave under 0.1 mm)."""
-"""... in steps of this much (a 30 fps frame of push-off rolls the foot by 5-10 deg)."""
 LEG_IK_REST = 0.5
 """Each iteration moves the leg this fraction of the way back toward the pose given, inside
 the null space of the sole's task: a leg from hip to ankle has seven hinges for the
@@ -331,99 +331,89 @@ class FootFix:
         return pin.SE3(self.dR @ np.asarray(M.rotation), np.asarray(M.translation) + self.dp)
 
 
-def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, list],
-             end_fix: dict[str, FootFix] | None = None, periodic: bool = False,
-             fps_hint: float | None = None) -> tuple[np.ndarray, dict]:
-    """``Q`` (F, nq) with each foot held at its ``targets[foot][k]`` (pin.SE3 or None) in
-    the frames of its contact runs, and its swings carried smoothly from the correction
-    at the end of one run to the correction at the start of the next (smoothstep over the
-    swing), by the leg IK (:meth:`Kin.solve_leg`); the root and the upper body are kept.
-
-    A contact frame whose target is None keeps the foot where ``Q`` has it (no
-    correction). A swing after the last run fades to ``end_fix[foot]`` (given: the fix
-    the next frame after the clip has) or keeps the last run's correction; ``periodic``
-    (frames that repeat, the frame after the last being the first): to the first frame's.
-    A planted foot the leg cannot reach rolls further over its pivot line
-    (:func:`_roll_further`), that roll spread over its contact at :data:`ROLL_RATE_RAD_S`
-    (``fps_hint`` the frame rate, default 30). A swing before the first run starts from no correction. A sole
-    a correction would push below the floor is lifted onto it.
-    Returns (Q, {"ik_error_max_m": ...}).
-    """
-    Q = np.array(Q, dtype=float, copy=True)
+def _foot_fixes(kin: Kin, Q: np.ndarray, runs: list[tuple[int, int]], foot: str, targets: dict[str, list],
+                end_fix: dict[str, FootFix] | None, periodic: bool) -> list[FootFix | None]:
+    """Each frame's correction of ``foot``: toward its target in its contact runs (none
+    where the target is None), smoothstepped between run ends over the swings (see
+    :func:`fix_feet`)."""
     F = len(Q)
-    err_max = 0.0
-    goals_all: dict[int, dict] = {}
-    for j, foot in enumerate(kin.feet):
-        fixes: list[FootFix | None] = [None] * F
-        runs = _runs(contact[:, j])
-        for a, b in runs:
-            for k in range(a, b):
-                t = targets.get(foot, [None] * F)[k]
-                if t is not None:
-                    fixes[k] = FootFix.between(kin.sole(Q[k], foot), t)
-                else:
-                    fixes[k] = FootFix.identity()
-        # swings: between run ends
-        edges = [(None, None)] + [(a, b) for a, b in runs] + [(None, None)]
-        for (_, prev_end), (next_start, _) in itertools.pairwise(edges):
-            s0 = prev_end if prev_end is not None else 0
-            s1 = next_start if next_start is not None else F
-            if s1 <= s0:
-                continue
-            f0 = fixes[prev_end - 1] if prev_end is not None else FootFix.identity()
-            if next_start is not None:
-                f1 = fixes[next_start]
-            elif periodic and fixes[0] is not None:
-                f1 = fixes[0]
-            elif end_fix is not None and foot in end_fix:
-                f1 = end_fix[foot]
+    fixes: list[FootFix | None] = [None] * F
+    for a, b in runs:
+        for k in range(a, b):
+            t = targets.get(foot, [None] * F)[k]
+            if t is not None:
+                fixes[k] = FootFix.between(kin.sole(Q[k], foot), t)
             else:
-                f1 = f0
-            n = s1 - s0 + 1
-            for k in range(s0, s1):
-                fixes[k] = f0.mix(f1, smoothstep((k - s0 + 1) / n))
-        Qin = Q.copy()
-        goals: list = [None] * F
-        for k in range(F):
-            fx = fixes[k]
-            M = kin.sole(Qin[k], foot)
-            T = fx.apply(M) if fx is not None else M
-            zmin = float(kin.sole_points_of(foot, T)[:, 2].min())
-            lift = zmin < 0.0 and not contact[k, j]
-            if lift:
-                import pinocchio as pin
+                fixes[k] = FootFix.identity()
+    # swings: between run ends
+    edges = [(None, None)] + [(a, b) for a, b in runs] + [(None, None)]
+    for (_, prev_end), (next_start, _) in itertools.pairwise(edges):
+        s0 = prev_end if prev_end is not None else 0
+        s1 = next_start if next_start is not None else F
+        if s1 <= s0:
+            continue
+        f0 = fixes[prev_end - 1] if prev_end is not None else FootFix.identity()
+        if next_start is not None:
+            f1 = fixes[next_start]
+        elif periodic and fixes[0] is not None:
+            f1 = fixes[0]
+        elif end_fix is not None and foot in end_fix:
+            f1 = end_fix[foot]
+        else:
+            f1 = f0
+        n = s1 - s0 + 1
+        for k in range(s0, s1):
+            fixes[k] = f0.mix(f1, smoothstep((k - s0 + 1) / n))
+    return fixes
 
-                T = pin.SE3(T.rotation, T.translation + np.array([0.0, 0.0, -zmin]))
-            if lift or not (fx is None or fx.is_identity(1e-7)):
-                goals[k] = T
-        # first pass: the further roll each planted frame needs; then that roll spread so
-        # it changes by at most ROLL_RATE_RAD_S (a foot does not snap over its ball line)
-        need = np.zeros(F)
-        for k in range(F):
-            if goals[k] is None or not contact[k, j]:
-                continue
-            qk, e = kin.solve_leg(Qin[k], foot, goals[k])
-            dev = float(np.abs(qk[kin.leg_qidx[foot]] - Qin[k][kin.leg_qidx[foot]]).max())
-            if e > ROLL_RETRY_ERROR_M or dev > ROLL_RETRY_DEV_RAD:
-                _, _, need[k] = _roll_further(kin, Qin[k], foot, goals[k], qk, e)
-        dt = 1.0 / fps_hint if fps_hint else 1.0 / 30.0
-        roll = np.zeros(F)
-        for a, b in runs:
-            for k in range(a, b):
-                roll[k] = max([need[i] - ROLL_RATE_RAD_S * dt * abs(k - i) for i in range(a, b)] + [0.0])
-        for k in range(F):
-            if goals[k] is None:
-                continue
-            T = _rolled(kin, foot, goals[k], roll[k]) if roll[k] > 0.0 else goals[k]
-            qk, e = kin.solve_leg(Qin[k], foot, T)
-            if e > ROLL_RETRY_ERROR_M and not contact[k, j]:
-                # a swing sole lifted onto the floor that the leg cannot reach: turned about
-                # its pivot (the leg's ankle at a range limit) and lifted again
-                qk, e, T = _swing_clear(kin, Qin[k], foot, T, qk, e)
-            goals_all.setdefault(k, {})[foot] = (T, bool(contact[k, j]))
-            Q[k] = qk
-    # where a planted foot is still out of its leg's reach, the root moves toward it by the
-    # residual (the body is carried by the feet, not the feet dragged by the body)
+
+def _foot_goals(kin: Kin, Qin: np.ndarray, planted: np.ndarray, foot: str, fixes: list[FootFix | None]) -> list:
+    """Each frame's sole goal of ``foot`` (pin.SE3), or None where nothing changes: the
+    correction applied, a swing sole below the floor lifted onto it."""
+    F = len(Qin)
+    goals: list = [None] * F
+    for k in range(F):
+        fx = fixes[k]
+        M = kin.sole(Qin[k], foot)
+        T = fx.apply(M) if fx is not None else M
+        zmin = float(kin.sole_points_of(foot, T)[:, 2].min())
+        lift = zmin < 0.0 and not planted[k]
+        if lift:
+            import pinocchio as pin
+
+            T = pin.SE3(T.rotation, T.translation + np.array([0.0, 0.0, -zmin]))
+        if lift or not (fx is None or fx.is_identity(1e-7)):
+            goals[k] = T
+    return goals
+
+
+def _planted_roll(kin: Kin, Qin: np.ndarray, planted: np.ndarray, foot: str, goals: list,
+                  runs: list[tuple[int, int]], fps_hint: float | None) -> np.ndarray:
+    """The further roll [rad] of each planted frame: first what each frame needs, then that
+    spread so it changes by at most :data:`ROLL_RATE_RAD_S` (a foot does not snap over its
+    ball line)."""
+    F = len(Qin)
+    need = np.zeros(F)
+    for k in range(F):
+        if goals[k] is None or not planted[k]:
+            continue
+        qk, e = kin.solve_leg(Qin[k], foot, goals[k])
+        dev = float(np.abs(qk[kin.leg_qidx[foot]] - Qin[k][kin.leg_qidx[foot]]).max())
+        if e > ROLL_RETRY_ERROR_M or dev > ROLL_RETRY_DEV_RAD:
+            _, _, need[k] = _roll_further(kin, Qin[k], foot, goals[k], qk, e)
+    dt = 1.0 / fps_hint if fps_hint else 1.0 / 30.0
+    roll = np.zeros(F)
+    for a, b in runs:
+        for k in range(a, b):
+            roll[k] = max([need[i] - ROLL_RATE_RAD_S * dt * abs(k - i) for i in range(a, b)] + [0.0])
+    return roll
+
+
+def _root_follow(kin: Kin, Q: np.ndarray, goals_all: dict[int, dict]) -> float:
+    """Where a planted foot is still out of its leg's reach, the root moves toward it by the
+    residual (the body is carried by the feet, not the feet dragged by the body); ``Q`` is
+    changed in place. Returns the largest sole residual left [m]."""
+    err_max = 0.0
     for k, g in goals_all.items():
         for _ in range(ROOT_FIX_ITERS):
             res = []
@@ -440,7 +430,48 @@ def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, li
         for foot, (T, _) in g.items():
             err_max = max(err_max, float(np.linalg.norm(np.asarray(T.translation)
                                                         - np.asarray(kin.sole(Q[k], foot).translation))))
-    return Q, {"ik_error_max_m": err_max}
+    return err_max
+
+
+def fix_feet(kin: Kin, Q: np.ndarray, contact: np.ndarray, targets: dict[str, list],
+             end_fix: dict[str, FootFix] | None = None, periodic: bool = False,
+             fps_hint: float | None = None) -> tuple[np.ndarray, dict]:
+    """``Q`` (F, nq) with each foot held at its ``targets[foot][k]`` (pin.SE3 or None) in
+    the frames of its contact runs, and its swings carried smoothly from the correction
+    at the end of one run to the correction at the start of the next (smoothstep over the
+    swing), by the leg IK (:meth:`Kin.solve_leg`); the root and the upper body are kept.
+
+    A contact frame whose target is None keeps the foot where ``Q`` has it (no
+    correction). A swing after the last run fades to ``end_fix[foot]`` (given: the fix
+    the next frame after the clip has) or keeps the last run's correction; ``periodic``
+    (frames that repeat, the frame after the last being the first): to the first frame's.
+    A planted foot the leg cannot reach rolls further over its pivot line
+    (:func:`_roll_further`), that roll spread over its contact at :data:`ROLL_RATE_RAD_S`
+    (``fps_hint`` the frame rate, default 30). A swing before the first run starts from
+    no correction. A sole a correction would push below the floor is lifted onto it.
+    Returns (Q, {"ik_error_max_m": ...}).
+    """
+    Q = np.array(Q, dtype=float, copy=True)
+    F = len(Q)
+    goals_all: dict[int, dict] = {}
+    for j, foot in enumerate(kin.feet):
+        runs = _runs(contact[:, j])
+        fixes = _foot_fixes(kin, Q, runs, foot, targets, end_fix, periodic)
+        Qin = Q.copy()
+        goals = _foot_goals(kin, Qin, contact[:, j], foot, fixes)
+        roll = _planted_roll(kin, Qin, contact[:, j], foot, goals, runs, fps_hint)
+        for k in range(F):
+            if goals[k] is None:
+                continue
+            T = _rolled(kin, foot, goals[k], roll[k]) if roll[k] > 0.0 else goals[k]
+            qk, e = kin.solve_leg(Qin[k], foot, T)
+            if e > ROLL_RETRY_ERROR_M and not contact[k, j]:
+                # a swing sole lifted onto the floor that the leg cannot reach: turned about
+                # its pivot (the leg's ankle at a range limit) and lifted again
+                qk, e, T = _swing_clear(kin, Qin[k], foot, T, qk, e)
+            goals_all.setdefault(k, {})[foot] = (T, bool(contact[k, j]))
+            Q[k] = qk
+    return Q, {"ik_error_max_m": _root_follow(kin, Q, goals_all)}
 
 
 def _swing_clear(kin: Kin, q: np.ndarray, foot: str, target, q_best: np.ndarray, e_best: float):
