@@ -178,12 +178,14 @@ class GenerateInputs:
     names: dict[str, str] | None = None
 
 
-def _check_generate_args(fps, duration, walk_clip, walk_map, at_s) -> None:
+def _check_generate_args(fps, duration, walk_clip, walk_map, at_s, end=None) -> None:
     for name, val, lo, hi in (("--fps", fps, 1, 1000), ("--duration", duration, 1e-3, 60)):
         if val is not None and not (lo <= val <= hi):
             raise click.BadParameter(f"must be in [{lo:g}, {hi:g}], got {val:g}", param_hint=name)
     if (walk_map is not None or at_s is not None) and walk_clip is None:
         raise click.BadParameter("--map and --at go with --clip WALK.bvh", param_hint="--clip")
+    if end == "walk" and walk_clip is None:
+        raise click.BadParameter("walking on needs the walk: give --clip WALK.bvh (or --end stop)", param_hint="--end")
 
 
 def _refuse_late_push(preset, duration) -> None:
@@ -272,18 +274,39 @@ def _simulated_s(inputs: GenerateInputs, duration) -> float | None:
     return clip_s
 
 
+def walk_on_start_frame(report: dict | None, fps: float) -> int | None:
+    """The frame a walk-on clip's blend into the captured walk starts at (its report's
+    ``walk_on.blend_start_s``), or None: from there on the frames are the captured walk's
+    kinematics, judged for contact only."""
+    wo = (report or {}).get("walk_on")
+    if isinstance(wo, dict) and wo.get("blend_start_s") is not None:
+        return round(float(wo["blend_start_s"]) * fps)
+    return None
+
+
 def clip_check(rig, clip, report: dict) -> dict:
     """``animtool check``'s verdict on a generated clip: the same audit with the same
-    defaults on the same frames (a walk push's from its takeover), as the report's
-    ``check`` section: ``{clean, violations, frames_judged}``."""
+    defaults on the same frames (a walk push's from its takeover; a walk-on's up to its
+    blend start, the walk-on frames for contact kinematics only), as the report's
+    ``check`` section: ``{clean, violations, frames_judged[, walk_on]}``."""
     from .audit import audit_clip
 
     frame_range = None
     walk = report.get("walk")
     if isinstance(walk, dict) and walk.get("takeover_s") is not None:
         frame_range = (int(round(float(walk["takeover_s"]) * clip.fps)) + 1, clip.frames - 1)
+    b = walk_on_start_frame(report, clip.fps)
+    if b is not None:
+        frame_range = ((frame_range or (1,))[0], b)
     res = audit_clip(rig, clip.q, clip.fps, clip.push, frame_range=frame_range)
-    return {"clean": res.clean, "violations": list(res.violations), "frames_judged": res.summary["frames_judged"]}
+    out = {"clean": res.clean, "violations": list(res.violations), "frames_judged": res.summary["frames_judged"]}
+    if b is not None:
+        from .walkon.judge import judge_captured_frames
+
+        kin = judge_captured_frames(rig, clip.q, clip.fps, b)
+        out.update(clean=res.clean and kin.clean, violations=out["violations"] + list(kin.violations),
+                   walk_on=kin.as_dict())
+    return out
 
 
 def _write_outputs(plan: OutputPlan, clip, report: dict, names, png: bytes | None) -> None:
@@ -408,9 +431,13 @@ def _check_lines(verdict: dict, strict: bool) -> None:
 @click.option("--at", "at_s", type=float, default=None, metavar="SECONDS",
               help="With --clip: when the push starts [s] (default: the first mid-stance once the walk has "
                    "reached its speed; the report's walk.push_moment says which).")
+@click.option("--end", type=click.Choice(["walk", "stop"]), default=None,
+              help="How a walk push ends: walk (the walker recovers, blends back into the captured walk and "
+                   "walks on to the clip's end) or stop (brought to a stop, the reaction held). Default: walk "
+                   "with --clip, stop otherwise; walk needs --clip.")
 @verbosity
 def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver, overrides, as_json, force, strict,
-             names_scheme, preview_png, walk_clip, walk_map, at_s):
+             names_scheme, preview_png, walk_clip, walk_map, at_s, end):
     """Generate a push reaction and export it (BVH, plus every registered format).
 
     The report (<out>.json) is strict JSON; values that are not finite numbers (an
@@ -423,8 +450,10 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
       animtool generate --push push-behind-120Ns -o out/big.bvh
       animtool generate --height 1.80 --mass 80 --set force_N=320 -o out/
       animtool generate --clip walk.bvh --push walk-push-behind-120Ns --at 1.2
+      animtool generate --clip walk.bvh --push walk-push-behind-120Ns --end stop
     """
-    _check_generate_args(fps, duration, walk_clip, walk_map, at_s)
+    _check_generate_args(fps, duration, walk_clip, walk_map, at_s, end)
+    end = end or ("walk" if walk_clip is not None else "stop")
     bar = _progress()
     bar.phase("loading")
     try:
@@ -437,8 +466,14 @@ def generate(rig_name, height, mass, pose, push_name, out, fps, duration, solver
         result = _run_generator(inputs, solver=solver, duration=duration, fps=fps, pose=pose, walk_clip=walk_clip,
                                 progress=bar.update)
         log.info("generator: %.1f s wall", time.perf_counter() - t0)
+        if end == "walk":
+            from .walkon.after import continue_walking
+
+            bar.phase("walking on")
+            result = continue_walking(inputs.rig, result, inputs.walk, end=end)
         bar.phase("checking")
         report = _finish_report(inputs, plan, result)
+        report["end"] = report.get("end", end)
         bar.phase("writing")
         png = _preview_png(plan, result)
         _write_outputs(plan, result.clip, report, inputs.names, png)
@@ -547,7 +582,22 @@ def _check_frame_range(report, from_s, n_frames: int, fps: float, path: Path) ->
         raise click.BadParameter(f"must be in [0, {last_s:.3f}) s (the clip's length), "
                                  f"got {from_s:g}", param_hint="--from")
     i0 = int(round(from_s * fps))
+    b = walk_on_start_frame(report, fps)
+    if b is not None and i0 + 1 < b:
+        where += f" up to the walk-on's blend at {b / fps:.3f} s"
+        return (i0 + 1, b), from_s, where
     return (i0 + 1, n_frames - 1), from_s, where
+
+
+def _check_walk_on(rig, ci: CheckInput, report: dict | None):
+    """A walk-on clip's blended and walked frames judged for contact kinematics only
+    (:func:`animtool.walkon.judge.judge_captured_frames`), or None for other clips."""
+    b = walk_on_start_frame(report, ci.fps)
+    if b is None or b >= len(ci.Q) - 1:
+        return None
+    from .walkon.judge import judge_captured_frames
+
+    return judge_captured_frames(rig, ci.Q, ci.fps, b)
 
 
 def _check_summary(path: Path, res, push, ci: CheckInput, frame_range, from_s, where: str) -> None:
@@ -582,7 +632,8 @@ def _check_summary(path: Path, res, push, ci: CheckInput, frame_range, from_s, w
               help="Ground wrench from differences of the centroidal momentum, or RNEA at each frame.")
 @click.option("--from", "from_s", type=float, default=None,
               help="Judge the frames from this time on [s] (default: a walk-push clip from its takeover, as its "
-                   "report says: the frames before it are the captured walk; else the whole clip).")
+                   "report says: the frames before it are the captured walk; else the whole clip). A walk-on "
+                   "clip's frames from its blend start are judged for foot slide and depth only.")
 @click.option("--json", "as_json", is_flag=True,
               help="Print the audit as JSON (with per-frame tracks) on stdout; a value that is not a finite "
                    "number (the ZMP of a frame without a ground force) is null.")
@@ -593,6 +644,12 @@ def check(clip, rig_name, push_name, map_name, cutoff_hz, method, from_s, as_jso
     Inverse dynamics on finite differences of the clip give the ground wrench; the ZMP
     must lie in the support of the feet in contact, feet must not slide or sink, joints
     stay in range, friction stays plausible. Exit 0 clean, 1 violations, 2 bad input.
+
+    A walk-on clip ('generate --end walk', its report's walk_on.blend_start_s) is judged
+    in two parts: the generated frames up to the blend start by the physics above; the
+    blended and walked frames after it, which carry the captured walk's dynamics, not the
+    rig's, for contact kinematics only (foot slide over 1 mm while down, a sole over 2 mm
+    below the floor), by the same audit's measures.
 
     \b
     Examples:
@@ -623,9 +680,18 @@ def check(clip, rig_name, push_name, map_name, cutoff_hz, method, from_s, as_jso
         push = push_from_report(report) if report else None
     frame_range, from_s, where = _check_frame_range(report, from_s, len(ci.Q), ci.fps, path)
     res = audit_clip(rig, ci.Q, ci.fps, push, cutoff_hz=cutoff_hz, method=method, frame_range=frame_range)
+    walked = _check_walk_on(rig, ci, report)
+    if walked is not None:
+        res.violations = list(res.violations) + list(walked.violations)
+        res.clean = res.clean and walked.clean
     _check_summary(path, res, push, ci, frame_range, from_s, where)
+    if walked is not None:
+        info(f"  walk-on frames from {walked.first / ci.fps:.3f} s (the captured walk's kinematics): foot slide "
+             f"{walked.slide_max_m * 1000:.2f} mm, penetration {walked.penetration_max_m * 1000:.2f} mm")
     if as_json:
         out = res.as_dict()
+        if walked is not None:
+            out["walk_on"] = walked.as_dict()
         out["clip"] = str(path)
         out["push"] = ({"impulse_Ns": push.impulse_Ns, "body": push.body, "force_vector_N": list(push.force_vector_N),
                         "start_s": push.start_s, "duration_s": push.duration_s} if push else None)

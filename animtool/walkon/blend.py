@@ -98,6 +98,13 @@ its steady part). The walk's own strides differ in their per-joint maxima by a m
 15-37 % and at least 1.6-3.3 % (the CMU walks, 30 fps): 5 % over the largest of all its
 strides is within what the walk itself does from one stride to the next, and leaves room
 for the leg IK's corrections of the looped stride (up to 4.7 % at CMU 16_15's swing knee)."""
+TOE_OFF_HEIGHT_M = 0.01
+"""During the blend a foot the walk lifts stays held (rolling with the walk's pitch about
+the line it stands on) while the walk's own sole still has a point below this [m]:
+``animtool check``'s contact height (:class:`animtool.audit.AuditLimits`), under which a
+slow sole point is on the floor. The walk's contact mask ends a stance a little early (its
+toe still rolling on the floor); released there, the decaying offset carried the toe
+4-10 mm along the floor."""
 PACE_RANGE = (0.5, 1.5)
 """The pace (time scale) the walk may start at relative to its own [1]: walkers vary their
 cadence from about half to one and a half times their preferred one (slow to fast walking,
@@ -228,6 +235,29 @@ def _quintic_accel_peak() -> float:
 
 QUINTIC_ACCEL_PEAK = _quintic_accel_peak()
 """Peak deceleration of the velocity decay per unit v0 / t1 (about 3.9)."""
+QUINTIC_SPEED_PEAK = 1.875
+"""Peak speed of the pose decay per unit x0 / t1 (:func:`quintic_decay` from rest: its
+derivative ``-30 x0 s^2 (1 - s)^2 / t1`` peaks at ``s = 1/2``)."""
+
+
+def walk_axis_speed_max(rig, cycle: GaitCycle) -> np.ndarray:
+    """(nv,) the walk's largest speed per velocity axis over one looped cycle [m/s, rad/s]
+    (first differences on the manifold)."""
+    import pinocchio as pin
+
+    L = loop(cycle, 0, cycle.period_frames + 1)
+    d = np.array([pin.difference(rig.model, L.q[i], L.q[i + 1]) for i in range(len(L.q) - 1)]) * cycle.fps
+    return np.abs(d).max(axis=0)
+
+
+def upper_body_axes(kin: Kin) -> np.ndarray:
+    """(nv,) True for the velocity axes that move neither the root nor a leg (spine,
+    neck, head, arms): their offsets move no foot."""
+    m = np.ones(kin.rig.nv, dtype=bool)
+    m[:6] = False
+    for f in kin.feet:
+        m[np.asarray(kin.leg_cols[f], dtype=int)] = False
+    return m
 
 
 def walk_accel_max(rig, cycle: GaitCycle) -> np.ndarray:
@@ -430,15 +460,31 @@ def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: f
     dv0 = v_in - Vw[0]
     t = np.arange(n) / fps
     Q, info, blended, cont = _blend(rig, kin, geo, Qw, cont, x0, dv0, p_off, t, t1, stance, M_state,
-                                    yaw_s, xy_s, n, walk_accel_max(rig, cycle))
+                                    yaw_s, xy_s, n, walk_accel_max(rig, cycle), walk_axis_speed_max(rig, cycle))
     Q[0] = q_s
     nb = int(np.flatnonzero(blended)[-1]) + 1 if blended.any() else 1
     return {"Q": Q, "nb": nb, "cont": cont, "stance": stance, "t1": t1, "info": info, "r0": r0}
 
 
+def _hold_toe_off(kin: Kin, Qw: np.ndarray, cont: np.ndarray, t: np.ndarray, t_end: float) -> None:
+    """``cont`` (changed in place) with each contact run that ends during the blend
+    (before ``t_end`` [s]) carried on while the walk's own sole (``Qw``) is still below
+    :data:`TOE_OFF_HEIGHT_M`."""
+    n = len(Qw)
+    for jf, f in enumerate(kin.feet):
+        i = 1
+        while i < n:
+            if cont[i - 1, jf] and not cont[i, jf] and t[i] <= t_end:
+                while i < n and not cont[i, jf] and \
+                        float(kin.sole_points_of(f, kin.sole(Qw[i], f))[:, 2].min()) < TOE_OFF_HEIGHT_M:
+                    cont[i, jf] = True
+                    i += 1
+            i += 1
+
+
 def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.ndarray, dv0: np.ndarray,
            p_off: np.ndarray, t: np.ndarray, t1: float, stance: str, M_state, yaw_s: float,
-           xy_s: np.ndarray, n: int, a_max: np.ndarray):
+           xy_s: np.ndarray, n: int, a_max: np.ndarray, v_axis: np.ndarray | None = None):
     """The inertialized frames with the feet held (strategy steps 4-5) for blend time
     ``t1``: (Q, fix info, (n,) which frames differ from the walk, contacts). ``p_off`` the
     root's horizontal offset [m] in the world (the walk shifted by it, decaying)."""
@@ -449,11 +495,20 @@ def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.nd
     # itself would take to change that joint's velocity by as much (its largest
     # acceleration), so no joint accelerates harder than in the walk and a large velocity
     # offset does not swing the pose out (a quintic started at a velocity away from zero
-    # overshoots by about a quarter of v0 t1)
+    # overshoots by about a quarter of v0 t1). An upper-body joint (it moves no foot)
+    # decays its pose offset no faster than the walk itself moves that axis (``v_axis``):
+    # a head or arm left far from the walk's pose by the push (a hand-back's head 0.4 rad
+    # off, the walk's neck moving at 0.3 rad/s) would otherwise turn several times faster
+    # than in the walk; the legs and root keep the blend time, the feet held over it.
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
     tv = np.clip(QUINTIC_ACCEL_PEAK * np.abs(dv0) / np.maximum(a_max, 1e-9), 2.0 * dt, t1)
-    off = np.array([quintic_decay(float(x0[i]), 0.0, t1, t) + quintic_decay(0.0, float(dv0[i]), float(tv[i]), t)
-                    for i in range(len(x0))]).T  # (n, nv)
+    tx = np.full(len(x0), t1)
+    if v_axis is not None:
+        ub = upper_body_axes(kin)
+        tx[ub] = np.clip(QUINTIC_SPEED_PEAK * np.abs(x0[ub]) / np.maximum(v_axis[ub], 1e-9), t1,
+                         max(t1, float(t[-1])))
+    off = np.array([quintic_decay(float(x0[i]), 0.0, float(tx[i]), t)
+                    + quintic_decay(0.0, float(dv0[i]), float(tv[i]), t) for i in range(len(x0))]).T  # (n, nv)
     shape = quintic_decay(1.0, 0.0, t1, t)  # 1 -> 0 over the blend, zero slope at both ends
     shift = np.array([quintic_decay(float(p_off[i]), 0.0, t1, t) for i in range(2)]).T
     Qw = np.array([move_q(Qw[j], Planar(float(shift[j, 0]), float(shift[j, 1]), 0.0)) for j in range(n)])
@@ -471,8 +526,9 @@ def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.nd
                     cont[i, jf] = False
                     i += 1
             i += 1
-    targets: dict[str, list] = {f: [None] * n for f in feet}
     t_end_off = t1
+    _hold_toe_off(kin, Qw, cont, t, t_end_off)
+    targets: dict[str, list] = {f: [None] * n for f in feet}
     for jf, f in enumerate(feet):
         runs = []
         for i in range(n):

@@ -48,3 +48,51 @@ def contact_figures(rig, Q: np.ndarray, contacts: np.ndarray) -> ContactFigures:
         if s > best:
             best, where = s, (f, int(run[0]), int(run[1]))
     return ContactFigures(best, where, max(pen, 0.0))
+
+
+@dataclass(frozen=True)
+class CapturedFramesVerdict:
+    """``animtool check``'s verdict on the walk-on frames of a clip (the blend into the
+    captured walk and the walk itself): their contact kinematics only, by the audit's own
+    measures and limits, since their dynamics are the captured walk's, not the rig's.
+
+    Attributes:
+        first, last: the judged frames (``last`` exclusive).
+        slide_max_m, penetration_max_m: the audit's foot slide and sole depth there [m].
+        violations: one line per limit exceeded.
+    """
+
+    first: int
+    last: int
+    slide_max_m: float
+    penetration_max_m: float
+    violations: tuple[str, ...]
+
+    @property
+    def clean(self) -> bool:
+        return not self.violations
+
+    def as_dict(self) -> dict:
+        return {"clean": self.clean, "frames": [self.first, self.last], "foot_slide_max_m": self.slide_max_m,
+                "penetration_max_m": self.penetration_max_m, "violations": list(self.violations)}
+
+
+def judge_captured_frames(rig, Q: np.ndarray, fps: float, first: int) -> CapturedFramesVerdict:
+    """Contact kinematics of frames ``first`` to the end of ``Q`` (F, nq): the audit
+    (:func:`animtool.audit.audit_clip`, contacts from the soles' heights and speeds as it
+    finds them) on that range, of which only the foot slide and the sole depth count
+    (:class:`animtool.audit.AuditLimits`: 1 mm, 2 mm)."""
+    from ..audit import AuditLimits, audit_clip
+
+    lim = AuditLimits()
+    F = len(Q)
+    first = max(1, int(first))
+    res = audit_clip(rig, np.asarray(Q, dtype=float), fps, None, limits=lim, frame_range=(first, F))
+    s = res.summary
+    slide, pen = float(s["foot_slide_max_m"]), float(s["penetration_max_m"])
+    out = []
+    if slide > lim.foot_slide_m:
+        out.append(f"walk-on frames: foot slides {slide * 1000:.2f} mm while down (limit {lim.foot_slide_m * 1000:.1f} mm)")
+    if pen > lim.penetration_m:
+        out.append(f"walk-on frames: sole {pen * 1000:.1f} mm below the floor (limit {lim.penetration_m * 1000:.0f} mm)")
+    return CapturedFramesVerdict(first, F - 1, slide, pen, tuple(out))
