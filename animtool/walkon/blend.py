@@ -98,13 +98,6 @@ its steady part). The walk's own strides differ in their per-joint maxima by a m
 15-37 % and at least 1.6-3.3 % (the CMU walks, 30 fps): 5 % over the largest of all its
 strides is within what the walk itself does from one stride to the next, and leaves room
 for the leg IK's corrections of the looped stride (up to 4.7 % at CMU 16_15's swing knee)."""
-TOE_OFF_HEIGHT_M = 0.01
-"""During the blend a foot the walk lifts stays held (rolling with the walk's pitch about
-the line it stands on) while the walk's own sole still has a point below this [m]:
-``animtool check``'s contact height (:class:`animtool.audit.AuditLimits`), under which a
-slow sole point is on the floor. The walk's contact mask ends a stance a little early (its
-toe still rolling on the floor); released there, the decaying offset carried the toe
-4-10 mm along the floor."""
 PACE_RANGE = (0.5, 1.5)
 """The pace (time scale) the walk may start at relative to its own [1]: walkers vary their
 cadence from about half to one and a half times their preferred one (slow to fast walking,
@@ -466,22 +459,6 @@ def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: f
     return {"Q": Q, "nb": nb, "cont": cont, "stance": stance, "t1": t1, "info": info, "r0": r0}
 
 
-def _hold_toe_off(kin: Kin, Qw: np.ndarray, cont: np.ndarray, t: np.ndarray, t_end: float) -> None:
-    """``cont`` (changed in place) with each contact run that ends during the blend
-    (before ``t_end`` [s]) carried on while the walk's own sole (``Qw``) is still below
-    :data:`TOE_OFF_HEIGHT_M`."""
-    n = len(Qw)
-    for jf, f in enumerate(kin.feet):
-        i = 1
-        while i < n:
-            if cont[i - 1, jf] and not cont[i, jf] and t[i] <= t_end:
-                while i < n and not cont[i, jf] and \
-                        float(kin.sole_points_of(f, kin.sole(Qw[i], f))[:, 2].min()) < TOE_OFF_HEIGHT_M:
-                    cont[i, jf] = True
-                    i += 1
-            i += 1
-
-
 def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.ndarray, dv0: np.ndarray,
            p_off: np.ndarray, t: np.ndarray, t1: float, stance: str, M_state, yaw_s: float,
            xy_s: np.ndarray, n: int, a_max: np.ndarray, v_axis: np.ndarray | None = None):
@@ -526,9 +503,8 @@ def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.nd
                     cont[i, jf] = False
                     i += 1
             i += 1
-    t_end_off = t1
-    _hold_toe_off(kin, Qw, cont, t, t_end_off)
     targets: dict[str, list] = {f: [None] * n for f in feet}
+    t_end_off = t1
     for jf, f in enumerate(feet):
         runs = []
         for i in range(n):

@@ -87,7 +87,9 @@ def judge_captured_frames(rig, Q: np.ndarray, fps: float, first: int) -> Capture
     lim = AuditLimits()
     F = len(Q)
     first = max(1, int(first))
-    res = audit_clip(rig, np.asarray(Q, dtype=float), fps, None, limits=lim, frame_range=(first, F))
+    # the audit's slide reaches one frame before its first judged frame: judging from
+    # first + 1 spans exactly frames first .. F - 1
+    res = audit_clip(rig, np.asarray(Q, dtype=float), fps, None, limits=lim, frame_range=(first + 1, F))
     s = res.summary
     slide, pen = float(s["foot_slide_max_m"]), float(s["penetration_max_m"])
     out = []

@@ -1,0 +1,162 @@
+"""Walking on after a walk push: :func:`animtool.walkon.after.continue_walking` and
+``animtool generate --end walk|stop`` / ``animtool check`` on such a clip.
+
+Real data: the CMU walks in ../shared/data/mocap (skipped when absent). "The data used in
+this project was obtained from mocap.cs.cmu.edu. The database was created with funding
+from NSF EIA-0196217."
+
+The fast tests hand a stopped walker to the walk-on: the walk's own frames up to a double
+support, then that pose held still (what a reaction brought to a stop looks like), as a
+:class:`~animtool.generate.GenerateResult`. The slow test runs the whole command on a real
+push and judges the clip by the issue's properties: the last 0.5 s at 75-125 % of the
+walk's speed within 15 deg of its heading, the blended frames without a foot slide over
+1 mm or a sole below the floor, ``check`` clean on the generated frames, no joint in the
+blended frames faster than the walk's own fastest (within the engine's 5 % margin).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from cli_helpers import animtool, assert_one_line_error
+
+from animtool import paths
+from animtool.errors import InputError
+
+WALK = "cmu_16_15_walk_daz43"
+SLIDE_M = 0.001
+"""The audit's slide limit [m]."""
+
+
+def _walk_path(stem: str = WALK):
+    shared = paths.shared_dir()
+    if shared is None:
+        pytest.skip("../shared is absent (set ANIMTOOL_SHARED): real mocap BVH files are not available")
+    p = shared / "data" / "mocap" / f"{stem}.bvh"
+    if not p.exists():
+        pytest.skip(f"{p} is absent")
+    return p
+
+
+@pytest.fixture(scope="module")
+def walk(rig):
+    from animtool.walking import load_walk
+
+    return load_walk(rig, _walk_path(), fps=30.0)
+
+
+@pytest.fixture(scope="module")
+def cycle(rig, walk):
+    from animtool.walkon.cycle import extract_cycle
+
+    return extract_cycle(rig, walk, straight=True)
+
+
+def _stopped_walker(rig, walk, cycle, outcome: str = "stepped"):
+    """The walk to a double support two strides in, then that pose held for 2 s, as a walk
+    push's result (a touchdown event at the hold's start)."""
+    import pinocchio as pin
+
+    from animtool.clip import Clip
+    from animtool.generate import GenerateResult
+    from animtool.records import Event, EventKind, Metrics
+
+    C = np.asarray(walk.contacts, dtype=bool)
+    a, _ = cycle.walk_frames
+    i = next(k for k in range(a + 1, walk.frames) if C[k].all())
+    hold = 60
+    Q = np.vstack([walk.q[:i + 1], np.repeat(walk.q[i][None], hold, axis=0)])
+    d = rig.model.createData()
+    com = np.array([pin.centerOfMass(rig.model, d, q) for q in Q])
+    clip = Clip(rig=rig, fps=30.0, q=Q, mode=["walking"] * 10 + ["planted"] * (len(Q) - 10),
+                events=[{"time_s": i / 30.0, "kind": "touchdown", "foot": walk.feet[0]}], com_m=com,
+                zmp_m=np.zeros((len(Q), 3)), name="stopped")
+    m = Metrics(0.01, 0.0, 0.0, 0.0, 0.0, 0.0)
+    res = GenerateResult(clip=clip, outcome=outcome, switch_time_s=None, switch_frame=None, switch_reason=None,
+                         metrics=m, solver={}, events=[Event.of(EventKind.TOUCHDOWN, i / 30.0, foot=walk.feet[0])],
+                         walk={"takeover_frame": 10, "takeover_s": 10 / 30.0})
+    return res, i
+
+
+def test_continue_walking_hands_a_stopped_walker_to_the_walk(rig, walk, cycle):
+    """A walker held still in double support walks on: the frames up to the handover are
+    the result's own, the rest the engine's (modes blend then walk), the CoM path is the
+    frames' own, the ZMP unknown there, no foot slides in the blended frames, the last
+    0.5 s moves at the walk's speed, and the report (strict JSON) says where it blended."""
+    import pinocchio as pin
+
+    from animtool.walkon.after import continue_walking
+    from animtool.walkon.judge import judge_captured_frames
+
+    res, i = _stopped_walker(rig, walk, cycle)
+    out = continue_walking(rig, res, walk, cycle=cycle)
+    rep = json.loads(json.dumps(out.report(), allow_nan=False))
+    wo = rep["walk_on"]
+    h = wo["handover_frame"]
+    assert rep["end"] == "walk" and wo["handover_reason"] == "balanced"
+    assert i <= h < i + 5  # the first still frame after the touchdown (the held pose is balanced)
+    assert wo["blend_start_s"] == pytest.approx(h / 30.0)
+    assert out.clip.frames == res.clip.frames
+    np.testing.assert_array_equal(out.clip.q[:h + 1], res.clip.q[:h + 1])
+    assert set(out.clip.mode[h + 1:]) <= {"blend", "walk"} and out.clip.mode[h + 1] == "blend"
+    d = rig.model.createData()
+    for k in (h + 1, out.clip.frames - 1):
+        np.testing.assert_allclose(out.clip.com_m[k], pin.centerOfMass(rig.model, d, out.clip.q[k]), atol=1e-12)
+    assert np.isnan(out.clip.zmp_m[h + 1:]).all() and np.isfinite(out.clip.zmp_m[:h + 1]).all()
+    assert any(e["kind"] == "walk_on" for e in out.clip.events)
+    kin = judge_captured_frames(rig, out.clip.q, 30.0, h)
+    assert kin.slide_max_m <= SLIDE_M and kin.clean, kin
+    k = 15
+    v_end = np.linalg.norm(out.clip.q[-1, :2] - out.clip.q[-1 - k, :2]) * 30.0 / k
+    assert 0.75 <= v_end / wo["speed_before_mps"] <= 1.25, (v_end, wo)
+
+
+def test_continue_walking_stop_and_fall_keep_the_clip(rig, walk, cycle):
+    """``end="stop"`` and a fall keep the generated clip; the report records the end."""
+    from animtool.walkon.after import continue_walking
+
+    res, _ = _stopped_walker(rig, walk, cycle)
+    stop = continue_walking(rig, res, walk, end="stop", cycle=cycle)
+    assert stop.report()["end"] == "stop" and "walk_on" not in stop.report()
+    np.testing.assert_array_equal(stop.clip.q, res.clip.q)
+    fell, _ = _stopped_walker(rig, walk, cycle, outcome="fell")
+    f = continue_walking(rig, fell, walk, cycle=cycle)
+    assert f.report()["end"] == "stop" and "did not recover" in f.report()["walk_on"]["reason"]
+    np.testing.assert_array_equal(f.clip.q, fell.clip.q)
+    with pytest.raises(InputError, match="unknown end"):
+        continue_walking(rig, res, walk, end="run", cycle=cycle)
+
+
+def test_end_walk_needs_a_walk():
+    """``--end walk`` without ``--clip``: one line, exit 2."""
+    r = animtool("generate", "--end", "walk", "-o", "/tmp/never-written/x")
+    assert_one_line_error(r, "--end", "--clip")
+
+
+@pytest.mark.slow
+def test_generate_end_walk_walks_on(tmp_path):
+    """A 30 Ns push from behind during the walk, ``--end walk``: the properties of the
+    module docstring on the clip as written and read back by ``check``."""
+    src = _walk_path()
+    out = tmp_path / "push"
+    r = animtool("generate", "--clip", str(src), "--push", "walk-push-behind-120Ns", "--set", "push.force_N=75",
+                 "--duration", "6", "-o", str(out), env={"ANIMTOOL_SHARED": str(paths.shared_dir())}, timeout=900)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "push.json").read_text())
+    assert rep["end"] == "walk"
+    wo = rep["walk_on"]
+    chk = rep["check"]
+    assert chk["clean"], chk["violations"]
+    assert chk["walk_on"]["foot_slide_max_m"] <= SLIDE_M and chk["walk_on"]["clean"]
+    assert chk["frames_judged"][1] <= wo["blend_start_frame"]
+    assert 0.75 <= wo["speed_end_mps"] / wo["speed_before_mps"] <= 1.25
+    assert abs(math.remainder(math.radians(wo["heading_end_deg"] - wo["heading_before_deg"]), 2 * math.pi)) \
+        <= math.radians(15.0)
+    assert wo["joint_speed_ratio_max"] <= 1.05
+    r2 = animtool("check", str(tmp_path / "push.bvh"), "--json")
+    assert r2.returncode == 0, r2.stdout + r2.stderr
+    got = json.loads(r2.stdout)
+    assert got["walk_on"]["clean"] and got["walk_on"]["frames"][0] == wo["blend_start_frame"]
