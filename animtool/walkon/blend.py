@@ -98,6 +98,13 @@ its steady part). The walk's own strides differ in their per-joint maxima by a m
 15-37 % and at least 1.6-3.3 % (the CMU walks, 30 fps): 5 % over the largest of all its
 strides is within what the walk itself does from one stride to the next, and leaves room
 for the leg IK's corrections of the looped stride (up to 4.7 % at CMU 16_15's swing knee)."""
+TOE_OFF_HEIGHT_M = 0.01
+"""A foot down at the state that the walk has just lifted stays held while the walk's own
+sole still has a point below this [m]: ``animtool check``'s contact height
+(:class:`animtool.audit.AuditLimits`), under which a slow sole point is on the floor.
+Released at once, the pose offset's decay carried its toe 7-11 mm along the floor (the
+swing's correction starts from none, so the offset alone had put the foot on the state's
+spot)."""
 PACE_RANGE = (0.5, 1.5)
 """The pace (time scale) the walk may start at relative to its own [1]: walkers vary their
 cadence from about half to one and a half times their preferred one (slow to fast walking,
@@ -328,18 +335,16 @@ def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: f
     geo = {f: SoleGeometry(rig.segment(f)) for f in feet}
     _names, vmax = walk_speed_max(rig, cycle)
     step_s = cycle.period_s / 2.0
-    best = None
-    for steps in BLEND_STEPS:
-        n1 = max(2, round(steps * step_s * fps))
-        cand = _attempt(rig, kin, geo, cycle, m.frame, n, fps, n1, r0, q_s, v_s, down, heading, target)
-        Q, nb = cand["Q"], cand["nb"]
-        _, sp = joint_speeds(rig, Q[:min(nb + 1, n)], fps)
-        cand["ratio"] = float((sp / np.maximum(vmax, 1e-9)).max()) if len(sp) else 0.0
-        if best is None or cand["ratio"] < best["ratio"]:
-            best = cand
-        if cand["ratio"] <= SPEED_MARGIN:
-            best = cand
-            break
+    # the toe held first (no toe dragged along the floor) at each blend time; released with
+    # the walk's mask only where that alone keeps every joint within the walk's speeds and
+    # drags no sole along the floor as ``animtool check`` finds contacts
+    best = _best_attempt(rig, kin, geo, cycle, m.frame, n, fps, r0, q_s, v_s, down, heading, target, vmax,
+                         step_s, hold_toe=True)
+    if best["ratio"] > SPEED_MARGIN:
+        loose = _best_attempt(rig, kin, geo, cycle, m.frame, n, fps, r0, q_s, v_s, down, heading, target, vmax,
+                              step_s, hold_toe=False)
+        if loose["ratio"] <= SPEED_MARGIN and _drags_no_sole(rig, loose["Q"][:min(loose["nb"] + 1, n)], fps):
+            best = loose
     Q, nb, cont, stance, t1, info, ratio = (best[k] for k in ("Q", "nb", "cont", "stance", "t1", "info", "ratio"))
     modes = tuple("blend" if i < nb else "walk" for i in range(n))
     w = min(n - 1, max(1, round(SPEED_WINDOW_S * fps)))
@@ -358,6 +363,34 @@ def walk_on(rig, cycle: GaitCycle, state: State, feet_down, end_s: float, fps: f
                   heading_before_rad=float(walk_heading),
                   speed_end_mps=float(np.linalg.norm(d)) * fps / w, heading_end_rad=math.atan2(dh[1], dh[0]),
                   joint_speed_ratio_max=ratio, ik_error_max_m=float(info["ik_error_max_m"]))
+
+
+def _drags_no_sole(rig, Q: np.ndarray, fps: float) -> bool:
+    """No foot slides over the audit's limit in frames ``Q``, contacts as the audit finds
+    them (:func:`animtool.walkon.judge.judge_captured_frames`)."""
+    from .judge import judge_captured_frames
+
+    return len(Q) < 3 or judge_captured_frames(rig, Q, fps, 0).clean
+
+
+def _best_attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: float, r0: float,
+                  q_s: np.ndarray, v_s: np.ndarray, down: list[str], heading: str, target: float,
+                  vmax: np.ndarray, step_s: float, hold_toe: bool) -> dict:
+    """Strategy step 6: the shortest of :data:`BLEND_STEPS` whose blended frames keep every
+    joint within the walk's speeds (:data:`SPEED_MARGIN`), else the one with the smallest
+    excess; its ``ratio`` the largest joint speed over the walk's."""
+    best = None
+    for steps in BLEND_STEPS:
+        n1 = max(2, round(steps * step_s * fps))
+        cand = _attempt(rig, kin, geo, cycle, k0, n, fps, n1, r0, q_s, v_s, down, heading, target,
+                        hold_toe=hold_toe)
+        _, sp = joint_speeds(rig, cand["Q"][:min(cand["nb"] + 1, n)], fps)
+        cand["ratio"] = float((sp / np.maximum(vmax, 1e-9)).max()) if len(sp) else 0.0
+        if best is None or cand["ratio"] < best["ratio"]:
+            best = cand
+        if cand["ratio"] <= SPEED_MARGIN:
+            return cand
+    return best
 
 
 def pace_ratio(kin: Kin, cycle: GaitCycle, k0: int, q_s: np.ndarray, v_s: np.ndarray) -> float:
@@ -408,8 +441,11 @@ def _sample(model, cycle: GaitCycle, phases: np.ndarray, paces: np.ndarray):
 
 
 def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: float, n1: int, r0: float,
-             q_s: np.ndarray, v_s: np.ndarray, down: list[str], heading: str, target: float) -> dict:
-    """One blend of ``n1`` frames (strategy steps 2-5)."""
+             q_s: np.ndarray, v_s: np.ndarray, down: list[str], heading: str, target: float,
+             hold_toe: bool = True) -> dict:
+    """One blend of ``n1`` frames (strategy steps 2-5); ``hold_toe``: a foot down at the
+    state and in the walk stays held until the walk's sole leaves the floor
+    (:data:`TOE_OFF_HEIGHT_M`), else until the walk's contact mask ends."""
     import pinocchio as pin
 
     feet = kin.feet
@@ -429,6 +465,15 @@ def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: f
             nxt = _run_from(~cont[:, j], 0)
             if nxt < n and nxt / fps <= LAND_AHEAD_S:
                 cont[:nxt, j] = True
+            else:
+                # down at the state, just lifted in the walk: held while the walk's own sole
+                # is still on the floor (its toe rolling off), then it swings
+                cont[:_toe_still_down(kin, f, Lq, nxt), j] = True
+        elif f != stance and hold_toe:
+            # down at the state and in the walk: held (at the state's spot) until the walk's
+            # own sole leaves the floor, not only until its contact mask ends
+            r = _run_from(cont[:, j], 0)
+            cont[:r + _toe_still_down(kin, f, Lq[r:], n - r), j] = True
     ns = max(1, _run_from(cont[:, js], 0))
     cont[:ns, js] = True
     # 2. place the walk: turned to the target heading, its stance foot onto the state's
@@ -453,15 +498,27 @@ def _attempt(rig, kin: Kin, geo: dict, cycle: GaitCycle, k0: int, n: int, fps: f
     dv0 = v_in - Vw[0]
     t = np.arange(n) / fps
     Q, info, blended, cont = _blend(rig, kin, geo, Qw, cont, x0, dv0, p_off, t, t1, stance, M_state,
-                                    yaw_s, xy_s, n, walk_accel_max(rig, cycle), walk_axis_speed_max(rig, cycle))
+                                    yaw_s, xy_s, n, walk_accel_max(rig, cycle), walk_axis_speed_max(rig, cycle),
+                                    cycle.period_s)
     Q[0] = q_s
     nb = int(np.flatnonzero(blended)[-1]) + 1 if blended.any() else 1
     return {"Q": Q, "nb": nb, "cont": cont, "stance": stance, "t1": t1, "info": info, "r0": r0}
 
 
+def _toe_still_down(kin: Kin, foot: str, Lq: np.ndarray, limit: int) -> int:
+    """Frames from 0 (at most ``limit``) in which the walk's sole of ``foot`` still has a
+    point below :data:`TOE_OFF_HEIGHT_M` (heights do not change under planar moves)."""
+    k = 0
+    while k < min(limit, len(Lq)) and float(kin.sole_points_of(foot, kin.sole(Lq[k], foot))[:, 2].min()) \
+            < TOE_OFF_HEIGHT_M:
+        k += 1
+    return k
+
+
 def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.ndarray, dv0: np.ndarray,
            p_off: np.ndarray, t: np.ndarray, t1: float, stance: str, M_state, yaw_s: float,
-           xy_s: np.ndarray, n: int, a_max: np.ndarray, v_axis: np.ndarray | None = None):
+           xy_s: np.ndarray, n: int, a_max: np.ndarray, v_axis: np.ndarray | None = None,
+           stride_s: float = 0.0):
     """The inertialized frames with the feet held (strategy steps 4-5) for blend time
     ``t1``: (Q, fix info, (n,) which frames differ from the walk, contacts). ``p_off`` the
     root's horizontal offset [m] in the world (the walk shifted by it, decaying)."""
@@ -476,14 +533,16 @@ def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.nd
     # decays its pose offset no faster than the walk itself moves that axis (``v_axis``):
     # a head or arm left far from the walk's pose by the push (a hand-back's head 0.4 rad
     # off, the walk's neck moving at 0.3 rad/s) would otherwise turn several times faster
-    # than in the walk; the legs and root keep the blend time, the feet held over it.
+    # than in the walk; the legs and root keep the blend time, the feet held over it. That
+    # longer decay ends within one stride after the blend (``stride_s``): arms and head
+    # settle into the walk's swing with the stride's rhythm, and the frames after it are
+    # the walk's own.
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
     tv = np.clip(QUINTIC_ACCEL_PEAK * np.abs(dv0) / np.maximum(a_max, 1e-9), 2.0 * dt, t1)
     tx = np.full(len(x0), t1)
     if v_axis is not None:
         ub = upper_body_axes(kin)
-        tx[ub] = np.clip(QUINTIC_SPEED_PEAK * np.abs(x0[ub]) / np.maximum(v_axis[ub], 1e-9), t1,
-                         max(t1, float(t[-1])))
+        tx[ub] = np.clip(QUINTIC_SPEED_PEAK * np.abs(x0[ub]) / np.maximum(v_axis[ub], 1e-9), t1, t1 + stride_s)
     off = np.array([quintic_decay(float(x0[i]), 0.0, float(tx[i]), t)
                     + quintic_decay(0.0, float(dv0[i]), float(tv[i]), t) for i in range(len(x0))]).T  # (n, nv)
     shape = quintic_decay(1.0, 0.0, t1, t)  # 1 -> 0 over the blend, zero slope at both ends
