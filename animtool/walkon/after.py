@@ -217,8 +217,8 @@ def continue_walking(rig, result: GenerateResult, walk, *, end: str = "walk", he
     if end == "stop":
         return WalkOnResult(**base, walk_on=None, end="stop")
     if result.outcome not in RECOVERED:
-        return WalkOnResult(**base, walk_on={"end": "stop", "reason": f"the reaction did not recover ({result.outcome})"},
-                            end="stop")
+        why = {"end": "stop", "reason": f"the reaction did not recover ({result.outcome})"}
+        return WalkOnResult(**base, walk_on=why, end="stop")
     clip = result.clip
     if abs(float(walk.fps) - float(clip.fps)) > 1e-9:
         raise InputError(f"the walk is at {walk.fps:g} fps, the clip at {clip.fps:g}: retarget it at the clip's rate")

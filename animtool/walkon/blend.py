@@ -515,16 +515,10 @@ def _toe_still_down(kin: Kin, foot: str, Lq: np.ndarray, limit: int) -> int:
     return k
 
 
-def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.ndarray, dv0: np.ndarray,
-           p_off: np.ndarray, t: np.ndarray, t1: float, stance: str, M_state, yaw_s: float,
-           xy_s: np.ndarray, n: int, a_max: np.ndarray, v_axis: np.ndarray | None = None,
-           stride_s: float = 0.0):
-    """The inertialized frames with the feet held (strategy steps 4-5) for blend time
-    ``t1``: (Q, fix info, (n,) which frames differ from the walk, contacts). ``p_off`` the
-    root's horizontal offset [m] in the world (the walk shifted by it, decaying)."""
-    import pinocchio as pin
-
-    feet = kin.feet
+def _decays(kin: Kin, x0: np.ndarray, dv0: np.ndarray, p_off: np.ndarray, t: np.ndarray, t1: float,
+            a_max: np.ndarray, v_axis: np.ndarray | None, stride_s: float):
+    """Strategy step 4's offsets at times ``t`` [s]: (n, nv) the tangent offsets, (n,) the
+    blend's shape (1 -> 0 over ``t1``), (n, 2) the root's horizontal shift [m]."""
     # the pose offset decays over the blend; the velocity offset over the time the walk
     # itself would take to change that joint's velocity by as much (its largest
     # acceleration), so no joint accelerates harder than in the walk and a large velocity
@@ -547,6 +541,21 @@ def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.nd
                     + quintic_decay(0.0, float(dv0[i]), float(tv[i]), t) for i in range(len(x0))]).T  # (n, nv)
     shape = quintic_decay(1.0, 0.0, t1, t)  # 1 -> 0 over the blend, zero slope at both ends
     shift = np.array([quintic_decay(float(p_off[i]), 0.0, t1, t) for i in range(2)]).T
+    return off, shape, shift
+
+
+def _blend(rig, kin: Kin, geo: dict, Qw: np.ndarray, cont: np.ndarray, x0: np.ndarray, dv0: np.ndarray,
+           p_off: np.ndarray, t: np.ndarray, t1: float, stance: str, M_state, yaw_s: float,
+           xy_s: np.ndarray, n: int, a_max: np.ndarray, v_axis: np.ndarray | None = None,
+           stride_s: float = 0.0):
+    """The inertialized frames with the feet held (strategy steps 4-5) for blend time
+    ``t1``: (Q, fix info, (n,) which frames differ from the walk, contacts). ``p_off`` the
+    root's horizontal offset [m] in the world (the walk shifted by it, decaying)."""
+    import pinocchio as pin
+
+    feet = kin.feet
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    off, shape, shift = _decays(kin, x0, dv0, p_off, t, t1, a_max, v_axis, stride_s)
     Qw = np.array([move_q(Qw[j], Planar(float(shift[j, 0]), float(shift[j, 1]), 0.0)) for j in range(n)])
     Q = np.array([pin.integrate(rig.model, Qw[j], off[j]) if np.any(off[j] != 0.0) else Qw[j].copy()
                   for j in range(n)])

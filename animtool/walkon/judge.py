@@ -94,7 +94,9 @@ def judge_captured_frames(rig, Q: np.ndarray, fps: float, first: int) -> Capture
     slide, pen = float(s["foot_slide_max_m"]), float(s["penetration_max_m"])
     out = []
     if slide > lim.foot_slide_m:
-        out.append(f"walk-on frames: foot slides {slide * 1000:.2f} mm while down (limit {lim.foot_slide_m * 1000:.1f} mm)")
+        out.append(f"walk-on frames: foot slides {slide * 1000:.2f} mm while down "
+                   f"(limit {lim.foot_slide_m * 1000:.1f} mm)")
     if pen > lim.penetration_m:
-        out.append(f"walk-on frames: sole {pen * 1000:.1f} mm below the floor (limit {lim.penetration_m * 1000:.0f} mm)")
+        out.append(f"walk-on frames: sole {pen * 1000:.1f} mm below the floor "
+                   f"(limit {lim.penetration_m * 1000:.0f} mm)")
     return CapturedFramesVerdict(first, F - 1, slide, pen, tuple(out))
