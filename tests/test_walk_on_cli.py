@@ -25,6 +25,7 @@ import pytest
 from cli_helpers import animtool, assert_one_line_error
 
 from animtool import paths
+from mocap import walk_path
 from animtool.errors import InputError
 
 WALK = "cmu_16_15_walk_daz43"
@@ -33,13 +34,7 @@ SLIDE_M = 0.001
 
 
 def _walk_path(stem: str = WALK):
-    shared = paths.shared_dir()
-    if shared is None:
-        pytest.skip("../shared is absent (set ANIMTOOL_SHARED): real mocap BVH files are not available")
-    p = shared / "data" / "mocap" / f"{stem}.bvh"
-    if not p.exists():
-        pytest.skip(f"{p} is absent")
-    return p
+    return walk_path(stem)
 
 
 @pytest.fixture(scope="module")

@@ -13,20 +13,12 @@ import re
 import numpy as np
 import pytest
 
-from animtool import paths
+from tests.mocap import walk_path as _walk_path
 from tests.cli_helpers import animtool, assert_one_line_error
 
 WALKS = ("cmu_16_15_walk_daz43", "cmu_07_03_walk_daz43", "cmu_05_01_walk_daz43")
 
 
-def _walk_path(stem: str):
-    shared = paths.shared_dir()
-    if shared is None:
-        pytest.skip("../shared is absent (set ANIMTOOL_SHARED): real mocap BVH files are not available")
-    p = shared / "data" / "mocap" / f"{stem}.bvh"
-    if not p.exists():
-        pytest.skip(f"{p} is absent")
-    return p
 
 
 @pytest.fixture(scope="module")

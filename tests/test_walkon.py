@@ -17,7 +17,7 @@ import math
 import numpy as np
 import pytest
 
-from animtool import paths
+from tests.mocap import walk_path as _walk_path
 from animtool.errors import InputError
 
 WALKS = ("cmu_16_15_walk_daz43", "cmu_07_03_walk_daz43", "cmu_05_01_walk_daz43")
@@ -31,14 +31,6 @@ BELOW_FLOOR_M = 0.0005
 swing soles lifted onto it, so only the leg IK's residual (under 0.1 mm) is left."""
 
 
-def _walk_path(stem: str):
-    shared = paths.shared_dir()
-    if shared is None:
-        pytest.skip("../shared is absent (set ANIMTOOL_SHARED): real mocap BVH files are not available")
-    p = shared / "data" / "mocap" / f"{stem}.bvh"
-    if not p.exists():
-        pytest.skip(f"{p} is absent")
-    return p
 
 
 @pytest.fixture(scope="module")
