@@ -351,6 +351,7 @@ def _plan_rigs(rigs: Sequence[str], options: BatchOptions) -> list[tuple]:
         if key in seen_rigs:
             continue
         rig = load_rig(path, height_m=options.height_m, mass_kg=options.mass_kg)
+        rig.require_contacts()  # a rig the generator cannot stand on stops the batch before it runs
         label = _label(Path(r).stem if Path(r).suffix in (".yaml", ".yml") or "/" in r else r)
         seen_rigs[key] = label
         # a fresh copy (no cached properties) without the file's path: the same rig pickles

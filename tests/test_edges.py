@@ -123,6 +123,10 @@ def test_a_rig_without_a_foot_is_refused_before_anything_runs(tmp_path):
     assert_one_line_error(r, "RightFoot", "contact")
     assert time.perf_counter() - t0 < 60
     assert not out.exists() or list(out.iterdir()) == []
+    # a batch refuses it before any job runs, as it refuses other bad input
+    r = animtool("batch", "push-behind-30Ns", "--rig", str(rig), "-o", str(tmp_path / "b"))
+    assert_one_line_error(r, "RightFoot", "contact")
+    assert not (tmp_path / "b").exists() or not any((tmp_path / "b").glob("*.bvh"))
 
 
 # ----------------------------------------------------------------------------- 3: a push that never acts
