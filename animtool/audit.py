@@ -794,10 +794,16 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
     soles = _sole_tracks(rig, Q, fps, limits)
     wrench = _MomentumWrench(rig, Qf, fps, push, Fpush) if method == "momentum" else _RneaWrench(rig, Qf, V, A, push,
                                                                                                     Fpush)
-    down, judged = _bodies_down(rig, Q, fps, limits)
+    down, on_floor, judged = _bodies_down(rig, Q, fps, limits)
     detected = fall_from is None
-    if fall_from is None and down.any():
-        fall_from = int(np.argmax(down))
+    if fall_from is None and on_floor.any():
+        # found from the motion: the first frame a body other than a foot is on the floor
+        # itself (a shank's ankle end sweeps past 2-3 cm above it in every swing)
+        fall_from = int(np.argmax(on_floor))
+    if fall_from is not None:
+        down = down & (np.arange(F) >= fall_from - 1)  # before the fall only the feet bear
+    else:
+        down = np.zeros(F, dtype=bool)
     skip = down.copy()  # the frames whose wrench window (i - 1 .. i + 1) has a body down
     skip[1:] |= down[:-1]
     skip[:-1] |= down[1:]
@@ -827,7 +833,8 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
 
 def _bodies_down(rig, Q: np.ndarray, fps: float, limits: AuditLimits):
     """Per frame: is a body other than a foot on the floor, or near enough to have touched it
-    between the frames; and every body's contacts (:func:`animtool.falling.contacts.judge_contacts`,
+    between the frames; is one on the floor itself (within the contact height on the
+    frame); and every body's contacts (:func:`animtool.falling.contacts.judge_contacts`,
     at the contact height).
 
     Near enough: its lowest point within the contact height plus the height it moves to the
@@ -839,6 +846,7 @@ def _bodies_down(rig, Q: np.ndarray, fps: float, limits: AuditLimits):
     judged = judge_contacts(rig, Q, fps, touch_tolerance_m=limits.contact_height_m)
     feet = {f.name for f in rig.feet}
     down = np.zeros(len(Q), dtype=bool)
+    on_floor = np.zeros(len(Q), dtype=bool)
     for b in judged.bodies:
         if b.body in feet:
             continue
@@ -849,7 +857,8 @@ def _bodies_down(rig, Q: np.ndarray, fps: float, limits: AuditLimits):
             step[:-1] = dz
             step[1:] = np.maximum(step[1:], dz)
         down |= z <= limits.contact_height_m + step
-    return down, judged
+        on_floor |= z <= limits.contact_height_m
+    return down, on_floor, judged
 
 
 def push_from_report(report: dict):

@@ -328,3 +328,27 @@ def test_the_report_gives_the_fall_frame():
     assert fall_frame_from_report({"fall_time_s": 0.6458, "fall": {"status": "at_rest"}}, 30.0) == 20
     assert fall_frame_from_report({"fall_time_s": 0.6458}, 30.0) is None  # the clip ends at the fall
     assert fall_frame_from_report(None, 30.0) is None
+
+
+@pytest.mark.slow
+def test_a_stepped_walking_reaction_is_not_judged_as_a_fall(rig):
+    """CMU 16_15 pushed from behind (30 Ns) 50 ms after the left heel strike steps and stops:
+    no body but the feet touches the floor, and the audit, given no report, finds no fall in
+    it. (Counting a body as down when it came within the contact height plus its motion to
+    the next frame read the swing shank, whose ankle end sweeps past 2-3 cm above the
+    floor at 30 fps, as a landing, and judged the reaction as a fall with its feet' boxes
+    5 cm deep.)"""
+    from mocap import walk_path
+
+    from animtool.presets import load_preset
+    from animtool.walking import generate_from_walk, load_walk
+
+    walk = load_walk(rig, walk_path("cmu_16_15_walk_daz43"), fps=30.0)
+    at = walk.push_time("after_heel_strike", "left", nth=1)
+    res = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.1", "push.from=behind",
+                                                                         "strategies=[]"]), walk, at_s=at, source="x")
+    assert res.outcome == "stepped"
+    i = res.report()["walk"]["takeover_frame"]
+    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(i + 1, res.clip.frames - 1))
+    assert a.summary["fall"] is None, a.summary["fall"]
+    assert a.clean, a.violations
