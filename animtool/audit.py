@@ -834,7 +834,7 @@ def audit_clip(rig, Q: np.ndarray, fps: float, push=None, limits: AuditLimits | 
 def _bodies_down(rig, Q: np.ndarray, fps: float, limits: AuditLimits):
     """Per frame: is a body other than a foot on the floor, or near enough to have touched it
     between the frames; is one on the floor itself (within the contact height on the
-    frame); and every body's contacts (:func:`animtool.falling.contacts.judge_contacts`,
+    frame; a foot's own shank not counted, see below); and every body's contacts (:func:`animtool.falling.contacts.judge_contacts`,
     at the contact height).
 
     Near enough: its lowest point within the contact height plus the height it moves to the
@@ -845,6 +845,10 @@ def _bodies_down(rig, Q: np.ndarray, fps: float, limits: AuditLimits):
 
     judged = judge_contacts(rig, Q, fps, touch_tolerance_m=limits.contact_height_m)
     feet = {f.name for f in rig.feet}
+    # a foot's own shank: its ankle end comes within a centimetre of the floor whenever the
+    # foot is on its toes or its swing drags; a kneeling or fallen body brings a thigh, the
+    # pelvis, a hand or the trunk down with it
+    shanks = {rig.segment(f.name).parent for f in rig.feet}
     down = np.zeros(len(Q), dtype=bool)
     on_floor = np.zeros(len(Q), dtype=bool)
     for b in judged.bodies:
@@ -857,7 +861,8 @@ def _bodies_down(rig, Q: np.ndarray, fps: float, limits: AuditLimits):
             step[:-1] = dz
             step[1:] = np.maximum(step[1:], dz)
         down |= z <= limits.contact_height_m + step
-        on_floor |= z <= limits.contact_height_m
+        if b.body not in shanks:
+            on_floor |= z <= limits.contact_height_m
     return down, on_floor, judged
 
 

@@ -13,6 +13,7 @@ import re
 import numpy as np
 import pytest
 
+from animtool.audit import fall_frame_from_report
 from tests.mocap import walk_path as _walk_path
 from tests.cli_helpers import animtool, assert_one_line_error
 
@@ -20,6 +21,13 @@ WALKS = ("cmu_16_15_walk_daz43", "cmu_07_03_walk_daz43", "cmu_05_01_walk_daz43")
 
 
 
+
+
+def _no_frame_before_the_fall(r) -> bool:
+    """The fall was decided at the takeover: no frame of balance or stepping was generated
+    before it (what follows is the fall simulated on MuJoCo)."""
+    rep = r.report()
+    return rep["fall_time_s"] - rep["walk"]["takeover_s"] < 0.5 / r.clip.fps
 
 @pytest.fixture(scope="module")
 def walks(rig):
@@ -131,7 +139,8 @@ def test_capture_point_landing_when_no_leg_ratio_step_works(rig, walks):
     assert any("(capture-point landing): possible" in c for c in first["candidates"])
     assert not any(c.startswith(first["foot"] + ": possible") for c in first["candidates"])
     k = on["walk"]["takeover_frame"]
-    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(k + 1, res.clip.frames - 1))
+    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(k + 1, res.clip.frames - 1),
+                   fall_from=fall_frame_from_report(res.report(), res.clip.fps))
     assert a.clean, a.violations
 
 
@@ -163,7 +172,8 @@ def test_a_walker_pushed_sideways_after_heel_strike_side_steps_and_stops(rig, wa
     pin.framesForwardKinematics(rig.model, d, res.clip.q[i])
     before = d.oMf[rig.sole_frame(rig.segment("RightFoot"))].translation[:2].copy()
     assert float((np.asarray(steps[0]["landing_position_m"][:2]) - before) @ push_dir) > 0.1
-    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(i + 1, res.clip.frames - 1))
+    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(i + 1, res.clip.frames - 1),
+                   fall_from=fall_frame_from_report(res.report(), res.clip.fps))
     assert a.clean, a.violations
 
 
@@ -207,7 +217,8 @@ def test_a_leading_foot_just_struck_comes_down_flat_and_the_trailing_foot_steps(
     k = rep["walk"]["takeover_frame"]
     pin.framesForwardKinematics(rig.model, d, res.clip.q[min(k + 6, res.clip.frames - 1)])  # 0.2 s on: flat
     assert math.degrees(sole_tilt(d.oMf[rig.sole_frame(rig.segment("RightFoot"))])) < 1.0
-    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(k + 1, res.clip.frames - 1))
+    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(k + 1, res.clip.frames - 1),
+                   fall_from=fall_frame_from_report(res.report(), res.clip.fps))
     # the check passes but for the stepping (left) foot's landing skid: on the retargeted
     # walk it finishes its last 1.0 mm along the floor 4.8 mm up, the 30 fps frame
     # before touchdown, which the check counts as down (a point under 5 mm of a slow
@@ -258,7 +269,8 @@ def test_a_foot_about_to_strike_lands_early_instead_of_swinging_on(rig, walks):
     assert pre.step.min_swing_s - 1e-6 <= swing <= pre.step.min_swing_s + pre.step.max_late_touchdown_s + 1e-6
     assert swing < pre.step.t_step_s
     k = rep["walk"]["takeover_frame"]
-    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(k + 1, res.clip.frames - 1))
+    a = audit_clip(rig, res.clip.q, res.clip.fps, res.clip.push, frame_range=(k + 1, res.clip.frames - 1),
+                   fall_from=fall_frame_from_report(res.report(), res.clip.fps))
     assert a.clean, a.violations
     on = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, "step.late_swing_s=0", "strategies=[]"]),
                             w, at_s=at, source="cmu_16_15").report()
@@ -367,7 +379,8 @@ def test_fig16_walker_is_stopped_and_the_frames_after_the_push_pass_the_check(ri
     st = [s for s in rep["steps"] if s["touchdown_s"] is not None]
     assert st[1]["landing_rule"] == "capture" and st[1]["capture_point_in_sole_m"] > 0.0
     i = rep["walk"]["takeover_frame"]
-    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1),
+                   fall_from=fall_frame_from_report(r.report(), r.clip.fps))
     assert a.clean, a.violations
     assert a.summary["friction_ratio_max"] <= 0.8 and a.summary["foot_slide_max_m"] < 1e-3
 
@@ -475,7 +488,8 @@ def test_a_fall_is_tried_again_with_the_presets_strategies(rig, walks):
     assert rep["settings"]["preset"]["step"]["first_step_landing"] == "capture"
     assert rep["steps"][0]["landing_rule"] == "capture"
     i = rep["walk"]["takeover_frame"]
-    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1),
+                   fall_from=fall_frame_from_report(r.report(), r.clip.fps))
     assert a.clean, a.violations
     # without strategies the same push falls
     r0 = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.1", "push.from=behind",
@@ -513,7 +527,8 @@ def test_a_reaction_stopped_only_by_its_last_step_gives_way_to_fewer_steps(rig, 
     assert sg["used"] != "step" and r.footsteps < first["steps"] and r.metrics["final_com_speed_mps"] < 0.02
     assert [e["strategy"] for e in sg["tried"]][-1] == sg["used"]  # the first that did so: the search stopped
     i = r.report()["walk"]["takeover_frame"]
-    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1),
+                   fall_from=fall_frame_from_report(r.report(), r.clip.fps))
     assert a.clean, a.violations
 
 
@@ -608,22 +623,26 @@ def test_a_step_whose_swing_foot_would_drag_is_refused(rig, walks):
     in 0.28 s clear of the floor (it lagged its spline by 30 cm and swept along the floor
     at 0-5 mm). The planner refuses that step (a fall, with the reason); with the bound
     off (``step.swing_min_clearance_m=0``) the step is taken and the independent check
-    finds the foot on the floor mid-swing."""
+    rejects the clip."""
     from animtool.audit import audit_clip
     from animtool.presets import load_preset
     from animtool.walking import generate_from_walk
 
     w = walks["cmu_16_15_walk_daz43"]
     at = w.push_time("after_heel_strike", "left", nth=1)
-    sets = ["push.duration_s=0.4", "push.from=right", "strategies=[]", "step.first_foot=leading"]
+    sets = ["push.duration_s=0.4", "push.from=right", "strategies=[]", "fall.simulate=false", "step.first_foot=leading"]
     r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", sets), w, at_s=at, source="cmu_16_15")
     assert r.outcome == "fell" and "the swing foot drags" in r.fall_reason
     r0 = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", [*sets, "step.swing_min_clearance_m=0"]), w,
                             at_s=at, source="cmu_16_15")
     assert r0.footsteps > r.footsteps
     i = r0.report()["walk"]["takeover_frame"]
-    a = audit_clip(rig, r0.clip.q, r0.clip.fps, r0.clip.push, frame_range=(i + 1, r0.clip.frames - 1))
-    assert a.summary["swing_clearance_min_m"] < 0.01
+    a = audit_clip(rig, r0.clip.q, r0.clip.fps, r0.clip.push, frame_range=(i + 1, r0.clip.frames - 1),
+                   fall_from=fall_frame_from_report(r0.report(), r0.clip.fps))
+    # the check rejects that clip: the swing foot on the floor, or (as the dragging swing
+    # throws the body onto its hand) a hand 17 mm into the floor read as a fall
+    assert not a.clean
+    assert a.summary["swing_clearance_min_m"] < 0.01 or a.summary["fall"] is not None
 
 
 @pytest.mark.slow
@@ -649,7 +668,8 @@ def test_a_stance_on_its_toes_tilted_across_rolls_without_sliding(rig, walks):
     t0 = rep["steps"][0]["liftoff_s"]
     slide = _landing_skid_m(rig, r.clip, "RightFoot", t0, rep["steps"][0]["touchdown_s"] + 0.2)
     assert slide < 0.0005, slide
-    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1),
+                   fall_from=fall_frame_from_report(r.report(), r.clip.fps))
     assert a.clean, a.violations
 
 
@@ -666,13 +686,15 @@ def test_a_fast_landing_settles_onto_the_floor_and_the_fall_clip_passes_the_chec
     from animtool.walking import generate_from_walk
 
     w = walks["cmu_07_03_walk_daz43"]
-    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.4", "push.from=front",
+    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.4",
+                                                                         "fall.simulate=false", "push.from=front",
                                                                        "strategies=[]"]),
                            w, at_s=w.push_time("mid_stance", "left"), source="cmu_07_03")
     rep = r.report()
     assert r.outcome == "fell" and rep["steps"][0]["foot"] == "RightFoot"
     i = rep["walk"]["takeover_frame"]
-    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1),
+                   fall_from=fall_frame_from_report(r.report(), r.clip.fps))
     assert a.clean, a.violations
     assert a.summary["penetration_max_m"] < 0.0005, a.summary["penetration_max_m"]
 
@@ -693,12 +715,14 @@ def test_the_zmp_check_judges_a_light_frame_by_its_moment(rig, walks):
     from animtool.walking import generate_from_walk
 
     w = walks["cmu_07_03_walk_daz43"]
-    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.4", "push.from=right",
+    r = generate_from_walk(rig, load_preset("walk-push-behind-120Ns", ["push.duration_s=0.4",
+                                                                         "fall.simulate=false", "push.from=right",
                                                                        "strategies=[]"]),
                            w, at_s=w.push_time("before_toe_off", "left"), source="cmu_07_03")
     rep = r.report()
     i = rep["walk"]["takeover_frame"]
-    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1),
+                   fall_from=fall_frame_from_report(r.report(), r.clip.fps))
     assert a.clean, a.violations
     out, fz = a.per_frame["zmp_outside_m"], a.per_frame["vertical_force_N"]
     bw = rig.total_mass() * 9.81
@@ -741,7 +765,8 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
     assert rep["steps"][0]["foot"] == "RightFoot" and rep["steps"][0]["liftoff_s"] > t_imp
     assert rep["steps"][0]["touchdown_s"] is not None
     assert r.clip.frames - 1 - i >= 8  # a reaction to look at: the wait, the step, its landing
-    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1),
+                   fall_from=fall_frame_from_report(r.report(), r.clip.fps))
     assert a.clean, a.violations
     # the controls: no retry, no step (the impossible swing shown, step.show_failed_swing);
     # neither, the fall at the takeover (the switch comes before any simulation step)
@@ -749,7 +774,7 @@ def test_a_first_step_impossible_at_the_push_is_tried_again_while_planted_balanc
     assert r0.outcome == "fell" and r0.footsteps == 0
     assert any(e["kind"] == "failed_swing" for e in r0.report()["events"])
     r00 = run("step.retry_step_s=0", "step.show_failed_swing=false")
-    assert r00.outcome == "fell" and r00.clip.frames - 1 - r00.report()["walk"]["takeover_frame"] == 0
+    assert r00.outcome == "fell" and _no_frame_before_the_fall(r00)
 
 
 @pytest.mark.parametrize("stem,side,stance,why", [
@@ -790,11 +815,12 @@ def test_a_swing_that_can_make_no_step_is_shown_as_far_as_the_stance_foot_holds(
     assert not any(e["kind"] in ("touchdown", "liftoff") for e in rep["events"])
     assert rep["fall_time_s"] <= shown["until_s"] + 1e-6
     assert r.clip.frames - 1 - i >= 5  # the swing carried on into the push
-    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1))
+    a = audit_clip(rig, r.clip.q, r.clip.fps, r.clip.push, frame_range=(i + 1, r.clip.frames - 1),
+                   fall_from=fall_frame_from_report(r.report(), r.clip.fps))
     assert a.clean, a.violations
     r0 = run("step.show_failed_swing=false")
     # (the fall is recorded at the switch, before the first simulation step: no generated frame)
-    assert r0.outcome == "fell" and r0.clip.frames - 1 - r0.report()["walk"]["takeover_frame"] == 0
+    assert r0.outcome == "fell" and _no_frame_before_the_fall(r0)
 
 
 @pytest.mark.slow
